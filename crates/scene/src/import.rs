@@ -1,0 +1,961 @@
+//! glTF 2.0 import: `.gltf` (external or data-URI buffers and images) and `.glb` into [`Scene`].
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use glam::{DMat3, DMat4, DVec3, Vec2, Vec3};
+use gltf::mesh::Mode;
+
+use crate::error::{Error, ErrorKind, Warnings};
+use crate::image;
+use crate::model::*;
+use crate::settings::{LevelSettings, NodeSettings};
+
+/// Extensions Kiln reads or that cannot change the baked lighting.
+pub const SUPPORTED_EXTENSIONS: &[&str] = &[
+    "KHR_lights_punctual",
+    "KHR_materials_emissive_strength",
+    "KHR_mesh_quantization",
+    "KHR_materials_unlit",
+];
+
+/// The largest scene file Kiln reads (2 GiB).
+pub const MAX_FILE_BYTES: u64 = 2 << 30;
+
+/// How deep a node hierarchy may nest before it is taken for a cycle.
+const MAX_NODE_DEPTH: usize = 512;
+
+/// Imports the level at `path`, with its sidecar settings (`<stem>.kiln.toml`) if present.
+pub fn import(path: &Path) -> Result<Scene, Error> {
+    let mut warnings = Warnings::default();
+    let settings = LevelSettings::load_for(path, &mut warnings)?;
+    let bytes = read_file(path, path)?;
+    import_slice(&bytes, path, settings, warnings)
+}
+
+/// Imports a level from its bytes; `path` locates relative URIs and names the file in messages.
+pub fn import_bytes(bytes: &[u8], path: &Path, settings: LevelSettings) -> Result<Scene, Error> {
+    import_slice(bytes, path, settings, Warnings::default())
+}
+
+fn read_file(path: &Path, reported: &Path) -> Result<Vec<u8>, Error> {
+    let meta = std::fs::metadata(path).map_err(|e| {
+        Error::new(
+            ErrorKind::Io,
+            reported,
+            format!("cannot read {}: {e}", path.display()),
+        )
+    })?;
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(Error::new(
+            ErrorKind::TooLarge,
+            reported,
+            format!(
+                "{} is {} bytes, over the limit of {MAX_FILE_BYTES}",
+                path.display(),
+                meta.len()
+            ),
+        ));
+    }
+    std::fs::read(path).map_err(|e| {
+        Error::new(
+            ErrorKind::Io,
+            reported,
+            format!("cannot read {}: {e}", path.display()),
+        )
+    })
+}
+
+/// Checks a GLB container's header and chunk table before the `gltf` crate reads it (it trusts
+/// the declared lengths).
+fn check_glb(bytes: &[u8]) -> Result<(), String> {
+    let u32_at = |o: usize| {
+        bytes
+            .get(o..o + 4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    };
+    let version = u32_at(4).ok_or("file ends inside the 12-byte header")?;
+    if version != 2 {
+        return Err(format!("version {version}, expected 2"));
+    }
+    let length = u32_at(8).ok_or("file ends inside the 12-byte header")? as usize;
+    if length < 20 || length > bytes.len() {
+        return Err(format!(
+            "header declares {length} bytes; the file has {} and a GLB needs at least 20",
+            bytes.len()
+        ));
+    }
+    let mut offset = 12;
+    let mut index = 0;
+    while offset < length {
+        let chunk_len =
+            u32_at(offset).ok_or_else(|| format!("chunk {index} header is cut off"))? as usize;
+        let kind = bytes
+            .get(offset + 4..offset + 8)
+            .ok_or_else(|| format!("chunk {index} header is cut off"))?;
+        if index == 0 && kind != b"JSON" {
+            return Err("the first chunk is not JSON".into());
+        }
+        if offset + 8 + chunk_len > length {
+            return Err(format!(
+                "chunk {index} of {chunk_len} bytes runs past the declared length {length}"
+            ));
+        }
+        offset += 8 + chunk_len;
+        index += 1;
+    }
+    Ok(())
+}
+
+/// `gltf-json`'s validation indexes `accessors` with a primitive's POSITION reference before
+/// checking it (a panic on a dangling reference): check those references first.
+fn check_position_references(root: &gltf::json::Root, path: &Path) -> Result<(), Error> {
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            if let Some(index) = prim.attributes.get(&gltf::json::validation::Checked::Valid(
+                gltf::Semantic::Positions,
+            )) {
+                if index.value() >= root.accessors.len() {
+                    return Err(Error::new(
+                        ErrorKind::Malformed,
+                        path,
+                        format!(
+                            "POSITION refers to accessor {}, but the file has {}",
+                            index.value(),
+                            root.accessors.len()
+                        ),
+                    )
+                    .at(format!("/meshes/{m}/primitives/{p}/attributes/POSITION")));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn map_gltf_error(e: gltf::Error, path: &Path) -> Error {
+    match e {
+        gltf::Error::Validation(list) => {
+            let pointer = list.first().map(|(p, _)| json_pointer(&p.to_string()));
+            let shown: Vec<String> = list
+                .iter()
+                .take(8)
+                .map(|(p, e)| format!("{}: {e}", json_pointer(&p.to_string())))
+                .collect();
+            let more = if list.len() > 8 {
+                format!(" (and {} more)", list.len() - 8)
+            } else {
+                String::new()
+            };
+            let err = Error::new(
+                ErrorKind::Malformed,
+                path,
+                format!("invalid glTF: {}{more}", shown.join("; ")),
+            );
+            match pointer {
+                Some(p) => err.at(p),
+                None => err,
+            }
+        }
+        gltf::Error::Binary(b) => Error::new(
+            ErrorKind::Malformed,
+            path,
+            format!("invalid GLB container: {b}"),
+        ),
+        gltf::Error::Deserialize(d) => Error::new(
+            ErrorKind::Malformed,
+            path,
+            format!("invalid glTF JSON: {d}"),
+        ),
+        other => Error::new(ErrorKind::Malformed, path, other.to_string()),
+    }
+}
+
+/// Converts gltf-json's path syntax (`meshes[0].primitives[1]`) to a JSON pointer.
+fn json_pointer(path: &str) -> String {
+    let mut out = String::new();
+    for part in path.split('.') {
+        let mut rest = part;
+        while let Some(open) = rest.find('[') {
+            if open > 0 {
+                out.push('/');
+                out.push_str(&rest[..open]);
+            }
+            let close = rest[open..].find(']').map_or(rest.len(), |c| open + c);
+            out.push('/');
+            out.push_str(rest[open + 1..close].trim_matches('"'));
+            rest = &rest[(close + 1).min(rest.len())..];
+        }
+        if !rest.is_empty() {
+            out.push('/');
+            out.push_str(rest);
+        }
+    }
+    if out.is_empty() { "/".into() } else { out }
+}
+
+/// Import state: the document, its lazily loaded buffers and images, and the output so far.
+pub(crate) struct Context<'g> {
+    pub path: PathBuf,
+    doc: &'g gltf::Document,
+    blob: Option<Vec<u8>>,
+    buffers: Vec<Option<Vec<u8>>>,
+    textures: BTreeMap<usize, Option<u32>>,
+    out_textures: Vec<Texture>,
+    pub warnings: Warnings,
+}
+
+impl Context<'_> {
+    /// The bytes of buffer `index`, loaded on first use and checked against `byteLength`.
+    pub(crate) fn buffer(&mut self, index: usize) -> Result<&[u8], Error> {
+        if self.buffers[index].is_none() {
+            let buffer = self
+                .doc
+                .buffers()
+                .nth(index)
+                .expect("index from a validated document");
+            let pointer = format!("/buffers/{index}");
+            let data = match buffer.source() {
+                gltf::buffer::Source::Bin => self.blob.clone().ok_or_else(|| {
+                    Error::new(
+                        ErrorKind::Malformed,
+                        &self.path,
+                        "buffer refers to the GLB binary chunk, but the file has none",
+                    )
+                    .at(pointer.clone())
+                })?,
+                gltf::buffer::Source::Uri(uri) => self.load_uri(uri, &format!("{pointer}/uri"))?,
+            };
+            if data.len() < buffer.length() {
+                return Err(Error::new(
+                    ErrorKind::OutOfBounds,
+                    &self.path,
+                    format!(
+                        "buffer declares {} bytes but its data has {}",
+                        buffer.length(),
+                        data.len()
+                    ),
+                )
+                .at(pointer));
+            }
+            self.buffers[index] = Some(data);
+        }
+        Ok(self.buffers[index].as_deref().expect("loaded above"))
+    }
+
+    /// Loads a `data:` URI or a file relative to the scene.
+    pub(crate) fn load_uri(&self, uri: &str, pointer: &str) -> Result<Vec<u8>, Error> {
+        if let Some(rest) = uri.strip_prefix("data:") {
+            let Some((header, payload)) = rest.split_once(',') else {
+                return Err(
+                    Error::new(ErrorKind::Malformed, &self.path, "data URI has no ','").at(pointer),
+                );
+            };
+            if !header.ends_with(";base64") {
+                return Err(Error::new(
+                    ErrorKind::Malformed,
+                    &self.path,
+                    "data URI is not base64-encoded",
+                )
+                .at(pointer));
+            }
+            use base64::Engine as _;
+            return base64::engine::general_purpose::STANDARD
+                .decode(payload)
+                .map_err(|e| {
+                    Error::new(
+                        ErrorKind::Malformed,
+                        &self.path,
+                        format!("data URI is not valid base64: {e}"),
+                    )
+                    .at(pointer)
+                });
+        }
+        if uri.contains("://") {
+            return Err(Error::new(
+                ErrorKind::Io,
+                &self.path,
+                format!("URI {uri:?} is not a relative file path; Kiln reads local files only"),
+            )
+            .at(pointer));
+        }
+        let decoded = percent_encoding::percent_decode_str(uri)
+            .decode_utf8()
+            .map_err(|_| {
+                Error::new(
+                    ErrorKind::Malformed,
+                    &self.path,
+                    format!("URI {uri:?} is not valid percent-encoded UTF-8"),
+                )
+                .at(pointer)
+            })?;
+        let file = self
+            .path
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join(decoded.as_ref());
+        read_file(&file, &self.path).map_err(|e| e.at(pointer))
+    }
+
+    /// Decodes texture `index` once; `None` when its image cannot be used (a warning says why).
+    fn texture(
+        &mut self,
+        info: &gltf::texture::Info<'_>,
+        pointer: &str,
+    ) -> Result<Option<TextureRef>, Error> {
+        let texture = info.texture();
+        let index = texture.index();
+        if !self.textures.contains_key(&index) {
+            let decoded = image::load_texture(self, &texture, pointer)?;
+            let slot = decoded.map(|t| {
+                self.out_textures.push(t);
+                (self.out_textures.len() - 1) as u32
+            });
+            self.textures.insert(index, slot);
+        }
+        if info.texture_transform().is_some() {
+            self.warnings.push(
+                pointer,
+                "KHR_texture_transform is not applied; the texture is sampled untransformed",
+            );
+        }
+        Ok(self.textures[&index].map(|t| TextureRef {
+            texture: t,
+            tex_coord: info.tex_coord(),
+        }))
+    }
+}
+
+fn import_slice(
+    bytes: &[u8],
+    path: &Path,
+    settings: LevelSettings,
+    warnings: Warnings,
+) -> Result<Scene, Error> {
+    if bytes.starts_with(b"glTF") {
+        check_glb(bytes).map_err(|m| {
+            Error::new(
+                ErrorKind::Malformed,
+                path,
+                format!("invalid GLB container: {m}"),
+            )
+        })?;
+    }
+    let gltf =
+        gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| map_gltf_error(e, path))?;
+    let blob = gltf.blob;
+    let doc = &gltf.document;
+    // Before schema validation: a file that needs an extension we lack should say so, not list the
+    // data the extension would have provided as missing.
+    for (i, ext) in doc.extensions_required().enumerate() {
+        if !SUPPORTED_EXTENSIONS.contains(&ext) {
+            return Err(Error::new(ErrorKind::UnsupportedExtension, path, format!("the file requires extension {ext}, which Kiln does not support (supported: {})", SUPPORTED_EXTENSIONS.join(", "))).at(format!("/extensionsRequired/{i}")));
+        }
+    }
+    check_position_references(doc.as_json(), path)?;
+    let document = gltf::Document::from_json(gltf.document.into_json())
+        .map_err(|e| map_gltf_error(e, path))?;
+    let doc = &document;
+    let mut cx = Context {
+        path: path.to_path_buf(),
+        doc,
+        blob,
+        buffers: vec![None; doc.buffers().len()],
+        textures: BTreeMap::new(),
+        out_textures: Vec::new(),
+        warnings,
+    };
+    if doc.animations().len() > 0 {
+        cx.warnings.push(
+            "/animations",
+            format!(
+                "{} animation(s) ignored: lightmaps are baked in the rest pose",
+                doc.animations().len()
+            ),
+        );
+    }
+    if doc.skins().len() > 0 {
+        cx.warnings.push(
+            "/skins",
+            format!(
+                "{} skin(s) ignored: skinned meshes are baked in their bind pose",
+                doc.skins().len()
+            ),
+        );
+    }
+
+    // Which nodes to instantiate: the default scene, else the first, else every root node.
+    let roots: Vec<gltf::Node<'_>> = match doc.default_scene().or_else(|| doc.scenes().next()) {
+        Some(s) => s.nodes().collect(),
+        None => {
+            let mut is_child = vec![false; doc.nodes().len()];
+            for n in doc.nodes() {
+                for c in n.children() {
+                    is_child[c.index()] = true;
+                }
+            }
+            if doc.nodes().len() > 0 {
+                cx.warnings.push(
+                    "/scenes",
+                    "the file has no scene: importing every root node",
+                );
+            }
+            doc.nodes().filter(|n| !is_child[n.index()]).collect()
+        }
+    };
+
+    let mut materials: Vec<Material> = Vec::new();
+    let mut material_slots: BTreeMap<Option<usize>, u32> = BTreeMap::new();
+    let mut nodes = Vec::new();
+    let mut lights = Vec::new();
+    let mut meshes_seen = std::collections::BTreeSet::new();
+    let mut visited = vec![false; doc.nodes().len()];
+    let mut stack: Vec<(gltf::Node<'_>, DMat4, usize)> = roots
+        .into_iter()
+        .rev()
+        .map(|n| (n, DMat4::IDENTITY, 0))
+        .collect();
+    while let Some((node, parent, depth)) = stack.pop() {
+        let pointer = format!("/nodes/{}", node.index());
+        if visited[node.index()] {
+            cx.warnings.push(&pointer, "node is reached twice (a cycle, or a child of two parents): its second instance is skipped");
+            continue;
+        }
+        visited[node.index()] = true;
+        if depth > MAX_NODE_DEPTH {
+            return Err(Error::new(
+                ErrorKind::Malformed,
+                path,
+                format!("node hierarchy is deeper than {MAX_NODE_DEPTH}"),
+            )
+            .at(pointer));
+        }
+        let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
+        let world = parent * local;
+        for child in node.children().collect::<Vec<_>>().into_iter().rev() {
+            stack.push((child, world, depth + 1));
+        }
+        if !world.is_finite() {
+            cx.warnings
+                .push(&pointer, "world transform is not finite: node skipped");
+            continue;
+        }
+        let name = node
+            .name()
+            .map(str::to_owned)
+            .unwrap_or_else(|| format!("node{}", node.index()));
+        if let Some(light) = node.light() {
+            lights.push(read_light(&light, &name, world, &settings, &mut cx));
+        }
+        let Some(mesh) = node.mesh() else { continue };
+        let node_settings =
+            NodeSettings::from_extras(node.extras().as_ref().map(|r| r.get()), path, &pointer)?;
+        meshes_seen.insert(mesh.index());
+        let mut material_of = |m: gltf::Material<'_>, cx: &mut Context<'_>| -> Result<u32, Error> {
+            if let Some(&slot) = material_slots.get(&m.index()) {
+                return Ok(slot);
+            }
+            let mat = read_material(&m, cx)?;
+            materials.push(mat);
+            let slot = (materials.len() - 1) as u32;
+            material_slots.insert(m.index(), slot);
+            Ok(slot)
+        };
+        if let Some(out) = read_mesh_instance(
+            &mesh,
+            &name,
+            node.index(),
+            world,
+            node_settings,
+            &settings,
+            &mut cx,
+            &mut material_of,
+        )? {
+            nodes.push(out);
+        }
+    }
+
+    let mut names = BTreeMap::<&str, usize>::new();
+    for n in &nodes {
+        *names.entry(n.name.as_str()).or_default() += 1;
+    }
+    let duplicated: Vec<String> = names
+        .iter()
+        .filter(|(_, c)| **c > 1)
+        .map(|(n, c)| format!("{n:?} ({c} nodes)"))
+        .collect();
+    if !duplicated.is_empty() {
+        cx.warnings.push(
+            "/nodes",
+            format!(
+                "node names are not unique: {}; the layout names them by `gltf_index` too",
+                duplicated.join(", ")
+            ),
+        );
+    }
+    for (name, _) in settings
+        .lights
+        .iter()
+        .filter(|(n, _)| !lights.iter().any(|l: &Light| &l.name == *n))
+    {
+        cx.warnings.push(
+            "[lights]",
+            format!("override for {name:?} matches no light"),
+        );
+    }
+    Ok(Scene {
+        nodes,
+        materials,
+        textures: cx.out_textures,
+        lights,
+        mesh_count: meshes_seen.len(),
+        settings,
+        warnings: cx.warnings.0,
+    })
+}
+
+fn read_light(
+    light: &gltf::khr_lights_punctual::Light<'_>,
+    node_name: &str,
+    world: DMat4,
+    settings: &LevelSettings,
+    cx: &mut Context<'_>,
+) -> Light {
+    let name = light
+        .name()
+        .map(str::to_owned)
+        .unwrap_or_else(|| node_name.to_owned());
+    let over = settings
+        .lights
+        .get(&name)
+        .or_else(|| settings.lights.get(node_name))
+        .cloned()
+        .unwrap_or_default();
+    let kind = match light.kind() {
+        gltf::khr_lights_punctual::Kind::Directional => LightKind::Directional {
+            angular_radius: over.angular_radius_degrees.unwrap_or(0.27).to_radians(),
+        },
+        gltf::khr_lights_punctual::Kind::Point => LightKind::Point,
+        gltf::khr_lights_punctual::Kind::Spot {
+            inner_cone_angle,
+            outer_cone_angle,
+        } => {
+            let outer = outer_cone_angle.clamp(0.0, std::f32::consts::FRAC_PI_2);
+            let inner = inner_cone_angle.clamp(0.0, outer);
+            if inner != inner_cone_angle || outer != outer_cone_angle {
+                cx.warnings.push(
+                    format!("light {name:?}"),
+                    "spot cone angles outside 0 <= inner <= outer <= pi/2 were clamped",
+                );
+            }
+            LightKind::Spot {
+                inner_cone_angle: inner,
+                outer_cone_angle: outer,
+            }
+        }
+    };
+    let position = world.transform_point3(DVec3::ZERO).as_vec3();
+    let direction = world
+        .transform_vector3(DVec3::NEG_Z)
+        .normalize_or(DVec3::NEG_Z)
+        .as_vec3();
+    let mut intensity = light.intensity() * over.intensity_scale.unwrap_or(1.0);
+    if !(intensity.is_finite() && intensity >= 0.0) {
+        cx.warnings.push(
+            format!("light {name:?}"),
+            format!("intensity {intensity} is not a finite non-negative number: set to 0"),
+        );
+        intensity = 0.0;
+    }
+    Light {
+        name,
+        kind,
+        color: light.color(),
+        intensity,
+        range: light.range().filter(|r| r.is_finite() && *r > 0.0),
+        position,
+        direction,
+        mode: over.mode.unwrap_or_default(),
+    }
+}
+
+fn read_material(m: &gltf::Material<'_>, cx: &mut Context<'_>) -> Result<Material, Error> {
+    let Some(index) = m.index() else {
+        return Ok(Material::gltf_default());
+    };
+    let pointer = format!("/materials/{index}");
+    let pbr = m.pbr_metallic_roughness();
+    let base_color_texture = match pbr.base_color_texture() {
+        Some(info) => cx.texture(
+            &info,
+            &format!("{pointer}/pbrMetallicRoughness/baseColorTexture"),
+        )?,
+        None => None,
+    };
+    let emissive_texture = match m.emissive_texture() {
+        Some(info) => cx.texture(&info, &format!("{pointer}/emissiveTexture"))?,
+        None => None,
+    };
+    let alpha_mode = match m.alpha_mode() {
+        gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+        gltf::material::AlphaMode::Mask => AlphaMode::Mask {
+            cutoff: m.alpha_cutoff().unwrap_or(0.5),
+        },
+        gltf::material::AlphaMode::Blend => {
+            cx.warnings
+                .push(&pointer, "alphaMode BLEND is baked as opaque");
+            AlphaMode::Blend
+        }
+    };
+    let strength = m.emissive_strength().unwrap_or(1.0);
+    let finite = |v: f32, what: &str, cx: &mut Context<'_>| {
+        if v.is_finite() {
+            v
+        } else {
+            cx.warnings
+                .push(&pointer, format!("{what} is not finite: set to 0"));
+            0.0
+        }
+    };
+    let ef = m.emissive_factor();
+    let emissive = [0, 1, 2].map(|i| finite(ef[i] * strength, "emissive", cx).max(0.0));
+    let bc = pbr.base_color_factor();
+    let base_color = [0, 1, 2, 3].map(|i| finite(bc[i], "baseColorFactor", cx).clamp(0.0, 1.0));
+    Ok(Material {
+        name: m
+            .name()
+            .map(str::to_owned)
+            .unwrap_or_else(|| format!("material{index}")),
+        base_color,
+        base_color_texture,
+        alpha_mode,
+        double_sided: m.double_sided(),
+        emissive,
+        emissive_texture,
+    })
+}
+
+/// Reads every triangle primitive of `mesh` into one world-space node, or `None` when nothing is
+/// left to bake or trace.
+#[allow(clippy::too_many_arguments)]
+fn read_mesh_instance(
+    mesh: &gltf::Mesh<'_>,
+    name: &str,
+    node_index: usize,
+    world: DMat4,
+    settings: NodeSettings,
+    level: &LevelSettings,
+    cx: &mut Context<'_>,
+    material_of: &mut dyn FnMut(gltf::Material<'_>, &mut Context<'_>) -> Result<u32, Error>,
+) -> Result<Option<Node>, Error> {
+    let normal_matrix = DMat3::from_mat4(world).inverse().transpose();
+    let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
+    let uv_set = level.import.lightmap_uv_set;
+    let mut out = Node {
+        name: name.to_owned(),
+        gltf_index: node_index,
+        mesh_index: mesh.index(),
+        positions: Vec::new(),
+        normals: Vec::new(),
+        lightmap_uvs: Some(Vec::new()),
+        material_uvs: Some(Vec::new()),
+        indices: Vec::new(),
+        materials: Vec::new(),
+        settings,
+    };
+    let (mut dropped_nonfinite, mut dropped_degenerate, mut missing_uv_prims) =
+        (0usize, 0usize, 0usize);
+    let mut had_triangles = false;
+    for prim in mesh.primitives() {
+        let pp = format!("/meshes/{}/primitives/{}", mesh.index(), prim.index());
+        if !matches!(
+            prim.mode(),
+            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+        ) {
+            cx.warnings.push(
+                &pp,
+                format!("primitive mode {:?} is not triangles: skipped", prim.mode()),
+            );
+            continue;
+        }
+        if prim.morph_targets().len() > 0 {
+            cx.warnings
+                .push(&pp, "morph targets ignored: the base geometry is baked");
+        }
+        let Some(pos_acc) = prim.get(&gltf::Semantic::Positions) else {
+            cx.warnings.push(&pp, "primitive has no POSITION: skipped");
+            continue;
+        };
+        let positions: Vec<[f32; 3]> = cx
+            .read_floats(&pos_acc)
+            .map_err(|e| e.at(format!("{pp}/attributes/POSITION")))?;
+        let n = positions.len();
+        let read_attr2 = |cx: &mut Context<'_>,
+                          sem: gltf::Semantic,
+                          label: &str|
+         -> Result<Option<Vec<[f32; 2]>>, Error> {
+            match prim.get(&sem) {
+                Some(acc) => {
+                    let v: Vec<[f32; 2]> = cx
+                        .read_floats(&acc)
+                        .map_err(|e| e.at(format!("{pp}/attributes/{label}")))?;
+                    if v.len() != n {
+                        return Err(Error::new(
+                            ErrorKind::Malformed,
+                            &cx.path,
+                            format!("{label} has {} elements but POSITION has {n}", v.len()),
+                        )
+                        .at(format!("{pp}/attributes/{label}")));
+                    }
+                    Ok(Some(v))
+                }
+                None => Ok(None),
+            }
+        };
+        let lightmap_uv = read_attr2(
+            cx,
+            gltf::Semantic::TexCoords(uv_set),
+            &format!("TEXCOORD_{uv_set}"),
+        )?;
+        let material_uv = read_attr2(cx, gltf::Semantic::TexCoords(0), "TEXCOORD_0")?;
+        let normals = match prim.get(&gltf::Semantic::Normals) {
+            Some(acc) => {
+                let v: Vec<[f32; 3]> = cx
+                    .read_floats(&acc)
+                    .map_err(|e| e.at(format!("{pp}/attributes/NORMAL")))?;
+                if v.len() != n {
+                    return Err(Error::new(
+                        ErrorKind::Malformed,
+                        &cx.path,
+                        format!("NORMAL has {} elements but POSITION has {n}", v.len()),
+                    )
+                    .at(format!("{pp}/attributes/NORMAL")));
+                }
+                Some(v)
+            }
+            None => None,
+        };
+        let raw_indices: Vec<u32> = match prim.indices() {
+            Some(acc) => {
+                let idx = cx
+                    .read_indices(&acc)
+                    .map_err(|e| e.at(format!("{pp}/indices")))?;
+                if let Some(&bad) = idx.iter().find(|&&i| i as usize >= n) {
+                    return Err(Error::new(
+                        ErrorKind::OutOfBounds,
+                        &cx.path,
+                        format!("index {bad} is past the {n} vertices"),
+                    )
+                    .at(format!("{pp}/indices")));
+                }
+                idx
+            }
+            None => (0..n as u32).collect(),
+        };
+        let mut tris: Vec<[u32; 3]> = match prim.mode() {
+            Mode::Triangles => raw_indices
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect(),
+            Mode::TriangleStrip => (2..raw_indices.len())
+                .map(|i| {
+                    if i % 2 == 0 {
+                        [raw_indices[i - 2], raw_indices[i - 1], raw_indices[i]]
+                    } else {
+                        [raw_indices[i - 1], raw_indices[i - 2], raw_indices[i]]
+                    }
+                })
+                .collect(),
+            _ => (2..raw_indices.len())
+                .map(|i| [raw_indices[i - 1], raw_indices[i], raw_indices[0]])
+                .collect(),
+        };
+        if mirrored {
+            for t in &mut tris {
+                t.swap(1, 2);
+            }
+        }
+        let material = material_of(prim.material(), cx)?;
+        let world_pos: Vec<Vec3> = positions
+            .iter()
+            .map(|p| {
+                world
+                    .transform_point3(DVec3::from_array(p.map(f64::from)))
+                    .as_vec3()
+            })
+            .collect();
+        let keep = |t: &[u32; 3]| -> Result<(), bool> {
+            let [a, b, c] = t.map(|i| world_pos[i as usize]);
+            if !(a.is_finite() && b.is_finite() && c.is_finite()) {
+                return Err(true);
+            }
+            let area2 = (b - a).as_dvec3().cross((c - a).as_dvec3()).length();
+            let scale = (b - a).length().max((c - a).length()).max((c - b).length()) as f64;
+            if area2 <= 1e-12 * scale * scale || area2 == 0.0 {
+                Err(false)
+            } else {
+                Ok(())
+            }
+        };
+        let before = tris.len();
+        tris.retain(|t| match keep(t) {
+            Ok(()) => true,
+            Err(true) => {
+                dropped_nonfinite += 1;
+                false
+            }
+            Err(false) => {
+                dropped_degenerate += 1;
+                false
+            }
+        });
+        had_triangles |= before > 0;
+        if tris.is_empty() {
+            continue;
+        }
+        if lightmap_uv.is_none() {
+            missing_uv_prims += 1;
+        }
+        let transform_normal = |v: [f32; 3]| {
+            (normal_matrix * DVec3::from_array(v.map(f64::from)))
+                .as_vec3()
+                .normalize_or_zero()
+        };
+        // Append: with normals, shared vertices; without, flat normals (glTF: "client implementations
+        // MUST calculate flat normals"), so each triangle gets its own three vertices.
+        let base_uv = |uv: &Option<Vec<[f32; 2]>>, i: u32| {
+            uv.as_ref().map(|v| Vec2::from_array(v[i as usize]))
+        };
+        let push_vertex = |out: &mut Node, i: u32, normal: Vec3| {
+            out.positions.push(world_pos[i as usize]);
+            out.normals.push(normal);
+            if let (Some(dst), Some(uv)) = (out.lightmap_uvs.as_mut(), base_uv(&lightmap_uv, i)) {
+                dst.push(uv);
+            }
+            if let (Some(dst), Some(uv)) = (out.material_uvs.as_mut(), base_uv(&material_uv, i)) {
+                dst.push(uv);
+            }
+        };
+        if lightmap_uv.is_none() {
+            out.lightmap_uvs = None;
+        }
+        if material_uv.is_none() {
+            out.material_uvs = None;
+        }
+        match &normals {
+            Some(normals) => {
+                let mut remap = vec![u32::MAX; n];
+                let mut bad_normals = 0;
+                for t in &tris {
+                    let face = face_normal(t.map(|i| world_pos[i as usize]));
+                    let mut out_t = [0u32; 3];
+                    for (k, &i) in t.iter().enumerate() {
+                        if remap[i as usize] == u32::MAX {
+                            let mut nrm = transform_normal(normals[i as usize]);
+                            if nrm == Vec3::ZERO || !nrm.is_finite() {
+                                nrm = face;
+                                bad_normals += 1;
+                            }
+                            remap[i as usize] = out.positions.len() as u32;
+                            push_vertex(&mut out, i, nrm);
+                        }
+                        out_t[k] = remap[i as usize];
+                    }
+                    out.indices.push(out_t);
+                    out.materials.push(material);
+                }
+                if bad_normals > 0 {
+                    cx.warnings.push(
+                        &pp,
+                        format!(
+                            "{bad_normals} zero or non-finite normal(s) replaced by the face normal"
+                        ),
+                    );
+                }
+            }
+            None => {
+                for t in &tris {
+                    let face = face_normal(t.map(|i| world_pos[i as usize]));
+                    let start = out.positions.len() as u32;
+                    for &i in t {
+                        push_vertex(&mut out, i, face);
+                    }
+                    out.indices.push([start, start + 1, start + 2]);
+                    out.materials.push(material);
+                }
+            }
+        }
+    }
+    // A node whose primitives disagree on having lightmap UVs has none usable.
+    if out
+        .lightmap_uvs
+        .as_ref()
+        .is_some_and(|v| v.len() != out.positions.len())
+    {
+        out.lightmap_uvs = None;
+    }
+    if out
+        .material_uvs
+        .as_ref()
+        .is_some_and(|v| v.len() != out.positions.len())
+    {
+        out.material_uvs = None;
+    }
+    let subject = format!("node {name:?}");
+    if dropped_nonfinite > 0 {
+        cx.warnings.push(
+            &subject,
+            format!("{dropped_nonfinite} triangle(s) with NaN or infinite positions dropped"),
+        );
+    }
+    if dropped_degenerate > 0 {
+        cx.warnings.push(
+            &subject,
+            format!("{dropped_degenerate} degenerate (zero-area) triangle(s) dropped"),
+        );
+    }
+    if out.indices.is_empty() {
+        if had_triangles {
+            cx.warnings
+                .push(&subject, "no valid triangles left: node skipped");
+        }
+        return Ok(None);
+    }
+    if out.lightmap_uvs.is_none() && out.settings.receive {
+        let detail = if missing_uv_prims > 0 {
+            format!("{missing_uv_prims} primitive(s) have")
+        } else {
+            "its primitives have".to_owned()
+        };
+        cx.warnings.push(&subject, format!("no lightmap UVs (TEXCOORD_{uv_set}): {detail} none, so the node casts light but is not baked"));
+    }
+    if let Some(uvs) = &out.lightmap_uvs {
+        if uvs.iter().any(|uv| !uv.is_finite()) {
+            cx.warnings.push(
+                &subject,
+                format!("TEXCOORD_{uv_set} has NaN or infinite values: the node is not baked"),
+            );
+            out.lightmap_uvs = None;
+        }
+    }
+    Ok(Some(out))
+}
+
+fn face_normal([a, b, c]: [Vec3; 3]) -> Vec3 {
+    (b - a).cross(c - a).normalize_or(Vec3::Y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::json_pointer;
+
+    #[test]
+    fn gltf_paths_become_json_pointers() {
+        assert_eq!(
+            json_pointer("meshes[0].primitives[1].attributes[\"POSITION\"]"),
+            "/meshes/0/primitives/1/attributes/POSITION"
+        );
+        assert_eq!(json_pointer("asset.version"), "/asset/version");
+        assert_eq!(json_pointer("nodes[3]"), "/nodes/3");
+    }
+}

@@ -1,0 +1,45 @@
+//! Scene import for Kiln: glTF 2.0 in, plain bake data out.
+//!
+//! This crate reads a level (`.gltf` with external or data-URI buffers, or `.glb`) through the
+//! `gltf` crate and turns it into a [`Scene`]: every mesh instance in world space with its
+//! materials, decoded textures and punctual lights, plus the level's sidecar settings. Nothing of
+//! glTF leaks past it. It also computes the level's canonical content [`digest`] and its lightmap
+//! atlas [`layout`].
+//!
+//! Main types: [`Scene`] (and its [`Node`], [`Material`], [`Light`]), [`Layout`] (pages and
+//! per-node regions), [`Error`] (names the file and JSON pointer).
+//!
+//! ```
+//! let dir = tempfile::tempdir().unwrap();
+//! let path = dir.path().join("quad.gltf");
+//! scene::procedural::open_quad(16).write(&path).unwrap();
+//! let level = scene::import(&path).unwrap();
+//! let layout = scene::layout(&level);
+//! assert_eq!(level.nodes.len(), 1);
+//! assert_eq!(layout.pages[0].width, 16);
+//! assert_eq!(scene::digest(&level).level.len(), 64);
+//! ```
+//!
+//! Why these dependencies: `gltf` (prescribed; without its `import` feature, which would fail a
+//! whole file on one unusual image and pulls the whole `image` stack), `png` and `zune-jpeg` to
+//! decode only the textures the bake samples, `base64` and `percent-encoding` for data URIs and
+//! file URIs, `toml` for the sidecar, `blake3` for digests, `glam` for vectors.
+
+mod accessor;
+pub mod digest;
+mod error;
+mod image;
+mod import;
+pub mod layout;
+mod model;
+pub mod procedural;
+pub mod settings;
+
+pub use accessor::MAX_ACCESSOR_COUNT;
+pub use digest::{SceneDigests, digest};
+pub use error::{Error, ErrorKind, Warning};
+pub use image::{MAX_TEXTURE_SIDE, srgb_to_linear};
+pub use import::{SUPPORTED_EXTENSIONS, import, import_bytes};
+pub use layout::{Layout, Page, Region, layout};
+pub use model::*;
+pub use settings::{LevelSettings, NodeSettings};

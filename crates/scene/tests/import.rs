@@ -1,0 +1,445 @@
+//! Import, digest and layout tests on procedural levels written as real glTF files.
+
+use std::path::{Path, PathBuf};
+
+use scene::procedural::{self, GltfBuilder, NodeSpec};
+use scene::{ErrorKind, import};
+use serde_json::{Value, json};
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+/// Writes `v` with object keys in reversed order and odd whitespace: same content, other bytes.
+fn reserialize(v: &Value, out: &mut String) {
+    match v {
+        Value::Object(m) => {
+            out.push_str("{\n   ");
+            let mut keys: Vec<&String> = m.keys().collect();
+            keys.reverse();
+            for (i, k) in keys.iter().enumerate() {
+                if i > 0 {
+                    out.push_str(" ,\t");
+                }
+                out.push_str(&serde_json::to_string(k).unwrap());
+                out.push_str(" :  ");
+                reserialize(&m[*k], out);
+            }
+            out.push_str("\n}");
+        }
+        Value::Array(a) => {
+            out.push('[');
+            for (i, x) in a.iter().enumerate() {
+                if i > 0 {
+                    out.push_str(", ");
+                }
+                reserialize(x, out);
+            }
+            out.push(']');
+        }
+        other => out.push_str(&other.to_string()),
+    }
+}
+
+fn sample_level() -> GltfBuilder {
+    let mut b = procedural::open_quad(16);
+    b.materials.push(procedural::material(
+        "grey",
+        [0.5, 0.5, 0.5],
+        [0.0; 3],
+        false,
+    ));
+    b.meshes[0].1[0].material = Some(0);
+    let box_mesh = b.add_mesh("box", procedural::hard_box());
+    let mut n = NodeSpec::mesh("box", box_mesh).resolution(48);
+    n.translation = [0.0, 0.5, 0.0];
+    b.nodes.push(n);
+    b.lights
+        .push(json!({"type": "directional", "intensity": 3.0, "color": [1.0, 0.9, 0.8]}));
+    b.nodes.push(NodeSpec {
+        name: "sun".into(),
+        mesh: None,
+        light: Some(0),
+        ..NodeSpec::mesh("sun", 0)
+    });
+    b
+}
+
+#[test]
+fn digest_ignores_how_the_file_was_saved() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = sample_level();
+    let embedded = write(dir.path(), "a.gltf", &b.to_gltf_embedded());
+    let glb = write(dir.path(), "b.glb", &b.to_glb());
+    let root: Value = serde_json::from_slice(&b.to_gltf_embedded()).unwrap();
+    let mut text = String::new();
+    reserialize(&root, &mut text);
+    let reordered = write(dir.path(), "c.gltf", text.as_bytes());
+    // External .bin buffer instead of a data URI.
+    let (mut json_ext, bin) = b.build();
+    json_ext["buffers"][0]["uri"] = json!("c%20d.bin");
+    write(dir.path(), "c d.bin", &bin);
+    let external = write(
+        dir.path(),
+        "d.gltf",
+        &serde_json::to_vec(&json_ext).unwrap(),
+    );
+
+    let digests: Vec<String> = [&embedded, &glb, &reordered, &external]
+        .iter()
+        .map(|p| scene::digest(&import(p).unwrap()).level)
+        .collect();
+    assert!(digests.windows(2).all(|w| w[0] == w[1]), "{digests:?}");
+}
+
+#[test]
+fn digest_changes_with_anything_that_affects_lighting() {
+    let dir = tempfile::tempdir().unwrap();
+    let digest_of = |b: &GltfBuilder, sidecar: Option<&str>, name: &str| {
+        let p = write(dir.path(), &format!("{name}.gltf"), &b.to_gltf_embedded());
+        if let Some(s) = sidecar {
+            write(dir.path(), &format!("{name}.kiln.toml"), s.as_bytes());
+        }
+        scene::digest(&import(&p).unwrap())
+    };
+    let base = digest_of(&sample_level(), None, "base");
+    let mut changes: Vec<(&str, GltfBuilder, Option<&str>)> = Vec::new();
+    let mut b = sample_level();
+    b.materials[0]["pbrMetallicRoughness"]["baseColorFactor"] = json!([0.5, 0.5, 0.6, 1.0]);
+    changes.push(("albedo", b, None));
+    let mut b = sample_level();
+    b.nodes[1].translation[1] = 0.51;
+    changes.push(("position", b, None));
+    let mut b = sample_level();
+    b.lights[0]["intensity"] = json!(3.5);
+    changes.push(("light", b, None));
+    let mut b = sample_level();
+    b.materials[0]["emissiveFactor"] = json!([0.0, 0.0, 0.1]);
+    changes.push(("emission", b, None));
+    let mut b = sample_level();
+    b.nodes[1].extras = Some(json!({"kiln": {"resolution": 64}}));
+    changes.push(("resolution", b, None));
+    changes.push((
+        "bake setting",
+        sample_level(),
+        Some("[bake]\nsamples = 128\n"),
+    ));
+    changes.push((
+        "layout setting",
+        sample_level(),
+        Some("[layout]\npadding = 8\n"),
+    ));
+    changes.push((
+        "light override",
+        sample_level(),
+        Some("[lights.sun]\nmode = \"indirect\"\n"),
+    ));
+    for (what, b, sidecar) in changes {
+        let d = digest_of(&b, sidecar, what.replace(' ', "_").as_str());
+        assert_ne!(
+            d.level, base.level,
+            "changing the {what} must change the level digest"
+        );
+    }
+    // Changing one node changes its digest and no other node's.
+    let mut b = sample_level();
+    b.nodes[1].translation[0] = 0.25;
+    let moved = digest_of(&b, None, "moved");
+    assert_eq!(moved.nodes[0], base.nodes[0]);
+    assert_ne!(moved.nodes[1], base.nodes[1]);
+
+    // A later stage's setting and a node's name do not change the lighting.
+    assert_eq!(
+        digest_of(
+            &sample_level(),
+            Some("[stitch]\nstrength = 2.0\n"),
+            "stitch"
+        )
+        .level,
+        base.level
+    );
+    let mut b = sample_level();
+    b.nodes[0].name = "renamed".into();
+    assert_eq!(digest_of(&b, None, "renamed").level, base.level);
+}
+
+#[test]
+fn world_transforms_and_mirroring() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut b = procedural::open_quad(16);
+    // Mirror along X: the winding must flip so that the front face still faces +Y.
+    b.nodes[0].scale = [-2.0, 1.0, 1.0];
+    b.nodes[0].translation = [0.0, 1.0, 0.0];
+    let level = import(&write(dir.path(), "m.gltf", &b.to_gltf_embedded())).unwrap();
+    let n = &level.nodes[0];
+    for t in &n.indices {
+        let [a, b, c] = t.map(|i| n.positions[i as usize]);
+        let face = (b - a).cross(c - a).normalize();
+        assert!((face - glam::Vec3::Y).length() < 1e-6, "face normal {face}");
+    }
+    assert!(n.positions.iter().all(|p| p.y == 1.0 && p.x.abs() <= 1.0));
+    assert!(
+        n.normals
+            .iter()
+            .all(|v| (*v - glam::Vec3::Y).length() < 1e-6)
+    );
+}
+
+#[test]
+fn flat_normals_when_missing_and_non_indexed_triangles() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut b = GltfBuilder::default();
+    let mut p = procedural::quad();
+    p.normals = None;
+    let idx = p.indices.take().unwrap();
+    p.positions = idx.iter().map(|&i| p.positions[i as usize]).collect();
+    p.uv1 = Some(
+        idx.iter()
+            .map(|&i| p.uv1.as_ref().unwrap()[i as usize])
+            .collect(),
+    );
+    p.uv0 = None;
+    let m = b.add_mesh("q", p);
+    b.nodes.push(NodeSpec::mesh("q", m));
+    let level = import(&write(dir.path(), "f.gltf", &b.to_gltf_embedded())).unwrap();
+    assert_eq!(level.nodes[0].indices.len(), 2);
+    assert!(
+        level.nodes[0]
+            .normals
+            .iter()
+            .all(|v| (*v - glam::Vec3::Y).length() < 1e-6)
+    );
+}
+
+#[test]
+fn bad_geometry_gets_named_warnings() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut b = GltfBuilder::default();
+    let mut p = procedural::quad();
+    // A third triangle with a NaN corner, a fourth with zero area.
+    p.positions.push([f32::NAN, 0.0, 0.0]);
+    p.positions.push([2.0, 0.0, 2.0]);
+    for v in [p.normals.as_mut().unwrap()] {
+        v.extend([[0.0, 1.0, 0.0]; 2]);
+    }
+    for uv in [p.uv0.as_mut().unwrap(), p.uv1.as_mut().unwrap()] {
+        uv.extend([[0.5, 0.5]; 2]);
+    }
+    p.indices.as_mut().unwrap().extend([0, 4, 1, 0, 0, 5]);
+    let m = b.add_mesh("q", p);
+    b.nodes.push(NodeSpec::mesh("broken", m));
+    let mut no_uv = procedural::quad();
+    no_uv.uv1 = None;
+    let m2 = b.add_mesh("plain", no_uv);
+    b.nodes.push(NodeSpec::mesh("no_uvs", m2));
+    let level = import(&write(dir.path(), "w.gltf", &b.to_gltf_embedded())).unwrap();
+    let text: Vec<String> = level.warnings.iter().map(|w| w.to_string()).collect();
+    let has = |needle: &str| text.iter().any(|w| w.contains(needle));
+    assert!(
+        has("node \"broken\": 1 triangle(s) with NaN or infinite positions dropped"),
+        "{text:?}"
+    );
+    assert!(
+        has("node \"broken\": 1 degenerate (zero-area) triangle(s) dropped"),
+        "{text:?}"
+    );
+    assert!(
+        has("node \"no_uvs\": no lightmap UVs (TEXCOORD_1)"),
+        "{text:?}"
+    );
+    assert_eq!(level.nodes[0].indices.len(), 2);
+    let layout = scene::layout(&level);
+    assert!(
+        layout.regions[1].is_none(),
+        "a node without lightmap UVs is not baked"
+    );
+}
+
+#[test]
+fn bad_files_get_errors_naming_file_and_object() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = procedural::open_quad(8);
+    let (root, bin) = b.build();
+
+    let mut missing = root.clone();
+    missing["buffers"][0]["uri"] = json!("nowhere.bin");
+    let e = import(&write(
+        dir.path(),
+        "missing.gltf",
+        &serde_json::to_vec(&missing).unwrap(),
+    ))
+    .unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Io);
+    assert_eq!(e.pointer(), Some("/buffers/0/uri"));
+    assert!(
+        e.to_string().contains("missing.gltf") && e.to_string().contains("nowhere.bin"),
+        "{e}"
+    );
+
+    let mut short = root.clone();
+    write(dir.path(), "short.bin", &bin[..bin.len() / 2]);
+    short["buffers"][0]["uri"] = json!("short.bin");
+    let e = import(&write(
+        dir.path(),
+        "short.gltf",
+        &serde_json::to_vec(&short).unwrap(),
+    ))
+    .unwrap_err();
+    assert_eq!(
+        (e.kind(), e.pointer()),
+        (ErrorKind::OutOfBounds, Some("/buffers/0"))
+    );
+
+    let mut reach = root.clone();
+    write(dir.path(), "ok.bin", &bin);
+    reach["buffers"][0]["uri"] = json!("ok.bin");
+    reach["accessors"][0]["byteOffset"] = json!(4);
+    reach["accessors"][0]["count"] = json!(1000);
+    let e = import(&write(
+        dir.path(),
+        "reach.gltf",
+        &serde_json::to_vec(&reach).unwrap(),
+    ))
+    .unwrap_err();
+    assert_eq!(
+        (e.kind(), e.pointer()),
+        (ErrorKind::OutOfBounds, Some("/accessors/0")),
+        "{e}"
+    );
+    assert!(
+        e.to_string()
+            .contains("via /meshes/0/primitives/0/attributes/POSITION"),
+        "{e}"
+    );
+
+    let mut ext = root.clone();
+    ext["buffers"][0]["uri"] = json!("ok.bin");
+    ext["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
+    ext["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
+    let e = import(&write(
+        dir.path(),
+        "draco.gltf",
+        &serde_json::to_vec(&ext).unwrap(),
+    ))
+    .unwrap_err();
+    assert_eq!(
+        (e.kind(), e.pointer()),
+        (
+            ErrorKind::UnsupportedExtension,
+            Some("/extensionsRequired/0")
+        )
+    );
+    assert!(e.to_string().contains("KHR_draco_mesh_compression"));
+
+    let e = import(&write(
+        dir.path(),
+        "trunc.gltf",
+        b"{\"asset\": {\"version\": \"2.0\"",
+    ))
+    .unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Malformed);
+
+    let mut bad_ref = root.clone();
+    bad_ref["buffers"][0]["uri"] = json!("ok.bin");
+    bad_ref["nodes"][0]["mesh"] = json!(9);
+    let e = import(&write(
+        dir.path(),
+        "ref.gltf",
+        &serde_json::to_vec(&bad_ref).unwrap(),
+    ))
+    .unwrap_err();
+    assert_eq!(
+        (e.kind(), e.pointer()),
+        (ErrorKind::Malformed, Some("/nodes/0/mesh")),
+        "{e}"
+    );
+
+    let mut bad_extras = root.clone();
+    bad_extras["buffers"][0]["uri"] = json!("ok.bin");
+    bad_extras["nodes"][0]["extras"] = json!({"kiln": {"resolution": -3}});
+    let e = import(&write(
+        dir.path(),
+        "extras.gltf",
+        &serde_json::to_vec(&bad_extras).unwrap(),
+    ))
+    .unwrap_err();
+    assert_eq!(
+        (e.kind(), e.pointer()),
+        (ErrorKind::Settings, Some("/nodes/0/extras/kiln")),
+        "{e}"
+    );
+
+    write(
+        dir.path(),
+        "side.kiln.toml",
+        b"[layout]\nmax_page_size = 1000\n",
+    );
+    let e = import(&write(dir.path(), "side.gltf", &b.to_gltf_embedded())).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Settings);
+    assert!(
+        e.to_string().contains("side.kiln.toml") && e.to_string().contains("max_page_size"),
+        "{e}"
+    );
+
+    let e = import(&dir.path().join("absent.glb")).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Io);
+}
+
+#[test]
+fn layout_gives_each_instance_its_own_region() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut b = procedural::open_quad(32);
+    let mut second = NodeSpec::mesh("quad2", 0).resolution(32);
+    second.translation = [2.0, 0.0, 0.0];
+    b.nodes.push(second);
+    let mut lonely = NodeSpec::mesh("alone", 0);
+    lonely.extras = Some(json!({"kiln": {"resolution": 50, "lightmap": "hero"}}));
+    b.nodes.push(lonely);
+    let level = import(&write(dir.path(), "l.gltf", &b.to_gltf_embedded())).unwrap();
+    let layout = scene::layout(&level);
+    layout
+        .validate(
+            level.settings.layout.max_page_size,
+            level.settings.layout.padding,
+        )
+        .unwrap();
+    let (a, c) = (
+        layout.regions[0].as_ref().unwrap(),
+        layout.regions[1].as_ref().unwrap(),
+    );
+    assert_eq!(a.page, c.page);
+    assert_ne!(
+        (a.x, a.y),
+        (c.x, c.y),
+        "two instances of one mesh never share texels"
+    );
+    // 32 + padding 4 + 32 = 68 wide -> a 128x32 page.
+    assert_eq!(
+        (layout.pages[a.page].width, layout.pages[a.page].height),
+        (128, 32)
+    );
+    let hero = layout.regions[2].as_ref().unwrap();
+    let page = &layout.pages[hero.page];
+    assert_eq!(
+        (page.id.as_str(), page.width, page.height),
+        ("hero", 64, 64)
+    );
+    assert_eq!(
+        hero.scale_offset,
+        [1.0, 1.0, 0.0, 0.0],
+        "a node alone in a named page gets all of it"
+    );
+}
+
+#[test]
+fn texel_density_sets_region_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut b = procedural::open_quad(0);
+    // A 3 m quad at 10 texels per unit: 30 texels, rounded up to 32 (a multiple of 4).
+    b.nodes[0].scale = [3.0, 1.0, 3.0];
+    b.nodes[0].extras = Some(json!({"kiln": {"texels_per_unit": 10.0}}));
+    let level = import(&write(dir.path(), "d.gltf", &b.to_gltf_embedded())).unwrap();
+    assert_eq!(scene::layout(&level).regions[0].as_ref().unwrap().size, 32);
+}

@@ -1,0 +1,446 @@
+//! Analytic and property tests of the ambient + directional fit.
+
+// Index loops over channel c mirror the per-channel formulas.
+#![allow(clippy::needless_range_loop)]
+
+mod common;
+
+use common::{Rng, brute_force_hemisphere};
+use glam::Vec3;
+use sh::metrics::hemisphere_irradiance_error;
+use sh::quadrature::GaussLegendre;
+use sh::{
+    Bound, FitDomain, FitFlags, Fitter, Refinement, Sh9, ShRgb, dominant_direction,
+    sphere_closed_form,
+};
+use std::f64::consts::PI;
+
+/// Hemisphere mean of E by an exact product rule about N (E is a degree-2 polynomial: Gauss–
+/// Legendre of order 3 in t = n . N in [0, 1] and 8 equispaced phi are exact for it).
+fn hemisphere_mean_irradiance(sh: &ShRgb, n: Vec3) -> [f64; 3] {
+    let gl = GaussLegendre::new(3).unwrap();
+    let (u, v) = n.any_orthonormal_pair();
+    let mut sum = [0.0; 3];
+    for (t, wt) in gl.on_interval(0.0, 1.0) {
+        let s = (1.0 - t * t).sqrt();
+        for j in 0..8 {
+            let phi = (j as f64 + 0.5) * std::f64::consts::TAU / 8.0;
+            let d = t as f32 * n + s as f32 * (phi.cos() as f32 * u + phi.sin() as f32 * v);
+            let e = sh.eval_irradiance(d);
+            for c in 0..3 {
+                sum[c] += wt * std::f64::consts::TAU / 8.0 * e[c] as f64;
+            }
+        }
+    }
+    sum.map(|s| s / (2.0 * PI))
+}
+
+fn scale(sh: &ShRgb, n: Vec3) -> f64 {
+    let b = sh.irradiance_bands(n);
+    b.iter()
+        .map(|b| (b.e0.abs() + b.e1.abs() + b.e2.abs()) as f64)
+        .fold(1e-30, f64::max)
+}
+
+/// Uniform sky of radiance 1: E(n) = pi everywhere, so on both domains and for any direction the
+/// fit is C_amb = pi, C_dir = 0 (a constant is represented exactly).
+#[test]
+fn uniform_sky_fits_to_pure_ambient_pi() {
+    let mut sky = ShRgb::ZERO;
+    sky.coeffs[0] = [(4.0 * PI).sqrt() as f32; 3];
+    let fitter = Fitter::new();
+    for normal in [Vec3::Y, Vec3::new(0.3, -0.4, 0.8).normalize()] {
+        for l in [normal, Vec3::X, Vec3::new(-1.0, -1.0, 0.2).normalize()] {
+            for domain in [FitDomain::Hemisphere, FitDomain::Sphere] {
+                let r = fitter.fit_report(&sky, normal, l, domain);
+                for c in 0..3 {
+                    assert!((r.value.ambient[c] as f64 - PI).abs() < 1e-5, "{r:?}");
+                    assert!(r.value.directional[c].abs() < 1e-5, "{r:?}");
+                }
+            }
+        }
+        assert_eq!(dominant_direction(&sky, normal), normal);
+    }
+}
+
+/// A single delta light of unit radiance from d: E_0 = 1/4, E_1(d) = 1/2, E_2(d) = 5/16, so the
+/// sphere fit at L = d is exactly C_dir = 1.6/2 + 0.6 * 5/16 = 0.9875 and
+/// C_amb = 1/4 - 0.4/2 - 0.15 * 5/16 = 0.003125 per unit colour; the dominant direction is d.
+#[test]
+fn single_light_sphere_fit_is_the_closed_form() {
+    let d = Vec3::new(0.2, 0.9, 0.3).normalize();
+    let colour = [2.0f32, 1.0, 0.5];
+    let sh = ShRgb::project_direction(d, colour).unwrap();
+    let l = dominant_direction(&sh, Vec3::Y);
+    assert!(l.distance(d) < 1e-6);
+    let r = Fitter::new().fit_report(&sh, Vec3::Y, l, FitDomain::Sphere);
+    for c in 0..3 {
+        let k = colour[c] as f64;
+        assert!(
+            (r.value.directional[c] as f64 - 0.9875 * k).abs() < 1e-5 * k,
+            "{r:?}"
+        );
+        assert!(
+            (r.value.ambient[c] as f64 - 0.003125 * k).abs() < 1e-5 * k,
+            "{r:?}"
+        );
+    }
+    assert_eq!(r.bounds, [Bound::Free; 3]);
+}
+
+/// A single delta light on the hemisphere domain, for the light at the normal, 60 degrees and
+/// 120 degrees (below the horizon) from it: the fit equals an independent brute-force least
+/// squares on a dense equal-area grid (320k normals; its own error is O(1e-5)).
+#[test]
+fn single_light_hemisphere_fit_matches_brute_force() {
+    let fitter = Fitter::new();
+    let normal = Vec3::Y;
+    for angle in [0.0f32, 60.0, 120.0] {
+        let a = angle.to_radians();
+        let d = Vec3::new(a.sin(), a.cos(), 0.0);
+        let sh = ShRgb::project_direction(d, [1.0, 0.5, 0.25]).unwrap();
+        let l = dominant_direction(&sh, normal);
+        let r = fitter.fit_report(&sh, normal, l, FitDomain::Hemisphere);
+        let bf = brute_force_hemisphere(&sh, normal, l, 400);
+        // All three are unconstrained (C_amb > 0: the L2 ringing leaves some light everywhere
+        // on the hemisphere), so the unbounded brute force is the right reference.
+        assert_eq!(r.bounds, [Bound::Free; 3]);
+        for c in 0..3 {
+            let s = bf[c].0.abs() + bf[c].1.abs();
+            assert!(
+                (r.value.ambient[c] as f64 - bf[c].0).abs() < 2e-4 * s,
+                "{angle}: {r:?} {bf:?}"
+            );
+            assert!(
+                (r.value.directional[c] as f64 - bf[c].1).abs() < 2e-4 * s,
+                "{angle}: {r:?} {bf:?}"
+            );
+        }
+    }
+}
+
+/// The h-weighted moments have closed forms in the angle g between N and L (lune frame):
+/// m1 = integral_H(N) max(n . L, 0) = pi (1 + cos g) / 2 and
+/// m2 = integral_H(N) max(n . L, 0)^2 = (4/3) (pi/2 - g/2 + sin(2g)/4); the fitter's rule must
+/// reproduce them for g from 0 to pi, and b1 must match a dense brute-force grid.
+#[test]
+fn hemisphere_moments_match_closed_forms_and_brute_force() {
+    let fitter = Fitter::new();
+    let n = Vec3::new(0.1, 0.9, -0.2).normalize();
+    let (u, _) = n.any_orthonormal_pair();
+    for g_deg in [0.0f64, 1e-7, 30.0, 89.0, 90.0, 135.0, 170.0, 179.9, 180.0] {
+        let g = g_deg.to_radians();
+        let l = (g.cos() as f32 * n + g.sin() as f32 * u).normalize();
+        let g = (n.dot(l) as f64).clamp(-1.0, 1.0).acos();
+        let m = fitter.moments(n, l, FitDomain::Hemisphere);
+        assert!((m.m0 - 2.0 * PI).abs() < 1e-15);
+        let m1 = PI * (1.0 + g.cos()) / 2.0;
+        let m2 = 4.0 / 3.0 * (PI / 2.0 - g / 2.0 + (2.0 * g).sin() / 4.0);
+        assert!((m.m1 - m1).abs() < 1e-6, "g={g_deg}: m1 {} vs {m1}", m.m1);
+        assert!((m.m2 - m2).abs() < 1e-6, "g={g_deg}: m2 {} vs {m2}", m.m2);
+        let grid = sh::metrics::hemisphere_grid(n, 300);
+        let dw = PI / (300.0 * 300.0);
+        for k in 0..9 {
+            let bf: f64 = grid
+                .iter()
+                .map(|&d| dw * sh::basis::basis_f64(d.as_dvec3())[k] * d.dot(l).max(0.0) as f64)
+                .sum();
+            assert!(
+                (m.b1[k] - bf).abs() < 1e-4,
+                "g={g_deg} k={k}: {} vs {bf}",
+                m.b1[k]
+            );
+        }
+    }
+}
+
+/// Convergence of the fixed lune rule: doubling the order (10 to 20) changes the fitted
+/// coefficients by less than 1e-6 relative (to the irradiance scale of the texel), for 100
+/// random radiance functions, normals and directions, a third of them with L more than 120
+/// degrees from N.
+#[test]
+fn hemisphere_quadrature_is_converged() {
+    let lo = Fitter::new();
+    let hi = Fitter::with_order(2 * Fitter::DEFAULT_ORDER).unwrap();
+    let mut rng = Rng::new(7);
+    let mut worst = 0.0f64;
+    for i in 0..100 {
+        let sh = if i % 2 == 0 {
+            rng.radiance()
+        } else {
+            rng.wild()
+        };
+        let n = rng.dir();
+        let mut l = rng.dir();
+        if i % 3 == 0 {
+            let (u, _) = n.any_orthonormal_pair();
+            let g = rng.range(2.1, 3.13);
+            l = (g.cos() * n + g.sin() * u).normalize();
+        }
+        let a = lo.fit(&sh, n, l, FitDomain::Hemisphere);
+        let b = hi.fit(&sh, n, l, FitDomain::Hemisphere);
+        let s = scale(&sh, n);
+        for c in 0..3 {
+            worst = worst.max((a.ambient[c] - b.ambient[c]).abs() as f64 / s);
+            worst = worst.max((a.directional[c] - b.directional[c]).abs() as f64 / s);
+        }
+    }
+    assert!(worst < 1e-6, "worst relative change {worst}");
+}
+
+/// For 100 random radiance functions (fixed seed), with L the dominant direction: the hemisphere
+/// fit's error on the hemisphere is never larger than the sphere fit's (it is the minimizer
+/// there; slack 1e-7 for the grid metric), and the sphere fit equals the closed form to 1e-6
+/// relative whenever no bound is active (and no bound is active in most cases).
+#[test]
+fn hemisphere_fit_beats_sphere_fit_on_the_hemisphere() {
+    let fitter = Fitter::new();
+    let mut rng = Rng::new(11);
+    let mut compared = 0;
+    for _ in 0..100 {
+        let sh = rng.radiance();
+        let n = rng.dir();
+        let l = dominant_direction(&sh, n);
+        let hemi = fitter.fit(&sh, n, l, FitDomain::Hemisphere);
+        let sphere = fitter.fit_report(&sh, n, l, FitDomain::Sphere);
+        let e_h = hemisphere_irradiance_error(&sh, n, 64, |m| hemi.eval(m));
+        let e_s = hemisphere_irradiance_error(&sh, n, 64, |m| sphere.value.eval(m));
+        assert!(e_h <= e_s + 1e-7, "hemisphere {e_h} > sphere {e_s}");
+        if sphere.bounds == [Bound::Free; 3] {
+            compared += 1;
+            let (amb, dir) = sphere_closed_form(&sh, l);
+            let s = scale(&sh, l);
+            for c in 0..3 {
+                assert!((sphere.value.ambient[c] - amb[c]).abs() as f64 <= 1e-6 * s);
+                assert!((sphere.value.directional[c] - dir[c]).abs() as f64 <= 1e-6 * s);
+            }
+        }
+    }
+    assert!(compared >= 80, "only {compared} unconstrained sphere fits");
+}
+
+/// With no bound active the model keeps the hemisphere's mean irradiance exactly:
+/// C_amb + C_dir m1 / (2 pi) with m1 = pi (1 + cos g) / 2 equals the mean of E over H(N)
+/// (computed by an exact rule). Checked over 100 random cases.
+#[test]
+fn mean_irradiance_is_preserved_without_active_bounds() {
+    let fitter = Fitter::new();
+    let mut rng = Rng::new(3);
+    let mut checked = 0;
+    for i in 0..100 {
+        let sh = rng.radiance();
+        let n = rng.dir();
+        let l = if i % 2 == 0 {
+            dominant_direction(&sh, n)
+        } else {
+            rng.dir()
+        };
+        let r = fitter.fit_report(&sh, n, l, FitDomain::Hemisphere);
+        let mean_e = hemisphere_mean_irradiance(&sh, n);
+        let g = (n.dot(l) as f64).clamp(-1.0, 1.0).acos();
+        let mean_h = (1.0 + g.cos()) / 4.0;
+        for c in 0..3 {
+            if r.bounds[c] != Bound::Free {
+                continue;
+            }
+            checked += 1;
+            let mean_model = r.value.ambient[c] as f64 + r.value.directional[c] as f64 * mean_h;
+            assert!(
+                (mean_model - mean_e[c]).abs() < 1e-5 * mean_e[c].abs().max(1e-3),
+                "{r:?}"
+            );
+        }
+    }
+    assert!(checked >= 200, "only {checked} unconstrained channels");
+}
+
+/// Bounds: for wild (ringing) SH and random directions every output is finite and >= 0, and an
+/// active bound is a true constrained optimum: no feasible point on a grid around it has a lower
+/// objective F(a, b) = a^2 m0 + 2ab m1 + b^2 m2 - 2 (a r0 + b r1).
+#[test]
+fn bounds_are_respected_and_optimal() {
+    let fitter = Fitter::new();
+    let mut rng = Rng::new(5);
+    let mut active = 0;
+    for _ in 0..100 {
+        let sh = rng.wild();
+        let n = rng.dir();
+        let l = rng.dir();
+        for domain in [FitDomain::Hemisphere, FitDomain::Sphere] {
+            let r = fitter.fit_report(&sh, n, l, domain);
+            let m = fitter.moments(n, l, domain);
+            for c in 0..3 {
+                let (a, b) = (r.value.ambient[c] as f64, r.value.directional[c] as f64);
+                assert!(a >= 0.0 && b >= 0.0 && a.is_finite() && b.is_finite());
+                if r.bounds[c] == Bound::Free {
+                    continue;
+                }
+                active += 1;
+                assert!(r.flags.contains(FitFlags::BOUND_ACTIVE));
+                let e = sh.channel(c).convolve_irradiance().coeffs.map(|v| v as f64);
+                let r0: f64 = (0..9).map(|k| e[k] * m.b0[k]).sum();
+                let r1: f64 = (0..9).map(|k| e[k] * m.b1[k]).sum();
+                let f = |a: f64, b: f64| {
+                    a * a * m.m0 + 2.0 * a * b * m.m1 + b * b * m.m2 - 2.0 * (a * r0 + b * r1)
+                };
+                let best = f(a, b);
+                let s = 1e-3 * (a + b + 1.0);
+                for da in -2..=2 {
+                    for db in -2..=2 {
+                        let (x, y) = (a + da as f64 * s, b + db as f64 * s);
+                        if x >= 0.0 && y >= 0.0 {
+                            assert!(f(x, y) >= best - 1e-9 * best.abs().max(1.0), "{r:?}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(active > 0, "the wild cases should activate some bound");
+}
+
+/// Degenerate inputs give defined, finite, flagged results.
+#[test]
+fn degenerate_inputs() {
+    let fitter = Fitter::new();
+    // All zero: zero output, no flag beyond "both bounds" (nothing to represent).
+    let r = fitter.fit_report(&ShRgb::ZERO, Vec3::Y, Vec3::Y, FitDomain::Hemisphere);
+    assert_eq!(r.value.ambient, [0.0; 3]);
+    assert_eq!(r.value.directional, [0.0; 3]);
+    assert_eq!(r.value.direction, Vec3::Y);
+    assert!(!r.flags.contains(FitFlags::NON_FINITE_INPUT));
+
+    // NaN and Inf coefficients are treated as 0 and flagged.
+    let base = ShRgb::project_direction(Vec3::Y, [1.0; 3]).unwrap();
+    for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        let mut sh = base;
+        sh.coeffs[4][1] = bad;
+        let r = fitter.fit_report(&sh, Vec3::Y, Vec3::Y, FitDomain::Hemisphere);
+        assert!(r.flags.contains(FitFlags::NON_FINITE_INPUT));
+        let mut clean = base;
+        clean.coeffs[4][1] = 0.0;
+        assert_eq!(
+            r.value,
+            fitter.fit(&clean, Vec3::Y, Vec3::Y, FitDomain::Hemisphere)
+        );
+    }
+
+    // Unusable normal: sphere domain, flagged; unusable direction: the normal is used.
+    let r = fitter.fit_report(&base, Vec3::NAN, Vec3::Y, FitDomain::Hemisphere);
+    assert!(r.flags.contains(FitFlags::INVALID_NORMAL));
+    assert_eq!(
+        r.value,
+        fitter.fit(&base, Vec3::Y, Vec3::Y, FitDomain::Sphere)
+    );
+    let r = fitter.fit_report(&base, Vec3::X, Vec3::ZERO, FitDomain::Hemisphere);
+    assert!(r.flags.contains(FitFlags::INVALID_DIRECTION));
+    assert_eq!(r.value.direction, Vec3::X);
+    let r = fitter.fit_report(&base, Vec3::ZERO, Vec3::INFINITY, FitDomain::Hemisphere);
+    assert!(
+        r.flags
+            .contains(FitFlags::INVALID_NORMAL | FitFlags::INVALID_DIRECTION)
+    );
+    assert_eq!(r.value.direction, Vec3::Y);
+
+    // L = -N on the hemisphere: the lune is empty, C_dir = 0 and C_amb is the hemisphere mean.
+    let r = fitter.fit_report(&base, Vec3::Y, -Vec3::Y, FitDomain::Hemisphere);
+    assert!(r.flags.contains(FitFlags::NO_DIRECTIONAL_SUPPORT));
+    let mean = hemisphere_mean_irradiance(&base, Vec3::Y);
+    for c in 0..3 {
+        assert_eq!(r.value.directional[c], 0.0);
+        assert!((r.value.ambient[c] as f64 - mean[c]).abs() < 1e-6);
+    }
+
+    // Negative irradiance (ringing of a light behind the surface, and a negated sky): outputs
+    // stay >= 0; the negated sky has nothing positive, so both are 0.
+    let behind = ShRgb::project_direction(-Vec3::Y, [5.0; 3]).unwrap();
+    let r = fitter.fit_report(&behind, Vec3::Y, Vec3::Y, FitDomain::Hemisphere);
+    assert!(
+        r.value
+            .ambient
+            .iter()
+            .chain(&r.value.directional)
+            .all(|v| *v >= 0.0 && v.is_finite())
+    );
+    let mut neg = ShRgb::ZERO;
+    neg.coeffs[0] = [-1.0; 3];
+    let r = fitter.fit_report(&neg, Vec3::Y, Vec3::Y, FitDomain::Hemisphere);
+    assert_eq!(r.bounds, [Bound::BothZero; 3]);
+    assert_eq!(r.value.ambient, [0.0; 3]);
+
+    // Huge but finite coefficients: finite outputs (clamped to f32::MAX and flagged if needed).
+    let mut huge = ShRgb::ZERO;
+    huge.coeffs = [[f32::MAX; 3]; 9];
+    for domain in [FitDomain::Hemisphere, FitDomain::Sphere] {
+        let r = fitter.fit_report(&huge, Vec3::Y, Vec3::X, domain);
+        assert!(
+            r.value
+                .ambient
+                .iter()
+                .chain(&r.value.directional)
+                .all(|v| v.is_finite())
+        );
+        assert!(r.flags.contains(FitFlags::OUTPUT_CLAMPED));
+    }
+}
+
+/// The refinement never raises the objective (only strict improvements are accepted), so the
+/// refined fit's error on the domain is never larger; for a sun plus a broad coloured lobe on
+/// the side the L1 direction is a compromise and the refinement strictly improves it.
+#[test]
+fn refinement_never_lowers_fit_quality() {
+    let fitter = Fitter::new();
+    let mut rng = Rng::new(9);
+    for _ in 0..40 {
+        let sh = rng.radiance();
+        let n = rng.dir();
+        let start = dominant_direction(&sh, n);
+        for domain in [FitDomain::Hemisphere, FitDomain::Sphere] {
+            let refined = fitter.refine_direction(&sh, n, start, domain, Refinement::fast());
+            let j0 = fitter.objective(&sh, n, start, domain);
+            let j1 = fitter.objective(&sh, n, refined, domain);
+            assert!(j1 <= j0, "objective rose: {j0} -> {j1}");
+            assert!((refined.length() - 1.0).abs() < 1e-5);
+        }
+    }
+    let sun = ShRgb::project_direction(Vec3::new(0.6, 0.8, 0.0), [4.0; 3]).unwrap();
+    let side = ShRgb::from_lobe(
+        &Sh9::cap(Vec3::new(-0.8, 0.3, 0.5), 1.2).unwrap(),
+        [0.3, 0.6, 1.0],
+    );
+    let sh = sun.add(&side);
+    let n = Vec3::Y;
+    let start = dominant_direction(&sh, n);
+    let refined =
+        fitter.refine_direction(&sh, n, start, FitDomain::Hemisphere, Refinement::standard());
+    let j0 = fitter.objective(&sh, n, start, FitDomain::Hemisphere);
+    let j1 = fitter.objective(&sh, n, refined, FitDomain::Hemisphere);
+    assert!(j1 < j0, "{j0} -> {j1}");
+    let before = fitter.fit(&sh, n, start, FitDomain::Hemisphere);
+    let after = fitter.fit(&sh, n, refined, FitDomain::Hemisphere);
+    let e0 = hemisphere_irradiance_error(&sh, n, 128, |m| before.eval(m));
+    let e1 = hemisphere_irradiance_error(&sh, n, 128, |m| after.eval(m));
+    assert!(e1 < e0, "error {e0} -> {e1}");
+}
+
+/// Determinism: the same inputs give bit-identical outputs from independently built fitters.
+#[test]
+fn fits_are_bit_reproducible() {
+    let mut rng = Rng::new(1);
+    let sh = rng.radiance();
+    let n = rng.dir();
+    let a = Fitter::new().fit_dominant(&sh, n, FitDomain::Hemisphere, Some(Refinement::fast()));
+    let b = Fitter::new().fit_dominant(&sh, n, FitDomain::Hemisphere, Some(Refinement::fast()));
+    assert_eq!(
+        a.value.ambient.map(f32::to_bits),
+        b.value.ambient.map(f32::to_bits)
+    );
+    assert_eq!(
+        a.value.directional.map(f32::to_bits),
+        b.value.directional.map(f32::to_bits)
+    );
+    assert_eq!(
+        a.value.direction.to_array().map(f32::to_bits),
+        b.value.direction.to_array().map(f32::to_bits)
+    );
+}

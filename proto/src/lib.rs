@@ -1,0 +1,77 @@
+//! Kiln's wire contract: the serde types that services write and clients read.
+//!
+//! Only `services/` depend on this crate; libraries in `crates/` know nothing of it. Field names
+//! here are public interface (CLI `--json` output, manifests, HTTP bodies): add fields freely,
+//! never rename or remove one.
+//!
+//! Main types: [`InspectReport`] (what `kiln inspect --json` prints), [`LightmapSummary`],
+//! [`NodeLayout`].
+//!
+//! ```
+//! let report = proto::InspectReport {
+//!     scene: "level.gltf".into(),
+//!     digest: "00".repeat(32),
+//!     nodes: 1,
+//!     meshes: 1,
+//!     triangles: 2,
+//!     lights: 0,
+//!     lightmaps: vec![],
+//!     nodes_layout: vec![],
+//!     warnings: vec![],
+//! };
+//! let json = serde_json::to_value(&report).unwrap();
+//! assert_eq!(json["triangles"], 2);
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+/// `kiln inspect --json`: one JSON object describing an imported level and its layout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InspectReport {
+    /// The scene file as given on the command line.
+    pub scene: String,
+    /// The level's canonical content digest (BLAKE3, hex).
+    pub digest: String,
+    /// Mesh instances (nodes with a mesh) in the scene.
+    pub nodes: usize,
+    /// Distinct meshes they instantiate.
+    pub meshes: usize,
+    /// Triangles over all instances.
+    pub triangles: usize,
+    /// Punctual lights.
+    pub lights: usize,
+    /// Atlas pages.
+    pub lightmaps: Vec<LightmapSummary>,
+    /// Where each baked node's lightmap region is.
+    pub nodes_layout: Vec<NodeLayout>,
+    /// Problems that did not stop the import, as human-readable lines.
+    pub warnings: Vec<String>,
+}
+
+/// One atlas page in an inspect report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LightmapSummary {
+    /// Page id (names its output folder).
+    pub id: String,
+    /// Width in texels.
+    pub width: u32,
+    /// Height in texels.
+    pub height: u32,
+    /// UV charts in the page.
+    pub charts: u32,
+    /// Texels some triangle covers: the texels a bake computes.
+    pub covered_texels: usize,
+}
+
+/// A node's place in the atlas.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NodeLayout {
+    /// The node's name.
+    pub name: String,
+    /// Index of the glTF node (names need not be unique).
+    pub node: usize,
+    /// The page id.
+    pub lightmap: String,
+    /// `[scale_u, scale_v, offset_u, offset_v]`: `uv_atlas = uv1 * scale + offset`.
+    pub scale_offset: [f32; 4],
+}

@@ -1,0 +1,110 @@
+//! `kiln inspect`: import, layout and raster, summarized.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use proto::{InspectReport, LightmapSummary, NodeLayout};
+
+/// The most warnings listed for chart overlaps of one page.
+const MAX_OVERLAP_LINES: usize = 8;
+
+/// Imports `path`, lays out and rasterizes its lightmaps, and reports.
+pub fn inspect(path: &Path) -> Result<InspectReport, scene::Error> {
+    let level = scene::import(path)?;
+    let digests = scene::digest(&level);
+    let layout = scene::layout(&level);
+    let mut warnings: Vec<String> = level
+        .warnings
+        .iter()
+        .chain(&layout.warnings)
+        .map(|w| w.to_string())
+        .collect();
+    let mut lightmaps = Vec::new();
+    for (i, page) in layout.pages.iter().enumerate() {
+        let raster = texel::rasterize_page(&level, &layout, i);
+        for o in raster.overlaps.iter().take(MAX_OVERLAP_LINES) {
+            warnings.push(format!("lightmap {:?}: charts {} and {} claim the same {} texel(s) (overlapping UVs or charts closer than a texel); chart {} keeps them", page.id, o.kept, o.dropped, o.texels, o.kept));
+        }
+        if raster.overlaps.len() > MAX_OVERLAP_LINES {
+            warnings.push(format!(
+                "lightmap {:?}: {} more overlapping chart pairs",
+                page.id,
+                raster.overlaps.len() - MAX_OVERLAP_LINES
+            ));
+        }
+        if raster.degenerate_triangles > 0 {
+            warnings.push(format!("lightmap {:?}: {} triangle(s) have zero area in lightmap UV space and get no texels", page.id, raster.degenerate_triangles));
+        }
+        lightmaps.push(LightmapSummary {
+            id: page.id.clone(),
+            width: page.width,
+            height: page.height,
+            charts: page.charts,
+            covered_texels: raster.covered_texels(),
+        });
+    }
+    let nodes_layout = level
+        .nodes
+        .iter()
+        .zip(&layout.regions)
+        .filter_map(|(n, r)| {
+            r.as_ref().map(|r| NodeLayout {
+                name: n.name.clone(),
+                node: n.gltf_index,
+                lightmap: layout.pages[r.page].id.clone(),
+                scale_offset: r.scale_offset,
+            })
+        })
+        .collect();
+    Ok(InspectReport {
+        scene: path.display().to_string(),
+        digest: digests.level,
+        nodes: level.nodes.len(),
+        meshes: level.mesh_count,
+        triangles: level.triangle_count(),
+        lights: level.lights.len(),
+        lightmaps,
+        nodes_layout,
+        warnings,
+    })
+}
+
+/// The readable summary.
+pub fn render(r: &InspectReport) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "{}", r.scene);
+    let _ = writeln!(s, "  digest     {}", r.digest);
+    let _ = writeln!(
+        s,
+        "  nodes      {} ({} meshes, {} triangles)",
+        r.nodes, r.meshes, r.triangles
+    );
+    let _ = writeln!(s, "  lights     {}", r.lights);
+    let _ = writeln!(s, "  lightmaps  {}", r.lightmaps.len());
+    for l in &r.lightmaps {
+        let pct = 100.0 * l.covered_texels as f64 / (l.width as f64 * l.height as f64);
+        let _ = writeln!(
+            s,
+            "    {:<12} {:>5} x {:<5} {:>4} charts  {:>9} covered texels ({pct:.1}%)",
+            l.id, l.width, l.height, l.charts, l.covered_texels
+        );
+    }
+    if !r.nodes_layout.is_empty() {
+        let _ = writeln!(s, "  layout");
+        for n in &r.nodes_layout {
+            let [a, b, c, d] = n.scale_offset;
+            let _ = writeln!(
+                s,
+                "    {:<24} {:<12} scale ({a:.4}, {b:.4}) offset ({c:.4}, {d:.4})",
+                n.name, n.lightmap
+            );
+        }
+    }
+    if !r.warnings.is_empty() {
+        let _ = writeln!(s, "  warnings   {}", r.warnings.len());
+        for w in &r.warnings {
+            let _ = writeln!(s, "    - {w}");
+        }
+    }
+    s
+}

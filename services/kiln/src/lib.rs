@@ -1,0 +1,8 @@
+//! The `kiln` command-line tool, as a library so that tests can call it directly.
+//!
+//! Subcommands: `inspect` (import a level, lay out its lightmaps, report). The binary in
+//! `main.rs` only parses flags and calls [`cli::run`]. Exit status: 0 on success, 1 when the
+//! input is bad (the message names the file and object), 2 for a command-line mistake (clap).
+
+pub mod cli;
+pub mod inspect;
