@@ -1,0 +1,287 @@
+//! Prints Markdown tables of BVH build time and ray throughput on the procedural benchmark room
+//! (584k triangles): per build preset, and for the default preset on 1 and 2 threads, unsorted
+//! against sorted batches, with obvhs's own traversal as a baseline.
+//!
+//! `CARGO_TARGET_DIR=/work/targets/trace cargo run --release -p trace --example throughput > crates/trace/QUALITY.md`
+//!
+//! Each time is the best of `REPEATS` runs. Because the development machine is shared, the
+//! tables report CPU time (from `/proc/thread-self/schedstat`, summed over the worker threads)
+//! as well as wall time: rays per CPU-second is the load-independent number.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use glam::{Vec3, Vec3A};
+use obvhs::{cwbvh::builder::build_cwbvh_from_tris, ray::RayHit, triangle::Triangle};
+use rayon::prelude::*;
+use trace::{
+    BatchOrder, BuildQuality, Ray, Scene, accept_all,
+    procedural::{RoomScene, shadow_rays, surface_rays},
+};
+
+const RAYS: usize = 100_000;
+const REPEATS: usize = 3;
+/// Shadow rays stop just short of their target.
+const SHADOW_T_MAX: f32 = 1.0 - 1e-4;
+
+fn best_of<T>(mut run: impl FnMut() -> T) -> (Duration, T) {
+    let mut best = Duration::MAX;
+    let mut result = None;
+    for _ in 0..REPEATS {
+        let start = Instant::now();
+        let r = run();
+        best = best.min(start.elapsed());
+        result = Some(r);
+    }
+    (best, result.expect("REPEATS > 0"))
+}
+
+fn mrays(rays: usize, time: Duration) -> f64 {
+    rays as f64 / time.as_secs_f64() / 1e6
+}
+
+/// CPU time this thread has run, in nanoseconds (0 where `/proc` is unavailable).
+fn thread_cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
+
+/// Wall time and summed CPU time of the best (least CPU) of `REPEATS` runs of `run` on a pool
+/// of `threads`, where `run` is given a CPU-time accumulator to add its tasks' time to.
+fn measure(threads: usize, run: impl Fn(&AtomicU64) + Sync) -> (Duration, Duration) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool");
+    let mut best = (Duration::MAX, Duration::MAX);
+    for _ in 0..REPEATS {
+        let cpu = AtomicU64::new(0);
+        let start = Instant::now();
+        pool.install(|| run(&cpu));
+        let wall = start.elapsed();
+        let cpu = Duration::from_nanos(cpu.load(Ordering::Relaxed));
+        if cpu < best.1 {
+            best = (wall, cpu);
+        }
+    }
+    best
+}
+
+/// Runs `f` and adds the CPU time it took on this thread to `acc`.
+fn timed<T>(acc: &AtomicU64, f: impl FnOnce() -> T) -> T {
+    let start = thread_cpu_ns();
+    let r = f();
+    acc.fetch_add(thread_cpu_ns().saturating_sub(start), Ordering::Relaxed);
+    r
+}
+
+/// Closest hits for all rays on `threads` threads, 4 batch calls per thread: (wall, CPU, hits).
+fn closest(
+    scene: &Scene,
+    rays: &[Ray],
+    threads: usize,
+    order: BatchOrder,
+) -> (Duration, Duration, usize) {
+    let chunk = rays.len().div_ceil(threads * 4);
+    let out = std::sync::Mutex::new(vec![None; rays.len()]);
+    let (wall, cpu) = measure(threads, |acc| {
+        let mut o = out.lock().expect("lock");
+        rays.par_chunks(chunk)
+            .zip(o.par_chunks_mut(chunk))
+            .for_each(|(r, o)| {
+                timed(acc, || {
+                    scene.closest_hit_batch(r, f32::INFINITY, accept_all, order, o)
+                })
+                .expect("lengths");
+            });
+    });
+    let hits = out
+        .into_inner()
+        .expect("lock")
+        .iter()
+        .filter(|h| h.is_some())
+        .count();
+    (wall, cpu, hits)
+}
+
+/// Occlusion for all shadow rays, as [`closest`].
+fn occluded(
+    scene: &Scene,
+    rays: &[Ray],
+    threads: usize,
+    order: BatchOrder,
+) -> (Duration, Duration, usize) {
+    let chunk = rays.len().div_ceil(threads * 4);
+    let out = std::sync::Mutex::new(vec![false; rays.len()]);
+    let (wall, cpu) = measure(threads, |acc| {
+        let mut o = out.lock().expect("lock");
+        rays.par_chunks(chunk)
+            .zip(o.par_chunks_mut(chunk))
+            .for_each(|(r, o)| {
+                timed(acc, || {
+                    scene.occluded_batch(r, SHADOW_T_MAX, accept_all, order, o)
+                })
+                .expect("lengths");
+            });
+    });
+    let hits = out
+        .into_inner()
+        .expect("lock")
+        .iter()
+        .filter(|&&h| h)
+        .count();
+    (wall, cpu, hits)
+}
+
+fn main() {
+    let (gen_time, tris) = best_of(|| RoomScene::benchmark().triangles());
+    let gi = surface_rays(&tris, RAYS, 1);
+    let shadow = shadow_rays(
+        &tris,
+        RAYS,
+        Vec3::new(-3.0, 7.5, -3.0),
+        Vec3::new(3.0, 7.9, 3.0),
+        2,
+    );
+    println!("# trace: build and throughput\n");
+    println!(
+        "Generated by `CARGO_TARGET_DIR=/work/targets/trace cargo run --release -p trace --example throughput > crates/trace/QUALITY.md`."
+    );
+    println!(
+        "Scene: `RoomScene::benchmark()`, {} triangles (generated in {:.0} ms). {} incoherent GI rays \
+         (uniform points of uniformly chosen triangles, uniform hemisphere directions, random order) \
+         and {} shadow rays (surface points to an area light under the ceiling, `t_max = 1 - 1e-4`). \
+         Throughput rows take the least-CPU of {REPEATS} runs, build and baseline rows the mean, measured on a shared, heavily loaded 2-core machine: the CPU-time columns (`/proc/thread-self/schedstat`) are the comparable ones; wall-time columns show what the load allowed.\n",
+        tris.len(),
+        gen_time.as_secs_f64() * 1e3,
+        gi.len(),
+        shadow.len()
+    );
+
+    println!("## Build presets (1 thread)\n");
+    println!(
+        "| preset | build CPU (s) | kept | dropped | nodes | leaf refs | depth | closest hit Mrays/CPU-s | shadow Mrays/CPU-s |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for (name, quality) in BuildQuality::all() {
+        let build_cpu = AtomicU64::new(0);
+        let (_, scene) =
+            best_of(|| timed(&build_cpu, || Scene::build(&tris, quality).expect("builds")));
+        let build = Duration::from_nanos(build_cpu.load(Ordering::Relaxed) / REPEATS as u64);
+        scene.validate().expect("valid");
+        let s = scene.stats();
+        let (_, tc, _) = closest(&scene, &gi, 1, BatchOrder::Input);
+        let (_, ts, _) = occluded(&scene, &shadow, 1, BatchOrder::Input);
+        println!(
+            "| {name} | {:.2} | {} | {} | {} | {} | {} | {:.3} | {:.3} |",
+            build.as_secs_f64(),
+            s.kept_triangles,
+            s.dropped_degenerate + s.dropped_non_finite,
+            s.nodes,
+            s.references,
+            s.max_depth,
+            mrays(gi.len(), tc),
+            mrays(shadow.len(), ts)
+        );
+    }
+
+    let scene = Scene::build(&tris, BuildQuality::default()).expect("builds");
+    println!("\n## Threads and ray order (default preset)\n");
+    println!(
+        "Sorted: each batch call sorts its rays by direction octant and origin Morton code (sort time included).\n"
+    );
+    println!("| query | threads | order | Mrays per CPU-s | Mrays/s wall | hits |");
+    println!("|---|---|---|---|---|---|");
+    for threads in [1, 2] {
+        for order in [BatchOrder::Input, BatchOrder::Sorted] {
+            let (wall, cpu, hits) = closest(&scene, &gi, threads, order);
+            println!(
+                "| closest hit | {threads} | {order:?} | {:.3} | {:.3} | {hits} |",
+                mrays(gi.len(), cpu),
+                mrays(gi.len(), wall)
+            );
+        }
+    }
+    for threads in [1, 2] {
+        for order in [BatchOrder::Input, BatchOrder::Sorted] {
+            let (wall, cpu, hits) = occluded(&scene, &shadow, threads, order);
+            println!(
+                "| occluded | {threads} | {order:?} | {:.3} | {:.3} | {hits} |",
+                mrays(shadow.len(), cpu),
+                mrays(shadow.len(), wall)
+            );
+        }
+    }
+
+    // Baseline: obvhs's own traversal (fixed t >= 1e-4 box clip) and Moller-Trumbore triangle
+    // test, over triangles copied into BVH order like ours, same BVH parameters.
+    let kept: Vec<Triangle> = tris
+        .iter()
+        .filter(|t| {
+            t.iter().all(|v| v.is_finite())
+                && (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero() != Vec3::ZERO
+        })
+        .map(|t| Triangle {
+            v0: t[0].into(),
+            v1: t[1].into(),
+            v2: t[2].into(),
+        })
+        .collect();
+    let bvh = build_cwbvh_from_tris(
+        &kept,
+        BuildQuality::default().params(),
+        &mut Duration::default(),
+    );
+    let ordered: Vec<Triangle> = bvh
+        .primitive_indices
+        .iter()
+        .map(|&i| kept[i as usize])
+        .collect();
+    let to_obvhs = |r: &Ray, t_max: f32| {
+        obvhs::ray::Ray::new(
+            Vec3A::from(r.origin),
+            Vec3A::from(r.direction),
+            r.t_min,
+            t_max,
+        )
+    };
+    let acc = AtomicU64::new(0);
+    let (_, hits_c) = best_of(|| {
+        timed(&acc, || {
+            gi.iter()
+                .filter(|r| {
+                    let mut hit = RayHit::none();
+                    bvh.ray_traverse(to_obvhs(r, f32::INFINITY), &mut hit, |ray, i| {
+                        ordered[i].intersect(ray)
+                    })
+                })
+                .count()
+        })
+    });
+    let tc = Duration::from_nanos(acc.swap(0, Ordering::Relaxed) / REPEATS as u64);
+    let (_, hits_s) = best_of(|| {
+        timed(&acc, || {
+            shadow
+                .iter()
+                .filter(|r| {
+                    !bvh.ray_traverse_miss(to_obvhs(r, SHADOW_T_MAX), |ray, i| {
+                        ordered[i].intersect(ray)
+                    })
+                })
+                .count()
+        })
+    });
+    let ts = Duration::from_nanos(acc.load(Ordering::Relaxed) / REPEATS as u64);
+    println!(
+        "\n## Baseline: obvhs `ray_traverse` / `ray_traverse_miss` with `Triangle::intersect` (1 thread, input order)\n"
+    );
+    println!(
+        "Not watertight, and clips boxes at `t >= 1e-4`; shown to price this crate's robust node and triangle tests.\n"
+    );
+    println!("| query | Mrays per CPU-s | hits |");
+    println!("|---|---|---|");
+    println!("| closest hit | {:.3} | {hits_c} |", mrays(gi.len(), tc));
+    println!("| occluded | {:.3} | {hits_s} |", mrays(shadow.len(), ts));
+}

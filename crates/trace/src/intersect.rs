@@ -1,0 +1,241 @@
+//! Watertight ray/triangle intersection (Woop, Benthin and Wald 2013).
+//!
+//! # Definition
+//!
+//! A ray `r(t) = o + t d` hits triangle `(v0, v1, v2)` when some `t` in `[t_min, t_max]` and
+//! barycentrics `(b0, b1, b2)`, all `>= 0` and summing to 1, satisfy
+//! `o + t d = b0 v0 + b1 v1 + b2 v2`. `t` is measured in units of `|d|`: the direction need not be
+//! unit length.
+//!
+//! # Formula
+//!
+//! Once per ray, pick the axis `kz` where `|d|` is largest, and the two others `kx = kz + 1`,
+//! `ky = kx + 1` (mod 3), swapped when `d[kz] < 0` so the winding is kept. Shear and scale so that
+//! the ray becomes the `+z` axis through the origin:
+//!
+//! ```text
+//!   Sx = d[kx] / d[kz]    Sy = d[ky] / d[kz]    Sz = 1 / d[kz]
+//!   for each vertex P (relative to o):  Px' = P[kx] - Sx P[kz]
+//!                                       Py' = P[ky] - Sy P[kz]
+//!                                       Pz' = Sz P[kz]
+//! ```
+//!
+//! Then, in the sheared 2D frame, the scaled barycentrics are the 2D edge functions of the ray
+//! point (the origin) against each edge, and the hit distance follows by interpolating z:
+//!
+//! ```text
+//!   e(P, Q) = Qx' Py' - Qy' Px'
+//!   U = e(v1, v2)   V = e(v2, v0)   W = e(v0, v1)      (weights of v0, v1, v2)
+//!   hit  <=>  U, V, W all >= 0  or all <= 0,  and  det = U + V + W != 0
+//!   t = (U v0z' + V v1z' + W v2z') / det,   b1 = V / det,   b2 = W / det
+//! ```
+//!
+//! When an edge function rounds to exactly zero in `f32`, it is recomputed in `f64`, where the
+//! products of two `f32` values are exact and the sign of the difference is therefore exact.
+//!
+//! # Why this representation?
+//!
+//! An edge shared by two triangles gets the same sheared vertex coordinates in both (they depend
+//! only on the vertex and the ray), and `e(Q, P)` is bit for bit `-e(P, Q)` in IEEE arithmetic. A
+//! ray through a shared edge therefore sees a consistent sign from both triangles: it hits at
+//! least one of them (both, when it passes exactly through the edge). Moller-Trumbore computes
+//! each triangle's barycentrics from that triangle's own edge vectors and can let rays slip
+//! through the crack between neighbours; that is why this crate does not use obvhs's
+//! `Triangle::intersect`. The price is a few more multiplications per test.
+//!
+//! # References
+//!
+//! - S. Woop, C. Benthin, I. Wald, "Watertight Ray/Triangle Intersection", JCGT 2(1), 2013.
+//!   <https://jcgt.org/published/0002/01/05/>
+//! - T. Ize, "Robust BVH Ray Traversal", JCGT 2(2), 2013 (the conservative box test in
+//!   [`crate::scene`]). <https://jcgt.org/published/0002/02/02/>
+
+use glam::{Vec3, Vec3A};
+
+/// Per-ray constants of the watertight test and of the BVH node test, computed once per query.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PreparedRay {
+    /// Ray origin.
+    pub origin: Vec3A,
+    /// Ray direction, as given (not normalized).
+    pub direction: Vec3A,
+    /// Shear row giving `Px'` by a dot product: 1 at `kx`, `-Sx` at `kz`, 0 elsewhere.
+    shear_x: Vec3A,
+    /// Shear row giving `Py'`: 1 at `ky`, `-Sy` at `kz`, 0 elsewhere.
+    shear_y: Vec3A,
+    /// Scale row giving `Pz'`: `Sz` at `kz`, 0 elsewhere.
+    shear_z: Vec3A,
+    /// Conservative reciprocal of the direction for slab tests: `1 / d`, with components of
+    /// magnitude below [`TINY_DIRECTION`] replaced by `+-1 / TINY_DIRECTION` (sign of `d < 0`).
+    pub inv_direction: Vec3A,
+    /// Whether each direction component is negative (`d < 0`; `-0.0` counts as positive, like
+    /// the node ordering of obvhs).
+    pub negative: [bool; 3],
+    /// Smallest accepted hit distance.
+    pub t_min: f32,
+}
+
+/// Direction components smaller than this in magnitude are treated as this small in the slab
+/// test, so that `1 / d` stays finite and `q * (1 / d)` cannot overflow into `inf - inf = NaN`
+/// for scene coordinates below about `1e6`.
+const TINY_DIRECTION: f32 = 1.0e-30;
+
+impl PreparedRay {
+    /// Prepares a ray. Returns `None` when the ray cannot hit anything meaningfully: non-finite
+    /// origin or direction, zero direction, or `t_min` negative or not finite.
+    pub fn new(origin: Vec3, direction: Vec3, t_min: f32) -> Option<Self> {
+        if !origin.is_finite() || !direction.is_finite() || direction == Vec3::ZERO {
+            return None;
+        }
+        if !(t_min.is_finite() && t_min >= 0.0) {
+            return None;
+        }
+        let abs = direction.abs();
+        let kz = if abs.x >= abs.y && abs.x >= abs.z {
+            0
+        } else if abs.y >= abs.z {
+            1
+        } else {
+            2
+        };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        if direction[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        let sz = 1.0 / direction[kz];
+        let sx = direction[kx] * sz;
+        let sy = direction[ky] * sz;
+        let mut shear_x = Vec3A::ZERO;
+        shear_x[kx] = 1.0;
+        shear_x[kz] = -sx;
+        let mut shear_y = Vec3A::ZERO;
+        shear_y[ky] = 1.0;
+        shear_y[kz] = -sy;
+        let mut shear_z = Vec3A::ZERO;
+        shear_z[kz] = sz;
+        let safe_inverse = |d: f32| {
+            if d < 0.0 {
+                1.0 / d.min(-TINY_DIRECTION)
+            } else {
+                1.0 / d.max(TINY_DIRECTION)
+            }
+        };
+        Some(Self {
+            origin: origin.into(),
+            direction: direction.into(),
+            shear_x,
+            shear_y,
+            shear_z,
+            inv_direction: Vec3A::new(
+                safe_inverse(direction.x),
+                safe_inverse(direction.y),
+                safe_inverse(direction.z),
+            ),
+            negative: [direction.x < 0.0, direction.y < 0.0, direction.z < 0.0],
+            t_min,
+        })
+    }
+
+    /// Sheared and scaled coordinates `(Px', Py', Pz')` of vertex `p`.
+    ///
+    /// The dot products multiply the two unused components by exact zeros and add them, which
+    /// leaves `P[kx] - Sx P[kz]` rounded exactly as the paper's scalar formula.
+    #[inline(always)]
+    fn shear(&self, p: Vec3A) -> (f32, f32, f32) {
+        let rel = p - self.origin;
+        (
+            rel.dot(self.shear_x),
+            rel.dot(self.shear_y),
+            rel.dot(self.shear_z),
+        )
+    }
+
+    /// Intersects triangle `tri` over `[self.t_min, t_max]`. Returns `(t, b1, b2)`, where `b1`
+    /// and `b2` are the barycentric weights of vertices 1 and 2.
+    #[inline(always)]
+    pub fn intersect(&self, tri: &[Vec3A; 3], t_max: f32) -> Option<(f32, f32, f32)> {
+        let (ax, ay, az) = self.shear(tri[0]);
+        let (bx, by, bz) = self.shear(tri[1]);
+        let (cx, cy, cz) = self.shear(tri[2]);
+        let mut u = cx * by - cy * bx;
+        let mut v = ax * cy - ay * cx;
+        let mut w = bx * ay - by * ax;
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            // Exact sign of each edge function: f32 * f32 is exact in f64.
+            let edge = |px: f32, py: f32, qx: f32, qy: f32| {
+                (f64::from(qx) * f64::from(py) - f64::from(qy) * f64::from(px)) as f32
+            };
+            u = edge(bx, by, cx, cy);
+            v = edge(cx, cy, ax, ay);
+            w = edge(ax, ay, bx, by);
+        }
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            return None;
+        }
+        let rcp = 1.0 / det;
+        let t = (u * az + v * bz + w * cz) * rcp;
+        // Written so that NaN fails the test.
+        if t >= self.t_min && t <= t_max {
+            Some((t, v * rcp, w * rcp))
+        } else {
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tri(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> [Vec3A; 3] {
+        [a.into(), b.into(), c.into()]
+    }
+
+    /// A ray straight down onto the triangle (0,0,0), (1,0,0), (0,1,0) from (0.25, 0.5, 2):
+    /// the plane z = 0 is reached at t = 2 and the point (0.25, 0.5) has barycentrics
+    /// b1 = x = 0.25, b2 = y = 0.5 (the triangle's vertices 1 and 2 lie on the axes).
+    #[test]
+    fn analytic_hit_distance_and_barycentrics() {
+        let t = tri([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+        let ray = PreparedRay::new(Vec3::new(0.25, 0.5, 2.0), Vec3::NEG_Z, 0.0).unwrap();
+        let (th, b1, b2) = ray.intersect(&t, f32::INFINITY).unwrap();
+        assert_eq!(th, 2.0);
+        assert_eq!(b1, 0.25);
+        assert_eq!(b2, 0.5);
+    }
+
+    /// Scaling the direction by 4 divides t by 4 and leaves the barycentrics alone.
+    #[test]
+    fn distance_is_in_units_of_direction_length() {
+        let t = tri([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+        let ray = PreparedRay::new(Vec3::new(0.25, 0.5, 2.0), Vec3::NEG_Z * 4.0, 0.0).unwrap();
+        let (th, b1, b2) = ray.intersect(&t, f32::INFINITY).unwrap();
+        assert_eq!(th, 0.5);
+        assert_eq!((b1, b2), (0.25, 0.5));
+    }
+
+    /// Rays with NaN, infinite or zero direction, or a negative t_min, are refused up front.
+    #[test]
+    fn refuses_meaningless_rays() {
+        assert!(PreparedRay::new(Vec3::NAN, Vec3::X, 0.0).is_none());
+        assert!(PreparedRay::new(Vec3::ZERO, Vec3::ZERO, 0.0).is_none());
+        assert!(PreparedRay::new(Vec3::ZERO, Vec3::INFINITY, 0.0).is_none());
+        assert!(PreparedRay::new(Vec3::ZERO, Vec3::X, -1.0).is_none());
+        assert!(PreparedRay::new(Vec3::ZERO, Vec3::X, f32::NAN).is_none());
+    }
+
+    /// A ray through a vertex or an edge point is a hit (the barycentric test is inclusive).
+    #[test]
+    fn edges_and_vertices_are_inclusive() {
+        let t = tri([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+        for (x, y) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (0.5, 0.0), (0.5, 0.5)] {
+            let ray = PreparedRay::new(Vec3::new(x, y, 1.0), Vec3::NEG_Z, 0.0).unwrap();
+            assert!(ray.intersect(&t, f32::INFINITY).is_some(), "({x}, {y})");
+        }
+    }
+}

@@ -1,0 +1,54 @@
+//! Ray queries over a triangle soup: closest hit and occlusion, with a per-hit filter for
+//! alpha-masked geometry, on obvhs's compressed wide BVH (CWBVH).
+//!
+//! The crate knows nothing of glTF, materials or threads: a [`Scene`] is built from plain
+//! world-space triangles and answers single-threaded queries; it is `Send + Sync`, so callers
+//! parallelize by sharing it.
+//!
+//! Main types:
+//! - [`Scene`]: the triangles in BVH order with the tree; built with a [`BuildQuality`] preset.
+//! - [`Ray`]: origin, direction (any length) and `t_min`.
+//! - [`Hit`]: distance, original triangle index, barycentrics, facing and geometric normal.
+//!
+//! Triangle tests are watertight ([`intersect`] module docs): a ray through an edge shared by two
+//! triangles cannot slip between them. Degenerate and non-finite triangles are dropped at build.
+//!
+//! ```
+//! use glam::Vec3;
+//! use trace::{BuildQuality, Ray, Scene};
+//!
+//! // A unit quad in the plane z = 0, facing +z (counter-clockwise seen from +z).
+//! let quad = [
+//!     [Vec3::ZERO, Vec3::X, Vec3::Y],
+//!     [Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y],
+//! ];
+//! let scene = Scene::build(&quad, BuildQuality::balanced())?;
+//!
+//! let ray = Ray::new(Vec3::new(0.75, 0.75, 2.0), Vec3::NEG_Z);
+//! let hit = scene.closest_hit_opaque(&ray, f32::INFINITY).expect("the quad is below");
+//! assert_eq!(hit.t, 2.0);
+//! assert_eq!(hit.triangle, 1);
+//! assert!(hit.front_face);
+//! assert_eq!(hit.geometric_normal, Vec3::Z);
+//!
+//! // Alpha test: a filter that rejects triangle 1 makes it invisible.
+//! assert!(scene.closest_hit(&ray, f32::INFINITY, |tri, _u, _v| tri != 1).is_none());
+//! // A shadow ray that stops short of the quad is not occluded.
+//! assert!(!scene.occluded_opaque(&ray, 1.5));
+//! # Ok::<(), trace::Error>(())
+//! ```
+
+mod batch;
+mod error;
+pub mod intersect;
+pub mod procedural;
+mod ray;
+mod scene;
+
+#[cfg(test)]
+mod tests;
+
+pub use batch::BatchOrder;
+pub use error::{Error, ErrorKind};
+pub use ray::{Hit, Ray};
+pub use scene::{BuildQuality, BuildStats, Scene, accept_all};
