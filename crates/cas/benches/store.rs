@@ -1,7 +1,7 @@
 //! Throughput of the blob store on lightmap-like data (smooth f32 with Monte Carlo noise).
 //!
 //! ```text
-//! CARGO_TARGET_DIR=/work/targets/cas cargo bench -p cas --bench store
+//! cargo bench -p cas --bench store
 //! ```
 //!
 //! The store lives in a temp folder on the machine's disk, so `put` includes the two fsyncs

@@ -2,7 +2,7 @@
 //! (`trace::procedural::RoomScene::benchmark`). `examples/throughput.rs` prints the same
 //! measurements as a table for `QUALITY.md`.
 //!
-//! `CARGO_TARGET_DIR=/work/targets/trace cargo bench -p trace`
+//! `cargo bench -p trace`
 
 use std::sync::LazyLock;
 
