@@ -12,7 +12,7 @@ use crate::import::Context;
 /// The most elements Kiln reads from one accessor (64 Mi vertices).
 pub const MAX_ACCESSOR_COUNT: usize = 1 << 26;
 
-fn component_size(t: DataType) -> usize {
+pub(crate) fn component_size(t: DataType) -> usize {
     match t {
         DataType::I8 | DataType::U8 => 1,
         DataType::I16 | DataType::U16 => 2,
@@ -95,10 +95,24 @@ impl<'g> Context<'g> {
         elem_size: usize,
         pointer: &str,
     ) -> Result<Strided<'s>, Error> {
-        let stride = view.stride().unwrap_or(elem_size);
+        self.strided_padded(view, offset, count, elem_size, elem_size, pointer)
+    }
+
+    /// [`Self::strided`] for elements that occupy `padded` bytes when packed but whose data ends
+    /// after `elem_size` bytes (matrices with padded columns: the last element needs no padding).
+    fn strided_padded<'s>(
+        &'s mut self,
+        view: &gltf::buffer::View<'_>,
+        offset: usize,
+        count: usize,
+        elem_size: usize,
+        padded: usize,
+        pointer: &str,
+    ) -> Result<Strided<'s>, Error> {
+        let stride = view.stride().unwrap_or(padded);
         let path = self.path.clone();
         let bytes = self.view_bytes(view)?;
-        if stride < elem_size {
+        if stride < padded {
             return Err(Error::new(
                 ErrorKind::Malformed,
                 &path,
@@ -133,6 +147,7 @@ impl<'g> Context<'g> {
         acc: &gltf::Accessor<'_>,
     ) -> Result<Vec<[f32; N]>, Error> {
         let pointer = format!("/accessors/{}", acc.index());
+        self.check_known(acc, &pointer)?;
         let n = dims_len(acc.dimensions());
         if n != N || matches!(acc.dimensions(), Dimensions::Mat2) {
             return Err(Error::new(
@@ -233,6 +248,7 @@ impl<'g> Context<'g> {
     /// Reads an index accessor (unsigned byte, short or int scalars).
     pub(crate) fn read_indices(&mut self, acc: &gltf::Accessor<'_>) -> Result<Vec<u32>, Error> {
         let pointer = format!("/accessors/{}", acc.index());
+        self.check_known(acc, &pointer)?;
         let t = acc.data_type();
         if acc.dimensions() != Dimensions::Scalar
             || !matches!(t, DataType::U8 | DataType::U16 | DataType::U32)
@@ -280,5 +296,116 @@ impl<'g> Context<'g> {
             }
         }
         Ok(out)
+    }
+
+    /// Refuses an accessor whose `type` or `componentType` is unknown (the `gltf` wrapper would
+    /// panic on it).
+    fn check_known(&self, acc: &gltf::Accessor<'_>, pointer: &str) -> Result<(), Error> {
+        if accessor_known(self.doc, acc.index()) {
+            return Ok(());
+        }
+        Err(Error::new(
+            ErrorKind::Malformed,
+            &self.path,
+            "accessor has an unknown type or componentType and cannot be read",
+        )
+        .at(pointer))
+    }
+
+    /// Every component of accessor `acc` as stored (not normalized), element by element, with
+    /// sparse substitution: `count * components` values. Used to check `min`/`max` and floats.
+    pub(crate) fn read_raw(&mut self, acc: &gltf::Accessor<'_>) -> Result<Vec<f64>, Error> {
+        let pointer = format!("/accessors/{}", acc.index());
+        self.check_known(acc, &pointer)?;
+        let count = acc.count();
+        if count > MAX_ACCESSOR_COUNT {
+            return Err(Error::new(
+                ErrorKind::TooLarge,
+                &self.path,
+                format!("accessor count {count} is over Kiln's limit of {MAX_ACCESSOR_COUNT}"),
+            )
+            .at(pointer));
+        }
+        let t = acc.data_type();
+        let cs = component_size(t);
+        let (layout, elem) = element_layout(acc.dimensions(), cs);
+        let extent = layout.last().map_or(0, |l| l + cs);
+        let n = layout.len();
+        let decode = |b: &[u8], out: &mut [f64]| {
+            for (o, &at) in out.iter_mut().zip(&layout) {
+                *o = f64::from(read_component(t, false, &b[at..]));
+            }
+        };
+        let mut out = vec![0.0f64; count * n];
+        if let Some(view) = acc.view() {
+            let s = self.strided_padded(&view, acc.offset(), count, extent, elem, &pointer)?;
+            for (i, o) in out.chunks_exact_mut(n).enumerate() {
+                decode(s.element(i), o);
+            }
+        }
+        if let Some(sparse) = acc.sparse() {
+            let sp = format!("{pointer}/sparse");
+            let indices = self.sparse_indices(&sparse, count, &sp)?;
+            let s = self.strided_padded(
+                &sparse.values().view(),
+                sparse.values().offset(),
+                indices.len(),
+                extent,
+                elem,
+                &format!("{sp}/values"),
+            )?;
+            for (k, &i) in indices.iter().enumerate() {
+                let i = i as usize;
+                decode(s.element(k), &mut out[i * n..(i + 1) * n]);
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Whether accessor `index` of `doc` has a known `type` and `componentType`.
+pub(crate) fn accessor_known(doc: &gltf::Document, index: usize) -> bool {
+    use gltf::json::validation::Checked::Valid;
+    doc.as_json()
+        .accessors
+        .get(index)
+        .is_some_and(|a| matches!(a.type_, Valid(_)) && matches!(a.component_type, Valid(_)))
+}
+
+/// The byte offset of each component in one element, and the element's size in bytes.
+///
+/// Matrix columns start on 4-byte boundaries (glTF 2.0, 3.6.2.4 "Data Alignment"): a `MAT2` of
+/// bytes is 8 bytes, a `MAT3` of bytes 12 and a `MAT3` of shorts 24; everything else is packed.
+pub(crate) fn element_layout(d: Dimensions, cs: usize) -> (Vec<usize>, usize) {
+    let (cols, rows) = match d {
+        Dimensions::Mat2 => (2, 2),
+        Dimensions::Mat3 => (3, 3),
+        Dimensions::Mat4 => (4, 4),
+        other => (1, dims_len(other)),
+    };
+    let col_bytes = if cols > 1 {
+        (rows * cs).next_multiple_of(4)
+    } else {
+        rows * cs
+    };
+    let offsets = (0..cols)
+        .flat_map(|c| (0..rows).map(move |r| c * col_bytes + r * cs))
+        .collect();
+    (offsets, cols * col_bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matrix_columns_are_padded_to_four_bytes() {
+        // MAT2 of u8: columns of 2 bytes padded to 4, so 8 bytes; component (col 1, row 0) at 4.
+        assert_eq!(element_layout(Dimensions::Mat2, 1), (vec![0, 1, 4, 5], 8));
+        // MAT3 of u16: columns of 6 bytes padded to 8, so 24 bytes.
+        assert_eq!(element_layout(Dimensions::Mat3, 2).1, 24);
+        // MAT4 of f32 and VEC3 of f32 are packed: 64 and 12 bytes.
+        assert_eq!(element_layout(Dimensions::Mat4, 4).1, 64);
+        assert_eq!(element_layout(Dimensions::Vec3, 4), (vec![0, 4, 8], 12));
     }
 }

@@ -25,39 +25,101 @@ pub fn srgb_to_linear(c: f32) -> f32 {
     }
 }
 
+/// The encoded bytes of image `index` and its declared MIME type, read from the JSON (the `gltf`
+/// wrapper unwraps a missing `mimeType` or `uri`).
+pub(crate) fn image_bytes(
+    cx: &mut Context<'_>,
+    index: usize,
+) -> Result<(Vec<u8>, Option<String>), Error> {
+    let doc = cx.doc;
+    let json = &doc.as_json().images[index];
+    let ip = format!("/images/{index}");
+    let mime = json.mime_type.as_ref().map(|m| m.0.clone());
+    if let Some(view) = json.buffer_view.and_then(|v| doc.views().nth(v.value())) {
+        let path = cx.path.clone();
+        let buffer = cx.buffer(view.buffer().index())?;
+        let end = view
+            .offset()
+            .checked_add(view.length())
+            .filter(|&e| e <= buffer.len())
+            .ok_or_else(|| {
+                Error::new(
+                    ErrorKind::OutOfBounds,
+                    &path,
+                    "image buffer view reaches past the end of its buffer",
+                )
+                .at(format!("/bufferViews/{}", view.index()))
+            })?;
+        return Ok((buffer[view.offset()..end].to_vec(), mime));
+    }
+    match &json.uri {
+        Some(uri) => Ok((cx.load_uri(uri, &format!("{ip}/uri"))?, mime)),
+        None => Err(Error::new(
+            ErrorKind::Malformed,
+            &cx.path,
+            "image has neither a uri nor a bufferView",
+        )
+        .at(ip)),
+    }
+}
+
+/// Checks that `bytes` are a complete PNG or JPEG without decoding the pixels: the PNG chunk
+/// sequence up to `IEND` and the header, or the JPEG headers.
+pub(crate) fn check_encoded(bytes: &[u8]) -> Result<(), String> {
+    if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+        let mut at = 8usize;
+        loop {
+            let len = bytes
+                .get(at..at + 4)
+                .map(|b| u32::from_be_bytes([b[0], b[1], b[2], b[3]]) as usize)
+                .ok_or_else(|| format!("PNG data ends at byte {at}, before its IEND chunk"))?;
+            let kind = bytes
+                .get(at + 4..at + 8)
+                .ok_or("PNG chunk header is cut off")?;
+            let end = at + 12 + len;
+            if end > bytes.len() {
+                return Err(format!(
+                    "PNG chunk at byte {at} runs past the end of the data"
+                ));
+            }
+            if kind == b"IEND" {
+                break;
+            }
+            at = end;
+        }
+        let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
+        let reader = decoder.read_info().map_err(|e| e.to_string())?;
+        check_size(reader.info().width, reader.info().height)
+    } else if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {
+        let mut decoder = zune_jpeg::JpegDecoder::new(bytes);
+        decoder.decode_headers().map_err(|e| format!("{e:?}"))?;
+        let info = decoder.info().ok_or("no JPEG header")?;
+        check_size(info.width as u32, info.height as u32)
+    } else {
+        Err("the data is neither PNG nor JPEG".into())
+    }
+}
+
 pub(crate) fn load_texture(
     cx: &mut Context<'_>,
     texture: &gltf::Texture<'_>,
     pointer: &str,
 ) -> Result<Option<Texture>, Error> {
-    let image = texture.source();
-    let ip = format!("/images/{}", image.index());
-    let (bytes, mime) = match image.source() {
-        gltf::image::Source::View { view, mime_type } => {
-            let path = cx.path.clone();
-            let buffer = cx.buffer(view.buffer().index())?;
-            let end = view
-                .offset()
-                .checked_add(view.length())
-                .filter(|&e| e <= buffer.len())
-                .ok_or_else(|| {
-                    Error::new(
-                        ErrorKind::OutOfBounds,
-                        &path,
-                        "image buffer view reaches past the end of its buffer",
-                    )
-                    .at(format!("/bufferViews/{}", view.index()))
-                })?;
-            (
-                buffer[view.offset()..end].to_vec(),
-                Some(mime_type.to_owned()),
-            )
-        }
-        gltf::image::Source::Uri { uri, mime_type } => (
-            cx.load_uri(uri, &format!("{ip}/uri"))?,
-            mime_type.map(str::to_owned),
-        ),
+    let doc = cx.doc;
+    let source = doc.as_json().textures[texture.index()].source.value();
+    let Some(image) = doc.images().nth(source) else {
+        cx.warnings.push(
+            pointer,
+            format!(
+                "texture /textures/{} has no image Kiln can read (its source is missing or given by an extension): the material's factor is used alone",
+                texture.index()
+            ),
+        );
+        return Ok(None);
     };
+    let ip = format!("/images/{}", image.index());
+    cx.decoded_images.insert(image.index());
+    let (bytes, mime) = image_bytes(cx, image.index())?;
     let decoded = if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
         decode_png(&bytes)
     } else if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {

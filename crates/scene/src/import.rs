@@ -66,142 +66,16 @@ fn read_file(path: &Path, reported: &Path) -> Result<Vec<u8>, Error> {
     })
 }
 
-/// Checks a GLB container's header and chunk table before the `gltf` crate reads it (it trusts
-/// the declared lengths).
-fn check_glb(bytes: &[u8]) -> Result<(), String> {
-    let u32_at = |o: usize| {
-        bytes
-            .get(o..o + 4)
-            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-    };
-    let version = u32_at(4).ok_or("file ends inside the 12-byte header")?;
-    if version != 2 {
-        return Err(format!("version {version}, expected 2"));
-    }
-    let length = u32_at(8).ok_or("file ends inside the 12-byte header")? as usize;
-    if length < 20 || length > bytes.len() {
-        return Err(format!(
-            "header declares {length} bytes; the file has {} and a GLB needs at least 20",
-            bytes.len()
-        ));
-    }
-    let mut offset = 12;
-    let mut index = 0;
-    while offset < length {
-        let chunk_len =
-            u32_at(offset).ok_or_else(|| format!("chunk {index} header is cut off"))? as usize;
-        let kind = bytes
-            .get(offset + 4..offset + 8)
-            .ok_or_else(|| format!("chunk {index} header is cut off"))?;
-        if index == 0 && kind != b"JSON" {
-            return Err("the first chunk is not JSON".into());
-        }
-        if offset + 8 + chunk_len > length {
-            return Err(format!(
-                "chunk {index} of {chunk_len} bytes runs past the declared length {length}"
-            ));
-        }
-        offset += 8 + chunk_len;
-        index += 1;
-    }
-    Ok(())
-}
-
-/// `gltf-json`'s validation indexes `accessors` with a primitive's POSITION reference before
-/// checking it (a panic on a dangling reference): check those references first.
-fn check_position_references(root: &gltf::json::Root, path: &Path) -> Result<(), Error> {
-    for (m, mesh) in root.meshes.iter().enumerate() {
-        for (p, prim) in mesh.primitives.iter().enumerate() {
-            if let Some(index) = prim.attributes.get(&gltf::json::validation::Checked::Valid(
-                gltf::Semantic::Positions,
-            )) {
-                if index.value() >= root.accessors.len() {
-                    return Err(Error::new(
-                        ErrorKind::Malformed,
-                        path,
-                        format!(
-                            "POSITION refers to accessor {}, but the file has {}",
-                            index.value(),
-                            root.accessors.len()
-                        ),
-                    )
-                    .at(format!("/meshes/{m}/primitives/{p}/attributes/POSITION")));
-                }
-            }
-        }
-    }
-    Ok(())
-}
-
-fn map_gltf_error(e: gltf::Error, path: &Path) -> Error {
-    match e {
-        gltf::Error::Validation(list) => {
-            let pointer = list.first().map(|(p, _)| json_pointer(&p.to_string()));
-            let shown: Vec<String> = list
-                .iter()
-                .take(8)
-                .map(|(p, e)| format!("{}: {e}", json_pointer(&p.to_string())))
-                .collect();
-            let more = if list.len() > 8 {
-                format!(" (and {} more)", list.len() - 8)
-            } else {
-                String::new()
-            };
-            let err = Error::new(
-                ErrorKind::Malformed,
-                path,
-                format!("invalid glTF: {}{more}", shown.join("; ")),
-            );
-            match pointer {
-                Some(p) => err.at(p),
-                None => err,
-            }
-        }
-        gltf::Error::Binary(b) => Error::new(
-            ErrorKind::Malformed,
-            path,
-            format!("invalid GLB container: {b}"),
-        ),
-        gltf::Error::Deserialize(d) => Error::new(
-            ErrorKind::Malformed,
-            path,
-            format!("invalid glTF JSON: {d}"),
-        ),
-        other => Error::new(ErrorKind::Malformed, path, other.to_string()),
-    }
-}
-
-/// Converts gltf-json's path syntax (`meshes[0].primitives[1]`) to a JSON pointer.
-fn json_pointer(path: &str) -> String {
-    let mut out = String::new();
-    for part in path.split('.') {
-        let mut rest = part;
-        while let Some(open) = rest.find('[') {
-            if open > 0 {
-                out.push('/');
-                out.push_str(&rest[..open]);
-            }
-            let close = rest[open..].find(']').map_or(rest.len(), |c| open + c);
-            out.push('/');
-            out.push_str(rest[open + 1..close].trim_matches('"'));
-            rest = &rest[(close + 1).min(rest.len())..];
-        }
-        if !rest.is_empty() {
-            out.push('/');
-            out.push_str(rest);
-        }
-    }
-    if out.is_empty() { "/".into() } else { out }
-}
-
 /// Import state: the document, its lazily loaded buffers and images, and the output so far.
 pub(crate) struct Context<'g> {
     pub path: PathBuf,
-    doc: &'g gltf::Document,
-    blob: Option<Vec<u8>>,
-    buffers: Vec<Option<Vec<u8>>>,
+    pub(crate) doc: &'g gltf::Document,
+    pub(crate) blob: Option<Vec<u8>>,
+    pub(crate) buffers: Vec<Option<Vec<u8>>>,
     textures: BTreeMap<usize, Option<u32>>,
     out_textures: Vec<Texture>,
+    /// Images decoded for a material, by index (the others are checked by `validate`).
+    pub(crate) decoded_images: std::collections::BTreeSet<usize>,
     pub warnings: Warnings,
 }
 
@@ -216,6 +90,15 @@ impl Context<'_> {
                 .expect("index from a validated document");
             let pointer = format!("/buffers/{index}");
             let data = match buffer.source() {
+                // Only the first buffer may refer to the GLB BIN chunk (glTF 2.0, 4.4.3.3).
+                gltf::buffer::Source::Bin if index > 0 => {
+                    return Err(Error::new(
+                        ErrorKind::Malformed,
+                        &self.path,
+                        "buffer has no uri, and only buffer 0 can refer to the GLB binary chunk: it has no data",
+                    )
+                    .at(pointer));
+                }
                 gltf::buffer::Source::Bin => self.blob.clone().ok_or_else(|| {
                     Error::new(
                         ErrorKind::Malformed,
@@ -243,6 +126,21 @@ impl Context<'_> {
         Ok(self.buffers[index].as_deref().expect("loaded above"))
     }
 
+    /// Whether every buffer behind `acc` has data: a buffer without `uri` refers to the GLB BIN
+    /// chunk, and in a file without one it is a placeholder (allowed, e.g. by
+    /// EXT_meshopt_compression's fallback buffers).
+    pub(crate) fn has_data(&self, acc: &gltf::Accessor<'_>) -> bool {
+        let ok = |v: gltf::buffer::View<'_>| {
+            let b = v.buffer();
+            !matches!(b.source(), gltf::buffer::Source::Bin)
+                || (b.index() == 0 && self.blob.is_some())
+        };
+        acc.view().is_none_or(ok)
+            && acc
+                .sparse()
+                .is_none_or(|s| ok(s.indices().view()) && ok(s.values().view()))
+    }
+
     /// Loads a `data:` URI or a file relative to the scene.
     pub(crate) fn load_uri(&self, uri: &str, pointer: &str) -> Result<Vec<u8>, Error> {
         if let Some(rest) = uri.strip_prefix("data:") {
@@ -252,12 +150,8 @@ impl Context<'_> {
                 );
             };
             if !header.ends_with(";base64") {
-                return Err(Error::new(
-                    ErrorKind::Malformed,
-                    &self.path,
-                    "data URI is not base64-encoded",
-                )
-                .at(pointer));
+                // RFC 2397: without `;base64` the payload is percent-encoded bytes.
+                return Ok(percent_encoding::percent_decode_str(payload).collect());
             }
             use base64::Engine as _;
             return base64::engine::general_purpose::STANDARD
@@ -332,29 +226,11 @@ fn import_slice(
     settings: LevelSettings,
     warnings: Warnings,
 ) -> Result<Scene, Error> {
-    if bytes.starts_with(b"glTF") {
-        check_glb(bytes).map_err(|m| {
-            Error::new(
-                ErrorKind::Malformed,
-                path,
-                format!("invalid GLB container: {m}"),
-            )
-        })?;
-    }
-    let gltf =
-        gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| map_gltf_error(e, path))?;
-    let blob = gltf.blob;
-    let doc = &gltf.document;
-    // Before schema validation: a file that needs an extension we lack should say so, not list the
-    // data the extension would have provided as missing.
-    for (i, ext) in doc.extensions_required().enumerate() {
-        if !SUPPORTED_EXTENSIONS.contains(&ext) {
-            return Err(Error::new(ErrorKind::UnsupportedExtension, path, format!("the file requires extension {ext}, which Kiln does not support (supported: {})", SUPPORTED_EXTENSIONS.join(", "))).at(format!("/extensionsRequired/{i}")));
-        }
-    }
-    check_position_references(doc.as_json(), path)?;
-    let document = gltf::Document::from_json(gltf.document.into_json())
-        .map_err(|e| map_gltf_error(e, path))?;
+    let mut warnings = warnings;
+    let parsed = crate::parse::parse(bytes, path, &mut warnings)?;
+    let blob = parsed.blob;
+    let value = parsed.value;
+    let document = parsed.document;
     let doc = &document;
     let mut cx = Context {
         path: path.to_path_buf(),
@@ -363,6 +239,7 @@ fn import_slice(
         buffers: vec![None; doc.buffers().len()],
         textures: BTreeMap::new(),
         out_textures: Vec::new(),
+        decoded_images: std::collections::BTreeSet::new(),
         warnings,
     };
     if doc.animations().len() > 0 {
@@ -444,7 +321,7 @@ fn import_slice(
             .name()
             .map(str::to_owned)
             .unwrap_or_else(|| format!("node{}", node.index()));
-        if let Some(light) = node.light() {
+        if let Some(light) = node.light().filter(|l| light_type_known(doc, l.index())) {
             lights.push(read_light(&light, &name, world, &settings, &mut cx));
         }
         let Some(mesh) = node.mesh() else { continue };
@@ -503,6 +380,7 @@ fn import_slice(
             format!("override for {name:?} matches no light"),
         );
     }
+    crate::validate::check(&mut cx, &value);
     Ok(Scene {
         nodes,
         materials,
@@ -675,6 +553,23 @@ fn read_mesh_instance(
             cx.warnings.push(
                 &pp,
                 format!("primitive mode {:?} is not triangles: skipped", prim.mode()),
+            );
+            continue;
+        }
+        let used = [
+            prim.get(&gltf::Semantic::Positions),
+            prim.get(&gltf::Semantic::Normals),
+            prim.get(&gltf::Semantic::TexCoords(0)),
+            prim.get(&gltf::Semantic::TexCoords(uv_set)),
+            prim.indices(),
+        ];
+        if let Some(acc) = used.iter().flatten().find(|a| !cx.has_data(a)) {
+            cx.warnings.push(
+                &pp,
+                format!(
+                    "accessor /accessors/{} lies in a buffer with no data (no uri, and no GLB binary chunk): primitive skipped",
+                    acc.index()
+                ),
             );
             continue;
         }
@@ -929,14 +824,14 @@ fn read_mesh_instance(
         };
         cx.warnings.push(&subject, format!("no lightmap UVs (TEXCOORD_{uv_set}): {detail} none, so the node casts light but is not baked"));
     }
-    if let Some(uvs) = &out.lightmap_uvs {
-        if uvs.iter().any(|uv| !uv.is_finite()) {
-            cx.warnings.push(
-                &subject,
-                format!("TEXCOORD_{uv_set} has NaN or infinite values: the node is not baked"),
-            );
-            out.lightmap_uvs = None;
-        }
+    if let Some(uvs) = &out.lightmap_uvs
+        && uvs.iter().any(|uv| !uv.is_finite())
+    {
+        cx.warnings.push(
+            &subject,
+            format!("TEXCOORD_{uv_set} has NaN or infinite values: the node is not baked"),
+        );
+        out.lightmap_uvs = None;
     }
     Ok(Some(out))
 }
@@ -945,17 +840,13 @@ fn face_normal([a, b, c]: [Vec3; 3]) -> Vec3 {
     (b - a).cross(c - a).normalize_or(Vec3::Y)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::json_pointer;
-
-    #[test]
-    fn gltf_paths_become_json_pointers() {
-        assert_eq!(
-            json_pointer("meshes[0].primitives[1].attributes[\"POSITION\"]"),
-            "/meshes/0/primitives/1/attributes/POSITION"
-        );
-        assert_eq!(json_pointer("asset.version"), "/asset/version");
-        assert_eq!(json_pointer("nodes[3]"), "/nodes/3");
-    }
+/// Whether light `index` has a type Kiln knows (the wrapper's `kind()` unwraps it); unknown types
+/// are warned about by `validate` and the light is ignored, as KHR_lights_punctual asks.
+fn light_type_known(doc: &gltf::Document, index: usize) -> bool {
+    doc.as_json()
+        .extensions
+        .as_ref()
+        .and_then(|e| e.khr_lights_punctual.as_ref())
+        .and_then(|l| l.lights.get(index))
+        .is_some_and(|l| matches!(l.type_, gltf::json::validation::Checked::Valid(_)))
 }

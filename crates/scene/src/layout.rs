@@ -343,7 +343,9 @@ pub fn charts(indices: &[[u32; 3]], uvs: &[glam::Vec2]) -> (Vec<u32>, u32) {
         let uv = uvs[i as usize];
         (uv.x.to_bits(), uv.y.to_bits())
     };
-    let mut first_with_edge: HashMap<((u32, u32), (u32, u32)), u32> = HashMap::new();
+    /// A UV position by its bit pattern; an edge is a pair of them.
+    type UvBits = (u32, u32);
+    let mut first_with_edge: HashMap<(UvBits, UvBits), u32> = HashMap::new();
     for (t, tri) in indices.iter().enumerate() {
         for e in 0..3 {
             let (a, b) = (key(tri[e]), key(tri[(e + 1) % 3]));

@@ -6,6 +6,13 @@
 //! glTF leaks past it. It also computes the level's canonical content [`digest`] and its lightmap
 //! atlas [`layout`].
 //!
+//! Kiln owns the parse (GLB split, JSON, normalization of what the spec allows but `gltf-json`
+//! rejects, `gltf-json`'s schema checks minus its known false positives), so that no file, valid
+//! or not, can make the `gltf` wrapper panic. Broken data the bake uses is an [`Error`]; every
+//! other object is still checked (buffers load, accessors fit and match their `min`/`max`, images
+//! decode, extensions are declared and placed where they apply, the node graph is a forest) and
+//! what is wrong is a [`Warning`] naming its JSON pointer.
+//!
 //! Main types: [`Scene`] (and its [`Node`], [`Material`], [`Light`]), [`Layout`] (pages and
 //! per-node regions), [`Error`] (names the file and JSON pointer).
 //!
@@ -26,14 +33,17 @@
 //! file URIs, `toml` for the sidecar, `blake3` for digests, `glam` for vectors.
 
 mod accessor;
+mod container;
 pub mod digest;
 mod error;
 mod image;
 mod import;
 pub mod layout;
 mod model;
+mod parse;
 pub mod procedural;
 pub mod settings;
+mod validate;
 
 pub use accessor::MAX_ACCESSOR_COUNT;
 pub use digest::{SceneDigests, digest};

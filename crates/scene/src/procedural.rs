@@ -98,7 +98,7 @@ impl GltfBuilder {
                         ty: &str,
                         component: u32,
                         minmax: Option<(Vec<f32>, Vec<f32>)>| {
-            while bin.len() % 4 != 0 {
+            while !bin.len().is_multiple_of(4) {
                 bin.push(0);
             }
             views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()}));
@@ -196,7 +196,7 @@ impl GltfBuilder {
             }
             meshes.push(json!({"name": name, "primitives": out}));
         }
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let nodes: Vec<Value> = self

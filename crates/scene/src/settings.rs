@@ -237,19 +237,19 @@ impl LevelSettings {
             ));
         }
         for (name, o) in &self.lights {
-            if let Some(r) = o.angular_radius_degrees {
-                if !(r.is_finite() && (0.0..=45.0).contains(&r)) {
-                    return Err(format!(
-                        "[lights.\"{name}\"] angular_radius_degrees = {r} must be in 0..=45"
-                    ));
-                }
+            if let Some(r) = o.angular_radius_degrees
+                && !(r.is_finite() && (0.0..=45.0).contains(&r))
+            {
+                return Err(format!(
+                    "[lights.\"{name}\"] angular_radius_degrees = {r} must be in 0..=45"
+                ));
             }
-            if let Some(s) = o.intensity_scale {
-                if !(s.is_finite() && s >= 0.0) {
-                    return Err(format!(
-                        "[lights.\"{name}\"] intensity_scale = {s} must be >= 0"
-                    ));
-                }
+            if let Some(s) = o.intensity_scale
+                && !(s.is_finite() && s >= 0.0)
+            {
+                return Err(format!(
+                    "[lights.\"{name}\"] intensity_scale = {s} must be >= 0"
+                ));
             }
         }
         Ok(())
@@ -294,34 +294,33 @@ impl NodeSettings {
         };
         let s: NodeSettings =
             serde_json::from_value(kiln.clone()).map_err(|e| err(e.to_string()))?;
-        if let Some(r) = s.resolution {
-            if !(1..=16384).contains(&r) {
-                return Err(err(format!("resolution = {r} must be in 1..=16384")));
-            }
+        if let Some(r) = s.resolution
+            && !(1..=16384).contains(&r)
+        {
+            return Err(err(format!("resolution = {r} must be in 1..=16384")));
         }
-        if let Some(t) = s.texels_per_unit {
-            if !(t.is_finite() && t > 0.0) {
-                return Err(err(format!("texels_per_unit = {t} must be positive")));
-            }
+        if let Some(t) = s.texels_per_unit
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(err(format!("texels_per_unit = {t} must be positive")));
         }
-        if let Some(name) = &s.lightmap {
-            if name.is_empty()
+        if let Some(name) = &s.lightmap
+            && (name.is_empty()
                 || name.len() > 64
                 || !name
                     .chars()
-                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-            {
-                return Err(err(format!(
-                    "lightmap = {name:?} must be 1 to 64 characters of A-Z, a-z, 0-9, '_' or '-' (it names a folder)"
-                )));
-            }
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-'))
+        {
+            return Err(err(format!(
+                "lightmap = {name:?} must be 1 to 64 characters of A-Z, a-z, 0-9, '_' or '-' (it names a folder)"
+            )));
         }
-        if let Some(OcclusionVolumeFlag::Custom { resolution, margin }) = &s.occlusion_volume {
-            if !(1..=256).contains(resolution) || !(margin.is_finite() && *margin >= 0.0) {
-                return Err(err(format!(
-                    "occlusion_volume resolution {resolution} must be in 1..=256 and margin {margin} >= 0"
-                )));
-            }
+        if let Some(OcclusionVolumeFlag::Custom { resolution, margin }) = &s.occlusion_volume
+            && !((1..=256).contains(resolution) && margin.is_finite() && *margin >= 0.0)
+        {
+            return Err(err(format!(
+                "occlusion_volume resolution {resolution} must be in 1..=256 and margin {margin} >= 0"
+            )));
         }
         Ok(s)
     }

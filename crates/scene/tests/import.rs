@@ -221,7 +221,8 @@ fn bad_geometry_gets_named_warnings() {
     // A third triangle with a NaN corner, a fourth with zero area.
     p.positions.push([f32::NAN, 0.0, 0.0]);
     p.positions.push([2.0, 0.0, 2.0]);
-    for v in [p.normals.as_mut().unwrap()] {
+    {
+        let v = p.normals.as_mut().unwrap();
         v.extend([[0.0, 1.0, 0.0]; 2]);
     }
     for uv in [p.uv0.as_mut().unwrap(), p.uv1.as_mut().unwrap()] {
