@@ -18,6 +18,7 @@
 //!     lightmaps: vec![],
 //!     nodes_layout: vec![],
 //!     warnings: vec![],
+//!     timings: Default::default(),
 //! };
 //! let json = serde_json::to_value(&report).unwrap();
 //! assert_eq!(json["triangles"], 2);
@@ -46,6 +47,9 @@ pub struct InspectReport {
     pub nodes_layout: Vec<NodeLayout>,
     /// Problems that did not stop the import, as human-readable lines.
     pub warnings: Vec<String>,
+    /// Seconds per step: `import`, `layout`, `raster`.
+    #[serde(default)]
+    pub timings: std::collections::BTreeMap<String, f64>,
 }
 
 /// One atlas page in an inspect report.
@@ -74,4 +78,46 @@ pub struct NodeLayout {
     pub lightmap: String,
     /// `[scale_u, scale_v, offset_u, offset_v]`: `uv_atlas = uv1 * scale + offset`.
     pub scale_offset: [f32; 4],
+}
+
+/// `OUT/manifest.json`, written by `kiln bake` (and served by the daemon): what was baked, where
+/// each layer's file is, and its digest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// The scene file the bake read.
+    pub scene: String,
+    /// The level's canonical content digest.
+    pub scene_digest: String,
+    /// One entry per atlas page.
+    pub lightmaps: Vec<LightmapEntry>,
+    /// Where each baked node's region is.
+    pub nodes_layout: Vec<NodeLayout>,
+    /// Seconds per stage (`import`, `layout`, `raster`, `bake`, `write`, `total`).
+    pub timings: std::collections::BTreeMap<String, f64>,
+}
+
+/// One baked atlas page in a manifest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LightmapEntry {
+    /// Page id; its files are in `OUT/<id>/`.
+    pub id: String,
+    /// Width in texels.
+    pub width: u32,
+    /// Height in texels.
+    pub height: u32,
+    /// The page's layers by name (`sh`, `coverage`, ...).
+    pub layers: std::collections::BTreeMap<String, LayerFile>,
+    /// Per-stage statistics (`covered_texels`, `invalid_texels`, `samples_mean`, ...).
+    pub stats: serde_json::Map<String, serde_json::Value>,
+}
+
+/// One layer's file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LayerFile {
+    /// Path relative to the output folder.
+    pub file: String,
+    /// BLAKE3 of the file's bytes, hex.
+    pub blake3: String,
+    /// File size in bytes.
+    pub bytes: u64,
 }

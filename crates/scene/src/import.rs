@@ -39,13 +39,14 @@ pub fn import_bytes(bytes: &[u8], path: &Path, settings: LevelSettings) -> Resul
 }
 
 fn read_file(path: &Path, reported: &Path) -> Result<Vec<u8>, Error> {
-    let meta = std::fs::metadata(path).map_err(|e| {
-        Error::new(
-            ErrorKind::Io,
-            reported,
-            format!("cannot read {}: {e}", path.display()),
-        )
-    })?;
+    // The error is reported against `reported` (the scene); name `path` only when it differs.
+    let what = if path == reported {
+        "file".to_owned()
+    } else {
+        path.display().to_string()
+    };
+    let meta = std::fs::metadata(path)
+        .map_err(|e| Error::new(ErrorKind::Io, reported, format!("cannot read {what}: {e}")))?;
     if meta.len() > MAX_FILE_BYTES {
         return Err(Error::new(
             ErrorKind::TooLarge,

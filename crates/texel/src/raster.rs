@@ -106,11 +106,12 @@ impl PageRaster {
                 return Err(format!("texel {t}: sample weights sum to {total}"));
             }
             for p in s {
-                if !(p.weight > 0.0 && p.weight <= 1.0 + 1e-5)
-                    || !p.position.is_finite()
-                    || (p.normal.length() - 1.0).abs() > 1e-3
-                    || (p.geometric_normal.length() - 1.0).abs() > 1e-3
-                {
+                let good = p.weight > 0.0
+                    && p.weight <= 1.0 + 1e-5
+                    && p.position.is_finite()
+                    && (p.normal.length() - 1.0).abs() <= 1e-3
+                    && (p.geometric_normal.length() - 1.0).abs() <= 1e-3;
+                if !good {
                     return Err(format!("texel {t}: bad sample {p:?}"));
                 }
             }
@@ -191,7 +192,9 @@ pub fn rasterize(width: u32, height: u32, triangles: &[RasterTriangle]) -> PageR
     for tri in triangles {
         let uv = tri.uv;
         let signed = cross(uv[1] - uv[0], uv[2] - uv[0]);
-        if !(signed.abs() > 1e-12) || !uv.iter().all(|p| p.is_finite()) {
+        // Written so that a NaN area counts as degenerate.
+        let has_area = signed.abs() > 1e-12;
+        if !has_area || !uv.iter().all(|p| p.is_finite()) {
             degenerate += 1;
             continue;
         }
