@@ -1,0 +1,185 @@
+//! Reconstruction error against run time of the lightmap representations, on synthetic pages.
+//!
+//! For each page (a sun-lit scene with a shadow edge, an interior of broad lobes; each without and
+//! with Monte Carlo-like noise) and each representation, prints:
+//! - the page's relative RMS irradiance error over the hemisphere of normals of every texel,
+//!   against the clean SH (what a converged bake gives) and against the input SH (the noisy one
+//!   the stage sees), as in `sh::metrics` (equal-area grid, res 16) but summed over the page;
+//! - the mean angle between the texel's direction and the clean SH's dominant direction;
+//! - texels per second of `lightmap::project` (best of 3, release, all rayon threads).
+//!
+//! Run: `cargo run --release -p lightmap --example quality > crates/lightmap/QUALITY.md`
+
+#[path = "fields/mod.rs"]
+mod fields;
+
+use glam::Vec3;
+use lightmap::{ProjectSettings, Projected, TexelFrame, project};
+use sh::metrics::hemisphere_grid;
+use sh::{FitDomain, Fitter, ShRgb};
+use std::time::Instant;
+
+const SIDE: u32 = 96;
+const GRID: usize = 16;
+
+/// Error sums of one representation over a page.
+#[derive(Default)]
+struct Sums {
+    num_clean: f64,
+    den_clean: f64,
+    num_input: f64,
+    den_input: f64,
+    angle: f64,
+    angles: u64,
+}
+
+impl Sums {
+    fn add(
+        &mut self,
+        clean: &ShRgb,
+        input: &ShRgb,
+        normal: Vec3,
+        model: impl Fn(Vec3) -> [f32; 3],
+    ) {
+        for n in hemisphere_grid(normal, GRID) {
+            let m = model(n);
+            let (ec, ei) = (clean.eval_irradiance(n), input.eval_irradiance(n));
+            for c in 0..3 {
+                self.num_clean += (m[c] as f64 - ec[c] as f64).powi(2);
+                self.den_clean += (ec[c] as f64).powi(2);
+                self.num_input += (m[c] as f64 - ei[c] as f64).powi(2);
+                self.den_input += (ei[c] as f64).powi(2);
+            }
+        }
+    }
+
+    fn row(&self, name: &str, texels_per_s: Option<f64>) -> String {
+        let angle = if self.angles > 0 {
+            format!("{:.2}", self.angle / self.angles as f64)
+        } else {
+            "-".into()
+        };
+        let speed = texels_per_s.map_or("-".into(), |v| format!("{:.2}", v / 1e6));
+        format!(
+            "| {name} | {:.4} | {:.4} | {angle} | {speed} |",
+            (self.num_clean / self.den_clean).sqrt(),
+            (self.num_input / self.den_input).sqrt(),
+        )
+    }
+}
+
+fn timed(sh: &[f32], frame: &TexelFrame, s: &ProjectSettings) -> (Projected, f64) {
+    let mut best = f64::INFINITY;
+    let mut out = None;
+    for _ in 0..3 {
+        let t = Instant::now();
+        let p = project(sh, frame, s).expect("valid synthetic page");
+        best = best.min(t.elapsed().as_secs_f64());
+        out = Some(p);
+    }
+    (out.expect("ran"), frame.texels() as f64 / best)
+}
+
+fn table(name: &str, field: &fields::Field) {
+    let frame = &field.frame;
+    let n = frame.texels();
+    let clean: Vec<ShRgb> = (0..n).map(|t| fields::texel_sh(&field.clean, t)).collect();
+    let input: Vec<ShRgb> = (0..n).map(|t| fields::texel_sh(&field.noisy, t)).collect();
+    let clean_dir: Vec<Vec3> = (0..n)
+        .map(|t| sh::dominant_direction(&clean[t], frame.normals[t]))
+        .collect();
+    println!("\n## {name}\n");
+    println!(
+        "| representation | rel. RMS vs clean SH | rel. RMS vs input SH | mean angle to clean L (deg) | Mtexels/s |"
+    );
+    println!("|---|---|---|---|---|");
+
+    // Ambient only: the hemisphere mean of the input irradiance (the fit's ambient-only face).
+    let fitter = Fitter::new();
+    let mut s = Sums::default();
+    for t in 0..n {
+        let m = fitter.moments(frame.normals[t], frame.normals[t], FitDomain::Hemisphere);
+        let e = input[t].convolve_irradiance();
+        let a: [f32; 3] = std::array::from_fn(|c| {
+            let r0: f64 = (0..9).map(|k| e.coeffs[k][c] as f64 * m.b0[k]).sum();
+            (r0 / m.m0).max(0.0) as f32
+        });
+        s.add(&clean[t], &input[t], frame.normals[t], |_| a);
+    }
+    println!("{}", s.row("ambient only (hemisphere mean)", None));
+
+    // L1 SH: the input truncated to L0 + L1 (4 coefficients x RGB).
+    let mut s = Sums::default();
+    for t in 0..n {
+        let mut l1 = input[t];
+        for k in 4..9 {
+            l1.coeffs[k] = [0.0; 3];
+        }
+        s.add(&clean[t], &input[t], frame.normals[t], |v| {
+            l1.eval_irradiance(v)
+        });
+    }
+    println!("{}", s.row("L1 SH (12 floats)", None));
+
+    for (label, radius, refine) in [
+        ("ambient + directional, unfiltered", 0.0, false),
+        ("ambient + directional, unfiltered, refined", 0.0, true),
+        ("ambient + directional, filtered r = 1", 1.0, false),
+        (
+            "ambient + directional, filtered r = 2 (default)",
+            2.0,
+            false,
+        ),
+        ("ambient + directional, filtered r = 4", 4.0, false),
+        ("ambient + directional, filtered r = 2, refined", 2.0, true),
+    ] {
+        let settings = ProjectSettings {
+            domain: FitDomain::Hemisphere,
+            filter_radius: radius,
+            refine_direction: refine,
+        };
+        let (out, speed) = timed(&field.noisy, frame, &settings);
+        let mut s = Sums::default();
+        for t in 0..n {
+            let texel = out.texel(t).expect("in page");
+            s.add(&clean[t], &input[t], frame.normals[t], |v| texel.eval(v));
+            s.angle += texel.direction.angle_between(clean_dir[t]).to_degrees() as f64;
+            s.angles += 1;
+        }
+        println!("{}", s.row(label, Some(speed)));
+    }
+}
+
+fn main() {
+    println!("# lightmap: reconstruction error and speed");
+    println!();
+    println!(
+        "Generated by `cargo run --release -p lightmap --example quality > crates/lightmap/QUALITY.md`"
+    );
+    println!(
+        "(pages of {SIDE}x{SIDE} texels, hemisphere grid res {GRID}, {} rayon threads).",
+        rayon::current_num_threads()
+    );
+    println!();
+    println!("Errors are relative RMS of the irradiance over each texel's hemisphere of normals,");
+    println!(
+        "summed over the page; \"clean\" is the noise-free SH, \"input\" the SH given to the stage."
+    );
+    println!(
+        "Noise: every L1 and L2 coefficient gets uniform noise of the given fraction of |L0|."
+    );
+    println!("Speeds are wall-clock on a machine shared with other builds: compare rows within a");
+    println!(
+        "table loosely (runs differ by tens of percent); refinement costs about 48 fits per texel."
+    );
+    for noise in [0.0, 0.3] {
+        table(
+            &format!("Sun and sky with a shadow edge, noise {noise}"),
+            &fields::sun_scene(SIDE, SIDE, noise, 11),
+        );
+        table(
+            &format!("Interior, broad lobes, noise {noise}"),
+            &fields::interior(SIDE, SIDE, noise, 12),
+        );
+    }
+}

@@ -1,0 +1,203 @@
+//! Settings of the filter + projection stage, and their sidecar `[project]` table.
+//!
+//! ```toml
+//! [project]
+//! domain = "hemisphere"     # or "sphere": where the fit measures its error
+//! filter_radius = 2.0       # texels; 0 = no direction filtering
+//! refine_direction = false  # pattern-search the direction after filtering
+//! ```
+//!
+//! Every key is optional (missing keys keep [`ProjectSettings::default_settings`]); unknown keys
+//! are errors that name the key, so a typo never silently falls back to a default.
+
+use crate::error::{Error, ErrorKind};
+use sh::FitDomain;
+
+/// The largest accepted filter radius, in texels. The filter visits (2 floor(r) + 1)^2 texels per
+/// texel, so 32 texels (4225 taps) is already far beyond what a lightmap needs (the talk's
+/// filtering only has to steady directions across a shadow edge a few texels wide).
+pub const MAX_FILTER_RADIUS: f32 = 32.0;
+
+/// Settings of [`crate::project`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProjectSettings {
+    /// Where the fit measures its error (see `sh::fit`).
+    pub domain: FitDomain,
+    /// Radius of the direction filter in texels, in `[0, MAX_FILTER_RADIUS]`; 0 = no filtering
+    /// (see `filter`).
+    pub filter_radius: f32,
+    /// Refine the filtered direction with `sh`'s pattern search ([`sh::Refinement::standard`])
+    /// before the final fit.
+    pub refine_direction: bool,
+}
+
+impl Default for ProjectSettings {
+    fn default() -> Self {
+        Self::default_settings()
+    }
+}
+
+impl ProjectSettings {
+    /// The defaults: the hemisphere domain (the normals a surface can show, where errors are
+    /// visible), a filter radius of 2 texels (a Gaussian of sigma 1 texel: steadies directions
+    /// over a shadow edge a couple of texels wide while keeping the chart's large-scale
+    /// variation), and no refinement: it costs about 48 fits per texel (some 20x slower), gains
+    /// only 3-5% of relative error on clean input, and on noisy input walks from the filtered
+    /// direction back towards each texel's own noisy optimum, undoing the filter (QUALITY.md).
+    pub const fn default_settings() -> Self {
+        Self {
+            domain: FitDomain::Hemisphere,
+            filter_radius: 2.0,
+            refine_direction: false,
+        }
+    }
+
+    /// Settings from the sidecar's `[project]` table (`None`: the defaults). See the module docs
+    /// for the keys; unknown keys and wrong types are errors naming the key.
+    pub fn from_stage_table(table: Option<&toml::Value>) -> Result<Self, Error> {
+        let mut s = Self::default_settings();
+        let Some(value) = table else {
+            return Ok(s);
+        };
+        let Some(table) = value.as_table() else {
+            return Err(Error::new(
+                ErrorKind::InvalidSetting,
+                format!(
+                    "[project] must be a table of settings, found a {}",
+                    value.type_str()
+                ),
+            ));
+        };
+        for (key, v) in table {
+            match key.as_str() {
+                "domain" => {
+                    s.domain = match v.as_str() {
+                        Some("hemisphere") => FitDomain::Hemisphere,
+                        Some("sphere") => FitDomain::Sphere,
+                        _ => {
+                            return Err(Error::new(
+                                ErrorKind::InvalidSetting,
+                                format!("[project] domain = {v}: use \"hemisphere\" or \"sphere\""),
+                            ));
+                        }
+                    }
+                }
+                "filter_radius" => {
+                    let r = match v {
+                        toml::Value::Float(f) => *f,
+                        toml::Value::Integer(i) => *i as f64,
+                        _ => {
+                            return Err(Error::new(
+                                ErrorKind::InvalidSetting,
+                                format!(
+                                    "[project] filter_radius = {v}: use a number of texels in \
+                                     [0, {MAX_FILTER_RADIUS}]"
+                                ),
+                            ));
+                        }
+                    };
+                    s.filter_radius = r as f32;
+                    if !(0.0..=MAX_FILTER_RADIUS as f64).contains(&r) {
+                        return Err(radius_error(r as f32));
+                    }
+                }
+                "refine_direction" => {
+                    s.refine_direction = v.as_bool().ok_or_else(|| {
+                        Error::new(
+                            ErrorKind::InvalidSetting,
+                            format!("[project] refine_direction = {v}: use true or false"),
+                        )
+                    })?;
+                }
+                other => {
+                    return Err(Error::new(
+                        ErrorKind::UnknownSetting,
+                        format!(
+                            "[project] has an unknown key `{other}`: the known keys are domain, \
+                             filter_radius and refine_direction"
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(s)
+    }
+
+    /// Checks the ranges: `filter_radius` finite and in `[0, MAX_FILTER_RADIUS]`.
+    pub fn validate(&self) -> Result<(), Error> {
+        if !(0.0..=MAX_FILTER_RADIUS).contains(&self.filter_radius) {
+            return Err(radius_error(self.filter_radius));
+        }
+        Ok(())
+    }
+}
+
+fn radius_error(r: f32) -> Error {
+    Error::new(
+        ErrorKind::InvalidSetting,
+        format!(
+            "[project] filter_radius = {r}: use a number of texels in [0, {MAX_FILTER_RADIUS}]"
+        ),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(src: &str) -> Result<ProjectSettings, Error> {
+        let v: toml::Value = toml::from_str(src).unwrap();
+        ProjectSettings::from_stage_table(v.get("project"))
+    }
+
+    /// No table gives the documented defaults; each key overrides its field; integers are accepted
+    /// as radii.
+    #[test]
+    fn keys_override_defaults() {
+        assert_eq!(
+            ProjectSettings::from_stage_table(None).unwrap(),
+            ProjectSettings::default_settings()
+        );
+        let s = parse("[project]\ndomain = \"sphere\"\nfilter_radius = 3\nrefine_direction = true")
+            .unwrap();
+        assert_eq!(
+            s,
+            ProjectSettings {
+                domain: FitDomain::Sphere,
+                filter_radius: 3.0,
+                refine_direction: true
+            }
+        );
+        assert_eq!(
+            parse("[project]\nfilter_radius = 0.5")
+                .unwrap()
+                .filter_radius,
+            0.5
+        );
+        ProjectSettings::default_settings().validate().unwrap();
+    }
+
+    /// Unknown keys, wrong types and out-of-range radii are errors naming the key.
+    #[test]
+    fn bad_tables_are_errors() {
+        let e = parse("[project]\nfilter_radus = 2").unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::UnknownSetting);
+        assert!(e.message().contains("filter_radus"));
+        for (src, key) in [
+            ("[project]\ndomain = \"cube\"", "domain"),
+            ("[project]\nfilter_radius = -1", "filter_radius"),
+            ("[project]\nfilter_radius = 1e9", "filter_radius"),
+            ("[project]\nfilter_radius = nan", "filter_radius"),
+            ("[project]\nfilter_radius = \"2\"", "filter_radius"),
+            ("[project]\nrefine_direction = 1", "refine_direction"),
+            ("project = 3", "[project]"),
+        ] {
+            let e = parse(src).unwrap_err();
+            assert_eq!(e.kind(), ErrorKind::InvalidSetting, "{src}");
+            assert!(e.message().contains(key), "{src}: {}", e.message());
+        }
+        let mut s = ProjectSettings::default_settings();
+        s.filter_radius = f32::INFINITY;
+        assert!(s.validate().is_err());
+    }
+}

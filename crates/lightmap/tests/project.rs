@@ -1,0 +1,402 @@
+//! Analytic and property tests of `project` and `filter_directions`.
+
+#[path = "../examples/fields/mod.rs"]
+mod fields;
+
+use glam::Vec3;
+use lightmap::{ProjectSettings, TexelFrame, filter_directions, project};
+use proptest::prelude::*;
+use sh::{FitDomain, Fitter, ShRgb};
+use std::f32::consts::PI;
+use texel::UNCOVERED;
+
+fn settings(domain: FitDomain, filter_radius: f32, refine_direction: bool) -> ProjectSettings {
+    ProjectSettings {
+        domain,
+        filter_radius,
+        refine_direction,
+    }
+}
+
+fn page(sh: &ShRgb, n: usize) -> Vec<f32> {
+    (0..n).flat_map(|_| sh.to_flat()).collect()
+}
+
+/// A uniform sky of radiance 1 over every texel of a tilted chart: the irradiance is pi for every
+/// normal (integral of cos over the hemisphere), so the fit is C_amb = pi, C_dir = 0 (up to f32
+/// rounding of the quadrature), on both domains and with or without filtering. Without
+/// refinement the direction is the texel normal (no L1: the documented fallback of
+/// `dominant_direction`); with it, the objective is flat in L, so any finite unit vector is right.
+#[test]
+fn uniform_sky_is_all_ambient() {
+    let normal = Vec3::new(0.3, 0.9, -0.2).normalize();
+    let frame = TexelFrame::uniform(6, 5, normal);
+    let mut sky = ShRgb::ZERO;
+    sky.coeffs[0] = [(4.0 * PI).sqrt(); 3];
+    let sh = page(&sky, 30);
+    for domain in [FitDomain::Hemisphere, FitDomain::Sphere] {
+        for (radius, refine) in [(0.0, false), (2.0, false), (2.0, true)] {
+            let out = project(&sh, &frame, &settings(domain, radius, refine)).unwrap();
+            out.validate(30).unwrap();
+            for t in 0..30 {
+                for c in 0..3 {
+                    assert!(
+                        (out.ambient[t][c] - PI).abs() < 1e-4,
+                        "{:?}",
+                        out.ambient[t]
+                    );
+                    assert!(out.directional[t][c].abs() < 1e-4);
+                }
+                if !refine {
+                    assert!(out.direction[t].distance(normal) < 1e-6);
+                }
+            }
+            assert_eq!(out.stats.texels, 30);
+            assert_eq!(out.stats.degenerate_texels, 0);
+        }
+    }
+}
+
+/// A single delta light of intensity I from d over a flat chart. Its SH is L_lm = I Y_lm(d), so
+/// at L = d the irradiance bands are E0 = I/4, E1 = (2 pi / 3)(3 / 4 pi) I = I/2,
+/// E2 = (pi / 4)(5 / 4 pi) I = 5 I / 16, and the sphere closed form gives
+/// C_dir = 1.6 E1 + 0.6 E2 = 0.9875 I, C_amb = E0 - 0.4 E1 - 0.15 E2 = 0.003125 I.
+/// The direction is d exactly (to f32), filtering identical directions changes nothing, and the
+/// hemisphere result equals `sh`'s fit of the same texel.
+#[test]
+fn single_light_matches_closed_form_and_sh_fit() {
+    let d = Vec3::new(0.3, 0.8, -0.5).normalize();
+    let i = [2.0f32, 1.5, 0.5];
+    let light = ShRgb::project_direction(d, i).unwrap();
+    let frame = TexelFrame::uniform(5, 4, Vec3::Y);
+    let sh = page(&light, 20);
+
+    let out = project(&sh, &frame, &settings(FitDomain::Sphere, 2.0, false)).unwrap();
+    let (amb_cf, dir_cf) = sh::sphere_closed_form(&light, d);
+    for t in 0..20 {
+        assert!(out.direction[t].distance(d) < 1e-6, "{}", out.direction[t]);
+        for c in 0..3 {
+            assert!((out.directional[t][c] - 0.9875 * i[c]).abs() < 1e-5 * i[c]);
+            assert!((out.ambient[t][c] - 0.003125 * i[c]).abs() < 1e-5 * i[c]);
+            assert!((out.directional[t][c] - dir_cf[c]).abs() < 1e-5);
+            assert!((out.ambient[t][c] - amb_cf[c]).abs() < 1e-5);
+        }
+    }
+    assert_eq!(out.stats.bounded_channels, 0);
+
+    let fitter = Fitter::new();
+    let reference = fitter.fit(&light, Vec3::Y, d, FitDomain::Hemisphere);
+    for radius in [0.0, 2.0] {
+        let out = project(&sh, &frame, &settings(FitDomain::Hemisphere, radius, false)).unwrap();
+        for t in 0..20 {
+            for c in 0..3 {
+                assert!((out.ambient[t][c] - reference.ambient[c]).abs() < 1e-5);
+                assert!((out.directional[t][c] - reference.directional[c]).abs() < 1e-5);
+            }
+            assert!(out.direction[t].distance(d) < 1e-6);
+        }
+    }
+}
+
+proptest! {
+    /// Filtering a field of identical directions returns that direction everywhere (within
+    /// 1e-6), whatever the strengths and the radius: a weighted mean of equal unit vectors is the
+    /// vector itself.
+    #[test]
+    fn filtering_identical_directions_changes_nothing(
+        d in (-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0)
+            .prop_filter("normalizable", |v| Vec3::new(v.0, v.1, v.2).length() > 0.1),
+        strengths in proptest::collection::vec(0.0f32..10.0, 48),
+        radius in 0.0f32..5.0,
+    ) {
+        let d = Vec3::new(d.0, d.1, d.2).normalize();
+        let frame = TexelFrame::uniform(8, 6, Vec3::Y);
+        let out = filter_directions(&[d; 48], &strengths, &frame, radius);
+        for v in out {
+            prop_assert!(v.distance(d) < 1e-6, "{v} vs {d}");
+        }
+    }
+}
+
+proptest! {
+    /// Whatever the inputs (directions that are zero or NaN, strengths that are negative, NaN or
+    /// infinite, charts and validity at random), every filtered direction of a valid texel is a
+    /// finite unit vector, and invalid texels keep their input bit for bit.
+    #[test]
+    fn filtered_directions_are_unit_for_any_input(
+        texels in proptest::collection::vec(
+            (
+                prop_oneof![
+                    (-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0).prop_map(|v| Vec3::new(v.0, v.1, v.2)),
+                    Just(Vec3::ZERO),
+                    Just(Vec3::NAN),
+                ],
+                prop_oneof![0.0f32..5.0, Just(-1.0), Just(f32::NAN), Just(f32::INFINITY)],
+                0u32..3,
+                any::<bool>(),
+            ),
+            30,
+        ),
+        radius in 0.01f32..4.0,
+    ) {
+        // (Radius 0 means no filtering: the input comes back as it is, as documented.)
+        let mut frame = TexelFrame::uniform(6, 5, Vec3::Z);
+        let mut dirs = Vec::new();
+        let mut strength = Vec::new();
+        for (t, (d, s, chart, valid)) in texels.iter().enumerate() {
+            dirs.push(*d);
+            strength.push(*s);
+            frame.chart[t] = *chart;
+            frame.valid[t] = *valid;
+        }
+        let out = filter_directions(&dirs, &strength, &frame, radius);
+        for t in 0..30 {
+            if frame.valid[t] {
+                prop_assert!(out[t].is_finite() && (out[t].length() - 1.0).abs() < 1e-5, "{}", out[t]);
+            } else {
+                prop_assert_eq!(out[t].to_array().map(f32::to_bits), dirs[t].to_array().map(f32::to_bits));
+            }
+        }
+    }
+}
+
+/// Two charts side by side (left half chart 0 with direction a, right half chart 1 with b): each
+/// keeps its own direction exactly after filtering with radius 3. Control: when both halves are
+/// one chart, the texels next to the border do mix (so the test can fail).
+#[test]
+fn filtering_never_mixes_charts() {
+    let (w, h) = (10u32, 6u32);
+    let a = Vec3::new(1.0, 1.0, 0.0).normalize();
+    let b = Vec3::new(-1.0, 0.5, 0.3).normalize();
+    let mut frame = TexelFrame::uniform(w, h, Vec3::Y);
+    let mut dirs = Vec::new();
+    for t in 0..(w * h) as usize {
+        let left = (t % w as usize) < 5;
+        frame.chart[t] = if left { 0 } else { 1 };
+        dirs.push(if left { a } else { b });
+    }
+    let strength = vec![1.0; dirs.len()];
+    let out = filter_directions(&dirs, &strength, &frame, 3.0);
+    for t in 0..dirs.len() {
+        assert!(out[t].distance(dirs[t]) < 1e-6, "texel {t}: {}", out[t]);
+    }
+    frame.chart.fill(0);
+    let mixed = filter_directions(&dirs, &strength, &frame, 3.0);
+    assert!(mixed[4].distance(a) > 0.1 && mixed[5].distance(b) > 0.1);
+}
+
+/// Opposite directions of equal strength cancel: the sum vanishes and each texel keeps its own.
+/// Invalid texels never contribute and keep their direction.
+#[test]
+fn vanishing_sums_and_invalid_texels_keep_their_direction() {
+    let mut frame = TexelFrame::uniform(2, 1, Vec3::Y);
+    let out = filter_directions(&[Vec3::X, -Vec3::X], &[1.0, 1.0], &frame, 1.0);
+    assert_eq!(out, vec![Vec3::X, -Vec3::X]);
+    frame.valid[1] = false;
+    let out = filter_directions(&[Vec3::X, Vec3::Z], &[1.0, 5.0], &frame, 1.0);
+    assert_eq!(out, vec![Vec3::X, Vec3::Z]);
+    // Mismatched sizes: the directions come back unchanged.
+    assert_eq!(
+        filter_directions(&[Vec3::X], &[1.0, 1.0], &frame, 1.0),
+        vec![Vec3::X]
+    );
+}
+
+/// The mean irradiance over the hemisphere of the fitted model, (C_amb m0 + C_dir m1) / m0 with
+/// m0 = 2 pi and m1 = integral_H max(n . L, 0), against the SH's, r0 / m0 = sum_k E_k b0_k / m0,
+/// for every texel of a noisy smooth field whose fit has no active bound: equal to f32 rounding
+/// (1e-5 relative), with and without filtering. Filtering must also actually move directions
+/// (so the test is not vacuous), and some light between the terms.
+#[test]
+fn filtering_keeps_hemisphere_mean_irradiance() {
+    let field = fields::interior(24, 20, 0.4, 7);
+    let n = field.frame.texels();
+    let fitter = Fitter::new();
+    let unfiltered = project(
+        &field.noisy,
+        &field.frame,
+        &settings(FitDomain::Hemisphere, 0.0, false),
+    )
+    .unwrap();
+    let filtered = project(
+        &field.noisy,
+        &field.frame,
+        &settings(FitDomain::Hemisphere, 3.0, false),
+    )
+    .unwrap();
+    let mut checked = 0;
+    let mut moved = 0;
+    for out in [&unfiltered, &filtered] {
+        for t in 0..n {
+            let sh = fields::texel_sh(&field.noisy, t);
+            let normal = field.frame.normals[t];
+            let l = out.direction[t];
+            let report = fitter.fit_report(&sh, normal, l, FitDomain::Hemisphere);
+            if report.bounds.iter().any(|&b| b != sh::Bound::Free) {
+                continue;
+            }
+            checked += 1;
+            let m = fitter.moments(normal, l, FitDomain::Hemisphere);
+            let e = sh.convolve_irradiance();
+            for c in 0..3 {
+                let r0: f64 = (0..9).map(|k| e.coeffs[k][c] as f64 * m.b0[k]).sum();
+                let sh_mean = r0 / m.m0;
+                let model_mean =
+                    (out.ambient[t][c] as f64 * m.m0 + out.directional[t][c] as f64 * m.m1) / m.m0;
+                assert!(
+                    (model_mean - sh_mean).abs() < 1e-5 * sh_mean.abs().max(1e-3),
+                    "texel {t} channel {c}: {model_mean} vs {sh_mean}"
+                );
+            }
+        }
+    }
+    for t in 0..n {
+        if unfiltered.direction[t].angle_between(filtered.direction[t]) > 0.02 {
+            moved += 1;
+        }
+    }
+    assert!(checked > n, "only {checked} of {} fits were free", 2 * n);
+    assert!(moved > n / 4, "filtering moved only {moved} directions");
+    assert_ne!(unfiltered.ambient, filtered.ambient);
+}
+
+/// Degenerate texels on a 12x12 chart whose other texels hold one sky-and-sun SH:
+/// - all-zero SH at (2, 9): ambient = directional = 0, direction = the normal without filtering
+///   (its strength is 0; with filtering it takes its neighbours' direction, which C_dir = 0 hides);
+/// - NaN at (2, 2) and +inf at (9, 9): treated as rejected and filled by dilation from their 8
+///   neighbours, all equal, so they get exactly the neighbours' value;
+/// - negative L0 at (9, 2) (irradiance < 0 over the whole hemisphere): both terms 0.
+///
+/// No output is NaN, the layers validate, and all four count as degenerate.
+#[test]
+fn degenerate_input_gives_documented_values() {
+    let (w, h) = (12usize, 12usize);
+    let frame = TexelFrame::uniform(w as u32, h as u32, Vec3::Y);
+    let good = ShRgb::project_direction(Vec3::new(0.2, 1.0, 0.1).normalize(), [3.0; 3])
+        .unwrap()
+        .add(&ShRgb::from_lobe(
+            &sh::Sh9::cap(Vec3::Y, 1.0).unwrap(),
+            [0.3, 0.4, 0.5],
+        ));
+    let mut sh = page(&good, w * h);
+    let at = |x: usize, y: usize| (y * w + x) * 27;
+    sh[at(2, 9)..at(2, 9) + 27].fill(0.0);
+    sh[at(2, 2) + 5] = f32::NAN;
+    sh[at(9, 9) + 20] = f32::INFINITY;
+    sh[at(9, 2)..at(9, 2) + 27].fill(0.0);
+    sh[at(9, 2)] = -1.0;
+    sh[at(9, 2) + 1] = -1.0;
+    sh[at(9, 2) + 2] = -1.0;
+    let unfiltered = project(&sh, &frame, &settings(FitDomain::Hemisphere, 0.0, false)).unwrap();
+    unfiltered.validate(w * h).unwrap();
+    let out = project(&sh, &frame, &ProjectSettings::default_settings()).unwrap();
+    out.validate(w * h).unwrap();
+    let reference = out.texel(0).unwrap();
+    let t = |x: usize, y: usize| y * w + x;
+    assert_eq!(out.ambient[t(2, 9)], [0.0; 3]);
+    assert_eq!(out.directional[t(2, 9)], [0.0; 3]);
+    assert_eq!(unfiltered.direction[t(2, 9)], Vec3::Y);
+    assert_eq!(out.ambient[t(9, 2)], [0.0; 3]);
+    assert_eq!(out.directional[t(9, 2)], [0.0; 3]);
+    for bad in [t(2, 2), t(9, 9)] {
+        assert_eq!(out.ambient[bad], reference.ambient);
+        assert_eq!(out.directional[bad], reference.directional);
+        assert!(out.direction[bad].distance(reference.direction) < 1e-6);
+    }
+    assert_eq!(out.stats.degenerate_texels, 4);
+    assert_eq!(out.stats.dilated_texels, 2);
+    assert_eq!(out.stats.texels, (w * h) as u64);
+}
+
+/// Uncovered texels: one ring away from a chart they take the chart's (uniform) value by
+/// dilation; beyond `DILATION_RINGS` rings they stay zero with direction +Y. Coverage (the
+/// frame) is not changed.
+#[test]
+fn uncovered_texels_are_dilated_a_few_rings() {
+    let (w, h) = (12usize, 3usize);
+    let mut frame = TexelFrame::uniform(w as u32, h as u32, Vec3::Y);
+    for y in 0..h {
+        for x in 2..w {
+            frame.chart[y * w + x] = UNCOVERED;
+            frame.valid[y * w + x] = false;
+        }
+    }
+    let light = ShRgb::project_direction(Vec3::new(0.0, 1.0, 1.0).normalize(), [1.0; 3]).unwrap();
+    let before = frame.clone();
+    let out = project(
+        &page(&light, w * h),
+        &frame,
+        &ProjectSettings::default_settings(),
+    )
+    .unwrap();
+    assert_eq!(frame, before);
+    out.validate(w * h).unwrap();
+    let rings = lightmap::DILATION_RINGS as usize;
+    for y in 0..h {
+        for x in 0..w {
+            let t = y * w + x;
+            if x < 2 + rings {
+                assert_eq!(out.ambient[t], out.ambient[0], "x {x}");
+                assert!(out.direction[t].distance(out.direction[0]) < 1e-6);
+            } else {
+                assert_eq!(out.ambient[t], [0.0; 3]);
+                assert_eq!(out.directional[t], [0.0; 3]);
+                assert_eq!(out.direction[t], Vec3::Y);
+            }
+        }
+    }
+    assert_eq!(out.stats.dilated_texels, (rings * h) as u64);
+    assert_eq!(out.stats.texels, (2 * h) as u64);
+}
+
+/// Bad buffers and frames are errors, not panics.
+#[test]
+fn bad_input_is_an_error() {
+    let frame = TexelFrame::uniform(3, 3, Vec3::Y);
+    let e = project(&[0.0; 26], &frame, &ProjectSettings::default_settings()).unwrap_err();
+    assert_eq!(e.kind(), lightmap::ErrorKind::WrongLength);
+    assert!(e.message().contains("243"));
+    let mut broken = frame.clone();
+    broken.normals[4] = Vec3::ZERO;
+    let e = project(&[0.0; 243], &broken, &ProjectSettings::default_settings()).unwrap_err();
+    assert_eq!(e.kind(), lightmap::ErrorKind::InvalidFrame);
+    let e = project(
+        &[0.0; 243],
+        &frame,
+        &settings(FitDomain::Sphere, f32::NAN, false),
+    )
+    .unwrap_err();
+    assert_eq!(e.kind(), lightmap::ErrorKind::InvalidSetting);
+}
+
+/// Same bytes for 1 and 2 rayon threads (every field but the timing), with filtering and
+/// refinement on a noisy sun-and-shadow page.
+#[test]
+fn deterministic_across_thread_counts() {
+    let field = fields::sun_scene(24, 16, 0.5, 3);
+    let s = settings(FitDomain::Hemisphere, 2.0, true);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut out = pool
+            .install(|| project(&field.noisy, &field.frame, &s))
+            .unwrap();
+        out.stats.seconds = 0.0;
+        out
+    };
+    let (a, b) = (run(1), run(2));
+    let bits = |p: &lightmap::Projected| -> Vec<u32> {
+        p.ambient
+            .iter()
+            .chain(&p.directional)
+            .flatten()
+            .copied()
+            .chain(p.direction.iter().flat_map(|d| d.to_array()))
+            .map(f32::to_bits)
+            .collect()
+    };
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(a.stats, b.stats);
+}
