@@ -24,6 +24,34 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Bake a level's lightmaps: writes `OUT/manifest.json` and `OUT/<lightmap>/*.exr`.
+    Bake {
+        /// The level: a `.gltf` or `.glb` file (settings from `<stem>.kiln.toml` beside it).
+        scene: PathBuf,
+        /// The output folder.
+        #[arg(short = 'o', long = "out")]
+        out: PathBuf,
+        /// Quality preset (the sidecar's `[bake]` and the flags below override it).
+        #[arg(long, value_enum, default_value = "draft")]
+        preset: crate::bake::Preset,
+        /// Maximum samples per texel.
+        #[arg(long)]
+        samples: Option<u32>,
+        /// Light bounces.
+        #[arg(long)]
+        bounces: Option<u32>,
+        /// Worker threads (default: every core). Output is identical for any count.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Print the manifest as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the bundled example project (a Cornell box level and its settings) into DIR.
+    Example {
+        /// Where to write it.
+        dir: PathBuf,
+    },
 }
 
 /// Runs a parsed command line.
@@ -36,6 +64,47 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             } else {
                 print!("{}", crate::inspect::render(&report));
             }
+            Ok(())
+        }
+        Command::Bake {
+            scene,
+            out,
+            preset,
+            samples,
+            bounces,
+            threads,
+            json,
+        } => {
+            let req = crate::bake::BakeRequest {
+                scene,
+                out,
+                preset,
+                samples,
+                bounces,
+                threads,
+                progress: !json,
+            };
+            let manifest = crate::bake::bake(&req)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&manifest)?);
+            } else {
+                for l in &manifest.lightmaps {
+                    eprintln!(
+                        "{}: {}x{}, {} covered texels, {:.1} s",
+                        l.id,
+                        l.width,
+                        l.height,
+                        l.stats["covered_texels"],
+                        l.stats["bake_seconds"].as_f64().unwrap_or(0.0)
+                    );
+                }
+                eprintln!("wrote {}", req.out.join("manifest.json").display());
+            }
+            Ok(())
+        }
+        Command::Example { dir } => {
+            crate::example::write_project(&dir)?;
+            eprintln!("wrote {}", dir.join("cornell.gltf").display());
             Ok(())
         }
     }

@@ -10,9 +10,15 @@ const MAX_OVERLAP_LINES: usize = 8;
 
 /// Imports `path`, lays out and rasterizes its lightmaps, and reports.
 pub fn inspect(path: &Path) -> Result<InspectReport, scene::Error> {
+    let mut timings = std::collections::BTreeMap::new();
+    let t = std::time::Instant::now();
     let level = scene::import(path)?;
     let digests = scene::digest(&level);
+    timings.insert("import".to_owned(), t.elapsed().as_secs_f64());
+    let t = std::time::Instant::now();
     let layout = scene::layout(&level);
+    timings.insert("layout".to_owned(), t.elapsed().as_secs_f64());
+    let t = std::time::Instant::now();
     let mut warnings: Vec<String> = level
         .warnings
         .iter()
@@ -43,6 +49,7 @@ pub fn inspect(path: &Path) -> Result<InspectReport, scene::Error> {
             covered_texels: raster.covered_texels(),
         });
     }
+    timings.insert("raster".to_owned(), t.elapsed().as_secs_f64());
     let nodes_layout = level
         .nodes
         .iter()
@@ -66,6 +73,7 @@ pub fn inspect(path: &Path) -> Result<InspectReport, scene::Error> {
         lightmaps,
         nodes_layout,
         warnings,
+        timings,
     })
 }
 

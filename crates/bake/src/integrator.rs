@@ -1,0 +1,810 @@
+//! The integrator: per covered texel, incoming radiance over the hemisphere of its normal,
+//! projected on real L2 SH (RGB, 27 coefficients).
+//!
+//! # The estimator
+//!
+//! For texel normal `n` the stored coefficients are
+//!
+//! ```text
+//! c_k = integral over {w : w . n > 0} of L_in(w) Y_k(w) dw          (k = 0..9, per channel)
+//!     ~ 1/N sum_i [ L_in(w_i) Y_k(w_i) / p(w_i)  +  sum_lights L_j Y_k(l_ij) ]
+//! ```
+//!
+//! with `w_i` uniform over the hemisphere (`p = 1 / 2 pi`, see [`crate::sampling`] for why not
+//! cosine) and `l_ij` the direction sampled on light `j` (next-event estimation). Light sources
+//! are split so nothing is counted twice:
+//!
+//! | source                | at the texel (its own SH)                | at bounce vertices              |
+//! |-----------------------|------------------------------------------|---------------------------------|
+//! | directional, punctual | NEE only, if the light is `baked`        | NEE, every light                |
+//! | sky                   | gather + NEE of a map, MIS               | gather + NEE of a map, MIS      |
+//! | emissive triangles    | gather + NEE by power, MIS               | gather + NEE by power, MIS      |
+//!
+//! A directional light of illuminance `E` (lux) seen through a disc of solid angle `Omega`
+//! has radiance `E / Omega`; sampling the disc uniformly (`p = 1 / Omega`) gives the estimate
+//! `E Y_k(l)`: the light's projection. A point light of intensity `I` (candela) at distance `d`
+//! deposits `I / d^2 Y_k(l)` times the `KHR_lights_punctual` spot and range factors:
+//!
+//! ```text
+//! range window = clamp(1 - (d / range)^4, 0, 1)
+//! spot         = clamp((cos_angle - cos_outer) / max(cos_inner - cos_outer, 1e-3), 0, 1)^2
+//! ```
+//!
+//! At the texel, an emitter or sky sample is deposited along its own direction with weight
+//! `w_light / p_light`, and a gather ray that finds the same emitter or sky with
+//! `w_gather / p_gather` (power heuristic, `p_gather = 1 / 2 pi`): small bright emitters reach
+//! the SH through NEE, large ones through the gather, each counted once. (Emissive triangles
+//! count as emitters whatever their lights' modes: they are geometry, not lights.) A constant
+//! sky is gathered only (uniform directions are already its ideal importance function). A
+//! `baked` punctual light adds its direct part; an `indirect` light is left out of the
+//! texel's direct term but still lights every bounce vertex.
+//!
+//! Bounces are Lambertian with the material's albedo (base colour factor times texture at the
+//! hit's material UV, bilinear). At each vertex: NEE of every light, one emissive-triangle
+//! sample chosen by power, one sky sample where the sky is a map; then a cosine-sampled
+//! continuation. Emission or sky found by that continuation is weighted by the power heuristic
+//! against the NEE density of the same point, so each path's light is counted once. Russian
+//! roulette after `russian_roulette_after` bounces continues with probability
+//! `max(0.05, min(1, max_rgb(throughput)))`.
+//!
+//! A ray that hits the back face of a single-sided material is absorbed ("back-face hit"); if
+//! more than half of a texel's first round of gather rays do, the texel is inside geometry and
+//! marked invalid (its value then comes from dilation).
+//!
+//! # Adaptive sampling
+//!
+//! Samples come in rounds of [`ROUND`]. After each round the texel has round means `m_r` of its
+//! per-sample irradiance estimate (luminance of the L2 irradiance at the texel normal of that
+//! sample's SH contribution). The relative standard error is estimated by batch means,
+//!
+//! ```text
+//! se = sqrt( sum_r (m_r - m)^2 / (R (R - 1)) ) / m
+//! ```
+//!
+//! which, unlike the per-sample variance, sees the benefit of the stratified R2 gather
+//! directions. A texel stops once it has `min_samples` and `se <= error_target`, and never
+//! takes more than `max_samples`.
+//!
+//! References: E. Veach, *Robust Monte Carlo Methods for Light Transport Simulation*, 1997,
+//! ch. 9 (MIS); Pharr, Jakob, Humphreys, *PBR* 4th ed., 13.4 (path tracing with NEE);
+//! the `KHR_lights_punctual` specification (units, range and spot falloff).
+
+use std::f32::consts::PI;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use glam::Vec3;
+use rayon::prelude::*;
+use scene::{LightKind, LightMode, Material};
+use sh::basis::{BAND, COEFFS, basis_f64};
+use sh::irradiance::CONVOLUTION;
+use texel::{PageRaster, SamplePoint, UNCOVERED};
+use trace::{Hit, Ray};
+
+use crate::bake_scene::{BakeScene, interpolate2, interpolate3};
+use crate::sampling::{
+    Frame, TexelSequence, cosine_hemisphere_pdf, power_heuristic, sample_cdf,
+    sample_cosine_hemisphere, sample_uniform_cone, sample_uniform_hemisphere,
+    sample_uniform_triangle, uniform_hemisphere_pdf,
+};
+use crate::settings::{BakeSettings, ROUND};
+
+/// Floats per texel in [`PageBake::sh`]: 9 coefficients x RGB.
+pub const SH_FLOATS: usize = 27;
+
+/// One baked page.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PageBake {
+    /// Width in texels.
+    pub width: u32,
+    /// Height in texels.
+    pub height: u32,
+    /// 27 floats per texel, row-major: coefficient-major then RGB, `c0.R c0.G c0.B c1.R ...`
+    /// (the `sh.exr` channel order). Uncovered texels are 0; invalid covered texels hold the
+    /// dilated value of their chart's valid neighbours (0 if the chart has none).
+    pub sh: Vec<f32>,
+    /// Per texel: covered and not inside geometry. Dilated texels stay `false`, so the coverage
+    /// layer says 0 for them.
+    pub valid: Vec<bool>,
+    /// What the bake did.
+    pub stats: PageStats,
+}
+
+/// Counters of one page's bake. All but `bake_seconds` are deterministic.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PageStats {
+    /// Texels with at least one sample point.
+    pub covered_texels: u64,
+    /// Covered texels found inside geometry (or without a usable sample point).
+    pub invalid_texels: u64,
+    /// Mean samples per covered texel.
+    pub samples_mean: f64,
+    /// Most samples any texel took.
+    pub samples_max: u32,
+    /// Closest-hit and shadow rays.
+    pub rays_traced: u64,
+    /// Wall time of the bake.
+    pub bake_seconds: f64,
+}
+
+/// One texel's result.
+#[derive(Debug, Clone, Copy)]
+struct TexelResult {
+    sh: [f32; SH_FLOATS],
+    valid: bool,
+    samples: u32,
+    rays: u64,
+}
+
+type ShSums = [[f64; 3]; COEFFS];
+
+/// Bakes page `page_index` from its raster. Parallel over texels with rayon (install a pool to
+/// choose the thread count); the output bytes do not depend on it. `progress(done, total)` is
+/// called with covered texels done, from worker threads, at least at the end.
+pub fn bake_page(
+    scene: &BakeScene,
+    raster: &texel::PageRaster,
+    page_index: u32,
+    settings: &BakeSettings,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> PageBake {
+    let start = Instant::now();
+    let settings = settings.sanitized();
+    let n = raster.width as usize * raster.height as usize;
+    let covered: Vec<u32> = (0..n as u32)
+        .filter(|&t| !texel_points(raster, t).is_empty())
+        .collect();
+    let total = covered.len() as u64;
+    let done = AtomicU64::new(0);
+    let results: Vec<TexelResult> = covered
+        .par_iter()
+        .map(|&t| {
+            let seq = TexelSequence::new(settings.seed, page_index, t);
+            let r = bake_texel(scene, texel_points(raster, t), seq, &settings);
+            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+            if d.is_multiple_of(64) || d == total {
+                progress(d, total);
+            }
+            r
+        })
+        .collect();
+    if total == 0 {
+        progress(0, 0);
+    }
+
+    let mut sh = vec![0.0f32; n * SH_FLOATS];
+    let mut valid = vec![false; n];
+    let mut stats = PageStats {
+        covered_texels: total,
+        ..PageStats::default()
+    };
+    let mut samples_sum = 0u64;
+    for (&t, r) in covered.iter().zip(&results) {
+        let t = t as usize;
+        sh[t * SH_FLOATS..(t + 1) * SH_FLOATS].copy_from_slice(&r.sh);
+        valid[t] = r.valid;
+        stats.invalid_texels += u64::from(!r.valid);
+        stats.samples_max = stats.samples_max.max(r.samples);
+        stats.rays_traced += r.rays;
+        samples_sum += r.samples as u64;
+    }
+    if total > 0 {
+        stats.samples_mean = samples_sum as f64 / total as f64;
+    }
+    if stats.invalid_texels > 0 && raster.chart.len() == n {
+        fill_invalid(&mut sh, &valid, raster);
+    }
+    stats.bake_seconds = start.elapsed().as_secs_f64();
+    PageBake {
+        width: raster.width,
+        height: raster.height,
+        sh,
+        valid,
+        stats,
+    }
+}
+
+/// The sample points of texel `t`, empty when the raster's arrays do not hold them (a raster
+/// that breaks its invariants bakes those texels as uncovered instead of panicking).
+fn texel_points(raster: &PageRaster, t: u32) -> &[SamplePoint] {
+    let t = t as usize;
+    if raster.chart.get(t).is_none_or(|&c| c == UNCOVERED) {
+        return &[];
+    }
+    match (
+        raster.sample_offsets.get(t),
+        raster.sample_offsets.get(t + 1),
+    ) {
+        (Some(&a), Some(&b)) if a <= b => raster.samples.get(a as usize..b as usize).unwrap_or(&[]),
+        _ => &[],
+    }
+}
+
+/// Dilation of invalid covered texels within their chart: uncovered texels are passed as
+/// "valid" with chart [`UNCOVERED`], so they neither get filled (they stay 0) nor feed a covered
+/// texel (dilation only reads neighbours of the texel's own chart).
+fn fill_invalid(sh: &mut [f32], valid: &[bool], raster: &PageRaster) {
+    let mut mask: Vec<bool> = valid
+        .iter()
+        .zip(&raster.chart)
+        .map(|(&v, &c)| v || c == UNCOVERED)
+        .collect();
+    let mut chart = raster.chart.clone();
+    texel::dilate(
+        sh,
+        SH_FLOATS,
+        raster.width,
+        raster.height,
+        &mut mask,
+        &mut chart,
+        raster.width + raster.height,
+    );
+}
+
+/// Luminance of the L2 irradiance at `n` of SH sums `s` (`y_n` = basis at `n`).
+fn irradiance_luminance(s: &ShSums, y_n: &[f64; COEFFS]) -> f64 {
+    let mut e = [0.0f64; 3];
+    for k in 0..COEFFS {
+        let a = CONVOLUTION[BAND[k]] * y_n[k];
+        for c in 0..3 {
+            e[c] += a * s[k][c];
+        }
+    }
+    let w = sh::REC709_LUMINANCE;
+    w[0] as f64 * e[0] + w[1] as f64 * e[1] + w[2] as f64 * e[2]
+}
+
+fn deposit(s: &mut ShSums, dir: Vec3, rgb: [f64; 3]) {
+    let y = basis_f64(dir.as_dvec3());
+    for k in 0..COEFFS {
+        for c in 0..3 {
+            s[k][c] += y[k] * rgb[c];
+        }
+    }
+}
+
+fn bake_texel(
+    scene: &BakeScene,
+    points: &[SamplePoint],
+    seq: TexelSequence,
+    settings: &BakeSettings,
+) -> TexelResult {
+    let usable: Vec<&SamplePoint> = points
+        .iter()
+        .filter(|p| {
+            p.position.is_finite()
+                && p.normal.is_finite()
+                && p.geometric_normal.is_finite()
+                && p.normal.length_squared() > 0.5
+                && p.weight.is_finite()
+                && p.weight > 0.0
+        })
+        .collect();
+    let invalid = TexelResult {
+        sh: [0.0; SH_FLOATS],
+        valid: false,
+        samples: 0,
+        rays: 0,
+    };
+    if usable.is_empty() {
+        return invalid;
+    }
+    let weight_sum: f64 = usable.iter().map(|p| p.weight as f64).sum();
+    let normal = usable
+        .iter()
+        .fold(Vec3::ZERO, |a, p| a + p.normal * p.weight)
+        .normalize_or(usable[0].normal.normalize());
+    let y_n = basis_f64(normal.as_dvec3());
+
+    let mut tracer = Tracer {
+        scene,
+        settings,
+        seq,
+        rays: 0,
+    };
+    let mut sums: ShSums = [[0.0; 3]; COEFFS];
+    let mut round_means: Vec<f64> = Vec::new();
+    let mut n = 0u32;
+    let max = settings.max_samples;
+    // At least two rounds before an adaptive stop, so the batch-means estimate exists.
+    let min = settings.min_samples.max(2 * ROUND).min(max);
+    loop {
+        let end = (n + ROUND).min(max);
+        let mut round_sum = 0.0f64;
+        let mut back_faces = 0u32;
+        for i in n..end {
+            // Pick the sample point by weight.
+            let mut u = tracer.seq.get(i, DIM_PICK) as f64 * weight_sum;
+            let mut point = usable[usable.len() - 1];
+            for p in &usable {
+                if u < p.weight as f64 {
+                    point = p;
+                    break;
+                }
+                u -= p.weight as f64;
+            }
+            let mut s: ShSums = [[0.0; 3]; COEFFS];
+            back_faces += u32::from(tracer.texel_sample(point, i, &mut s));
+            round_sum += irradiance_luminance(&s, &y_n);
+            for k in 0..COEFFS {
+                for c in 0..3 {
+                    sums[k][c] += s[k][c];
+                }
+            }
+        }
+        let count = end - n;
+        if n == 0 && back_faces * 2 > count {
+            return TexelResult {
+                samples: end,
+                rays: tracer.rays,
+                ..invalid
+            };
+        }
+        round_means.push(round_sum / count as f64);
+        n = end;
+        if n >= max {
+            break;
+        }
+        if n >= min && settings.error_target > 0.0 && converged(&round_means, settings.error_target)
+        {
+            break;
+        }
+    }
+    let inv = 1.0 / n as f64;
+    let mut out = [0.0f32; SH_FLOATS];
+    for k in 0..COEFFS {
+        for c in 0..3 {
+            let v = (sums[k][c] * inv) as f32;
+            out[k * 3 + c] = if v.is_finite() { v } else { 0.0 };
+        }
+    }
+    TexelResult {
+        sh: out,
+        valid: true,
+        samples: n,
+        rays: tracer.rays,
+    }
+}
+
+/// Batch-means test: relative standard error of the mean of `means` at most `target`.
+fn converged(means: &[f64], target: f32) -> bool {
+    let r = means.len();
+    if r < 2 {
+        return false;
+    }
+    let m = means.iter().sum::<f64>() / r as f64;
+    let var = means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (r - 1) as f64;
+    if !(m.is_finite() && var.is_finite()) {
+        return false;
+    }
+    if m <= 0.0 {
+        // Black (or all-cancelling) texel: converged only when nothing varies.
+        return var == 0.0;
+    }
+    (var / r as f64).sqrt() <= target as f64 * m
+}
+
+/// Dimension keys (hashed, see `sampling`): the point pick, texel light samples, and per bounce
+/// vertex `v` the range `(v + 1) << 16 ..`.
+const DIM_PICK: u32 = 0;
+const DIM_TEXEL_EMITTER: u32 = 4;
+const DIM_TEXEL_SKY: u32 = 8;
+const DIM_TEXEL_LIGHTS: u32 = 16;
+const DIM_EMITTER: u32 = 0;
+const DIM_SKY: u32 = 4;
+const DIM_BOUNCE: u32 = 6;
+const DIM_ROULETTE: u32 = 8;
+const DIM_LIGHTS: u32 = 16;
+
+struct Tracer<'a> {
+    scene: &'a BakeScene,
+    settings: &'a BakeSettings,
+    seq: TexelSequence,
+    rays: u64,
+}
+
+/// A surface point found by a ray, oriented towards where the ray came from.
+struct Surface<'a> {
+    position: Vec3,
+    /// Geometric normal on the ray's side.
+    ng: Vec3,
+    /// Shading normal on the ray's side.
+    ns: Vec3,
+    material: &'a Material,
+    uv: glam::Vec2,
+}
+
+impl<'a> Tracer<'a> {
+    fn closest(&mut self, origin: Vec3, dir: Vec3) -> Option<Hit> {
+        self.rays += 1;
+        let bvh = self.scene.bvh.as_ref()?;
+        bvh.closest_hit(&Ray::new(origin, dir), f32::INFINITY, |t, u, v| {
+            self.scene.alpha_pass(t, u, v)
+        })
+    }
+
+    fn occluded(&mut self, origin: Vec3, dir: Vec3, t_max: f32) -> bool {
+        self.rays += 1;
+        let Some(bvh) = self.scene.bvh.as_ref() else {
+            return false;
+        };
+        bvh.occluded(&Ray::new(origin, dir), t_max, |t, u, v| {
+            self.scene.alpha_pass(t, u, v)
+        })
+    }
+
+    fn surface(&self, hit: &Hit, dir: Vec3) -> Surface<'a> {
+        let scene = self.scene;
+        let info = &scene.triangles[hit.triangle as usize];
+        let b = hit.barycentrics();
+        let side = if hit.front_face { 1.0 } else { -1.0 };
+        let ng = hit.geometric_normal * side;
+        let mut ns = interpolate3(info.normals, b).normalize_or_zero() * side;
+        if ns.dot(-dir).is_nan() || ns.dot(-dir) <= 0.0 {
+            ns = ng;
+        }
+        Surface {
+            position: interpolate3(scene.positions[hit.triangle as usize], b),
+            ng,
+            ns,
+            material: &scene.materials[info.material as usize],
+            uv: interpolate2(info.uvs, b),
+        }
+    }
+
+    fn emission(&self, m: &Material, uv: glam::Vec2) -> [f32; 3] {
+        let mut e = m.emissive;
+        if let Some(t) = m.emissive_texture {
+            let s = self.scene.textures[t.texture as usize].sample(uv);
+            for c in 0..3 {
+                e[c] *= s[c];
+            }
+        }
+        e.map(|v| if v.is_finite() { v.max(0.0) } else { 0.0 })
+    }
+
+    fn albedo(&self, m: &Material, uv: glam::Vec2) -> [f32; 3] {
+        let mut a = [m.base_color[0], m.base_color[1], m.base_color[2]];
+        if let Some(t) = m.base_color_texture {
+            let s = self.scene.textures[t.texture as usize].sample(uv);
+            for c in 0..3 {
+                a[c] *= s[c];
+            }
+        }
+        a.map(|v| {
+            if v.is_finite() {
+                v.clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        })
+    }
+
+    /// A sample of light `j` seen from `p`: unit direction towards it, the shadow ray's
+    /// direction and `t_max`, and the radiance integral it delivers (lux-like units: `E` for a
+    /// directional light, `I / d^2` times the falloffs for a point or spot light).
+    fn sample_light(
+        &self,
+        j: usize,
+        p: Vec3,
+        u: glam::Vec2,
+    ) -> Option<(Vec3, Vec3, f32, [f32; 3])> {
+        let l = &self.scene.lights[j];
+        let power = l.color.map(|c| c * l.intensity);
+        match l.kind {
+            LightKind::Directional { angular_radius } => {
+                let axis = (-l.direction).normalize_or(Vec3::Y);
+                let wi = if angular_radius > 0.0 {
+                    let local = sample_uniform_cone(u, angular_radius.cos());
+                    Frame::new(axis).to_world(local).normalize()
+                } else {
+                    axis
+                };
+                Some((wi, wi, f32::INFINITY, power))
+            }
+            LightKind::Point | LightKind::Spot { .. } => {
+                let d = l.position - p;
+                let dist2 = d.length_squared();
+                if !(dist2 > 0.0 && dist2.is_finite()) {
+                    return None;
+                }
+                let dist = dist2.sqrt();
+                let wi = d / dist;
+                let mut f = 1.0 / dist2;
+                if let Some(range) = l.range {
+                    f *= (1.0 - (dist / range).powi(4)).clamp(0.0, 1.0);
+                }
+                if let LightKind::Spot {
+                    inner_cone_angle,
+                    outer_cone_angle,
+                } = l.kind
+                {
+                    let (ci, co) = (inner_cone_angle.cos(), outer_cone_angle.cos());
+                    let scale = 1.0 / (ci - co).max(1e-3);
+                    let a = ((l.direction.dot(-wi) - co) * scale).clamp(0.0, 1.0);
+                    f *= a * a;
+                }
+                if f <= 0.0 {
+                    return None;
+                }
+                Some((wi, d, 1.0 - 1e-4, power.map(|c| c * f)))
+            }
+        }
+    }
+
+    /// One emissive-triangle sample seen from `p` (surface normals `ns`, `ng`): direction,
+    /// emitted radiance, and the solid-angle density of having sampled it; `None` when it
+    /// faces away, lies below the surface or is occluded.
+    fn sample_emitter(
+        &mut self,
+        p: Vec3,
+        ns: Vec3,
+        ng: Vec3,
+        n: u32,
+        dim: u32,
+    ) -> Option<(Vec3, [f32; 3], f32)> {
+        let scene = self.scene;
+        if scene.emitters.is_empty() {
+            return None;
+        }
+        let (k, _) = sample_cdf(&scene.emitter_cdf, self.seq.get(n, dim) as f64);
+        let t = scene.emitters[k];
+        let ti = &scene.triangles[t as usize];
+        let b = sample_uniform_triangle(self.seq.get2(n, dim + 1));
+        let tri = scene.positions[t as usize];
+        let d = interpolate3(tri, b) - p;
+        let dist2 = d.length_squared();
+        if dist2.is_nan() || dist2 <= 0.0 {
+            return None;
+        }
+        let light_m = &scene.materials[ti.material as usize];
+        let light_ng = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize_or_zero();
+        let wi = d / dist2.sqrt();
+        let cos_l = -light_ng.dot(wi);
+        let faces = cos_l > 0.0 || (light_m.double_sided && cos_l < 0.0);
+        if !faces || wi.dot(ns) <= 0.0 || wi.dot(ng) <= 0.0 {
+            return None;
+        }
+        let pl = ti.emitter_area_pdf * dist2 / cos_l.abs();
+        if !(pl > 0.0 && pl.is_finite()) || self.occluded(p, d, 1.0 - 1e-4) {
+            return None;
+        }
+        Some((wi, self.emission(light_m, interpolate2(ti.uvs, b)), pl))
+    }
+
+    /// One sky-map sample seen from `p`: direction, radiance, solid-angle density.
+    fn sample_sky(
+        &mut self,
+        p: Vec3,
+        ns: Vec3,
+        ng: Vec3,
+        n: u32,
+        dim: u32,
+    ) -> Option<(Vec3, [f32; 3], f32)> {
+        let sky = &self.scene.sky;
+        if !sky.importance_sampled() {
+            return None;
+        }
+        // At the texel (`dim == DIM_TEXEL_SKY`) the sky sample reuses the stratified gather
+        // point: each estimator stays unbiased, and the map's samples get the Sobol' net's
+        // stratification instead of independent numbers.
+        let u = if dim == DIM_TEXEL_SKY {
+            self.seq.gather(n)
+        } else {
+            self.seq.get2(n, dim)
+        };
+        let wi = sky.sample(u)?;
+        let ps = sky.pdf(wi);
+        if wi.dot(ns) <= 0.0
+            || wi.dot(ng) <= 0.0
+            || ps.is_nan()
+            || ps <= 0.0
+            || self.occluded(p, wi, f32::INFINITY)
+        {
+            return None;
+        }
+        Some((wi, sky.radiance(wi), ps))
+    }
+
+    /// One sample of the texel at `point`: adds its SH contribution to `s`; returns whether the
+    /// gather ray hit a back face of single-sided geometry.
+    fn texel_sample(&mut self, point: &SamplePoint, n: u32, s: &mut ShSums) -> bool {
+        let ns = point.normal.normalize();
+        let ng = if point.geometric_normal.dot(ns) < 0.0 {
+            -point.geometric_normal
+        } else {
+            point.geometric_normal
+        };
+        let origin = point.position + ng * self.scene.offset(point.position);
+        let frame = Frame::new(ns);
+        let local = sample_uniform_hemisphere(self.seq.gather(n));
+        let dir = frame.to_world(local).normalize();
+        // A direction above the shading hemisphere but below the triangle's own plane (smooth
+        // normals on coarse geometry) would start inside the surface: trace its mirror image
+        // about that plane instead, the nearest direction the surface can see, and deposit the
+        // radiance along the original direction. (Zero there would darken every smooth-shaded
+        // texel: 12% in the white furnace of a 12-segment sphere.)
+        let cos_g = dir.dot(ng);
+        let traced = if cos_g > 0.0 {
+            dir
+        } else {
+            (dir - 2.0 * cos_g * ng).normalize()
+        };
+        let gather_pdf = uniform_hemisphere_pdf(local.z);
+        // MIS against the texel's emitter and sky samples only where the gather direction is
+        // the traced one (a mirrored direction estimates a different part of the integral).
+        let first_pdf = (cos_g > 0.0).then_some(gather_pdf);
+        let (l, back_face) = self.path(origin, traced, n, first_pdf);
+        let w = 1.0 / gather_pdf as f64;
+        deposit(s, dir, l.map(|v| v * w));
+        // NEE of emitters and the sky map at the texel, MIS-weighted against the gather.
+        if let Some((wi, le, pl)) = self.sample_emitter(origin, ns, ng, n, DIM_TEXEL_EMITTER) {
+            let w = power_heuristic(pl, uniform_hemisphere_pdf(0.0)) / pl;
+            deposit(s, wi, le.map(|v| (v * w) as f64));
+        }
+        if let Some((wi, le, ps)) = self.sample_sky(origin, ns, ng, n, DIM_TEXEL_SKY) {
+            let w = power_heuristic(ps, uniform_hemisphere_pdf(0.0)) / ps;
+            deposit(s, wi, le.map(|v| (v * w) as f64));
+        }
+        for j in 0..self.scene.lights.len() {
+            if self.scene.lights[j].mode != LightMode::Baked {
+                continue;
+            }
+            let u = self.seq.get2(n, DIM_TEXEL_LIGHTS + 2 * j as u32);
+            let Some((wi, ray_dir, t_max, value)) = self.sample_light(j, origin, u) else {
+                continue;
+            };
+            if wi.dot(ns) <= 0.0 || wi.dot(ng) <= 0.0 || self.occluded(origin, ray_dir, t_max) {
+                continue;
+            }
+            deposit(s, wi, value.map(f64::from));
+        }
+        back_face
+    }
+
+    /// Radiance arriving at `origin` from direction `dir` (travelling along `-dir`), with
+    /// `bounces` diffuse bounces; and whether the first hit was a back face of single-sided
+    /// geometry (absorbed).
+    fn path(
+        &mut self,
+        mut origin: Vec3,
+        mut dir: Vec3,
+        n: u32,
+        first_pdf: Option<f32>,
+    ) -> ([f64; 3], bool) {
+        let scene = self.scene;
+        let mut l = [0.0f64; 3];
+        let mut beta = [1.0f32; 3];
+        // Density of the direction that found the current ray, for MIS against light
+        // sampling of the point it finds; `None`: no light sampling competes (weight 1).
+        let mut prev_pdf: Option<f32> = first_pdf;
+        let add = |l: &mut [f64; 3], beta: [f32; 3], w: f32, rgb: [f32; 3]| {
+            for c in 0..3 {
+                l[c] += (beta[c] * w * rgb[c]) as f64;
+            }
+        };
+        for depth in 0..=self.settings.bounces {
+            let Some(hit) = self.closest(origin, dir) else {
+                let sky = scene.sky.radiance(dir);
+                let w = match prev_pdf {
+                    Some(pb) if scene.sky.importance_sampled() => {
+                        power_heuristic(pb, scene.sky.pdf(dir))
+                    }
+                    _ => 1.0,
+                };
+                add(&mut l, beta, w, sky);
+                break;
+            };
+            let info = scene.triangles[hit.triangle as usize];
+            let surf = self.surface(&hit, dir);
+            if !hit.front_face && !surf.material.double_sided {
+                return (l, depth == 0);
+            }
+            let le = self.emission(surf.material, surf.uv);
+            if le.iter().any(|&v| v > 0.0) {
+                let w = match prev_pdf {
+                    None => 1.0,
+                    Some(pb) => {
+                        let cos_l = surf.ng.dot(dir).abs();
+                        let pl = info.emitter_area_pdf * hit.t * hit.t / cos_l.max(1e-12);
+                        power_heuristic(pb, pl)
+                    }
+                };
+                add(&mut l, beta, w, le);
+            }
+            if depth == self.settings.bounces {
+                break;
+            }
+            let albedo = self.albedo(surf.material, surf.uv);
+            if albedo.iter().all(|&a| a == 0.0) {
+                break;
+            }
+            let vertex = (depth + 1) << 16;
+            let p = surf.position + surf.ng * scene.offset(surf.position);
+            let f = albedo.map(|a| a / PI);
+            let bf: [f32; 3] = std::array::from_fn(|c| beta[c] * f[c]);
+
+            // NEE: punctual and directional lights (every mode).
+            for j in 0..scene.lights.len() {
+                let u = self.seq.get2(n, vertex + DIM_LIGHTS + 2 * j as u32);
+                let Some((wi, ray_dir, t_max, value)) = self.sample_light(j, p, u) else {
+                    continue;
+                };
+                let cos = wi.dot(surf.ns);
+                if cos <= 0.0 || wi.dot(surf.ng) <= 0.0 || self.occluded(p, ray_dir, t_max) {
+                    continue;
+                }
+                add(&mut l, bf, cos, value);
+            }
+            // NEE: one emissive triangle by power (a uniform point on it), and the sky map.
+            if let Some((wi, le, pl)) =
+                self.sample_emitter(p, surf.ns, surf.ng, n, vertex + DIM_EMITTER)
+            {
+                let cos = wi.dot(surf.ns);
+                let w = power_heuristic(pl, cosine_hemisphere_pdf(cos));
+                add(&mut l, bf, cos * w / pl, le);
+            }
+            if let Some((wi, le, ps)) = self.sample_sky(p, surf.ns, surf.ng, n, vertex + DIM_SKY) {
+                let cos = wi.dot(surf.ns);
+                let w = power_heuristic(ps, cosine_hemisphere_pdf(cos));
+                add(&mut l, bf, cos * w / ps, le);
+            }
+            // Continue: cosine sampling about the shading normal (f cos / pdf = albedo). A
+            // direction under the triangle's plane is mirrored above it, as at the texel; it
+            // then estimates a part of the integral no light sample covers: MIS weight 1.
+            let local = sample_cosine_hemisphere(self.seq.get2(n, vertex + DIM_BOUNCE));
+            let mut wi = Frame::new(surf.ns).to_world(local).normalize();
+            let cos_g = wi.dot(surf.ng);
+            let mirrored = cos_g <= 0.0;
+            if mirrored {
+                wi = (wi - 2.0 * cos_g * surf.ng).normalize();
+                if wi.dot(surf.ng).is_nan() || wi.dot(surf.ng) <= 0.0 {
+                    break;
+                }
+            }
+            for c in 0..3 {
+                beta[c] *= albedo[c];
+            }
+            if depth + 1 >= self.settings.russian_roulette_after {
+                let q = beta.iter().fold(0.0f32, |a, &b| a.max(b)).clamp(0.05, 1.0);
+                if q < 1.0 {
+                    if self.seq.get(n, vertex + DIM_ROULETTE) >= q {
+                        break;
+                    }
+                    beta = beta.map(|b| b / q);
+                }
+            }
+            prev_pdf = (!mirrored).then(|| cosine_hemisphere_pdf(local.z));
+            origin = p;
+            dir = wi;
+        }
+        (l, false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Batch means: identical rounds converge at once; rounds spread by 10% around 1 need
+    /// enough of them for sqrt(var / R) <= target.
+    #[test]
+    fn batch_means_rule() {
+        assert!(converged(&[2.0, 2.0], 0.01));
+        assert!(!converged(&[2.0], 0.5));
+        assert!(!converged(&[0.9, 1.1], 0.05)); // se = 0.1
+        assert!(converged(&[0.9, 1.1, 0.9, 1.1, 0.9, 1.1, 0.9, 1.1], 0.05)); // se ~ 0.038
+        assert!(converged(&[0.0, 0.0], 0.01));
+        assert!(!converged(&[0.0, 1.0, -1.0], 0.01));
+    }
+
+    /// The irradiance of a delta projection at its own direction is the L2 irradiance kernel
+    /// sum_l A_l (2l + 1) / (4 pi) = 1/4 + 1/2 + 5/16 = 1.0625 (per unit value).
+    #[test]
+    fn delta_irradiance_kernel() {
+        let mut s: ShSums = [[0.0; 3]; COEFFS];
+        deposit(&mut s, Vec3::Y, [1.0; 3]);
+        let e = irradiance_luminance(&s, &basis_f64(glam::DVec3::Y));
+        assert!((e - 1.0625).abs() < 1e-5, "{e}");
+    }
+}

@@ -1,0 +1,72 @@
+//! Shared helpers of the integration tests (not a test target itself: `mod common;`).
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use bake::{BakeScene, BakeSettings, PageBake, Sky, bake_page};
+use scene::procedural::GltfBuilder;
+
+/// A level written to a temp file and imported, its layout, and the raster of the page that
+/// holds node `node`.
+pub struct Level {
+    pub scene: scene::Scene,
+    pub layout: scene::Layout,
+    pub page: usize,
+    pub raster: texel::PageRaster,
+    _dir: tempfile::TempDir,
+    pub path: PathBuf,
+}
+
+pub fn level(builder: &GltfBuilder, node: &str) -> Level {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("level.gltf");
+    builder.write(&path).unwrap();
+    let scene = scene::import(&path).unwrap();
+    let layout = scene::layout(&scene);
+    let n = scene.nodes.iter().position(|n| n.name == node).unwrap();
+    let page = layout.regions[n].as_ref().unwrap().page;
+    let raster = texel::rasterize_page(&scene, &layout, page);
+    raster.validate().unwrap();
+    Level {
+        scene,
+        layout,
+        page,
+        raster,
+        _dir: dir,
+        path,
+    }
+}
+
+impl Level {
+    pub fn bake(&self, sky: Sky, settings: &BakeSettings) -> PageBake {
+        let scene = BakeScene::new(&self.scene, sky).unwrap();
+        bake_page(&scene, &self.raster, self.page as u32, settings, &|_, _| {})
+    }
+}
+
+/// The SH of texel `t`.
+pub fn texel_sh(page: &PageBake, t: usize) -> sh::ShRgb {
+    sh::ShRgb::from_slice(&page.sh[t * 27..(t + 1) * 27]).unwrap()
+}
+
+/// The weighted mean shading normal of texel `t` of `raster`.
+pub fn texel_normal(raster: &texel::PageRaster, t: usize) -> glam::Vec3 {
+    let (x, y) = (t as u32 % raster.width, t as u32 / raster.width);
+    raster
+        .samples_of(x, y)
+        .iter()
+        .fold(glam::Vec3::ZERO, |a, p| a + p.normal * p.weight)
+        .normalize()
+}
+
+/// Fixed-sample settings (no adaptive stop).
+pub fn fixed(samples: u32, bounces: u32) -> BakeSettings {
+    BakeSettings {
+        min_samples: samples,
+        max_samples: samples,
+        bounces,
+        seed: 1,
+        error_target: 0.0,
+        russian_roulette_after: bounces,
+    }
+}

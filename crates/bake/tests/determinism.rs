@@ -1,0 +1,188 @@
+//! Determinism, inside-geometry detection and dilation, adaptive sampling.
+
+// Index loops over coefficient k and channel c mirror the coefficient-major layout.
+#![allow(clippy::needless_range_loop)]
+
+mod common;
+
+use bake::{BakeScene, BakeSettings, Sky, bake_page};
+use common::{fixed, level, texel_sh};
+use glam::Vec3;
+use scene::procedural::{GltfBuilder, NodeSpec, hard_box, material, open_quad, quad};
+use serde_json::json;
+
+/// A quad under a sky with a closed box standing on its middle (cast, not receiving).
+fn quad_with_box() -> GltfBuilder {
+    let mut b = GltfBuilder::default();
+    b.materials
+        .push(material("white", [0.8; 3], [0.0; 3], false));
+    let mut q = quad();
+    q.material = Some(0);
+    let qm = b.add_mesh("quad", q);
+    let mut c = hard_box();
+    c.material = Some(0);
+    let cm = b.add_mesh("box", c);
+    b.nodes.push(NodeSpec::mesh("quad", qm).resolution(16));
+    b.nodes.push(NodeSpec {
+        translation: [0.0, 0.25, 0.0],
+        scale: [0.5; 3],
+        extras: Some(json!({"kiln": {"receive": false}})),
+        ..NodeSpec::mesh("box", cm)
+    });
+    b
+}
+
+fn bits(page: &bake::PageBake) -> Vec<u32> {
+    page.sh.iter().map(|v| v.to_bits()).collect()
+}
+
+/// The same bytes on 1 and 2 rayon threads, with bounces, a sun and an emitter in play: every
+/// random number is a function of (seed, page, texel, sample, dimension) and reductions are
+/// per texel, in sample order. A different seed gives different bytes (the test can fail).
+#[test]
+fn same_bytes_on_any_thread_count() {
+    let mut b = quad_with_box();
+    b.lights
+        .push(json!({"type": "directional", "intensity": 2.0, "color": [1.0, 0.9, 0.8]}));
+    b.nodes.push(bake::scenes::light_node(
+        "sun",
+        0,
+        Vec3::Y,
+        Vec3::new(-0.3, -1.0, -0.2),
+    ));
+    let lv = level(&b, "quad");
+    let scene = BakeScene::new(&lv.scene, Sky::Constant([0.2, 0.3, 0.5])).unwrap();
+    let settings = BakeSettings {
+        error_target: 0.05,
+        ..BakeSettings::preview()
+    };
+    let run = |threads: usize, settings: &BakeSettings| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| bake_page(&scene, &lv.raster, 0, settings, &|_, _| {}))
+    };
+    let one = run(1, &settings);
+    let two = run(2, &settings);
+    assert_eq!(bits(&one), bits(&two));
+    assert_eq!(one.valid, two.valid);
+    assert_eq!(one.stats.rays_traced, two.stats.rays_traced);
+    assert_eq!(one.stats.samples_mean, two.stats.samples_mean);
+    let other_seed = run(
+        2,
+        &BakeSettings {
+            seed: 99,
+            ..settings
+        },
+    );
+    assert_ne!(bits(&one), bits(&other_seed));
+}
+
+/// Texels under the closed box see only its back faces (single-sided, facing out): they are
+/// inside geometry, so invalid, and dilation fills them from valid texels of the same chart
+/// (non-zero, and no larger than the brightest valid texel). Texels far from the box are valid.
+/// Uncovered texels stay 0.
+#[test]
+fn texel_inside_box_is_invalid_and_dilated() {
+    let lv = level(&quad_with_box(), "quad");
+    let page = lv.bake(Sky::Constant([1.0; 3]), &fixed(32, 1));
+    let w = lv.raster.width as usize;
+    let region = lv.layout.regions[0].as_ref().unwrap();
+    let at = |x: u32, y: u32| (region.y + y) as usize * w + (region.x + x) as usize;
+    // The box covers [-0.25, 0.25]^2: texels 4..12 of 16; the middle ones are surely inside.
+    for y in 6..10 {
+        for x in 6..10 {
+            assert!(
+                !page.valid[at(x, y)],
+                "texel ({x}, {y}) should be inside the box"
+            );
+        }
+    }
+    assert!(page.valid[at(0, 0)] && page.valid[at(15, 15)]);
+    assert!(page.stats.invalid_texels >= 16);
+    let max_valid = (0..page.valid.len())
+        .filter(|&t| page.valid[t])
+        .map(|t| page.sh[t * 27])
+        .fold(0.0f32, f32::max);
+    let middle = page.sh[at(8, 8) * 27];
+    assert!(
+        middle > 0.0 && middle <= max_valid,
+        "{middle} vs {max_valid}"
+    );
+    for t in 0..page.valid.len() {
+        if lv.raster.chart[t] == texel::UNCOVERED {
+            assert!(page.sh[t * 27..(t + 1) * 27].iter().all(|&v| v == 0.0));
+        }
+    }
+}
+
+/// Adaptive sampling: on a uniform-sky quad, each round of 16 stratified gather points already
+/// estimates pi to a few percent, so every texel stops within 128 samples of a 1024 budget
+/// (observed: 32 to 64); with bounces under Russian roulette and partial occlusion (a closed
+/// box on the quad), round means vary and texels keep sampling, some to 512 or more.
+#[test]
+fn adaptive_sampling_stops_early_only_where_converged() {
+    let settings = BakeSettings {
+        min_samples: 32,
+        max_samples: 1024,
+        bounces: 0,
+        seed: 3,
+        error_target: 0.02,
+        russian_roulette_after: 0,
+    };
+    let lv = level(&open_quad(8), "quad");
+    let calm = lv.bake(Sky::Constant([1.0; 3]), &settings);
+    assert!(calm.stats.samples_max <= 128, "{:?}", calm.stats);
+    // Stopped texels are still right: within 2.5 times the 2% target of pi.
+    for t in 0..64 {
+        let e = texel_sh(&calm, t).eval_irradiance(Vec3::Y)[0];
+        assert!(
+            (e / std::f32::consts::PI - 1.0).abs() < 0.05,
+            "texel {t}: {e}"
+        );
+    }
+
+    // The quad with a closed box on it, lit by the sky through 3 bounces with Russian
+    // roulette from the first: partial occlusion near the box and random path lengths.
+    let b = quad_with_box();
+    let lv = level(&b, "quad");
+    let noisy = lv.bake(
+        Sky::Constant([1.0; 3]),
+        &BakeSettings {
+            bounces: 3,
+            ..settings
+        },
+    );
+    assert!(noisy.stats.samples_max >= 512, "{:?}", noisy.stats);
+    assert!(
+        noisy.stats.samples_mean > 1.5 * calm.stats.samples_mean,
+        "{:?} vs {:?}",
+        noisy.stats,
+        calm.stats
+    );
+    assert!(noisy.stats.samples_max <= 1024);
+}
+
+/// Odd input never panics: a raster whose arrays do not match its size bakes as uncovered;
+/// zero samples are clamped to one; outputs stay finite.
+#[test]
+fn odd_input_does_not_panic() {
+    let lv = level(&open_quad(4), "quad");
+    let scene = BakeScene::new(&lv.scene, Sky::Constant([1.0; 3])).unwrap();
+    let mut broken = lv.raster.clone();
+    broken.sample_offsets.truncate(3);
+    let page = bake_page(&scene, &broken, 0, &BakeSettings::preview(), &|_, _| {});
+    assert!(page.stats.covered_texels <= 2);
+    let zero = BakeSettings {
+        min_samples: 0,
+        max_samples: 0,
+        error_target: f32::NAN,
+        ..BakeSettings::preview()
+    };
+    let page = bake_page(&scene, &lv.raster, 0, &zero, &|_, _| {});
+    assert_eq!(page.stats.samples_max, 1);
+    assert!(page.sh.iter().all(|v| v.is_finite()));
+    let empty = BakeScene::new(&lv.scene, Sky::Constant([f32::NAN; 3]));
+    assert_eq!(empty.unwrap_err().kind(), bake::ErrorKind::InvalidSky);
+}

@@ -1,0 +1,313 @@
+//! `kiln bake`: import, lay out, rasterize, bake every page, write the layers and the manifest.
+//!
+//! Output contract (`OUT/`): `manifest.json` (see [`proto::Manifest`]), and per page
+//! `OUT/<id>/sh.exr` (32-bit float, 27 channels `c0.R c0.G c0.B ... c8.B`: L2 SH of incoming
+//! radiance), `OUT/<id>/coverage.exr` (channel `Y`: 1 for valid texels), and the projection's
+//! `ambient.exr` and `directional.exr` (R G B A, A = coverage) and `direction.exr` (X Y Z, unit
+//! vectors in glTF world space). Every file is written
+//! by temp file and rename, and the manifest last, so an interrupted bake never leaves a manifest
+//! that names missing or partial files.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context as _, bail};
+use proto::{LayerFile, LightmapEntry, Manifest, NodeLayout};
+
+/// Quality presets of `--preset`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Preset {
+    /// Seconds: for the first look after a save.
+    Preview,
+    /// Minutes: iteration.
+    Draft,
+    /// Converged: what ships.
+    Final,
+}
+
+/// What `kiln bake` was asked to do.
+#[derive(Debug, Clone)]
+pub struct BakeRequest {
+    /// The level file.
+    pub scene: PathBuf,
+    /// The output folder.
+    pub out: PathBuf,
+    /// The quality preset.
+    pub preset: Preset,
+    /// Overrides the maximum samples per texel.
+    pub samples: Option<u32>,
+    /// Overrides the bounce count.
+    pub bounces: Option<u32>,
+    /// Worker threads (default: all cores).
+    pub threads: Option<usize>,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+}
+
+/// The channel names of the `sh` layer, in the contract's order.
+pub fn sh_channels() -> Vec<String> {
+    (0..9)
+        .flat_map(|c| ["R", "G", "B"].map(|ch| format!("c{c}.{ch}")))
+        .collect()
+}
+
+fn settings_for(req: &BakeRequest, level: &scene::Scene) -> anyhow::Result<bake::BakeSettings> {
+    let base = match req.preset {
+        Preset::Preview => bake::BakeSettings::preview(),
+        Preset::Draft => bake::BakeSettings::draft(),
+        Preset::Final => bake::BakeSettings::final_quality(),
+    };
+    let mut s = bake::BakeSettings::from_stage_table(base, level.settings.stages.get("bake"))
+        .with_context(|| {
+            format!(
+                "{}: [bake]",
+                scene::settings::sidecar_path(&req.scene).display()
+            )
+        })?;
+    if let Some(n) = req.samples {
+        if n == 0 {
+            bail!("--samples must be at least 1");
+        }
+        s.max_samples = n;
+        s.min_samples = s.min_samples.min(n);
+    }
+    if let Some(b) = req.bounces {
+        s.bounces = b;
+    }
+    Ok(s)
+}
+
+fn load_sky(req: &BakeRequest, level: &scene::Scene) -> anyhow::Result<bake::Sky> {
+    let dir = req.scene.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let sidecar = scene::settings::sidecar_path(&req.scene);
+    bake::Sky::from_stage_table(level.settings.stages.get("sky"), |file| {
+        let path = dir.join(file);
+        let img = formats::read_sky_rgb(&path, &formats::ReadLimits::default())
+            .map_err(|e| e.to_string())?;
+        let texels = img
+            .data
+            .chunks_exact(3)
+            .map(|p| [p[0], p[1], p[2]])
+            .collect();
+        Ok((img.width as u32, img.height as u32, texels))
+    })
+    .with_context(|| format!("{}: [sky]", sidecar.display()))
+}
+
+fn write_layer(
+    out: &Path,
+    id: &str,
+    name: &str,
+    image: &formats::Image,
+    options: &formats::ExrOptions,
+) -> anyhow::Result<LayerFile> {
+    let bytes = formats::exr_to_bytes(image, options)?;
+    let rel = format!("{id}/{name}.exr");
+    let path = out.join(&rel);
+    std::fs::create_dir_all(path.parent().expect("has a parent"))
+        .with_context(|| format!("cannot create {}", out.join(id).display()))?;
+    formats::write_atomic(&path, &bytes)?;
+    Ok(LayerFile {
+        file: rel,
+        blake3: blake3::hash(&bytes).to_hex().to_string(),
+        bytes: bytes.len() as u64,
+    })
+}
+
+/// Runs a bake and returns its manifest (already written to `OUT/manifest.json`).
+pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
+    let t0 = Instant::now();
+    let mut timings = BTreeMap::new();
+    let level = scene::import(&req.scene)?;
+    for w in &level.warnings {
+        eprintln!("warning: {w}");
+    }
+    let digest = scene::digest(&level);
+    timings.insert("import".to_owned(), t0.elapsed().as_secs_f64());
+
+    let t = Instant::now();
+    let layout = scene::layout(&level);
+    for w in &layout.warnings {
+        eprintln!("warning: {w}");
+    }
+    layout
+        .validate(
+            level.settings.layout.max_page_size,
+            level.settings.layout.padding,
+        )
+        .map_err(|e| anyhow::anyhow!("internal: layout invariant broken: {e}"))?;
+    timings.insert("layout".to_owned(), t.elapsed().as_secs_f64());
+
+    let settings = settings_for(req, &level)?;
+    let sky = load_sky(req, &level)?;
+    let threads = req
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()?;
+
+    let t = Instant::now();
+    let rasters: Vec<texel::PageRaster> = pool.install(|| {
+        use rayon::prelude::*;
+        (0..layout.pages.len())
+            .into_par_iter()
+            .map(|p| texel::rasterize_page(&level, &layout, p))
+            .collect()
+    });
+    timings.insert("raster".to_owned(), t.elapsed().as_secs_f64());
+
+    let t = Instant::now();
+    let bake_scene = pool.install(|| bake::BakeScene::new(&level, sky))?;
+    timings.insert("trace_build".to_owned(), t.elapsed().as_secs_f64());
+
+    let total: u64 = rasters.iter().map(|r| r.covered_texels() as u64).sum();
+    let bar = crate::progress::Bar::new(req.progress, total, "baking texels");
+    let mut lightmaps = Vec::new();
+    let (mut bake_secs, mut write_secs, mut project_secs) = (0.0, 0.0, 0.0);
+    let project_settings =
+        lightmap::ProjectSettings::from_stage_table(level.settings.stages.get("project"))
+            .with_context(|| {
+                format!(
+                    "{}: [project]",
+                    scene::settings::sidecar_path(&req.scene).display()
+                )
+            })?;
+    let mut done_before = 0u64;
+    for (p, (page, raster)) in layout.pages.iter().zip(&rasters).enumerate() {
+        let t = Instant::now();
+        let report = |done: u64, _total: u64| bar.set(done_before + done);
+        let baked =
+            pool.install(|| bake::bake_page(&bake_scene, raster, p as u32, &settings, &report));
+        done_before += raster.covered_texels() as u64;
+        bake_secs += t.elapsed().as_secs_f64();
+
+        let t = Instant::now();
+        let (w, h) = (page.width as usize, page.height as usize);
+        let channels = sh_channels();
+        let names: Vec<&str> = channels.iter().map(String::as_str).collect();
+        let sh = formats::Image::from_data(w, h, &names, baked.sh.clone())?;
+        let coverage = formats::Image::from_data(
+            w,
+            h,
+            &["Y"],
+            baked
+                .valid
+                .iter()
+                .map(|&v| if v { 1.0 } else { 0.0 })
+                .collect(),
+        )?;
+        let mut layers = BTreeMap::new();
+        layers.insert(
+            "sh".to_owned(),
+            write_layer(&req.out, &page.id, "sh", &sh, &formats::ExrOptions::f32())?,
+        );
+        layers.insert(
+            "coverage".to_owned(),
+            write_layer(
+                &req.out,
+                &page.id,
+                "coverage",
+                &coverage,
+                &formats::ExrOptions::f32(),
+            )?,
+        );
+        write_secs += t.elapsed().as_secs_f64();
+
+        // Projection to ambient + directional light: its own step with its own settings.
+        let t = Instant::now();
+        let frame = lightmap::TexelFrame::from_raster(raster, &baked.valid);
+        let projected = pool.install(|| lightmap::project(&baked.sh, &frame, &project_settings))?;
+        project_secs += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let cov = |i: usize| if baked.valid[i] { 1.0 } else { 0.0 };
+        let rgba = |v: &[[f32; 3]]| {
+            v.iter()
+                .enumerate()
+                .flat_map(|(i, c)| [c[0], c[1], c[2], cov(i)])
+                .collect::<Vec<f32>>()
+        };
+        let ambient =
+            formats::Image::from_data(w, h, &["R", "G", "B", "A"], rgba(&projected.ambient))?;
+        let directional =
+            formats::Image::from_data(w, h, &["R", "G", "B", "A"], rgba(&projected.directional))?;
+        let direction = formats::Image::from_data(
+            w,
+            h,
+            &["X", "Y", "Z"],
+            projected
+                .direction
+                .iter()
+                .flat_map(|d| d.to_array())
+                .collect(),
+        )?;
+        for (name, image) in [
+            ("ambient", &ambient),
+            ("directional", &directional),
+            ("direction", &direction),
+        ] {
+            layers.insert(
+                name.to_owned(),
+                write_layer(&req.out, &page.id, name, image, &formats::ExrOptions::f32())?,
+            );
+        }
+        write_secs += t.elapsed().as_secs_f64();
+
+        let s = &baked.stats;
+        let stats = serde_json::json!({
+            "charts": page.charts,
+            "covered_texels": s.covered_texels,
+            "invalid_texels": s.invalid_texels,
+            "samples_mean": s.samples_mean,
+            "samples_max": s.samples_max,
+            "rays_traced": s.rays_traced,
+            "bake_seconds": s.bake_seconds,
+            "project_seconds": projected.stats.seconds,
+            "project_bounded_channels": projected.stats.bounded_channels,
+            "project_degenerate_texels": projected.stats.degenerate_texels,
+        });
+        let serde_json::Value::Object(stats) = stats else {
+            unreachable!("a JSON object literal")
+        };
+        lightmaps.push(LightmapEntry {
+            id: page.id.clone(),
+            width: page.width,
+            height: page.height,
+            layers,
+            stats,
+        });
+    }
+    bar.finish();
+    timings.insert("bake".to_owned(), bake_secs);
+    timings.insert("write".to_owned(), write_secs);
+    timings.insert("project".to_owned(), project_secs);
+    let nodes_layout = level
+        .nodes
+        .iter()
+        .zip(&layout.regions)
+        .filter_map(|(n, r)| {
+            r.as_ref().map(|r| NodeLayout {
+                name: n.name.clone(),
+                node: n.gltf_index,
+                lightmap: layout.pages[r.page].id.clone(),
+                scale_offset: r.scale_offset,
+            })
+        })
+        .collect();
+    timings.insert("total".to_owned(), t0.elapsed().as_secs_f64());
+    let manifest = Manifest {
+        scene: req.scene.display().to_string(),
+        scene_digest: digest.level,
+        lightmaps,
+        nodes_layout,
+        timings,
+    };
+    std::fs::create_dir_all(&req.out)
+        .with_context(|| format!("cannot create {}", req.out.display()))?;
+    formats::write_atomic(
+        req.out.join("manifest.json"),
+        &serde_json::to_vec_pretty(&manifest)?,
+    )?;
+    Ok(manifest)
+}

@@ -1,0 +1,152 @@
+//! `kiln bake` as a user runs it: the output contract and determinism.
+
+use std::path::Path;
+use std::process::Command;
+
+fn kiln() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_kiln"))
+}
+
+fn write_quad_level(dir: &Path) -> std::path::PathBuf {
+    let path = dir.join("quad.gltf");
+    scene::procedural::open_quad(16).write(&path).unwrap();
+    std::fs::write(
+        dir.join("quad.kiln.toml"),
+        "[sky]\nradiance = [1.0, 1.0, 1.0]\n[bake]\nsamples = 32\n",
+    )
+    .unwrap();
+    path
+}
+
+/// The manifest has the contract's keys, every layer file exists with the listed size and BLAKE3,
+/// and the SH layer has the 27 channels in the contract's order of names.
+#[test]
+fn bake_writes_the_output_contract() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_quad_level(dir.path());
+    let out = dir.path().join("out");
+    let run = kiln()
+        .arg("bake")
+        .arg(&scene)
+        .arg("-o")
+        .arg(&out)
+        .args(["--preset", "preview", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let printed: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(printed, manifest);
+    for k in [
+        "scene",
+        "scene_digest",
+        "lightmaps",
+        "nodes_layout",
+        "timings",
+    ] {
+        assert!(manifest.get(k).is_some(), "manifest without {k}");
+    }
+    let lm = &manifest["lightmaps"][0];
+    assert_eq!(
+        (lm["width"].as_u64(), lm["height"].as_u64()),
+        (Some(16), Some(16))
+    );
+    for layer in ["sh", "coverage", "ambient", "directional", "direction"] {
+        let l = &lm["layers"][layer];
+        let bytes = std::fs::read(out.join(l["file"].as_str().unwrap())).unwrap();
+        assert_eq!(bytes.len() as u64, l["bytes"].as_u64().unwrap(), "{layer}");
+        assert_eq!(
+            blake3::hash(&bytes).to_hex().as_str(),
+            l["blake3"].as_str().unwrap(),
+            "{layer}"
+        );
+    }
+    assert_eq!(
+        lm["layers"]["sh"]["file"],
+        format!("{}/sh.exr", lm["id"].as_str().unwrap())
+    );
+    let names = kiln::bake::sh_channels();
+    let sh = formats::read_exr(
+        out.join(lm["layers"]["sh"]["file"].as_str().unwrap()),
+        formats::Channels::Named(&names.iter().map(String::as_str).collect::<Vec<_>>()),
+        &formats::ReadLimits::default(),
+    )
+    .unwrap();
+    assert_eq!(sh.channels.len(), 27);
+    assert_eq!(lm["stats"]["covered_texels"], 256);
+}
+
+/// Same bytes for one and two threads.
+#[test]
+fn threads_do_not_change_the_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_quad_level(dir.path());
+    let mut digests = Vec::new();
+    for threads in ["1", "2"] {
+        let out = dir.path().join(format!("out{threads}"));
+        let run = kiln()
+            .arg("bake")
+            .arg(&scene)
+            .arg("-o")
+            .arg(&out)
+            .args(["--preset", "preview", "--threads", threads, "--json"])
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let m: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+        let layers = m["lightmaps"][0]["layers"].clone();
+        digests.push(
+            layers
+                .as_object()
+                .unwrap()
+                .iter()
+                .map(|(k, v)| (k.clone(), v["blake3"].clone()))
+                .collect::<Vec<_>>(),
+        );
+    }
+    assert_eq!(digests[0], digests[1]);
+}
+
+/// The README's main command: the bundled example bakes.
+#[test]
+fn example_project_bakes() {
+    let dir = tempfile::tempdir().unwrap();
+    let project = dir.path().join("demo");
+    assert!(
+        kiln()
+            .arg("example")
+            .arg(&project)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let out = project.join("out");
+    let run = kiln()
+        .arg("bake")
+        .arg(project.join("cornell.gltf"))
+        .arg("-o")
+        .arg(&out)
+        .args(["--preset", "preview", "--samples", "8", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let m: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(
+        m["nodes_layout"].as_array().unwrap().len(),
+        8,
+        "5 walls, the light and two boxes"
+    );
+}

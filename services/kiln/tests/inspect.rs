@@ -1,0 +1,157 @@
+//! `kiln inspect` as a user runs it: the real binary on the outside corpora.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn kiln() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_kiln"))
+}
+
+fn corpus(sub: &str) -> Vec<PathBuf> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+        let mut entries: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        entries.sort();
+        for p in entries {
+            if p.is_dir() {
+                walk(&p, out);
+            } else if p.extension().is_some_and(|e| e == "gltf" || e == "glb") {
+                out.push(p);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/data/gltf")
+            .join(sub),
+        &mut out,
+    );
+    out
+}
+
+const KEYS: [&str; 9] = [
+    "scene",
+    "digest",
+    "nodes",
+    "meshes",
+    "triangles",
+    "lights",
+    "lightmaps",
+    "nodes_layout",
+    "warnings",
+];
+
+/// Every sample model: exit 0 and exactly one JSON object with the contract's keys (Draco
+/// variants: a clear refusal, exit 1).
+#[test]
+fn khronos_samples_inspect_as_json() {
+    for f in corpus("khronos") {
+        let out = kiln()
+            .arg("inspect")
+            .arg("--json")
+            .arg(&f)
+            .output()
+            .unwrap();
+        if f.to_string_lossy().contains("glTF-Draco") {
+            assert_eq!(out.status.code(), Some(1), "{}", f.display());
+            assert!(String::from_utf8_lossy(&out.stderr).contains("KHR_draco_mesh_compression"));
+            continue;
+        }
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            f.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+            .unwrap_or_else(|e| panic!("{}: stdout is not one JSON object: {e}", f.display()));
+        for k in KEYS {
+            assert!(v.get(k).is_some(), "{}: missing key {k}", f.display());
+        }
+        assert_eq!(v["digest"].as_str().unwrap().len(), 64);
+        for lm in v["lightmaps"].as_array().unwrap() {
+            for k in ["id", "width", "height", "charts", "covered_texels"] {
+                assert!(lm.get(k).is_some(), "{}: lightmap without {k}", f.display());
+            }
+        }
+    }
+}
+
+/// Every validator edge case: exit 0 or 1, never a crash (101) or a signal.
+#[test]
+fn validator_files_never_crash_the_cli() {
+    for f in corpus("validator") {
+        let out = kiln()
+            .arg("inspect")
+            .arg("--json")
+            .arg(&f)
+            .output()
+            .unwrap();
+        let code = out.status.code();
+        assert!(
+            matches!(code, Some(0) | Some(1)),
+            "{}: exit {code:?}: {}",
+            f.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        if code == Some(1) {
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(
+                err.contains(&*f.file_name().unwrap().to_string_lossy()),
+                "the error names the file: {err}"
+            );
+        }
+    }
+}
+
+/// The procedural cylinder through the CLI: the numbers derived by hand.
+#[test]
+fn procedural_cylinder_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cylinder.glb");
+    let mut b = scene::procedural::GltfBuilder::default();
+    let m = b.add_mesh("cylinder", scene::procedural::cut_cylinder(16, 4));
+    b.nodes
+        .push(scene::procedural::NodeSpec::mesh("cylinder", m).resolution(32));
+    b.write(&path).unwrap();
+    let out = kiln()
+        .arg("inspect")
+        .arg("--json")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["triangles"], 16 * 4 * 2);
+    assert_eq!(v["lightmaps"][0]["covered_texels"], 512);
+    assert_eq!(v["lightmaps"][0]["charts"], 1);
+    assert_eq!(
+        v["nodes_layout"][0]["scale_offset"],
+        serde_json::json!([1.0, 1.0, 0.0, 0.0])
+    );
+    // The readable form names the page and the node.
+    let text = kiln().arg("inspect").arg(&path).output().unwrap();
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert!(
+        text.contains("lm0") && text.contains("cylinder") && text.contains("512 covered texels"),
+        "{text}"
+    );
+}
+
+/// Usage mistakes exit 2 (clap); a missing file exits 1 with its name.
+#[test]
+fn exit_codes() {
+    assert_eq!(
+        kiln().arg("inspect").output().unwrap().status.code(),
+        Some(2)
+    );
+    let out = kiln()
+        .args(["inspect", "no-such-level.gltf"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-level.gltf"));
+}
