@@ -346,9 +346,13 @@ impl Store {
                 return None;
             }
         }
+        // Unique per quarantine event: the same digest can be quarantined several times within
+        // one millisecond (corrupt, healed by a put, corrupt again), and each copy is evidence.
+        static EVENTS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let event = EVENTS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let name = path.file_name()?.to_string_lossy().into_owned();
         let dest = self.paths.quarantine.join(format!(
-            "{name}.{}.{}",
+            "{name}.{}.{}.{event}",
             unix_ms(SystemTime::now()),
             std::process::id()
         ));

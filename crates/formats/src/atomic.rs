@@ -44,6 +44,14 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
         })?;
     tmp.write_all(bytes)
         .map_err(|e| Error::io("writing the temporary file", path, e))?;
+    // tempfile creates 0600 files; outputs are ordinary files others read (0644 before umask).
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))
+            .map_err(|e| Error::io("setting the temporary file's permissions", path, e))?;
+    }
     tmp.as_file()
         .sync_all()
         .map_err(|e| Error::io("syncing the temporary file", path, e))?;

@@ -150,3 +150,51 @@ fn example_project_bakes() {
         "5 walls, the light and two boxes"
     );
 }
+
+/// A real sample model with two UV sets (`MultiUVTest`, lightmap UVs in TEXCOORD_1) under a sky
+/// given by a sidecar: every layer is written and the ambient layer is lit where covered.
+#[test]
+fn multi_uv_sample_bakes_under_a_sky() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/gltf/khronos/MultiUVTest/glTF-Binary/MultiUVTest.glb");
+    let scene = dir.path().join("MultiUVTest.glb");
+    std::fs::copy(&src, &scene).unwrap();
+    std::fs::write(
+        dir.path().join("MultiUVTest.kiln.toml"),
+        "[sky]\nradiance = [1.0, 1.0, 1.0]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let run = kiln()
+        .arg("bake")
+        .arg(&scene)
+        .arg("-o")
+        .arg(&out)
+        .args(["--preset", "preview", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let m: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let lm = &m["lightmaps"][0];
+    assert!(lm["stats"]["covered_texels"].as_u64().unwrap() > 0);
+    let ambient = formats::read_exr(
+        out.join(lm["layers"]["ambient"]["file"].as_str().unwrap()),
+        formats::Channels::Named(&["R", "A"]),
+        &formats::ReadLimits::default(),
+    )
+    .unwrap();
+    let lit = ambient
+        .data
+        .chunks_exact(2)
+        .filter(|p| p[1] == 1.0)
+        .all(|p| p[0] > 0.0);
+    assert!(
+        lit,
+        "every valid texel of a cube under a white sky gets ambient light"
+    );
+}
