@@ -52,3 +52,7 @@ pub use error::{Error, ErrorKind};
 pub use integrator::{PageBake, PageStats, SH_FLOATS, bake_page};
 pub use settings::{BakeSettings, ROUND};
 pub use sky::{Sky, SkySampler};
+
+/// Version of the bake's output for given inputs. Bump it whenever a change to the integrator
+/// changes the baked values, so that cached bakes keyed on it are not reused.
+pub const VERSION: u32 = 1;

@@ -1,18 +1,24 @@
-//! Reconstruction error against run time of the lightmap representations, on synthetic pages.
+//! Reconstruction error against run time of the lightmap representations, on synthetic and baked
+//! pages.
 //!
-//! For each page (a sun-lit scene with a shadow edge, an interior of broad lobes; each without and
-//! with Monte Carlo-like noise) and each representation, prints:
-//! - the page's relative RMS irradiance error over the hemisphere of normals of every texel,
-//!   against the clean SH (what a converged bake gives) and against the input SH (the noisy one
-//!   the stage sees), as in `sh::metrics` (equal-area grid, res 16) but summed over the page;
+//! Pages: a sun-lit scene with a shadow edge and an interior of broad lobes (synthetic SH, each
+//! without and with Monte Carlo-like noise), then the Cornell box and the sun-lit courtyard of
+//! `bake::scenes`, baked by `bake::bake_page` at [`BAKED_SPP`] samples per texel (the input) and
+//! at [`REFERENCE_SPP`] with another seed (the clean SH), with the skies and bounce settings of
+//! `bake`'s quality example. For each page and each representation, prints:
+//! - the page's relative RMS irradiance error over the hemisphere of normals of every valid
+//!   texel, against the clean SH (what a converged bake gives) and against the input SH (the
+//!   noisy one the stage sees), as in `sh::metrics` (equal-area grid, res 16) but summed over the
+//!   page;
 //! - the mean angle between the texel's direction and the clean SH's dominant direction;
-//! - texels per second of `lightmap::project` (best of 3, release, all rayon threads).
+//! - valid texels per second of `lightmap::project` (best of 3, release, all rayon threads).
 //!
 //! Run: `cargo run --release -p lightmap --example lightmap_quality > crates/lightmap/QUALITY.md`
 
 #[path = "fields/mod.rs"]
 mod fields;
 
+use bake::{BakeScene, BakeSettings, Sky, bake_page};
 use glam::Vec3;
 use lightmap::{ProjectSettings, Projected, TexelFrame, project};
 use sh::metrics::hemisphere_grid;
@@ -21,6 +27,10 @@ use std::time::Instant;
 
 const SIDE: u32 = 96;
 const GRID: usize = 16;
+/// Samples per texel of the baked pages' input SH.
+const BAKED_SPP: u32 = 256;
+/// Samples per texel of the baked pages' clean (reference) SH.
+const REFERENCE_SPP: u32 = 2048;
 
 /// Error sums of one representation over a page.
 #[derive(Default)]
@@ -73,16 +83,19 @@ fn timed(sh: &[f32], frame: &TexelFrame, s: &ProjectSettings) -> (Projected, f64
     let mut out = None;
     for _ in 0..3 {
         let t = Instant::now();
-        let p = project(sh, frame, s).expect("valid synthetic page");
+        let p = project(sh, frame, s).expect("valid page");
         best = best.min(t.elapsed().as_secs_f64());
         out = Some(p);
     }
-    (out.expect("ran"), frame.texels() as f64 / best)
+    let valid = frame.valid.iter().filter(|&&v| v).count();
+    (out.expect("ran"), valid as f64 / best)
 }
 
 fn table(name: &str, field: &fields::Field) {
     let frame = &field.frame;
     let n = frame.texels();
+    // Errors and angles are summed over valid texels only (all of a synthetic page).
+    let valid: Vec<usize> = (0..n).filter(|&t| frame.valid[t]).collect();
     let clean: Vec<ShRgb> = (0..n).map(|t| fields::texel_sh(&field.clean, t)).collect();
     let input: Vec<ShRgb> = (0..n).map(|t| fields::texel_sh(&field.noisy, t)).collect();
     let clean_dir: Vec<Vec3> = (0..n)
@@ -97,7 +110,7 @@ fn table(name: &str, field: &fields::Field) {
     // Ambient only: the hemisphere mean of the input irradiance (the fit's ambient-only face).
     let fitter = Fitter::new();
     let mut s = Sums::default();
-    for t in 0..n {
+    for &t in &valid {
         let m = fitter.moments(frame.normals[t], frame.normals[t], FitDomain::Hemisphere);
         let e = input[t].convolve_irradiance();
         let a: [f32; 3] = std::array::from_fn(|c| {
@@ -110,7 +123,7 @@ fn table(name: &str, field: &fields::Field) {
 
     // L1 SH: the input truncated to L0 + L1 (4 coefficients x RGB).
     let mut s = Sums::default();
-    for t in 0..n {
+    for &t in &valid {
         let mut l1 = input[t];
         for k in 4..9 {
             l1.coeffs[k] = [0.0; 3];
@@ -140,7 +153,7 @@ fn table(name: &str, field: &fields::Field) {
         };
         let (out, speed) = timed(&field.noisy, frame, &settings);
         let mut s = Sums::default();
-        for t in 0..n {
+        for &t in &valid {
             let texel = out.texel(t).expect("in page");
             s.add(&clean[t], &input[t], frame.normals[t], |v| texel.eval(v));
             s.angle += texel.direction.angle_between(clean_dir[t]).to_degrees() as f64;
@@ -148,6 +161,44 @@ fn table(name: &str, field: &fields::Field) {
         }
         println!("{}", s.row(label, Some(speed)));
     }
+}
+
+/// A page of a `bake::scenes` level baked twice: at [`BAKED_SPP`] (the input, seed 1) and at
+/// [`REFERENCE_SPP`] (the clean SH, seed 1000); valid = valid in both bakes. Also returns the
+/// page's size and the valid texel count for the table's caption.
+fn baked(level: &scene::Scene, sky: Sky) -> (fields::Field, String) {
+    let layout = scene::layout(level);
+    let raster = texel::rasterize_page(level, &layout, 0);
+    let scene = BakeScene::new(level, sky).expect("procedural level bakes");
+    let fixed = |spp: u32, seed: u64| BakeSettings {
+        bounces: 3,
+        russian_roulette_after: 2,
+        seed,
+        error_target: 0.0,
+        min_samples: spp,
+        max_samples: spp,
+    };
+    let input = bake_page(&scene, &raster, 0, &fixed(BAKED_SPP, 1), &|_, _| {});
+    let clean = bake_page(&scene, &raster, 0, &fixed(REFERENCE_SPP, 1000), &|_, _| {});
+    let valid: Vec<bool> = input
+        .valid
+        .iter()
+        .zip(&clean.valid)
+        .map(|(a, b)| *a && *b)
+        .collect();
+    let frame = TexelFrame::from_raster(&raster, &valid);
+    let caption = format!(
+        "page {}x{}, {} valid texels, input {BAKED_SPP} spp, clean {REFERENCE_SPP} spp",
+        frame.width,
+        frame.height,
+        frame.valid.iter().filter(|&&v| v).count()
+    );
+    let field = fields::Field {
+        frame,
+        noisy: input.sh,
+        clean: clean.sh,
+    };
+    (field, caption)
 }
 
 fn main() {
@@ -168,6 +219,15 @@ fn main() {
     println!(
         "Noise: every L1 and L2 coefficient gets uniform noise of the given fraction of |L0|."
     );
+    println!(
+        "Baked pages: page 0 of each level, 3 bounces, Russian roulette after 2; \"input\" is a"
+    );
+    println!(
+        "{BAKED_SPP} spp bake, \"clean\" a {REFERENCE_SPP} spp bake with another seed (itself noisy: see"
+    );
+    println!(
+        "crates/bake/QUALITY.md); texels invalid in either bake (inside geometry) are skipped."
+    );
     println!("Speeds are wall-clock on a machine shared with other builds: compare rows within a");
     println!(
         "table loosely (runs differ by tens of percent); refinement costs about 48 fits per texel."
@@ -181,5 +241,23 @@ fn main() {
             &format!("Interior, broad lobes, noise {noise}"),
             &fields::interior(SIDE, SIDE, noise, 12),
         );
+    }
+    // The scenes and skies of `bake`'s quality example (crates/bake/QUALITY.md).
+    let cornell = bake::scenes::import(&bake::scenes::cornell_box(16)).expect("imports");
+    let courtyard = bake::scenes::import(&bake::scenes::courtyard(4, 32)).expect("imports");
+    for (name, level, sky) in [
+        (
+            "Baked Cornell box (5 walls 16^2, 2 boxes, emissive patch, no sky)",
+            cornell,
+            Sky::Constant([0.0; 3]),
+        ),
+        (
+            "Baked courtyard (ground 32^2, 16 boxes at 16^2, sun + constant sky 0.25 0.3 0.4)",
+            courtyard,
+            Sky::Constant([0.25, 0.3, 0.4]),
+        ),
+    ] {
+        let (field, caption) = baked(&level, sky);
+        table(&format!("{name}; {caption}"), &field);
     }
 }

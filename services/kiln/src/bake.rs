@@ -115,7 +115,123 @@ fn write_layer(
     })
 }
 
+/// The key of one page's bake: BLAKE3 over everything the baked SH depends on (the bake's
+/// version, the level digest (geometry, materials, lights, layout, `[bake]` and `[sky]`
+/// settings), the page, the effective bake settings and the sky's decoded radiance).
+fn bake_key(
+    scene_digest: &str,
+    page_index: usize,
+    page: &scene::Page,
+    s: &bake::BakeSettings,
+    sky_key: &str,
+) -> String {
+    let mut h = blake3::Hasher::new();
+    h.update(b"kiln.bake.page");
+    h.update(&bake::VERSION.to_le_bytes());
+    h.update(scene_digest.as_bytes());
+    h.update(&(page_index as u64).to_le_bytes());
+    h.update(&(page.id.len() as u64).to_le_bytes());
+    h.update(page.id.as_bytes());
+    for v in [
+        page.width,
+        page.height,
+        s.min_samples,
+        s.max_samples,
+        s.bounces,
+        s.russian_roulette_after,
+    ] {
+        h.update(&v.to_le_bytes());
+    }
+    h.update(&s.seed.to_le_bytes());
+    h.update(&s.error_target.to_bits().to_le_bytes());
+    h.update(sky_key.as_bytes());
+    h.finalize().to_hex().to_string()
+}
+
+/// BLAKE3 of the sky's decoded radiance and parameters.
+fn sky_key(sky: &bake::Sky) -> String {
+    let mut h = blake3::Hasher::new();
+    match sky {
+        bake::Sky::Constant(c) => {
+            h.update(b"constant");
+            for x in c {
+                h.update(&x.to_bits().to_le_bytes());
+            }
+        }
+        bake::Sky::LatLong {
+            width,
+            height,
+            texels,
+            rotation_degrees,
+            intensity,
+        } => {
+            h.update(b"latlong");
+            for v in [
+                *width,
+                *height,
+                rotation_degrees.to_bits(),
+                intensity.to_bits(),
+            ] {
+                h.update(&v.to_le_bytes());
+            }
+            for x in texels.iter().flatten() {
+                h.update(&x.to_bits().to_le_bytes());
+            }
+        }
+    }
+    h.finalize().to_hex().to_string()
+}
+
+/// A page's SH (27 floats per texel), validity and bake stats, read back from an earlier bake.
+type ReusedBake = (
+    Vec<f32>,
+    Vec<bool>,
+    serde_json::Map<String, serde_json::Value>,
+);
+
+/// The SH and validity of a page from an earlier bake in `out`, if its manifest lists the same
+/// bake key and both files still hash to what it recorded. Anything else means a fresh bake.
+fn reuse_bake(
+    out: &Path,
+    previous: Option<&Manifest>,
+    id: &str,
+    key: &str,
+    texels: usize,
+) -> Option<ReusedBake> {
+    let entry = previous?.lightmaps.iter().find(|l| l.id == id)?;
+    if entry.stats.get("bake_key")?.as_str()? != key {
+        return None;
+    }
+    let read = |layer: &str, channels: &[&str]| -> Option<Vec<f32>> {
+        let file = entry.layers.get(layer)?;
+        let path = out.join(&file.file);
+        let bytes = std::fs::read(&path).ok()?;
+        if blake3::hash(&bytes).to_hex().as_str() != file.blake3 {
+            return None;
+        }
+        let image = formats::exr_from_bytes(
+            &bytes,
+            formats::Channels::Named(channels),
+            &formats::ReadLimits::default(),
+        )
+        .ok()?;
+        (image.data.len() == texels * channels.len()).then_some(image.data)
+    };
+    let names = sh_channels();
+    let sh = read("sh", &names.iter().map(String::as_str).collect::<Vec<_>>())?;
+    let valid = read("coverage", &["Y"])?
+        .iter()
+        .map(|&c| c == 1.0)
+        .collect();
+    Some((sh, valid, entry.stats.clone()))
+}
+
 /// Runs a bake and returns its manifest (already written to `OUT/manifest.json`).
+///
+/// A page whose bake key matches the one recorded in an existing `OUT/manifest.json`, and whose
+/// `sh` and `coverage` files are intact, is not baked again: only the stages after the bake run
+/// (so changing `[project]` settings re-projects without rebaking). Its stats say
+/// `"bake_reused": true`.
 pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
     let t0 = Instant::now();
     let mut timings = BTreeMap::new();
@@ -159,9 +275,13 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
     timings.insert("raster".to_owned(), t.elapsed().as_secs_f64());
 
     let t = Instant::now();
+    let sky_key = sky_key(&sky);
     let bake_scene = pool.install(|| bake::BakeScene::new(&level, sky))?;
     timings.insert("trace_build".to_owned(), t.elapsed().as_secs_f64());
 
+    let previous: Option<Manifest> = std::fs::read(req.out.join("manifest.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
     let total: u64 = rasters.iter().map(|r| r.covered_texels() as u64).sum();
     let bar = crate::progress::Bar::new(req.progress, total, "baking texels");
     let mut lightmaps = Vec::new();
@@ -177,26 +297,51 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
     let mut done_before = 0u64;
     for (p, (page, raster)) in layout.pages.iter().zip(&rasters).enumerate() {
         let t = Instant::now();
-        let report = |done: u64, _total: u64| bar.set(done_before + done);
-        let baked =
-            pool.install(|| bake::bake_page(&bake_scene, raster, p as u32, &settings, &report));
+        let key = bake_key(&digest.level, p, page, &settings, &sky_key);
+        let texels = (page.width * page.height) as usize;
+        let (sh_data, valid, mut stats) =
+            match reuse_bake(&req.out, previous.as_ref(), &page.id, &key, texels) {
+                Some((sh, valid, mut stats)) => {
+                    stats.insert("bake_reused".to_owned(), true.into());
+                    (sh, valid, stats)
+                }
+                None => {
+                    let report = |done: u64, _total: u64| bar.set(done_before + done);
+                    let baked = pool.install(|| {
+                        bake::bake_page(&bake_scene, raster, p as u32, &settings, &report)
+                    });
+                    let s = &baked.stats;
+                    let stats = serde_json::json!({
+                        "charts": page.charts,
+                        "covered_texels": s.covered_texels,
+                        "invalid_texels": s.invalid_texels,
+                        "samples_mean": s.samples_mean,
+                        "samples_max": s.samples_max,
+                        "rays_traced": s.rays_traced,
+                        "bake_seconds": s.bake_seconds,
+                        "bake_key": key,
+                        "bake_reused": false,
+                    });
+                    let serde_json::Value::Object(stats) = stats else {
+                        unreachable!("a JSON object literal")
+                    };
+                    (baked.sh, baked.valid, stats)
+                }
+            };
         done_before += raster.covered_texels() as u64;
+        bar.set(done_before);
         bake_secs += t.elapsed().as_secs_f64();
 
         let t = Instant::now();
         let (w, h) = (page.width as usize, page.height as usize);
         let channels = sh_channels();
         let names: Vec<&str> = channels.iter().map(String::as_str).collect();
-        let sh = formats::Image::from_data(w, h, &names, baked.sh.clone())?;
+        let sh = formats::Image::from_data(w, h, &names, sh_data)?;
         let coverage = formats::Image::from_data(
             w,
             h,
             &["Y"],
-            baked
-                .valid
-                .iter()
-                .map(|&v| if v { 1.0 } else { 0.0 })
-                .collect(),
+            valid.iter().map(|&v| if v { 1.0 } else { 0.0 }).collect(),
         )?;
         let mut layers = BTreeMap::new();
         layers.insert(
@@ -217,11 +362,11 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
 
         // Projection to ambient + directional light: its own step with its own settings.
         let t = Instant::now();
-        let frame = lightmap::TexelFrame::from_raster(raster, &baked.valid);
-        let projected = pool.install(|| lightmap::project(&baked.sh, &frame, &project_settings))?;
+        let frame = lightmap::TexelFrame::from_raster(raster, &valid);
+        let projected = pool.install(|| lightmap::project(&sh.data, &frame, &project_settings))?;
         project_secs += t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let cov = |i: usize| if baked.valid[i] { 1.0 } else { 0.0 };
+        let cov = |i: usize| if valid[i] { 1.0 } else { 0.0 };
         let rgba = |v: &[[f32; 3]]| {
             v.iter()
                 .enumerate()
@@ -254,22 +399,15 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
         }
         write_secs += t.elapsed().as_secs_f64();
 
-        let s = &baked.stats;
-        let stats = serde_json::json!({
-            "charts": page.charts,
-            "covered_texels": s.covered_texels,
-            "invalid_texels": s.invalid_texels,
-            "samples_mean": s.samples_mean,
-            "samples_max": s.samples_max,
-            "rays_traced": s.rays_traced,
-            "bake_seconds": s.bake_seconds,
-            "project_seconds": projected.stats.seconds,
-            "project_bounded_channels": projected.stats.bounded_channels,
-            "project_degenerate_texels": projected.stats.degenerate_texels,
-        });
-        let serde_json::Value::Object(stats) = stats else {
-            unreachable!("a JSON object literal")
-        };
+        stats.insert("project_seconds".to_owned(), projected.stats.seconds.into());
+        stats.insert(
+            "project_bounded_channels".to_owned(),
+            projected.stats.bounded_channels.into(),
+        );
+        stats.insert(
+            "project_degenerate_texels".to_owned(),
+            projected.stats.degenerate_texels.into(),
+        );
         lightmaps.push(LightmapEntry {
             id: page.id.clone(),
             width: page.width,

@@ -198,3 +198,58 @@ fn multi_uv_sample_bakes_under_a_sky() {
         "every valid texel of a cube under a white sky gets ambient light"
     );
 }
+
+/// Changing only a `[project]` setting re-projects without rebaking: the SH layer is reused
+/// byte for byte and the ambient layer changes; changing `[bake]` bakes again.
+#[test]
+fn project_settings_do_not_rebake() {
+    let dir = tempfile::tempdir().unwrap();
+    let project = dir.path().join("demo");
+    assert!(
+        kiln()
+            .arg("example")
+            .arg(&project)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let scene = project.join("cornell.gltf");
+    let out = project.join("out");
+    let sidecar = project.join("cornell.kiln.toml");
+    let base = std::fs::read_to_string(&sidecar).unwrap();
+    let bake = || {
+        let run = kiln()
+            .arg("bake")
+            .arg(&scene)
+            .arg("-o")
+            .arg(&out)
+            .args(["--preset", "preview", "--samples", "16", "--json"])
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&run.stdout).unwrap()["lightmaps"][0].clone()
+    };
+    let first = bake();
+    assert_eq!(first["stats"]["bake_reused"], false);
+    std::fs::write(
+        &sidecar,
+        format!("{base}\n[project]\ndomain = \"sphere\"\n"),
+    )
+    .unwrap();
+    let second = bake();
+    assert_eq!(second["stats"]["bake_reused"], true);
+    assert_eq!(
+        second["layers"]["sh"]["blake3"],
+        first["layers"]["sh"]["blake3"]
+    );
+    assert_ne!(
+        second["layers"]["ambient"]["blake3"],
+        first["layers"]["ambient"]["blake3"]
+    );
+    std::fs::write(&sidecar, base.replace("bounces = 4", "bounces = 3")).unwrap();
+    assert_eq!(bake()["stats"]["bake_reused"], false);
+}
