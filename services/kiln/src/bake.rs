@@ -397,6 +397,30 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
                 write_layer(&req.out, &page.id, name, image, &formats::ExrOptions::f32())?,
             );
         }
+        // A thumbnail for editors: the runtime model's irradiance at each texel's normal.
+        let preview: Vec<f32> = (0..texels)
+            .flat_map(|i| {
+                let cos = frame.normals[i].dot(projected.direction[i]).max(0.0);
+                let (a, d) = (projected.ambient[i], projected.directional[i]);
+                [a[0] + d[0] * cos, a[1] + d[1] * cos, a[2] + d[2] * cos]
+            })
+            .collect();
+        let preview = formats::Image::from_data(w, h, &["R", "G", "B"], preview)?;
+        let png = formats::png_preview_to_bytes(
+            &preview,
+            &["R", "G", "B"],
+            &formats::PreviewSettings::default(),
+        )?;
+        let rel = format!("{}/preview.png", page.id);
+        formats::write_atomic(req.out.join(&rel), &png)?;
+        layers.insert(
+            "preview".to_owned(),
+            LayerFile {
+                file: rel,
+                blake3: blake3::hash(&png).to_hex().to_string(),
+                bytes: png.len() as u64,
+            },
+        );
         write_secs += t.elapsed().as_secs_f64();
 
         stats.insert("project_seconds".to_owned(), projected.stats.seconds.into());
