@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context as _, bail};
-use proto::{LayerFile, LightmapEntry, Manifest, NodeLayout};
+use proto::{LayerFile, LightmapEntry, Manifest};
 
 /// Quality presets of `--preset`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -444,19 +444,7 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
     timings.insert("bake".to_owned(), bake_secs);
     timings.insert("write".to_owned(), write_secs);
     timings.insert("project".to_owned(), project_secs);
-    let nodes_layout = level
-        .nodes
-        .iter()
-        .zip(&layout.regions)
-        .filter_map(|(n, r)| {
-            r.as_ref().map(|r| NodeLayout {
-                name: n.name.clone(),
-                node: n.gltf_index,
-                lightmap: layout.pages[r.page].id.clone(),
-                scale_offset: r.scale_offset,
-            })
-        })
-        .collect();
+    let nodes_layout = crate::inspect::nodes_layout(&level, &layout);
     timings.insert("total".to_owned(), t0.elapsed().as_secs_f64());
     let manifest = Manifest {
         scene: req.scene.display().to_string(),

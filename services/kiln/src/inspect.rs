@@ -50,19 +50,7 @@ pub fn inspect(path: &Path) -> Result<InspectReport, scene::Error> {
         });
     }
     timings.insert("raster".to_owned(), t.elapsed().as_secs_f64());
-    let nodes_layout = level
-        .nodes
-        .iter()
-        .zip(&layout.regions)
-        .filter_map(|(n, r)| {
-            r.as_ref().map(|r| NodeLayout {
-                name: n.name.clone(),
-                node: n.gltf_index,
-                lightmap: layout.pages[r.page].id.clone(),
-                scale_offset: r.scale_offset,
-            })
-        })
-        .collect();
+    let nodes_layout = crate::inspect::nodes_layout(&level, &layout);
     Ok(InspectReport {
         scene: path.display().to_string(),
         digest: digests.level,
@@ -75,6 +63,24 @@ pub fn inspect(path: &Path) -> Result<InspectReport, scene::Error> {
         warnings,
         timings,
     })
+}
+
+/// Where each baked node's region is, in scene order (the manifest's and the report's
+/// `nodes_layout`).
+pub fn nodes_layout(level: &scene::Scene, layout: &scene::Layout) -> Vec<NodeLayout> {
+    level
+        .nodes
+        .iter()
+        .zip(&layout.regions)
+        .filter_map(|(n, r)| {
+            r.as_ref().map(|r| NodeLayout {
+                name: n.name.clone(),
+                node: n.gltf_index,
+                lightmap: layout.pages[r.page].id.clone(),
+                scale_offset: r.scale_offset,
+            })
+        })
+        .collect()
 }
 
 /// The readable summary.
