@@ -228,10 +228,13 @@ fn main() {
     println!(
         "crates/bake/QUALITY.md); texels invalid in either bake (inside geometry) are skipped."
     );
-    println!("Speeds are wall-clock on a machine shared with other builds: compare rows within a");
     println!(
-        "table loosely (runs differ by tens of percent); refinement costs about 48 fits per texel."
+        "Speeds (valid texels per second) are wall-clock on a machine shared with other builds:"
     );
+    println!(
+        "compare rows within a table loosely (runs differ by tens of percent); refinement costs"
+    );
+    println!("about 48 fits per texel.");
     for noise in [0.0, 0.3] {
         table(
             &format!("Sun and sky with a shadow edge, noise {noise}"),
