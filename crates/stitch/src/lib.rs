@@ -1,0 +1,88 @@
+//! Least-squares lightmap seam stitching ("Lighting Technology of The Last of Us", SIGGRAPH 2013).
+//!
+//! A lightmap seam is a mesh edge whose two sides sit at different places of the atlas: the GPU
+//! filters each side bilinearly from its own texels, so any difference shows as a visible crack.
+//! This crate finds those edges ([`find_seams`]) and nudges the texels under them so both sides
+//! agree ([`stitch`]), by a sparse linear least-squares solve.
+//!
+//! Main types: [`StitchSettings`] (the sidecar's `[stitch]` section), [`Seams`] / [`SeamEdge`] /
+//! [`EdgeSide`] (detected seams in atlas UV space), [`PageMap`] (one page of texels, any channel
+//! count), [`StitchStats`] and [`Error`].
+//!
+//! ```
+//! use glam::Vec2;
+//! use stitch::{EdgeSide, PageMap, SeamEdge, Seams, StitchSettings, stitch};
+//!
+//! // One 8x8 page; texels left of the middle are 0, right of it 1. A seam joins the left
+//! // column's centre line to the right column's centre line.
+//! let data: Vec<f32> = (0..64).map(|i| if i % 8 < 4 { 0.0 } else { 1.0 }).collect();
+//! let mut maps = vec![PageMap { width: 8, height: 8, channels: 1, data }];
+//! let edge = SeamEdge {
+//!     a: EdgeSide { page: 0, uv0: Vec2::new(0.0625, 0.0), uv1: Vec2::new(0.0625, 1.0) },
+//!     b: EdgeSide { page: 0, uv0: Vec2::new(0.9375, 0.0), uv1: Vec2::new(0.9375, 1.0) },
+//! };
+//! let seams = Seams { page_sizes: vec![[8, 8]], edges: vec![edge] };
+//! let stats = stitch(&mut maps, &seams, &StitchSettings::default()).unwrap();
+//! assert!(stats.error_after < 0.05 * stats.error_before);
+//! ```
+
+mod seams;
+mod settings;
+mod solve;
+
+pub use seams::{EdgeSide, SeamEdge, Seams, find_seams};
+pub use settings::StitchSettings;
+pub use solve::{
+    Footprint, PageMap, StitchPoint, StitchStats, bilinear_footprint, stitch, stitching_points,
+};
+
+use std::fmt;
+
+/// What went wrong, for callers that branch on it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ErrorKind {
+    /// A `[stitch]` setting has the wrong type or an out-of-range value.
+    Settings,
+    /// The page maps do not match the seams (count, size, channels or data length).
+    PageMismatch,
+    /// A texel under a seam footprint is NaN or infinite.
+    NonFinite {
+        /// Page index.
+        page: usize,
+        /// Texel column.
+        x: u32,
+        /// Texel row.
+        y: u32,
+    },
+    /// The sparse factorization failed (numerically or out of memory).
+    Solve,
+    /// The seams fail [`Seams::validate`].
+    InvalidSeams,
+}
+
+/// A stitching error: its kind and a message saying what to fix and where.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Error {
+    /// What went wrong.
+    pub kind: ErrorKind,
+    /// What to fix and where.
+    pub message: String,
+}
+
+impl Error {
+    pub(crate) fn new(kind: ErrorKind, message: impl Into<String>) -> Self {
+        Error {
+            kind,
+            message: message.into(),
+        }
+    }
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "stitch: {}", self.message)
+    }
+}
+
+impl std::error::Error for Error {}
