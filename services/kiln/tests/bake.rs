@@ -7,6 +7,25 @@ fn kiln() -> Command {
     Command::new(env!("CARGO_BIN_EXE_kiln"))
 }
 
+/// Runs `kiln bake SCENE -o OUT ARGS... --json`, asserts success and returns stdout.
+fn bake_json(scene: &Path, out: &Path, args: &[&str]) -> Vec<u8> {
+    let run = kiln()
+        .arg("bake")
+        .arg(scene)
+        .arg("-o")
+        .arg(out)
+        .args(args)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    run.stdout
+}
+
 fn write_quad_level(dir: &Path) -> std::path::PathBuf {
     let path = dir.join("quad.gltf");
     scene::procedural::open_quad(16).write(&path).unwrap();
@@ -25,20 +44,8 @@ fn bake_writes_the_output_contract() {
     let dir = tempfile::tempdir().unwrap();
     let scene = write_quad_level(dir.path());
     let out = dir.path().join("out");
-    let run = kiln()
-        .arg("bake")
-        .arg(&scene)
-        .arg("-o")
-        .arg(&out)
-        .args(["--preset", "preview", "--json"])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let printed: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let stdout = bake_json(&scene, &out, &["--preset", "preview"]);
+    let printed: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(printed, manifest);
@@ -89,20 +96,8 @@ fn threads_do_not_change_the_bytes() {
     let mut digests = Vec::new();
     for threads in ["1", "2"] {
         let out = dir.path().join(format!("out{threads}"));
-        let run = kiln()
-            .arg("bake")
-            .arg(&scene)
-            .arg("-o")
-            .arg(&out)
-            .args(["--preset", "preview", "--threads", threads, "--json"])
-            .output()
-            .unwrap();
-        assert!(
-            run.status.success(),
-            "{}",
-            String::from_utf8_lossy(&run.stderr)
-        );
-        let m: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+        let stdout = bake_json(&scene, &out, &["--preset", "preview", "--threads", threads]);
+        let m: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
         let layers = m["lightmaps"][0]["layers"].clone();
         digests.push(
             layers
@@ -130,20 +125,12 @@ fn example_project_bakes() {
             .success()
     );
     let out = project.join("out");
-    let run = kiln()
-        .arg("bake")
-        .arg(project.join("cornell.gltf"))
-        .arg("-o")
-        .arg(&out)
-        .args(["--preset", "preview", "--samples", "8", "--json"])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    let stdout = bake_json(
+        &project.join("cornell.gltf"),
+        &out,
+        &["--preset", "preview", "--samples", "8"],
     );
-    let m: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let m: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
     assert_eq!(
         m["nodes_layout"].as_array().unwrap().len(),
         8,
@@ -166,20 +153,8 @@ fn multi_uv_sample_bakes_under_a_sky() {
     )
     .unwrap();
     let out = dir.path().join("out");
-    let run = kiln()
-        .arg("bake")
-        .arg(&scene)
-        .arg("-o")
-        .arg(&out)
-        .args(["--preset", "preview", "--json"])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let m: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let stdout = bake_json(&scene, &out, &["--preset", "preview"]);
+    let m: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
     let lm = &m["lightmaps"][0];
     assert!(lm["stats"]["covered_texels"].as_u64().unwrap() > 0);
     let ambient = formats::read_exr(
@@ -218,20 +193,8 @@ fn project_settings_do_not_rebake() {
     let sidecar = project.join("cornell.kiln.toml");
     let base = std::fs::read_to_string(&sidecar).unwrap();
     let bake = || {
-        let run = kiln()
-            .arg("bake")
-            .arg(&scene)
-            .arg("-o")
-            .arg(&out)
-            .args(["--preset", "preview", "--samples", "16", "--json"])
-            .output()
-            .unwrap();
-        assert!(
-            run.status.success(),
-            "{}",
-            String::from_utf8_lossy(&run.stderr)
-        );
-        serde_json::from_slice::<serde_json::Value>(&run.stdout).unwrap()["lightmaps"][0].clone()
+        let stdout = bake_json(&scene, &out, &["--preset", "preview", "--samples", "16"]);
+        serde_json::from_slice::<serde_json::Value>(&stdout).unwrap()["lightmaps"][0].clone()
     };
     let first = bake();
     assert_eq!(first["stats"]["bake_reused"], false);
