@@ -141,6 +141,21 @@ impl<'g> Context<'g> {
         })
     }
 
+    /// `acc.count()`, refused when it is over [`MAX_ACCESSOR_COUNT`] (before anything is
+    /// allocated from it).
+    fn checked_count(&self, acc: &gltf::Accessor<'_>, pointer: &str) -> Result<usize, Error> {
+        let count = acc.count();
+        if count > MAX_ACCESSOR_COUNT {
+            return Err(Error::new(
+                ErrorKind::TooLarge,
+                &self.path,
+                format!("accessor count {count} is over Kiln's limit of {MAX_ACCESSOR_COUNT}"),
+            )
+            .at(pointer));
+        }
+        Ok(count)
+    }
+
     /// Reads a float (or normalized/quantized integer) accessor of `N` components per element.
     pub(crate) fn read_floats<const N: usize>(
         &mut self,
@@ -160,15 +175,7 @@ impl<'g> Context<'g> {
             )
             .at(pointer));
         }
-        let count = acc.count();
-        if count > MAX_ACCESSOR_COUNT {
-            return Err(Error::new(
-                ErrorKind::TooLarge,
-                &self.path,
-                format!("accessor count {count} is over Kiln's limit of {MAX_ACCESSOR_COUNT}"),
-            )
-            .at(pointer));
-        }
+        let count = self.checked_count(acc, &pointer)?;
         let t = acc.data_type();
         let cs = component_size(t);
         let normalized = acc.normalized();
@@ -264,15 +271,7 @@ impl<'g> Context<'g> {
             )
             .at(pointer));
         }
-        let count = acc.count();
-        if count > MAX_ACCESSOR_COUNT {
-            return Err(Error::new(
-                ErrorKind::TooLarge,
-                &self.path,
-                format!("accessor count {count} is over Kiln's limit of {MAX_ACCESSOR_COUNT}"),
-            )
-            .at(pointer));
-        }
+        let count = self.checked_count(acc, &pointer)?;
         let cs = component_size(t);
         let mut out = vec![0u32; count];
         if let Some(view) = acc.view() {
@@ -317,15 +316,7 @@ impl<'g> Context<'g> {
     pub(crate) fn read_raw(&mut self, acc: &gltf::Accessor<'_>) -> Result<Vec<f64>, Error> {
         let pointer = format!("/accessors/{}", acc.index());
         self.check_known(acc, &pointer)?;
-        let count = acc.count();
-        if count > MAX_ACCESSOR_COUNT {
-            return Err(Error::new(
-                ErrorKind::TooLarge,
-                &self.path,
-                format!("accessor count {count} is over Kiln's limit of {MAX_ACCESSOR_COUNT}"),
-            )
-            .at(pointer));
-        }
+        let count = self.checked_count(acc, &pointer)?;
         let t = acc.data_type();
         let cs = component_size(t);
         let (layout, elem) = element_layout(acc.dimensions(), cs);
