@@ -47,9 +47,22 @@ pub struct InspectReport {
     pub nodes_layout: Vec<NodeLayout>,
     /// Problems that did not stop the import, as human-readable lines.
     pub warnings: Vec<String>,
-    /// Seconds per step: `import`, `layout`, `raster`.
+    /// The level's seams, as the stitch step with the sidecar's `[stitch]` settings finds them.
+    #[serde(default)]
+    pub seams: SeamSummary,
+    /// Seconds per step: `import`, `layout`, `raster`, `seams`.
     #[serde(default)]
     pub timings: std::collections::BTreeMap<String, f64>,
+}
+
+/// Seam counts of a level (`kiln inspect`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SeamSummary {
+    /// Seam edges in all: mesh edges continuous in 3D whose two sides have different lightmap
+    /// UVs and agreeing normals.
+    pub edges: usize,
+    /// Of those, edges whose two sides are on different pages.
+    pub across_pages: usize,
 }
 
 /// One atlas page in an inspect report.
@@ -65,6 +78,9 @@ pub struct LightmapSummary {
     pub charts: u32,
     /// Texels some triangle covers: the texels a bake computes.
     pub covered_texels: usize,
+    /// Seam edges with at least one side on this page (what the stitch step will join).
+    #[serde(default)]
+    pub seam_edges: usize,
 }
 
 /// A node's place in the atlas.

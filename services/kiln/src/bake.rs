@@ -226,6 +226,14 @@ fn reuse_bake(
     Some((sh, valid, entry.stats.clone()))
 }
 
+/// A page between projection and stitching: what is written so far and what the writer needs.
+struct ProjectedPage {
+    layers: BTreeMap<String, LayerFile>,
+    stats: serde_json::Map<String, serde_json::Value>,
+    valid: Vec<bool>,
+    normals: Vec<glam::Vec3>,
+}
+
 /// Runs a bake and returns its manifest (already written to `OUT/manifest.json`).
 ///
 /// A page whose bake key matches the one recorded in an existing `OUT/manifest.json`, and whose
@@ -295,6 +303,8 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
                 )
             })?;
     let mut done_before = 0u64;
+    let mut pages: Vec<ProjectedPage> = Vec::new();
+    let mut all_projected: Vec<lightmap::Projected> = Vec::new();
     for (p, (page, raster)) in layout.pages.iter().zip(&rasters).enumerate() {
         let t = Instant::now();
         let key = bake_key(&digest.level, p, page, &settings, &sky_key);
@@ -365,7 +375,45 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
         let frame = lightmap::TexelFrame::from_raster(raster, &valid);
         let projected = pool.install(|| lightmap::project(&sh.data, &frame, &project_settings))?;
         project_secs += t.elapsed().as_secs_f64();
+        stats.insert("project_seconds".to_owned(), projected.stats.seconds.into());
+        stats.insert(
+            "project_bounded_channels".to_owned(),
+            projected.stats.bounded_channels.into(),
+        );
+        stats.insert(
+            "project_degenerate_texels".to_owned(),
+            projected.stats.degenerate_texels.into(),
+        );
+        pages.push(ProjectedPage {
+            layers,
+            stats,
+            valid,
+            normals: frame.normals,
+        });
+        all_projected.push(projected);
+    }
+    bar.finish();
+
+    // Seam stitching over every page at once (a seam may join two pages).
+    let t = Instant::now();
+    let stitch_settings = crate::stitching::settings(&level, &req.scene)?;
+    let seams = stitch::find_seams(&level, &layout, &stitch_settings);
+    let stitched = pool.install(|| {
+        crate::stitching::stitch_projected(&mut all_projected, &seams, &stitch_settings)
+    })?;
+    timings.insert("stitch".to_owned(), t.elapsed().as_secs_f64());
+
+    for (((page, mut done), projected), stitch_stats) in layout
+        .pages
+        .iter()
+        .zip(pages)
+        .zip(&all_projected)
+        .zip(stitched.pages)
+    {
         let t = Instant::now();
+        let (w, h) = (page.width as usize, page.height as usize);
+        let texels = w * h;
+        let valid = &done.valid;
         let cov = |i: usize| if valid[i] { 1.0 } else { 0.0 };
         let rgba = |v: &[[f32; 3]]| {
             v.iter()
@@ -392,7 +440,7 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
             ("directional", &directional),
             ("direction", &direction),
         ] {
-            layers.insert(
+            done.layers.insert(
                 name.to_owned(),
                 write_layer(&req.out, &page.id, name, image, &formats::ExrOptions::f32())?,
             );
@@ -400,7 +448,7 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
         // A thumbnail for editors: the runtime model's irradiance at each texel's normal.
         let preview: Vec<f32> = (0..texels)
             .flat_map(|i| {
-                let cos = frame.normals[i].dot(projected.direction[i]).max(0.0);
+                let cos = done.normals[i].dot(projected.direction[i]).max(0.0);
                 let (a, d) = (projected.ambient[i], projected.directional[i]);
                 [a[0] + d[0] * cos, a[1] + d[1] * cos, a[2] + d[2] * cos]
             })
@@ -413,7 +461,7 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
         )?;
         let rel = format!("{}/preview.png", page.id);
         formats::write_atomic(req.out.join(&rel), &png)?;
-        layers.insert(
+        done.layers.insert(
             "preview".to_owned(),
             LayerFile {
                 file: rel,
@@ -422,25 +470,16 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
             },
         );
         write_secs += t.elapsed().as_secs_f64();
-
-        stats.insert("project_seconds".to_owned(), projected.stats.seconds.into());
-        stats.insert(
-            "project_bounded_channels".to_owned(),
-            projected.stats.bounded_channels.into(),
-        );
-        stats.insert(
-            "project_degenerate_texels".to_owned(),
-            projected.stats.degenerate_texels.into(),
-        );
+        done.stats
+            .insert("stitch".to_owned(), serde_json::Value::Object(stitch_stats));
         lightmaps.push(LightmapEntry {
             id: page.id.clone(),
             width: page.width,
             height: page.height,
-            layers,
-            stats,
+            layers: done.layers,
+            stats: done.stats,
         });
     }
-    bar.finish();
     timings.insert("bake".to_owned(), bake_secs);
     timings.insert("write".to_owned(), write_secs);
     timings.insert("project".to_owned(), project_secs);

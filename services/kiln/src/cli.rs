@@ -47,6 +47,23 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Stitch the seams of a map that came from elsewhere (any channels; `A` is kept as is).
+    Stitch {
+        /// The map: an OpenEXR file the size of the lightmap.
+        map: PathBuf,
+        /// The level whose seams apply.
+        #[arg(long)]
+        scene: PathBuf,
+        /// The lightmap (page id, as in the manifest) the map belongs to.
+        #[arg(long)]
+        lightmap: String,
+        /// Where to write the stitched map (OpenEXR, 32-bit float).
+        #[arg(short = 'o', long = "out")]
+        out: PathBuf,
+        /// Print the stats as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write the bundled example project (a Cornell box level and its settings) into DIR.
     Example {
         /// Where to write it.
@@ -99,6 +116,33 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                     );
                 }
                 eprintln!("wrote {}", req.out.join("manifest.json").display());
+            }
+            Ok(())
+        }
+        Command::Stitch {
+            map,
+            scene,
+            lightmap,
+            out,
+            json,
+        } => {
+            let req = crate::stitching::StitchMapRequest {
+                map,
+                scene,
+                lightmap,
+                out,
+            };
+            let stats = crate::stitching::stitch_map(&req)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&stats)?);
+            } else {
+                eprintln!(
+                    "{} seam edges, seam error {:.3e} -> {:.3e}; wrote {}",
+                    stats["seam_edges"],
+                    stats["error_before"].as_f64().unwrap_or(0.0),
+                    stats["error_after"].as_f64().unwrap_or(0.0),
+                    req.out.display()
+                );
             }
             Ok(())
         }

@@ -3,13 +3,13 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use proto::{InspectReport, LightmapSummary, NodeLayout};
+use proto::{InspectReport, LightmapSummary, NodeLayout, SeamSummary};
 
 /// The most warnings listed for chart overlaps of one page.
 const MAX_OVERLAP_LINES: usize = 8;
 
-/// Imports `path`, lays out and rasterizes its lightmaps, and reports.
-pub fn inspect(path: &Path) -> Result<InspectReport, scene::Error> {
+/// Imports `path`, lays out and rasterizes its lightmaps, finds its seams, and reports.
+pub fn inspect(path: &Path) -> anyhow::Result<InspectReport> {
     let mut timings = std::collections::BTreeMap::new();
     let t = std::time::Instant::now();
     let level = scene::import(path)?;
@@ -47,9 +47,24 @@ pub fn inspect(path: &Path) -> Result<InspectReport, scene::Error> {
             height: page.height,
             charts: page.charts,
             covered_texels: raster.covered_texels(),
+            seam_edges: 0,
         });
     }
     timings.insert("raster".to_owned(), t.elapsed().as_secs_f64());
+    let t = std::time::Instant::now();
+    let stitch_settings = crate::stitching::settings(&level, path)?;
+    let found = stitch::find_seams(&level, &layout, &stitch_settings);
+    for (l, n) in lightmaps
+        .iter_mut()
+        .zip(crate::stitching::edges_per_page(&found))
+    {
+        l.seam_edges = n;
+    }
+    let seams = SeamSummary {
+        edges: found.edges.len(),
+        across_pages: found.edges.iter().filter(|e| e.a.page != e.b.page).count(),
+    };
+    timings.insert("seams".to_owned(), t.elapsed().as_secs_f64());
     let nodes_layout = crate::inspect::nodes_layout(&level, &layout);
     Ok(InspectReport {
         scene: path.display().to_string(),
@@ -61,6 +76,7 @@ pub fn inspect(path: &Path) -> Result<InspectReport, scene::Error> {
         lightmaps,
         nodes_layout,
         warnings,
+        seams,
         timings,
     })
 }
@@ -95,12 +111,17 @@ pub fn render(r: &InspectReport) -> String {
     );
     let _ = writeln!(s, "  lights     {}", r.lights);
     let _ = writeln!(s, "  lightmaps  {}", r.lightmaps.len());
+    let _ = writeln!(
+        s,
+        "  seams      {} edges ({} across pages)",
+        r.seams.edges, r.seams.across_pages
+    );
     for l in &r.lightmaps {
         let pct = 100.0 * l.covered_texels as f64 / (l.width as f64 * l.height as f64);
         let _ = writeln!(
             s,
-            "    {:<12} {:>5} x {:<5} {:>4} charts  {:>9} covered texels ({pct:.1}%)",
-            l.id, l.width, l.height, l.charts, l.covered_texels
+            "    {:<12} {:>5} x {:<5} {:>4} charts  {:>9} covered texels ({pct:.1}%)  {:>6} seam edges",
+            l.id, l.width, l.height, l.charts, l.covered_texels, l.seam_edges
         );
     }
     if !r.nodes_layout.is_empty() {

@@ -11,3 +11,4 @@ pub mod cli;
 pub mod example;
 pub mod inspect;
 mod progress;
+pub mod stitching;

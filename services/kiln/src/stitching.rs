@@ -1,0 +1,309 @@
+//! The stitch step: least-squares seam stitching of the projected layers (`kiln bake`) or of
+//! any map (`kiln stitch`).
+//!
+//! The step is scheduled only when it has work: `[stitch] enabled = false` or a level without
+//! seams leaves the layers exactly as projected, and the stats say why. The solve spans every
+//! page at once (a seam may join two pages), so the solver's numbers (points, unknowns, errors,
+//! seconds) are the level's; each lightmap also gets the count of seam edges that touch it.
+
+use std::path::Path;
+
+use anyhow::Context as _;
+use serde_json::{Map, Value, json};
+
+/// The `[stitch]` settings of `level` (read from the sidecar beside `scene_path`).
+pub fn settings(level: &scene::Scene, scene_path: &Path) -> anyhow::Result<stitch::StitchSettings> {
+    stitch::StitchSettings::from_stage_table(level.settings.stages.get("stitch"))
+        .map_err(|e| anyhow::anyhow!("{}", e.message))
+        .with_context(|| {
+            format!(
+                "{}: [stitch]",
+                scene::settings::sidecar_path(scene_path).display()
+            )
+        })
+}
+
+/// What the stitch step did to a level, as each lightmap's `stats.stitch` object.
+#[derive(Debug, Clone, Default)]
+pub struct StitchReport {
+    /// Per page: the `stitch` stats object.
+    pub pages: Vec<Map<String, Value>>,
+    /// Seconds of the whole step.
+    pub seconds: f64,
+}
+
+/// Seam edges with at least one side on each page, by page index.
+pub fn edges_per_page(seams: &stitch::Seams) -> Vec<usize> {
+    let mut counts = vec![0usize; seams.page_sizes.len()];
+    for e in &seams.edges {
+        counts[e.a.page] += 1;
+        if e.b.page != e.a.page {
+            counts[e.b.page] += 1;
+        }
+    }
+    counts
+}
+
+fn stats_json(s: &stitch::StitchStats) -> Value {
+    json!({
+        "error_before": s.error_before,
+        "error_after": s.error_after,
+        "deviation": s.deviation,
+        "solve_seconds": s.solve_seconds,
+    })
+}
+
+/// One RGB-like layer of every page as stitch page maps.
+fn to_maps(
+    pages: &[lightmap::Projected],
+    sizes: &[[u32; 2]],
+    get: impl Fn(&lightmap::Projected) -> Vec<f32>,
+) -> Vec<stitch::PageMap> {
+    pages
+        .iter()
+        .zip(sizes)
+        .map(|(p, s)| stitch::PageMap {
+            width: s[0],
+            height: s[1],
+            channels: 3,
+            data: get(p),
+        })
+        .collect()
+}
+
+/// Stitches the `ambient`, `directional` and `direction` layers of every page in place
+/// (`projected[i]` is page `i` of `seams`). Colours are clamped to `>= 0` after the solve (a
+/// least-squares fit may undershoot next to a strong discontinuity; the count is reported) and
+/// directions that moved are renormalized.
+pub fn stitch_projected(
+    projected: &mut [lightmap::Projected],
+    seams: &stitch::Seams,
+    settings: &stitch::StitchSettings,
+) -> anyhow::Result<StitchReport> {
+    let t = std::time::Instant::now();
+    let per_page = edges_per_page(seams);
+    let not_scheduled = |reason: &str| -> Vec<Map<String, Value>> {
+        per_page
+            .iter()
+            .map(|&n| {
+                let Value::Object(m) = json!({
+                    "scheduled": false,
+                    "reason": reason,
+                    "seam_edges": n,
+                    "level_seam_edges": seams.edges.len(),
+                }) else {
+                    unreachable!("a JSON object literal")
+                };
+                m
+            })
+            .collect()
+    };
+    if !settings.enabled {
+        return Ok(StitchReport {
+            pages: not_scheduled("disabled by [stitch] enabled = false"),
+            seconds: 0.0,
+        });
+    }
+    if seams.edges.is_empty() {
+        return Ok(StitchReport {
+            pages: not_scheduled("the level has no seams"),
+            seconds: 0.0,
+        });
+    }
+    let sizes = &seams.page_sizes;
+    let flat = |v: &[[f32; 3]]| v.iter().flatten().copied().collect::<Vec<f32>>();
+    let mut layers = Map::new();
+    let mut clamped = 0u64;
+    let mut renormalized = 0u64;
+    let mut solver = None;
+    for layer in ["ambient", "directional", "direction"] {
+        let mut maps = match layer {
+            "ambient" => to_maps(projected, sizes, |p| flat(&p.ambient)),
+            "directional" => to_maps(projected, sizes, |p| flat(&p.directional)),
+            _ => to_maps(projected, sizes, |p| {
+                p.direction.iter().flat_map(|d| d.to_array()).collect()
+            }),
+        };
+        let stats = stitch::stitch(&mut maps, seams, settings)
+            .map_err(|e| anyhow::anyhow!("stitching the {layer} layer: {}", e.message))?;
+        layers.insert(layer.to_owned(), stats_json(&stats));
+        solver.get_or_insert(stats);
+        for (p, m) in projected.iter_mut().zip(&maps) {
+            let texels = m.data.chunks_exact(3).map(|c| [c[0], c[1], c[2]]);
+            match layer {
+                "direction" => {
+                    for (d, c) in p.direction.iter_mut().zip(texels) {
+                        let v = glam::Vec3::from_array(c);
+                        if v != *d {
+                            renormalized += 1;
+                            *d = v.try_normalize().unwrap_or(*d);
+                        }
+                    }
+                }
+                _ => {
+                    let dst = if layer == "ambient" {
+                        &mut p.ambient
+                    } else {
+                        &mut p.directional
+                    };
+                    for (d, c) in dst.iter_mut().zip(texels) {
+                        *d = c.map(|x| {
+                            if x < 0.0 {
+                                clamped += 1;
+                                0.0
+                            } else {
+                                x
+                            }
+                        });
+                    }
+                }
+            }
+        }
+    }
+    let solver = solver.unwrap_or_default();
+    let pages = per_page
+        .iter()
+        .map(|&n| {
+            let Value::Object(m) = json!({
+                "scheduled": true,
+                "seam_edges": n,
+                "level_seam_edges": seams.edges.len(),
+                "points": solver.points,
+                "unknowns": solver.unknowns,
+                "strength": settings.strength,
+                "clamped_negative": clamped,
+                "renormalized_directions": renormalized,
+                "layers": layers,
+            }) else {
+                unreachable!("a JSON object literal")
+            };
+            m
+        })
+        .collect();
+    Ok(StitchReport {
+        pages,
+        seconds: t.elapsed().as_secs_f64(),
+    })
+}
+
+/// What `kiln stitch` was asked to do.
+#[derive(Debug, Clone)]
+pub struct StitchMapRequest {
+    /// The map to stitch (any channel count; a channel named `A` is coverage and kept as is).
+    pub map: std::path::PathBuf,
+    /// The level whose seams apply.
+    pub scene: std::path::PathBuf,
+    /// The lightmap (page id) the map belongs to.
+    pub lightmap: String,
+    /// Where to write the stitched map.
+    pub out: std::path::PathBuf,
+}
+
+/// Stitches a map that came from elsewhere along the seams of one lightmap of a level, and
+/// writes it (32-bit float EXR, same channels). Seams whose other side is on another page are
+/// left out: only this page's texels are known. The sidecar's `[stitch]` settings apply, except
+/// `enabled` (asking for it is enabling it). Returns the stats as JSON.
+pub fn stitch_map(req: &StitchMapRequest) -> anyhow::Result<Value> {
+    let level = scene::import(&req.scene)?;
+    let layout = scene::layout(&level);
+    let Some(page) = layout.pages.iter().position(|p| p.id == req.lightmap) else {
+        let ids: Vec<&str> = layout.pages.iter().map(|p| p.id.as_str()).collect();
+        anyhow::bail!(
+            "{}: no lightmap {:?} (the level has {})",
+            req.scene.display(),
+            req.lightmap,
+            ids.join(", ")
+        );
+    };
+    let (w, h) = (layout.pages[page].width, layout.pages[page].height);
+    let image = formats::read_exr(
+        &req.map,
+        formats::Channels::All,
+        &formats::ReadLimits::default(),
+    )?;
+    if (image.width, image.height) != (w as usize, h as usize) {
+        anyhow::bail!(
+            "{}: the map is {}x{} but lightmap {:?} of {} is {w}x{h}",
+            req.map.display(),
+            image.width,
+            image.height,
+            req.lightmap,
+            req.scene.display()
+        );
+    }
+    let mut settings = settings(&level, &req.scene)?;
+    settings.enabled = true;
+    let all = stitch::find_seams(&level, &layout, &settings);
+    let mut seams = stitch::Seams {
+        page_sizes: vec![[w, h]],
+        edges: Vec::new(),
+    };
+    let mut other_page = 0usize;
+    for e in &all.edges {
+        match (e.a.page == page, e.b.page == page) {
+            (true, true) => {
+                let mut e = *e;
+                e.a.page = 0;
+                e.b.page = 0;
+                seams.edges.push(e);
+            }
+            (false, false) => {}
+            _ => other_page += 1,
+        }
+    }
+    let stitched: Vec<usize> = (0..image.channels.len())
+        .filter(|&c| image.channels[c] != "A")
+        .collect();
+    let n = image.channels.len();
+    let mut map = stitch::PageMap {
+        width: w,
+        height: h,
+        channels: stitched.len() as u32,
+        data: image
+            .data
+            .chunks_exact(n)
+            .flat_map(|px| stitched.iter().map(|&c| px[c]))
+            .collect(),
+    };
+    let stats = stitch::stitch(std::slice::from_mut(&mut map), &seams, &settings).map_err(|e| {
+        match e.kind {
+            stitch::ErrorKind::NonFinite { x, y, .. } => anyhow::anyhow!(
+                "{}: texel ({x}, {y}) is not finite (NaN or infinite): {}",
+                req.map.display(),
+                e.message
+            ),
+            _ => anyhow::anyhow!("{}: {}", req.map.display(), e.message),
+        }
+    })?;
+    let mut out = image.clone();
+    for (px, src) in out
+        .data
+        .chunks_exact_mut(n)
+        .zip(map.data.chunks_exact(stitched.len().max(1)))
+    {
+        for (&c, &v) in stitched.iter().zip(src) {
+            px[c] = v;
+        }
+    }
+    if let Some(dir) = req.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    formats::write_atomic(
+        &req.out,
+        &formats::exr_to_bytes(&out, &formats::ExrOptions::f32())?,
+    )?;
+    Ok(json!({
+        "map": req.map.display().to_string(),
+        "lightmap": req.lightmap,
+        "out": req.out.display().to_string(),
+        "channels": stitched.iter().map(|&c| image.channels[c].clone()).collect::<Vec<_>>(),
+        "seam_edges": seams.edges.len(),
+        "seam_edges_to_other_pages": other_page,
+        "points": stats.points,
+        "unknowns": stats.unknowns,
+        "error_before": stats.error_before,
+        "error_after": stats.error_after,
+        "deviation": stats.deviation,
+        "solve_seconds": stats.solve_seconds,
+    }))
+}
