@@ -18,6 +18,7 @@
 //!     lightmaps: vec![],
 //!     nodes_layout: vec![],
 //!     warnings: vec![],
+//!     seams: Default::default(),
 //!     timings: Default::default(),
 //! };
 //! let json = serde_json::to_value(&report).unwrap();
