@@ -1,4 +1,4 @@
-//! Benchmarks of seam stitching.
+//! Benchmarks of seam stitching: `CARGO_TARGET_DIR=/work/targets/stitch cargo bench -p stitch`.
 
 use scene::procedural::{GltfBuilder, NodeSpec, cut_cylinder};
 use stitch::{PageMap, Seams, StitchSettings, find_seams, stitch};
@@ -42,4 +42,68 @@ fn stitch_cylinder(bencher: divan::Bencher, res: u32) {
         .bench_local_values(|mut m| {
             stitch(&mut m, &seams, &StitchSettings::default()).expect("stitch")
         });
+}
+
+/// A synthetic `size` x `size` page with vertical seam pairs every 16 texels (64-texel edges)
+/// joined by four horizontal seams: one component of about `size^2 / 4` unknowns.
+fn synthetic(size: u32) -> (Seams, Vec<PageMap>) {
+    use glam::Vec2;
+    use stitch::{EdgeSide, SeamEdge};
+    let s = size as f32;
+    let side = |a: (f32, f32), b: (f32, f32)| EdgeSide {
+        page: 0,
+        uv0: Vec2::new(a.0, a.1),
+        uv1: Vec2::new(b.0, b.1),
+    };
+    let mut edges = Vec::new();
+    for c in (0..size.saturating_sub(7)).step_by(16) {
+        let (xa, xb) = ((c as f32 + 1.3) / s, (c as f32 + 5.3) / s);
+        for y in (0..size).step_by(64) {
+            let (y0, y1) = (y as f32 / s, (y + 64).min(size) as f32 / s);
+            edges.push(SeamEdge {
+                a: side((xa, y0), (xa, y1)),
+                b: side((xb, y0), (xb, y1)),
+            });
+        }
+    }
+    for k in 0..4 {
+        let ya = ((k * size / 4) as f32 + 2.3) / s;
+        for x in (0..size).step_by(64) {
+            let (x0, x1) = (x as f32 / s, (x + 64).min(size) as f32 / s);
+            edges.push(SeamEdge {
+                a: side((x0, ya), (x1, ya)),
+                b: side((x0, ya + 3.0 / s), (x1, ya + 3.0 / s)),
+            });
+        }
+    }
+    let map = PageMap {
+        width: size,
+        height: size,
+        channels: 3,
+        data: (0..size * size * 3)
+            .map(|i| ((i / 12) % 7) as f32)
+            .collect(),
+    };
+    (
+        Seams {
+            page_sizes: vec![[size, size]],
+            edges,
+        },
+        vec![map],
+    )
+}
+
+/// Stitch of the synthetic atlas (one big component, 3 channels) by sparse Cholesky
+/// (`cg = false`) or by the forced CG fallback (`cg = true`): how the two solvers scale with
+/// the unknowns (size 200: ~10^4, 640: ~10^5).
+#[divan::bench(args = [(200, false), (200, true), (640, false), (640, true)])]
+fn stitch_synthetic(bencher: divan::Bencher, (size, cg): (u32, bool)) {
+    let (seams, maps) = synthetic(size);
+    let settings = StitchSettings {
+        max_factor_bytes: if cg { 0 } else { 2 << 30 },
+        ..Default::default()
+    };
+    bencher
+        .with_inputs(|| maps.clone())
+        .bench_local_values(|mut m| stitch(&mut m, &seams, &settings).expect("stitch"));
 }

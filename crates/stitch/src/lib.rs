@@ -7,7 +7,19 @@
 //!
 //! Main types: [`StitchSettings`] (the sidecar's `[stitch]` section), [`Seams`] / [`SeamEdge`] /
 //! [`EdgeSide`] (detected seams in atlas UV space), [`PageMap`] (one page of texels, any channel
-//! count), [`StitchStats`] and [`Error`].
+//! count), [`StitchStats`] (counts, errors, solver use, the texels written) and [`Error`];
+//! [`stitch_timed`] also returns [`StitchPhases`], the time of each phase, for profiling.
+//! After stitching a `direction` layer, [`renormalize_directions`] restores unit length on the
+//! texels the solve wrote ([`StitchStats::touched_on`]).
+//!
+//! The solve splits the unknowns into the connected components of the seam graph; each gets
+//! one faer sparse Cholesky (COLAMD ordering) for all its channels, or, when the factor would
+//! exceed `max_factor_bytes` or the factorization fails, Jacobi-preconditioned conjugate
+//! gradient warm-started from the input. Components run in parallel (rayon) and are written
+//! back in a fixed order: the output bytes do not depend on the thread count.
+//!
+//! Why these dependencies: `scene` (the scene and layout seams are found on), `glam` (UVs),
+//! `faer` (sparse Cholesky and CG), `rayon` (components in parallel), `toml` (the sidecar).
 //!
 //! ```
 //! use glam::Vec2;
@@ -24,16 +36,21 @@
 //! let seams = Seams { page_sizes: vec![[8, 8]], edges: vec![edge] };
 //! let stats = stitch(&mut maps, &seams, &StitchSettings::default()).unwrap();
 //! assert!(stats.error_after < 0.05 * stats.error_before);
+//! assert_eq!((stats.components, stats.cholesky_components, stats.cg_components), (1, 1, 0));
+//! // The texels the solve wrote, for a caller that post-processes them.
+//! assert!(!stats.touched_on(0).is_empty());
 //! ```
 
 mod seams;
 mod settings;
 mod solve;
+mod sparse;
 
 pub use seams::{EdgeSide, SeamEdge, Seams, find_seams};
 pub use settings::StitchSettings;
 pub use solve::{
-    Footprint, PageMap, StitchPoint, StitchStats, bilinear_footprint, stitch, stitching_points,
+    Footprint, PageMap, StitchPhases, StitchPoint, StitchStats, bilinear_footprint,
+    renormalize_directions, stitch, stitch_timed, stitching_points,
 };
 
 use std::fmt;
@@ -55,7 +72,8 @@ pub enum ErrorKind {
         /// Texel row.
         y: u32,
     },
-    /// The sparse factorization failed (numerically or out of memory).
+    /// The solve failed: the CG fallback did not converge (or ran out of memory), or the system
+    /// is too large to index.
     Solve,
     /// The seams fail [`Seams::validate`].
     InvalidSeams,

@@ -19,6 +19,15 @@ pub struct StitchSettings {
     pub normal_angle_degrees: f64,
     /// Stitching points per texel along the longer side of each seam edge (default `3`).
     pub points_per_texel: u32,
+    /// Memory budget for one component's Cholesky factor, in bytes (default 2 GiB). Estimated
+    /// exactly after the symbolic factorization; a component over it is solved by conjugate
+    /// gradient instead.
+    pub max_factor_bytes: u64,
+    /// Relative residual `|b - N x| / |b|` at which the CG fallback stops (default `1e-10`).
+    pub cg_tolerance: f64,
+    /// Iteration cap of the CG fallback per channel (default `20000`); not converging by then
+    /// is an error.
+    pub cg_max_iterations: u32,
 }
 
 impl Default for StitchSettings {
@@ -28,6 +37,9 @@ impl Default for StitchSettings {
             strength: 0.1,
             normal_angle_degrees: 45.0,
             points_per_texel: 3,
+            max_factor_bytes: 2 << 30,
+            cg_tolerance: 1e-10,
+            cg_max_iterations: 20_000,
         }
     }
 }
@@ -71,12 +83,34 @@ impl StitchSettings {
                         )
                     })? as u32;
                 }
+                "max_factor_bytes" => {
+                    let b = val.as_integer().filter(|b| *b >= 0);
+                    s.max_factor_bytes = b.ok_or_else(|| {
+                        Error::new(
+                            ErrorKind::Settings,
+                            "[stitch] max_factor_bytes must be a non-negative integer (bytes)",
+                        )
+                    })? as u64;
+                }
+                "cg_tolerance" => s.cg_tolerance = num(key, val)?,
+                "cg_max_iterations" => {
+                    let b = val
+                        .as_integer()
+                        .filter(|b| (1..=u32::MAX as i64).contains(b));
+                    s.cg_max_iterations = b.ok_or_else(|| {
+                        Error::new(
+                            ErrorKind::Settings,
+                            "[stitch] cg_max_iterations must be a positive integer",
+                        )
+                    })? as u32;
+                }
                 other => {
                     return Err(Error::new(
                         ErrorKind::Settings,
                         format!(
                             "[stitch] has unknown key `{other}` (known: enabled, strength, \
-                             normal_angle_degrees, points_per_texel)"
+                             normal_angle_degrees, points_per_texel, \
+                             max_factor_bytes, cg_tolerance, cg_max_iterations)"
                         ),
                     ));
                 }
@@ -86,7 +120,8 @@ impl StitchSettings {
         Ok(s)
     }
 
-    /// Checks ranges: `strength` finite and positive, angle in `[0, 180]`, points at least 1.
+    /// Checks ranges: `strength` finite and positive, angle in `[0, 180]`, points at least 1,
+    /// `cg_tolerance` in `(0, 1)`, `cg_max_iterations` at least 1.
     pub fn validate(&self) -> Result<(), Error> {
         if !(self.strength.is_finite() && self.strength > 0.0) {
             return Err(Error::new(
@@ -110,6 +145,21 @@ impl StitchSettings {
             return Err(Error::new(
                 ErrorKind::Settings,
                 "[stitch] points_per_texel must be >= 1",
+            ));
+        }
+        if !(self.cg_tolerance > 0.0 && self.cg_tolerance < 1.0) {
+            return Err(Error::new(
+                ErrorKind::Settings,
+                format!(
+                    "[stitch] cg_tolerance must be in (0, 1), got {}",
+                    self.cg_tolerance
+                ),
+            ));
+        }
+        if self.cg_max_iterations == 0 {
+            return Err(Error::new(
+                ErrorKind::Settings,
+                "[stitch] cg_max_iterations must be >= 1",
             ));
         }
         Ok(())

@@ -11,25 +11,22 @@
 //! ```
 //!
 //! Why this representation? The matrix is symmetric positive definite for any `lambda > 0` and
-//! as sparse as the seams, so one sparse Cholesky factorization (faer, AMD ordering) of the whole
-//! system solves every channel at once. One factorization for all components: independent
-//! components are independent blocks of the permuted factor, so the result equals a
-//! per-component solve, and it is computed in one deterministic call. Sums are assembled in f64,
-//! in BTreeMap order.
+//! as sparse as the seams, so one sparse Cholesky factorization (faer, COLAMD ordering) per
+//! connected component of the seam graph solves every channel of that component at once (see
+//! the `sparse` module for the assembly, the memory budget and the CG fallback). Unknowns are
+//! the texels with a nonzero bilinear weight in some footprint, numbered in ascending
+//! `(page, texel)` order; sums are assembled in f64 in a fixed order.
 //!
 //! Reference: Iwanicki, "Lighting Technology of The Last of Us", SIGGRAPH 2013, seam stitching.
 
-use std::collections::BTreeMap;
 use std::time::Instant;
 
-use faer::Side;
-use faer::prelude::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
-use faer::sparse::{SparseColMat, Triplet};
 use glam::Vec2;
+use rayon::prelude::*;
 
 use crate::seams::Seams;
 use crate::settings::StitchSettings;
+use crate::sparse::{self, Limits, Method, Rows};
 use crate::{Error, ErrorKind};
 
 /// One lightmap page of texels: row-major, channels interleaved.
@@ -80,6 +77,28 @@ pub struct StitchStats {
     pub deviation: f64,
     /// Seconds spent assembling, factorizing and solving.
     pub solve_seconds: f64,
+    /// Connected components of the seam graph that were solved.
+    pub components: usize,
+    /// Components solved by sparse Cholesky.
+    pub cholesky_components: usize,
+    /// Components that fell back to conjugate gradient (factor over `max_factor_bytes`, or the
+    /// numeric factorization failed).
+    pub cg_components: usize,
+    /// Sum over components of the estimated Cholesky memory (factor values plus numeric
+    /// scratch, bytes), also for components whose estimate exceeded the budget.
+    pub factor_bytes: u64,
+    /// Most CG iterations any component and channel needed (0 without fallback).
+    pub cg_iterations: usize,
+    /// Per page, the texels the solve wrote (ascending texel index `y * width + x`): every
+    /// texel whose value may differ from the input. Empty when nothing was stitched.
+    pub touched: Vec<Vec<u32>>,
+}
+
+impl StitchStats {
+    /// The texels of `page` that the solve wrote (empty if none or no such page).
+    pub fn touched_on(&self, page: usize) -> &[u32] {
+        self.touched.get(page).map_or(&[], Vec::as_slice)
+    }
 }
 
 /// The bilinear footprint of `uv` on a `width x height` page (GPU convention, clamp to edge).
@@ -112,6 +131,7 @@ pub fn stitching_points(seams: &Seams, settings: &StitchSettings) -> Vec<StitchP
         let texels = |d: Vec2, s: [u32; 2]| (d * Vec2::new(s[0] as f32, s[1] as f32)).length();
         let len = texels(e.a.uv1 - e.a.uv0, *sa).max(texels(e.b.uv1 - e.b.uv0, *sb));
         let n = ((settings.points_per_texel.max(1) as f32 * len).ceil() as usize).clamp(1, 1 << 20);
+        out.reserve(n);
         for k in 0..n {
             let t = (k as f32 + 0.5) / n as f32;
             out.push(StitchPoint {
@@ -125,24 +145,203 @@ pub fn stitching_points(seams: &Seams, settings: &StitchSettings) -> Vec<StitchP
     out
 }
 
-/// One row of the seam system: merged `(unknown, coefficient)` pairs.
-fn row(p: &StitchPoint, ids: &BTreeMap<(usize, u32), usize>) -> Vec<(usize, f64)> {
-    let mut r: BTreeMap<usize, f64> = BTreeMap::new();
-    for &(t, w) in &p.a {
-        *r.entry(ids[&(p.page_a, t)]).or_insert(0.0) += w;
+/// Pages up to this many texels get a dense texel-to-unknown table; larger ones a sorted list.
+const DENSE_TEXELS: usize = 1 << 24;
+
+/// The unknowns: texels with a nonzero weight in some footprint, numbered in ascending
+/// `(page, texel)` order. The lookup is a dense table per page (a scan, no sort) unless the page
+/// is huge, then a binary search in the sorted keys; both give the same numbering.
+struct UnknownIds {
+    /// `(page << 32) | texel` of each unknown, ascending.
+    keys: Vec<u64>,
+    /// Per page, the dense table (`u32::MAX`: not an unknown), or `None` for the sorted path.
+    dense: Vec<Option<Vec<u32>>>,
+}
+
+impl UnknownIds {
+    fn new(points: &[StitchPoint], page_sizes: &[[u32; 2]]) -> Self {
+        let key = |page: usize, t: u32| ((page as u64) << 32) | t as u64;
+        let texels = |p: usize| page_sizes[p][0] as usize * page_sizes[p][1] as usize;
+        // Dense only where the table is small and not much larger than the page's footprints.
+        let mut entries = vec![0usize; page_sizes.len()];
+        for p in points {
+            entries[p.page_a] += 4;
+            entries[p.page_b] += 4;
+        }
+        let mut dense: Vec<Option<Vec<u32>>> = (0..page_sizes.len())
+            .map(|p| {
+                let t = texels(p);
+                (entries[p] > 0 && t <= DENSE_TEXELS && t <= 64 * entries[p])
+                    .then(|| vec![u32::MAX; t])
+            })
+            .collect();
+        let mut sparse_keys = Vec::new();
+        for p in points {
+            for (page, fp) in [(p.page_a, &p.a), (p.page_b, &p.b)] {
+                for &(t, w) in fp {
+                    if w == 0.0 {
+                        continue;
+                    }
+                    match &mut dense[page] {
+                        Some(d) => d[t as usize] = 0,
+                        None => sparse_keys.push(key(page, t)),
+                    }
+                }
+            }
+        }
+        sparse_keys.par_sort_unstable();
+        sparse_keys.dedup();
+        let mut keys = Vec::new();
+        let mut sparse = sparse_keys.into_iter().peekable();
+        for (page, d) in dense.iter_mut().enumerate() {
+            match d {
+                Some(d) => {
+                    for (t, slot) in d.iter_mut().enumerate() {
+                        if *slot == 0 {
+                            *slot = keys.len() as u32;
+                            keys.push(key(page, t as u32));
+                        }
+                    }
+                }
+                None => {
+                    while let Some(k) = sparse.next_if(|k| (k >> 32) as usize == page) {
+                        keys.push(k);
+                    }
+                }
+            }
+        }
+        UnknownIds { keys, dense }
     }
-    for &(t, w) in &p.b {
-        *r.entry(ids[&(p.page_b, t)]).or_insert(0.0) -= w;
+
+    fn len(&self) -> usize {
+        self.keys.len()
     }
-    r.into_iter().filter(|&(_, c)| c != 0.0).collect()
+
+    fn id(&self, page: usize, t: u32) -> u32 {
+        match &self.dense[page] {
+            Some(d) => d[t as usize],
+            None => {
+                let k = ((page as u64) << 32) | t as u64;
+                self.keys.binary_search(&k).map_or(u32::MAX, |i| i as u32)
+            }
+        }
+    }
+
+    fn page_of(&self, u: usize) -> usize {
+        (self.keys[u] >> 32) as usize
+    }
+
+    fn texel_of(&self, u: usize) -> u32 {
+        (self.keys[u] & 0xffff_ffff) as u32
+    }
+}
+
+/// Renormalizes the XYZ vectors (channels 0..3) of `texels` in a `direction` layer after
+/// stitching: the blend of two unit vectors is shorter than 1. Zero (or non-finite-length)
+/// vectors are left as they are. Pass [`StitchStats::touched_on`] for the page.
+pub fn renormalize_directions(map: &mut PageMap, texels: &[u32]) -> Result<(), Error> {
+    let ch = map.channels as usize;
+    let count = map.width as usize * map.height as usize;
+    if ch < 3 || map.data.len() != count * ch {
+        return Err(Error::new(
+            ErrorKind::PageMismatch,
+            format!(
+                "direction map is {}x{}x{} with {} values: it needs at least 3 channels and \
+                 width * height * channels values",
+                map.width,
+                map.height,
+                map.channels,
+                map.data.len()
+            ),
+        ));
+    }
+    if let Some(&t) = texels.iter().find(|&&t| t as usize >= count) {
+        return Err(Error::new(
+            ErrorKind::PageMismatch,
+            format!(
+                "texel index {t} is outside the {}x{} direction map",
+                map.width, map.height
+            ),
+        ));
+    }
+    for &t in texels {
+        let v = &mut map.data[t as usize * ch..t as usize * ch + 3];
+        let len = (v.iter().map(|&c| c as f64 * c as f64).sum::<f64>()).sqrt();
+        if len > 0.0 && len.is_finite() {
+            for c in v.iter_mut() {
+                *c = (*c as f64 / len) as f32;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Wall-clock seconds of each phase of one [`stitch_timed`] call, for profiling.
+///
+/// The per-component phases (`assembly`, `symbolic`, `numeric`, `solve`) run in parallel over
+/// components: they are summed over components (CPU seconds), and `components_wall` is the
+/// wall time of that whole parallel section.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StitchPhases {
+    /// Placing the stitching points and their bilinear footprints.
+    pub points: f64,
+    /// Numbering the unknown texels.
+    pub numbering: f64,
+    /// Merging each point's two footprints into a seam row.
+    pub rows: f64,
+    /// Gathering the input values (and checking them for NaN or infinity).
+    pub gather: f64,
+    /// Splitting the unknowns into connected components.
+    pub components: f64,
+    /// Assembling the normal equations, ordering excluded (summed over components).
+    pub assembly: f64,
+    /// The fill-reducing ordering, COLAMD on the block matrix (summed).
+    pub ordering: f64,
+    /// Symbolic Cholesky factorization, ordering excluded (summed).
+    pub symbolic: f64,
+    /// Numeric Cholesky factorization (summed).
+    pub numeric: f64,
+    /// Triangular solves, or CG iterations for fallback components (summed).
+    pub solve: f64,
+    /// Wall time of the parallel per-component section (assembly to solve).
+    pub components_wall: f64,
+    /// Seam error before and after, and the deviation.
+    pub error: f64,
+    /// Writing the solution back into the maps and listing the touched texels.
+    pub write_back: f64,
+    /// The whole call (what [`StitchStats::solve_seconds`] reports).
+    pub total: f64,
+}
+
+/// Seconds since `*t`, restarting `*t`.
+fn lap(t: &mut Instant) -> f64 {
+    let now = Instant::now();
+    let s = (now - *t).as_secs_f64();
+    *t = now;
+    s
 }
 
 /// Stitches `maps` (one per page of `seams`) in place.
+///
+/// Every map must have the page's size and the same channel count; every texel under a
+/// footprint must be finite. The unknowns split into connected components that are solved
+/// independently (in parallel, written back in component order): the output bytes do not
+/// depend on the thread count.
 pub fn stitch(
     maps: &mut [PageMap],
     seams: &Seams,
     settings: &StitchSettings,
 ) -> Result<StitchStats, Error> {
+    stitch_timed(maps, seams, settings).map(|(stats, _)| stats)
+}
+
+/// [`stitch`], also returning the time spent in each phase.
+pub fn stitch_timed(
+    maps: &mut [PageMap],
+    seams: &Seams,
+    settings: &StitchSettings,
+) -> Result<(StitchStats, StitchPhases), Error> {
+    let mut ph = StitchPhases::default();
     settings.validate()?;
     seams
         .validate()
@@ -184,29 +383,65 @@ pub fn stitch(
         ..Default::default()
     };
     if !settings.enabled || seams.edges.is_empty() {
-        return Ok(stats);
+        return Ok((stats, ph));
     }
     let start = Instant::now();
+    let mut clock = start;
     let points = stitching_points(seams, settings);
     stats.points = points.len();
-    // Unknowns in first-touch order of the points (deterministic).
-    let mut ids: BTreeMap<(usize, u32), usize> = BTreeMap::new();
-    let mut order: Vec<(usize, u32)> = Vec::new();
+    ph.points = lap(&mut clock);
+    let ids = UnknownIds::new(&points, &seams.page_sizes);
+    ph.numbering = lap(&mut clock);
+    let n = ids.len();
+    if n > u32::MAX as usize / 2 {
+        return Err(Error::new(
+            ErrorKind::Solve,
+            format!("{n} unknown texels is more than the solver supports (2^31): split the atlas"),
+        ));
+    }
+    stats.unknowns = n;
+    // Rows: both footprints merged per unknown (a minus b), zero coefficients dropped.
+    let mut rows = Rows {
+        ptr: Vec::with_capacity(points.len() + 1),
+        cols: Vec::with_capacity(points.len() * 8),
+        vals: Vec::with_capacity(points.len() * 8),
+    };
+    rows.ptr.push(0);
     for p in &points {
-        for (page, fp) in [(p.page_a, &p.a), (p.page_b, &p.b)] {
-            for &(t, _) in fp {
-                ids.entry((page, t)).or_insert_with(|| {
-                    order.push((page, t));
-                    order.len() - 1
-                });
+        let mut r = [(0u32, 0.0f64); 8];
+        let mut len = 0usize;
+        for (page, fp, sign) in [(p.page_a, &p.a, 1.0), (p.page_b, &p.b, -1.0)] {
+            for &(t, w) in fp {
+                if w == 0.0 {
+                    continue;
+                }
+                let u = ids.id(page, t);
+                match r[..len].iter_mut().find(|e| e.0 == u) {
+                    Some(e) => e.1 += sign * w,
+                    None => {
+                        r[len] = (u, sign * w);
+                        len += 1;
+                    }
+                }
             }
         }
+        let row = &mut r[..len];
+        row.sort_unstable_by_key(|e| e.0);
+        for &(u, v) in row.iter() {
+            if v != 0.0 {
+                rows.cols.push(u);
+                rows.vals.push(v);
+            }
+        }
+        rows.ptr.push(rows.cols.len());
     }
-    let n = order.len();
-    stats.unknowns = n;
+    ph.rows = lap(&mut clock);
+    let page_of = |u: usize| ids.page_of(u);
+    let texel_of = |u: usize| ids.texel_of(u);
     let mut x0 = faer::Mat::<f64>::zeros(n, channels);
     let mut abs_sum = 0.0f64;
-    for (u, &(page, t)) in order.iter().enumerate() {
+    for u in 0..n {
+        let (page, t) = (page_of(u), texel_of(u));
         let m = &maps[page];
         for c in 0..channels {
             let v = m.data[t as usize * channels + c];
@@ -223,71 +458,118 @@ pub fn stitch(
             abs_sum += v.abs() as f64;
         }
     }
-    let mean = abs_sum / (n * channels) as f64;
+    let mean = abs_sum / (n.max(1) * channels) as f64;
     let norm = if mean > 0.0 { mean } else { 1.0 };
-    let rows: Vec<Vec<(usize, f64)>> = points.iter().map(|p| row(p, &ids)).collect();
+    // Per row and channel, the sum over the row's entries in order, squared and added in
+    // (row, channel) order; each channel read as its contiguous column.
     let seam_rms = |x: &faer::Mat<f64>| -> f64 {
+        let xc: Vec<&[f64]> = (0..channels).map(|c| x.col_as_slice(c)).collect();
         let mut s = 0.0f64;
-        for r in &rows {
-            for c in 0..channels {
-                let d: f64 = r.iter().map(|&(i, w)| w * x[(i, c)]).sum();
+        for k in 0..rows.len() {
+            let (cols, vals) = rows.row(k);
+            for col in &xc {
+                let d: f64 = cols
+                    .iter()
+                    .zip(vals)
+                    .map(|(&i, &w)| w * col[i as usize])
+                    .sum();
                 s += d * d;
             }
         }
-        (s / (rows.len() * channels) as f64).sqrt() / norm
+        (s / (rows.len().max(1) * channels) as f64).sqrt() / norm
     };
+    ph.gather = lap(&mut clock);
     stats.error_before = seam_rms(&x0);
+    ph.error = lap(&mut clock);
 
-    // Normal equations, lower triangle, summed in BTreeMap order.
     let l2 = settings.strength * settings.strength;
-    let mut entries: BTreeMap<(usize, usize), f64> = BTreeMap::new();
-    for i in 0..n {
-        entries.insert((i, i), l2);
+    let limits = Limits {
+        max_factor_bytes: settings.max_factor_bytes,
+        cg_tolerance: settings.cg_tolerance,
+        cg_max_iterations: settings.cg_max_iterations as usize,
+    };
+    let comps = sparse::components(&rows, n);
+    let mut local_of = vec![0u32; n];
+    for c in &comps {
+        for (i, &u) in c.unknowns.iter().enumerate() {
+            local_of[u as usize] = i as u32;
+        }
     }
-    for r in &rows {
-        for &(i, ci) in r {
-            for &(j, cj) in r {
-                if i >= j {
-                    *entries.entry((i, j)).or_insert(0.0) += ci * cj;
-                }
+    ph.components = lap(&mut clock);
+    let solved: Vec<(f64, f64, Result<sparse::Solved, Error>)> = comps
+        .par_iter()
+        .enumerate()
+        .map(|(ci, comp)| {
+            let t = Instant::now();
+            let (mat, ordering) = sparse::assemble(&rows, comp, &local_of, l2);
+            let assembly = t.elapsed().as_secs_f64() - ordering;
+            let cx0 = faer::Mat::<f64>::from_fn(comp.unknowns.len(), channels, |i, c| {
+                x0[(comp.unknowns[i] as usize, c)]
+            });
+            let solved = sparse::solve(&mat, &cx0, l2, limits).map_err(|e| {
+                let u = comp.unknowns[0] as usize;
+                let (page, t) = (page_of(u), texel_of(u));
+                let w = maps[page].width;
+                Error::new(
+                    ErrorKind::Solve,
+                    format!(
+                        "seam component {ci} ({} unknowns, first at page {page} texel ({}, {})): {e}",
+                        comp.unknowns.len(),
+                        t % w,
+                        t / w
+                    ),
+                )
+            });
+            (assembly, ordering, solved)
+        })
+        .collect();
+    ph.components_wall = lap(&mut clock);
+    let mut x = x0.clone();
+    stats.components = comps.len();
+    stats.touched = vec![Vec::new(); maps.len()];
+    for (comp, (assembly, ordering, res)) in comps.iter().zip(solved) {
+        let s = res?;
+        ph.assembly += assembly;
+        ph.ordering += ordering;
+        ph.symbolic += s.symbolic_seconds;
+        ph.numeric += s.numeric_seconds;
+        ph.solve += s.solve_seconds;
+        match s.method {
+            Method::Cholesky => stats.cholesky_components += 1,
+            Method::Cg => stats.cg_components += 1,
+        }
+        stats.factor_bytes = stats.factor_bytes.saturating_add(s.factor_bytes);
+        stats.cg_iterations = stats.cg_iterations.max(s.cg_iterations);
+        for (i, &u) in comp.unknowns.iter().enumerate() {
+            for c in 0..channels {
+                x[(u as usize, c)] = s.x[(i, c)];
             }
         }
     }
-    let triplets: Vec<Triplet<usize, usize, f64>> = entries
-        .into_iter()
-        .map(|((i, j), v)| Triplet::new(i, j, v))
-        .collect();
-    let solve_err = |what: &str, e: String| {
-        Error::new(
-            ErrorKind::Solve,
-            format!("{what} of the {n}-unknown seam system failed: {e}"),
-        )
-    };
-    let mat = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
-        .map_err(|e| solve_err("assembly", format!("{e:?}")))?;
-    let sym = SymbolicLlt::try_new(mat.symbolic(), Side::Lower)
-        .map_err(|e| solve_err("symbolic factorization", format!("{e:?}")))?;
-    let llt = Llt::try_new_with_symbolic(sym, mat.as_ref(), Side::Lower)
-        .map_err(|e| solve_err("Cholesky factorization", format!("{e:?}")))?;
-    let mut x = faer::Mat::<f64>::from_fn(n, channels, |i, c| l2 * x0[(i, c)]);
-    llt.solve_in_place(x.as_mut());
+    ph.write_back = lap(&mut clock);
     stats.error_after = seam_rms(&x);
     let mut dev = 0.0f64;
     for i in 0..n {
         for c in 0..channels {
-            let v = x[(i, c)];
-            if !v.is_finite() {
-                return Err(solve_err("solve", "non-finite result".into()));
+            dev += (x[(i, c)] - x0[(i, c)]).powi(2);
+        }
+    }
+    stats.deviation = (dev / (n.max(1) * channels) as f64).sqrt() / norm;
+    ph.error += lap(&mut clock);
+    for comp in &comps {
+        for &u in &comp.unknowns {
+            let (page, t) = (page_of(u as usize), texel_of(u as usize));
+            for c in 0..channels {
+                maps[page].data[t as usize * channels + c] = x[(u as usize, c)] as f32;
             }
-            dev += (v - x0[(i, c)]).powi(2);
+            stats.touched[page].push(t);
         }
     }
-    stats.deviation = (dev / (n * channels) as f64).sqrt() / norm;
-    for (u, &(page, t)) in order.iter().enumerate() {
-        for c in 0..channels {
-            maps[page].data[t as usize * channels + c] = x[(u, c)] as f32;
-        }
+    for t in &mut stats.touched {
+        t.sort_unstable();
     }
+    ph.write_back += lap(&mut clock);
     stats.solve_seconds = start.elapsed().as_secs_f64();
-    Ok(stats)
+    ph.total = stats.solve_seconds;
+    Ok((stats, ph))
 }
