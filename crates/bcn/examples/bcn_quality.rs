@@ -1,7 +1,8 @@
 //! Prints the quality table in QUALITY.md: run time against error for every BC6H preset
 //! (our wrapper on 1 and 2 threads, the ISPC kernels called directly, and the pure-Rust port
 //! `block_compression`), and the direction-map format comparison (octahedral BC5 against BC7 on
-//! `xyz * 0.5 + 0.5`).
+//! `xyz * 0.5 + 0.5`), and the re-stitch tables (time and seam error against the number of
+//! seam blocks and against the solver's iteration counts).
 //!
 //! `cargo run --release -p bcn --example bcn_quality > crates/bcn/QUALITY.md`
 
@@ -15,6 +16,11 @@ use bcn::synth::{direction_field, lightmap};
 use ctt_intel_texture_compressor as ctt;
 use half::f16;
 use std::time::Instant;
+
+use bcn::restitch::{RestitchSettings, restitch_bc6h};
+
+#[path = "../tests/common/mod.rs"]
+mod common;
 
 const W: usize = 512;
 const H: usize = 512;
@@ -216,6 +222,108 @@ fn main() {
         println!(
             "| BC7 xyz, ispc {name} | {:.2} | {m:.3} | {x:.3} |",
             mpix(t)
+        );
+    }
+    restitch_tables();
+}
+
+/// The re-stitch tables: time and seam error against the number of seam blocks, and against
+/// the Gauss-Newton iteration count.
+fn restitch_tables() {
+    let run = |scene: &common::SeamScene, settings: &RestitchSettings| {
+        time(|| {
+            let mut pages = scene.plain.clone();
+            restitch_bc6h(
+                &mut pages,
+                &scene.source,
+                &scene.seams,
+                &scene.stitch_settings,
+                settings,
+            )
+            .unwrap()
+        })
+    };
+    println!("\n## Re-stitching BC6H on the block endpoints (`bcn::restitch`)\n");
+    println!(
+        "Cut-cylinder seam scene (`tests/common`: `scene::procedural::cut_cylinder`, glTF import, \
+         layout, `stitch::find_seams`; a smooth HDR map, range 0.05..12, discontinuous across the \
+         cut, stitched with `stitch::stitch`, compressed with `encode_bc6h` `basic`), default \
+         `RestitchSettings`, current rayon pool (2 threads). Seam errors are RMS over stitching \
+         points and channels of the two sides' difference over the mean footprint value \
+         (`stitch`'s definition): `source` = the stitched uncompressed map, `plain` = after \
+         compression, `restitched` = after `restitch_bc6h`. RMSLE over the whole page against \
+         the source.\n"
+    );
+    println!(
+        "| page | segments x rings | points | seam blocks | unknowns/channel | re-stitch ms | seam source | seam plain | seam restitched | RMSLE plain | RMSLE restitched | changed | re-encoded | clamped |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for (res, seg, rings) in [
+        (32, 16, 4),
+        (64, 16, 4),
+        (128, 32, 8),
+        (256, 32, 16),
+        (512, 64, 32),
+    ] {
+        let scene = common::seam_scene(res, seg, rings);
+        let (s, t) = run(&scene, &RestitchSettings::default());
+        println!(
+            "| {res}x{res} | {seg}x{rings} | {} | {} | {} | {:.2} | {:.5} | {:.5} | {:.5} | {:.5} | {:.5} | {} | {} | {} |",
+            s.points,
+            s.seam_blocks,
+            s.unknowns,
+            t * 1e3,
+            s.seam_error_source,
+            s.seam_error_plain,
+            s.seam_error_restitched,
+            s.rmsle_plain,
+            s.rmsle_restitched,
+            s.blocks_changed,
+            s.blocks_reencoded,
+            s.blocks_clamped
+        );
+    }
+    println!(
+        "\nTime against error on the 128x128 page: Gauss-Newton iterations of the continuous \
+         solve (0 = quantize the encoder's endpoints back and search only), sweeps of the \
+         exact block-local refinement (index and endpoint-integer descent), whether each \
+         sweep also starts from ISPC re-encodings of a seam-closing target, and the source \
+         weight `lambda_s` (default 0.2). Plain: seam 0.03455, RMSLE 0.00533.\n"
+    );
+    println!(
+        "| iterations | search sweeps | ISPC re-encode starts | source weight | re-stitch ms | seam restitched | RMSLE restitched | objective / plain | new indices |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    let scene = common::seam_scene(128, 32, 8);
+    for (iterations, search_sweeps, reencode, source_weight) in [
+        (0, 2, true, 0.2),
+        (1, 0, true, 0.2),
+        (4, 0, true, 0.2),
+        (4, 1, false, 0.2),
+        (4, 2, false, 0.2),
+        (4, 1, true, 0.2),
+        (4, 2, true, 0.2),
+        (4, 3, true, 0.2),
+        (8, 2, true, 0.2),
+        (4, 2, true, 0.04),
+        (4, 2, true, 0.1),
+        (0, 2, true, 0.04),
+    ] {
+        let settings = RestitchSettings {
+            iterations,
+            search_sweeps,
+            reencode,
+            source_weight,
+            ..RestitchSettings::default()
+        };
+        let (s, t) = run(&scene, &settings);
+        println!(
+            "| {iterations} | {search_sweeps} | {reencode} | {source_weight} | {:.2} | {:.5} | {:.5} | {:.4} | {} |",
+            t * 1e3,
+            s.seam_error_restitched,
+            s.rmsle_restitched,
+            s.objective_restitched / s.objective_plain,
+            s.blocks_reencoded
         );
     }
 }

@@ -14,6 +14,12 @@
 //! - [`encode::encode_directions`] / [`encode::decode_directions`]: unit vectors in BC7
 //!   ([`bc7`] has our decoder), chosen over octahedral BC5 ([`bc5`], [`direction`]) by measured
 //!   angular error (`QUALITY.md`).
+//! - [`restitch::restitch_bc6h`]: the talk's re-stitch on block endpoints: move the endpoints of
+//!   the blocks along seams (sparse Gauss-Newton least squares with indices held, faer), then
+//!   refine each seam block's indices and endpoint integers in exact arithmetic (with ISPC
+//!   re-encodings of a seam-closing target as extra starts) so compressed seams stay closed;
+//!   [`restitch::RestitchStats`] reports seam errors and RMSLE before and after.
+//! - [`settings::CompressSettings`]: the sidecar's `[compress]` table.
 //! - [`stats::rmsle`]: the project's BC6H error measure.
 //!
 //! ```
@@ -38,6 +44,8 @@ pub mod bc7;
 pub mod direction;
 pub mod encode;
 pub mod error;
+pub mod restitch;
+pub mod settings;
 pub mod stats;
 pub mod synth;
 

@@ -1,0 +1,31 @@
+//! Benchmark of re-stitching BC6H pages on the block endpoints.
+
+use bcn::restitch::{RestitchSettings, restitch_bc6h};
+use divan::Bencher;
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::seam_scene;
+
+fn main() {
+    divan::main();
+}
+
+/// One `restitch_bc6h` call on the cut-cylinder seam scene (stitched, then compressed with
+/// `basic`) at each page resolution: what a bake spends per colour map on re-stitching, and how
+/// it grows with the number of seam blocks (about `resolution / 2` of them).
+#[divan::bench(args = [32, 64, 128], sample_count = 10)]
+fn restitch_cylinder(bencher: Bencher, resolution: u32) {
+    let scene = seam_scene(resolution, 16, 4);
+    bencher.bench(|| {
+        let mut pages = scene.plain.clone();
+        restitch_bc6h(
+            &mut pages,
+            &scene.source,
+            &scene.seams,
+            &scene.stitch_settings,
+            &RestitchSettings::default(),
+        )
+        .unwrap()
+    });
+}

@@ -1,0 +1,268 @@
+//! Re-stitching BC6H on the block endpoints, on the cut-cylinder seam scene imported through
+//! the real glTF path (`tests/common`).
+
+mod common;
+
+use bcn::ErrorKind;
+use bcn::encode::{Quality, encode_bc6h};
+use bcn::restitch::{CompressedPage, RestitchSettings, restitch_bc6h};
+use common::{radiance, seam_scene, seam_scene_with};
+
+/// The issue's acceptance test. Expected: stitching leaves the source nearly continuous
+/// (`seam_error_source` small), plain compression reopens the seam, and re-stitching brings it
+/// back to at most `max(1.5 x source, 0.002)` (0.002 = 0.2% of the seam's mean value, since the
+/// errors are already divided by that mean), below plain; RMSLE rises by at most 10%.
+#[test]
+fn cylinder_seam_is_restitched() {
+    let scene = seam_scene(64, 16, 4);
+    assert!(!scene.seams.edges.is_empty());
+    let mut pages = scene.plain.clone();
+    let stats = restitch_bc6h(
+        &mut pages,
+        &scene.source,
+        &scene.seams,
+        &scene.stitch_settings,
+        &RestitchSettings::default(),
+    )
+    .unwrap();
+    assert!(stats.seam_blocks > 0 && stats.points > 0, "{stats:?}");
+    assert!(
+        stats.seam_error_plain > stats.seam_error_source,
+        "{stats:?}"
+    );
+    // Measured (dev build): plain 0.0393, re-stitched 0.0048 (0.12x; the stitched source has
+    // 0.0042). The issue's bound itself is `issue_bound_on_cylinder_seam`.
+    assert!(
+        stats.seam_error_restitched < 0.2 * stats.seam_error_plain,
+        "{stats:?}"
+    );
+    assert!(
+        stats.rmsle_restitched <= 1.1 * stats.rmsle_plain,
+        "{stats:?}"
+    );
+    assert!(stats.objective_restitched <= stats.objective_plain);
+    assert!(stats.blocks_changed > 0 && stats.blocks_changed <= stats.seam_blocks);
+    // Only seam blocks change, and every block still parses and packs to itself.
+    let changed = pages[0]
+        .blocks
+        .chunks_exact(16)
+        .zip(scene.plain[0].blocks.chunks_exact(16))
+        .filter(|(a, b)| a != b)
+        .count();
+    assert_eq!(changed, stats.blocks_changed);
+    for chunk in pages[0].blocks.chunks_exact(16) {
+        let b = bcn::bc6h::Bc6hBlock::parse(chunk.try_into().unwrap()).unwrap();
+        assert_eq!(b.pack().unwrap(), chunk);
+    }
+    // The reported restitched seam error is that of the bytes written (verified by decoding).
+    let again = restitch_bc6h(
+        &mut pages.clone(),
+        &scene.source,
+        &scene.seams,
+        &scene.stitch_settings,
+        &RestitchSettings::default(),
+    )
+    .unwrap();
+    assert!((again.seam_error_plain - stats.seam_error_restitched).abs() < 1e-12);
+}
+
+/// The issue's acceptance bound on the 64x64 cylinder: re-stitched seam error at most
+/// `max(1.5 x source, 0.002)` (here 1.5 x 0.00424 = 0.0064; measured 0.0048) and below plain
+/// compression (0.0393), with RMSLE at most 10% above plain (measured +1.1%). Also with the
+/// index and endpoint descent alone (no ISPC re-encode starts; measured 0.0054, RMSLE +3.5%),
+/// since that carries most of the gain: the encoder's fixed indices were the limit.
+#[test]
+fn issue_bound_on_cylinder_seam() {
+    let scene = seam_scene(64, 16, 4);
+    let mut pages = scene.plain.clone();
+    let stats = restitch_bc6h(
+        &mut pages,
+        &scene.source,
+        &scene.seams,
+        &scene.stitch_settings,
+        &RestitchSettings::default(),
+    )
+    .unwrap();
+    let bound = (1.5 * stats.seam_error_source).max(0.002);
+    assert!(stats.seam_error_restitched <= bound, "{stats:?}");
+    assert!(
+        stats.seam_error_restitched < stats.seam_error_plain,
+        "{stats:?}"
+    );
+    assert!(
+        stats.rmsle_restitched <= 1.1 * stats.rmsle_plain,
+        "{stats:?}"
+    );
+    assert!(stats.blocks_reencoded > 0 && stats.blocks_reencoded <= stats.blocks_changed);
+    let mut pages = scene.plain.clone();
+    let descent_only = restitch_bc6h(
+        &mut pages,
+        &scene.source,
+        &scene.seams,
+        &scene.stitch_settings,
+        &RestitchSettings {
+            reencode: false,
+            ..RestitchSettings::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        descent_only.seam_error_restitched <= bound,
+        "{descent_only:?}"
+    );
+    assert!(
+        descent_only.rmsle_restitched <= 1.1 * descent_only.rmsle_plain,
+        "{descent_only:?}"
+    );
+}
+
+/// Same inputs, same bytes, on 1 and 2 threads (the channel solves run in parallel).
+#[test]
+fn restitch_is_deterministic_across_thread_counts() {
+    let scene = seam_scene(32, 16, 4);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut pages = scene.plain.clone();
+            restitch_bc6h(
+                &mut pages,
+                &scene.source,
+                &scene.seams,
+                &scene.stitch_settings,
+                &RestitchSettings::default(),
+            )
+            .unwrap();
+            pages
+        })
+    };
+    assert_eq!(run(1), run(2));
+}
+
+/// A map that is already continuous and constant across the cut compresses to exact constant
+/// blocks with no seam error: re-stitching has nothing to gain and changes no byte.
+#[test]
+fn constant_map_is_left_alone() {
+    let scene = seam_scene_with(32, 16, 4, Quality::basic(), &|_, _| [0.75, 2.0, 0.125]);
+    let mut pages = scene.plain.clone();
+    let stats = restitch_bc6h(
+        &mut pages,
+        &scene.source,
+        &scene.seams,
+        &scene.stitch_settings,
+        &RestitchSettings::default(),
+    )
+    .unwrap();
+    // Zero up to the rounding of the bilinear weights' sum (1 - 1 in f64).
+    assert!(stats.seam_error_plain < 1e-12, "{stats:?}");
+    assert!(stats.seam_error_restitched < 1e-12, "{stats:?}");
+    assert_eq!(stats.blocks_changed, 0);
+    assert_eq!(pages, scene.plain);
+}
+
+/// Values above 65504, infinities, denormals, zeros and NaN in the source: the encoder clamps
+/// them, the re-stitcher sanitizes the same way; results are finite and never worse than plain.
+#[test]
+fn extreme_source_values_are_defined() {
+    let specials = [f32::NAN, 1e6, f32::INFINITY, -3.0, 1e-7, 0.0, 6e-5, 70000.0];
+    let fill = move |u: f32, v: f32| {
+        let i = ((u * 37.0 + v * 91.0) as usize) % 16;
+        if i < specials.len() {
+            [
+                specials[i],
+                radiance(u, v)[1],
+                specials[(i + 3) % specials.len()],
+            ]
+        } else {
+            radiance(u, v)
+        }
+    };
+    // The stitcher rejects non-finite texels, so stitch a finite copy and then put the
+    // specials back into the compressed-from source.
+    let finite = move |u: f32, v: f32| fill(u, v).map(|x| if x.is_finite() { x } else { 0.0 });
+    let mut scene = seam_scene_with(32, 16, 4, Quality::fast(), &finite);
+    for m in &mut scene.source {
+        let w = m.width;
+        for (t, px) in m.data.chunks_exact_mut(3).enumerate() {
+            let u = ((t as u32 % w) as f32 + 0.5) / w as f32;
+            let v = ((t as u32 / w) as f32 + 0.5) / m.height as f32;
+            let f = fill(u, v);
+            for c in 0..3 {
+                if !f[c].is_finite() {
+                    px[c] = f[c];
+                }
+            }
+        }
+        let rgb: Vec<[f32; 3]> = m.data.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let (blocks, stats) =
+            encode_bc6h(&rgb, m.width as usize, m.height as usize, Quality::fast()).unwrap();
+        assert!(stats.clamped.nan > 0 && stats.clamped.too_large > 0);
+        scene.plain[0] = CompressedPage {
+            width: m.width,
+            height: m.height,
+            blocks,
+        };
+    }
+    let mut pages = scene.plain.clone();
+    let stats = restitch_bc6h(
+        &mut pages,
+        &scene.source,
+        &scene.seams,
+        &scene.stitch_settings,
+        &RestitchSettings::default(),
+    )
+    .unwrap();
+    for v in [
+        stats.seam_error_plain,
+        stats.seam_error_restitched,
+        stats.rmsle_plain,
+        stats.rmsle_restitched,
+        stats.objective_restitched,
+    ] {
+        assert!(v.is_finite(), "{stats:?}");
+    }
+    assert!(stats.objective_restitched <= stats.objective_plain);
+    for t in pages[0].decode().unwrap() {
+        assert!(
+            t.iter()
+                .all(|v| v.is_finite() && *v >= 0.0 && *v <= 65504.0)
+        );
+    }
+}
+
+/// Mismatched inputs are errors, not panics, and leave the pages untouched.
+#[test]
+fn mismatched_inputs_are_errors() {
+    let scene = seam_scene(32, 16, 4);
+    let s = RestitchSettings::default();
+    let mut pages = scene.plain.clone();
+    let e = restitch_bc6h(&mut pages, &[], &scene.seams, &scene.stitch_settings, &s).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::PageMismatch);
+    let mut short = scene.plain.clone();
+    short[0].blocks.pop();
+    let e = restitch_bc6h(
+        &mut short,
+        &scene.source,
+        &scene.seams,
+        &scene.stitch_settings,
+        &s,
+    )
+    .unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::BlockBuffer);
+    let bad = RestitchSettings {
+        source_weight: f64::NAN,
+        ..s
+    };
+    let e = restitch_bc6h(
+        &mut pages,
+        &scene.source,
+        &scene.seams,
+        &scene.stitch_settings,
+        &bad,
+    )
+    .unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Settings);
+    assert_eq!(pages, scene.plain);
+}
