@@ -18,6 +18,17 @@ pub enum ErrorKind {
     InvalidOccluder,
     /// A shading input (position, normal, light direction, colours) is not finite or a direction is zero.
     InvalidShadingInput,
+    /// Occlusion-volume settings are unusable (resolution 0 or above 256, negative or non-finite
+    /// margin, zero or too many rays per voxel).
+    InvalidVolumeSettings,
+    /// The geometry of an occlusion volume is unusable: no triangles, or none that is finite and
+    /// non-degenerate.
+    InvalidGeometry,
+    /// An [`crate::OcclusionVolume`] breaks its invariants (voxel count, bounds, non-finite or
+    /// out-of-range voxel data).
+    InvalidVolume,
+    /// Encoding an output file (DDS, KTX2, EXR, JSON) failed; the message carries the writer's.
+    Encode,
 }
 
 /// An error from this crate: a [`ErrorKind`] plus a message naming the offending value.

@@ -15,9 +15,16 @@
 //! - [`Ellipsoid`] occluders by the talk's scaled-sphere approximation, and [`attenuate`], a CPU
 //!   reference of the runtime evaluation over a list of [`Occluder`]s, checked against ray casting
 //!   ([`mod@reference`]).
+//! - [`table_files`]: the table as DDS and KTX2 3D R16F textures, an EXR (channel `Y`, slices
+//!   stacked vertically) and its JSON description; [`table_key`] is its cache key.
+//! - [`build_volume`] / [`OcclusionVolume`]: occlusion volumes, a voxel grid around one object
+//!   storing the occluded cone per voxel (ray cast with the `trace` crate), written by
+//!   [`volume_files`] as two Rgba16Float 3D textures and a JSON header; volumes join the runtime
+//!   products through [`attenuate_with_volumes`].
 //!
-//! Everything is synchronous and deterministic: the table build uses rayon with per-cell seeds, so
-//! it is bit-identical for any thread count.
+//! Everything is synchronous and deterministic: the table and volume builds use rayon with
+//! per-cell (per-voxel) seeds and sequential per-cell sums, so they are bit-identical for any
+//! thread count.
 //!
 //! ```
 //! use occlusion::{Axis, ConeModel, ConeSphereTable, Occluder, RuntimeSettings, ShadingPoint,
@@ -46,6 +53,11 @@
 //! assert!((lit.ambient_visibility - 0.75).abs() < 1e-6);
 //! // The sphere subtends 30 degrees, more than the 20-degree cone: the light is fully blocked.
 //! assert_eq!(lit.directional_visibility, 0.0);
+//!
+//! // The table's files: a 16 x 8 x 3 R16F volume texture as DDS (148-byte header + 2 bytes a texel).
+//! let files = occlusion::table_files(&build.table)?;
+//! assert_eq!(files.dds.len(), 148 + 16 * 8 * 3 * 2);
+//! assert!(files.json.contains("\"cone_angles\""));
 //! # Ok::<(), occlusion::Error>(())
 //! ```
 
@@ -53,20 +65,31 @@ pub mod cap;
 pub mod cone;
 pub mod ellipsoid;
 mod error;
+pub mod files;
+pub mod mesh;
 pub mod occluder;
 pub mod reference;
 pub mod runtime;
 pub mod sampling;
 pub mod sphere_ao;
 pub mod table;
+pub mod volume;
 
 pub use cap::{cap_intersection, cap_solid_angle, cone_cap_coverage};
 pub use cone::{ConeModel, sphere_cone_occlusion};
 pub use ellipsoid::{ellipsoid_ambient_occlusion, ellipsoid_cone_occlusion};
 pub use error::{Error, ErrorKind, Result};
+pub use files::{
+    TABLE_VERSION, TableFiles, table_build_files, table_files, table_key, table_key_material,
+};
 pub use occluder::{Ellipsoid, Occluder, Sphere};
 pub use runtime::{
-    Attenuated, RuntimeSettings, ShadingPoint, ambient_occlusion, attenuate, cone_occlusion,
+    Attenuated, RuntimeSettings, ShadingPoint, ambient_occlusion, attenuate,
+    attenuate_with_volumes, cone_occlusion,
 };
 pub use sphere_ao::{sphere_ambient_occlusion, sphere_form_factor};
 pub use table::{Axis, ConeSphereTable, TableBuild, TableSettings};
+pub use volume::{
+    OcclusionVolume, TextureFiles, VOLUME_VERSION, VolumeFiles, VolumeSettings, Voxel,
+    build_volume, volume_files, volume_key,
+};

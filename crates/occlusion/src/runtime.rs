@@ -26,8 +26,10 @@
 //!
 //! # Why this representation?
 //!
-//! [`Occluder`] is a `#[non_exhaustive]` enum so occlusion volumes (precomputed cone-cone data, a
-//! later stage) join the same list. [`ConeModel`] selects the exact cap formula or a built table.
+//! [`Occluder`] holds the analytic shapes (small, `Copy`); occlusion volumes, which own a voxel
+//! grid, are passed beside them to [`attenuate_with_volumes`] and enter the same products through
+//! the occluded cone looked up at the shading point ([`crate::volume`]). [`ConeModel`] selects the
+//! exact cap formula or a built table.
 //!
 //! # References
 //!
@@ -38,6 +40,7 @@ use crate::ellipsoid::{ellipsoid_ambient_occlusion, ellipsoid_cone_occlusion};
 use crate::error::{Error, ErrorKind, Result};
 use crate::occluder::Occluder;
 use crate::sphere_ao::sphere_ambient_occlusion;
+use crate::volume::OcclusionVolume;
 use glam::Vec3;
 
 /// The lighting at a shaded point, before occlusion.
@@ -127,6 +130,25 @@ pub fn attenuate(
     settings: &RuntimeSettings,
     model: ConeModel<'_>,
 ) -> Result<Attenuated> {
+    attenuate_with_volumes(point, occluders, &[], settings, model)
+}
+
+/// [`attenuate`] with occlusion volumes in the occluder list: each volume is looked up at the
+/// shading point ([`OcclusionVolume::lookup`], trilinear) and its occluded cone multiplies in like
+/// a sphere's cap, `1 - AO` into the ambient and `1 - O` into the directional factor
+/// ([`crate::volume`] module docs). A point outside a volume's bounds is not occluded by it. The
+/// spheres and ellipsoids come first in the product, then the volumes, each in list order.
+///
+/// Errors: those of [`attenuate`], and [`ErrorKind::InvalidVolume`] for a volume whose voxel
+/// count does not match its resolution or whose bounds are not finite and ordered (its index is
+/// in the message).
+pub fn attenuate_with_volumes(
+    point: &ShadingPoint,
+    occluders: &[Occluder],
+    volumes: &[OcclusionVolume],
+    settings: &RuntimeSettings,
+    model: ConeModel<'_>,
+) -> Result<Attenuated> {
     let finite = [
         point.position,
         point.normal,
@@ -161,6 +183,24 @@ pub fn attenuate(
             .map_err(|e| Error::new(e.kind(), format!("occluder {i}: {}", e.message())))?;
         v_amb *= 1.0 - f64::from(ambient_occlusion(point.position, n, o));
         v_dir *= 1.0 - f64::from(cone_occlusion(point.position, l, psi, o, model));
+    }
+    for (i, volume) in volumes.iter().enumerate() {
+        if !volume.has_valid_shape() {
+            return Err(Error::new(
+                ErrorKind::InvalidVolume,
+                format!(
+                    "volume {i}: resolution {:?} with {} voxels and bounds {} .. {}; need one voxel per cell and finite ordered bounds",
+                    volume.resolution,
+                    volume.voxels.len(),
+                    volume.bounds_min,
+                    volume.bounds_max
+                ),
+            ));
+        }
+        if let Some(cone) = volume.lookup(point.position) {
+            v_amb *= 1.0 - f64::from(cone.ambient_occlusion(n));
+            v_dir *= 1.0 - f64::from(cone.cone_occlusion(l, psi, model));
+        }
     }
     let (v_amb, v_dir) = (v_amb.clamp(0.0, 1.0) as f32, v_dir.clamp(0.0, 1.0) as f32);
     Ok(Attenuated {

@@ -10,6 +10,8 @@
 //!     cos t = 1 - u0 (1 - cos_max),  p = 2 pi u1,   pdf = 1 / (2 pi (1 - cos_max))
 //! cosine-weighted hemisphere:
 //!     cos t = sqrt(1 - u0),          p = 2 pi u1,   pdf = cos t / pi
+//! uniform sphere (the cone with psi = pi):
+//!     cos t = 1 - 2 u0,              p = 2 pi u1,   pdf = 1 / (4 pi)
 //! ```
 //!
 //! Both maps are area-preserving up to the constant pdf (uniform cone) or the cosine (hemisphere),
@@ -64,6 +66,21 @@ pub fn invert_uniform_cone_sample(w: DVec3, cos_max: f64) -> [f64; 2] {
         0.0
     };
     [u0, azimuth_fraction(w)]
+}
+
+/// Uniform direction on the whole sphere (Archimedes' map: `z = 1 - 2 u0` is uniform in `[-1, 1]`).
+pub fn sample_uniform_sphere(u: [f64; 2]) -> DVec3 {
+    sample_uniform_cone(u, -1.0)
+}
+
+/// Density (per steradian) of [`sample_uniform_sphere`]: `1 / (4 pi)`.
+pub fn uniform_sphere_pdf() -> f64 {
+    uniform_cone_pdf(-1.0)
+}
+
+/// Inverse of [`sample_uniform_sphere`]: the `u` that maps to the unit direction `w`.
+pub fn invert_uniform_sphere_sample(w: DVec3) -> [f64; 2] {
+    invert_uniform_cone_sample(w, -1.0)
 }
 
 /// Cosine-weighted direction on the hemisphere about +z.
@@ -138,6 +155,16 @@ mod tests {
             prop_assert!((back[1] - u1).abs() < 1e-9, "{:?}", back);
         }
 
+        /// Same round trip for the uniform sphere; the direction is unit length.
+        #[test]
+        fn uniform_sphere_round_trip(u0 in 0.0..1.0f64, u1 in 0.001..0.999f64) {
+            let w = sample_uniform_sphere([u0, u1]);
+            prop_assert!((w.length() - 1.0).abs() < 1e-12);
+            let back = invert_uniform_sphere_sample(w);
+            prop_assert!((back[0] - u0).abs() < 1e-9, "{:?}", back);
+            prop_assert!((back[1] - u1).abs() < 1e-9, "{:?}", back);
+        }
+
         /// Same round trip for the cosine hemisphere.
         #[test]
         fn cosine_hemisphere_round_trip(u0 in 0.0..1.0f64, u1 in 0.001..0.999f64) {
@@ -170,6 +197,8 @@ mod tests {
             let omega = 2.0 * PI * (1.0 - psi.cos());
             assert!((uniform_cone_pdf(psi.cos()) * omega - 1.0).abs() < 1e-12);
         }
+        // The whole sphere has solid angle 4 pi.
+        assert!((uniform_sphere_pdf() * 4.0 * PI - 1.0).abs() < 1e-12);
         let n = 10_000;
         let sum: f64 = (0..n)
             .map(|i| {
