@@ -1,0 +1,178 @@
+//! Job kinds: one per pipeline stage, each with a version and a stable name.
+//!
+//! # Versions
+//!
+//! A kind's version is part of every job key of that kind (see [`crate::key`]). Whoever changes
+//! what a stage writes for the same inputs (a new filter, a fixed bug, another file layout) bumps
+//! that stage's `*_VERSION` constant, so every cached result of the old code becomes a miss.
+//! Stages downstream need no bump: their inputs' digests change, or, if the new code happens to
+//! write the same bytes, they stay hits (early cutoff).
+//!
+//! # Outputs
+//!
+//! Each kind declares the output names every job of that kind writes ([`JobKind::outputs`]).
+//! A job whose outputs depend on its inputs (stitch writes one result per page) lists further
+//! names in [`crate::JobSpec::outputs`]. Inputs of later jobs may only name declared outputs; this
+//! is checked by [`crate::Graph::validate`].
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, ErrorKind};
+
+/// Version of the [`JobKind::Import`] stage (glTF to the internal scene).
+pub const IMPORT_VERSION: u32 = 1;
+/// Version of the [`JobKind::Bake`] stage (path tracing one lightmap page).
+pub const BAKE_VERSION: u32 = 1;
+/// Version of the [`JobKind::Project`] stage (filter and project one page to the stored basis).
+pub const PROJECT_VERSION: u32 = 1;
+/// Version of the [`JobKind::Stitch`] stage (seam least squares over all pages of a level).
+pub const STITCH_VERSION: u32 = 1;
+/// Version of the [`JobKind::Compress`] stage (BCn encoding of one page).
+pub const COMPRESS_VERSION: u32 = 1;
+/// Version of the [`JobKind::Restitch`] stage (seam fix-up after compression, all pages).
+pub const RESTITCH_VERSION: u32 = 1;
+/// Version of the [`JobKind::Package`] stage (the level manifest and its layers).
+pub const PACKAGE_VERSION: u32 = 1;
+/// Version of the [`JobKind::OcclusionTable`] stage (the shared occluder table).
+pub const OCCLUSION_TABLE_VERSION: u32 = 1;
+/// Version of the [`JobKind::OcclusionVolume`] stage (one flagged node's occlusion volume).
+pub const OCCLUSION_VOLUME_VERSION: u32 = 1;
+
+/// One stage of the pipeline. The granularity of a job of each kind is in its doc line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobKind {
+    /// Read a glTF level and its buffers, images and sidecar settings into the internal scene.
+    Import,
+    /// Bake one lightmap page.
+    Bake,
+    /// Filter and project one baked page.
+    Project,
+    /// Stitch the seams of all pages of a level at once.
+    Stitch,
+    /// Compress one page.
+    Compress,
+    /// Re-stitch all pages after compression.
+    Restitch,
+    /// Write the level package (manifest and layers).
+    Package,
+    /// Build the occlusion table of a level.
+    OcclusionTable,
+    /// Build the occlusion volume of one flagged node.
+    OcclusionVolume,
+}
+
+impl JobKind {
+    /// Every kind, in pipeline order.
+    pub const ALL: [JobKind; 9] = [
+        JobKind::Import,
+        JobKind::Bake,
+        JobKind::Project,
+        JobKind::Stitch,
+        JobKind::Compress,
+        JobKind::Restitch,
+        JobKind::Package,
+        JobKind::OcclusionTable,
+        JobKind::OcclusionVolume,
+    ];
+
+    /// Stable name, used in job keys, metrics labels and JSON. Never change one: it is hashed
+    /// into every key of the kind.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            JobKind::Import => "import",
+            JobKind::Bake => "bake",
+            JobKind::Project => "project",
+            JobKind::Stitch => "stitch",
+            JobKind::Compress => "compress",
+            JobKind::Restitch => "restitch",
+            JobKind::Package => "package",
+            JobKind::OcclusionTable => "occlusion_table",
+            JobKind::OcclusionVolume => "occlusion_volume",
+        }
+    }
+
+    /// The kind's version constant (`BAKE_VERSION` for [`JobKind::Bake`], and so on).
+    pub const fn version(self) -> u32 {
+        match self {
+            JobKind::Import => IMPORT_VERSION,
+            JobKind::Bake => BAKE_VERSION,
+            JobKind::Project => PROJECT_VERSION,
+            JobKind::Stitch => STITCH_VERSION,
+            JobKind::Compress => COMPRESS_VERSION,
+            JobKind::Restitch => RESTITCH_VERSION,
+            JobKind::Package => PACKAGE_VERSION,
+            JobKind::OcclusionTable => OCCLUSION_TABLE_VERSION,
+            JobKind::OcclusionVolume => OCCLUSION_VOLUME_VERSION,
+        }
+    }
+
+    /// Output names every job of this kind writes. Jobs may declare more in
+    /// [`crate::JobSpec::outputs`] (for example one output per page of a stitch).
+    pub const fn outputs(self) -> &'static [&'static str] {
+        match self {
+            JobKind::Import => &["scene"],
+            JobKind::Bake => &["radiance"],
+            JobKind::Project => &["projected"],
+            JobKind::Stitch => &["stitched"],
+            JobKind::Compress => &["compressed"],
+            JobKind::Restitch => &["restitched"],
+            JobKind::Package => &["manifest"],
+            JobKind::OcclusionTable => &["table"],
+            JobKind::OcclusionVolume => &["volume"],
+        }
+    }
+}
+
+impl fmt::Display for JobKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for JobKind {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self, Error> {
+        JobKind::ALL
+            .into_iter()
+            .find(|k| k.as_str() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = JobKind::ALL.iter().map(|k| k.as_str()).collect();
+                Error::new(
+                    ErrorKind::UnknownKind,
+                    format!(
+                        "unknown job kind {s:?}; expected one of {}",
+                        names.join(", ")
+                    ),
+                )
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Names are distinct and round-trip through `FromStr` and serde (the JSON string is the
+    /// `as_str` name, which the daemon's API and metrics rely on).
+    #[test]
+    fn names_round_trip() {
+        for kind in JobKind::ALL {
+            assert_eq!(kind.as_str().parse::<JobKind>().unwrap(), kind);
+            let json = serde_json::to_string(&kind).unwrap();
+            assert_eq!(json, format!("\"{}\"", kind.as_str()));
+            assert_eq!(serde_json::from_str::<JobKind>(&json).unwrap(), kind);
+            assert!(kind.version() >= 1);
+            assert!(!kind.outputs().is_empty());
+        }
+        let mut names: Vec<&str> = JobKind::ALL.iter().map(|k| k.as_str()).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), JobKind::ALL.len());
+        assert!("bogus".parse::<JobKind>().is_err());
+    }
+}
