@@ -25,6 +25,8 @@
 //! assert_eq!(json["triangles"], 2);
 //! ```
 
+pub mod api;
+
 use serde::{Deserialize, Serialize};
 
 /// `kiln inspect --json`: one JSON object describing an imported level and its layout.
@@ -111,6 +113,24 @@ pub struct Manifest {
     pub nodes_layout: Vec<NodeLayout>,
     /// Seconds per stage (`import`, `layout`, `raster`, `bake`, `write`, `total`).
     pub timings: std::collections::BTreeMap<String, f64>,
+    /// One occlusion volume per node flagged `extras.kiln.occlusion_volume`.
+    #[serde(default)]
+    pub occlusion_volumes: Vec<OcclusionVolumeEntry>,
+}
+
+/// A flagged node's occlusion volume in a manifest: a low-resolution grid around the node
+/// whose voxels hold the occluded cone, the unoccluded direction and the occluded fraction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OcclusionVolumeEntry {
+    /// Index of the node in the scene's mesh instances.
+    pub node: usize,
+    /// The node's name.
+    pub name: String,
+    /// The files by name: `volume` (JSON header: bounds, resolution, encoding), `cone` and
+    /// `unoccluded` (3D RGBA16F DDS), and their `_ktx2` twins.
+    pub files: std::collections::BTreeMap<String, LayerFile>,
+    /// Build stats (`resolution`, `bounds_min`, `bounds_max`, `rays_per_voxel`, ...).
+    pub stats: serde_json::Map<String, serde_json::Value>,
 }
 
 /// One baked atlas page in a manifest.

@@ -12,6 +12,8 @@ fn request(scene: &std::path::Path, out: &std::path::Path, threads: usize) -> Ba
         bounces: Some(2),
         threads: Some(threads),
         progress: false,
+        // A cache per output folder: the second bake must compute, not reuse the first's.
+        cache: Some(out.join("cache")),
     }
 }
 

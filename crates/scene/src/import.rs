@@ -30,7 +30,15 @@ pub fn import(path: &Path) -> Result<Scene, Error> {
     let mut warnings = Warnings::default();
     let settings = LevelSettings::load_for(path, &mut warnings)?;
     let bytes = read_file(path, path)?;
-    import_slice(&bytes, path, settings, warnings)
+    let mut scene = import_slice(&bytes, path, settings, warnings)?;
+    let sidecar = crate::settings::sidecar_path(path);
+    scene.files.push(path.to_path_buf());
+    if sidecar.is_file() {
+        scene.files.push(sidecar);
+    }
+    scene.files.sort();
+    scene.files.dedup();
+    Ok(scene)
 }
 
 /// Imports a level from its bytes; `path` locates relative URIs and names the file in messages.
@@ -78,6 +86,8 @@ pub(crate) struct Context<'g> {
     /// Images decoded for a material, by index (the others are checked by `validate`).
     pub(crate) decoded_images: std::collections::BTreeSet<usize>,
     pub warnings: Warnings,
+    /// Files read through relative URIs (buffers and images).
+    pub(crate) files: std::cell::RefCell<std::collections::BTreeSet<PathBuf>>,
 }
 
 impl Context<'_> {
@@ -189,6 +199,7 @@ impl Context<'_> {
             .parent()
             .unwrap_or(Path::new("."))
             .join(decoded.as_ref());
+        self.files.borrow_mut().insert(file.clone());
         read_file(&file, &self.path).map_err(|e| e.at(pointer))
     }
 
@@ -242,6 +253,7 @@ fn import_slice(
         out_textures: Vec::new(),
         decoded_images: std::collections::BTreeSet::new(),
         warnings,
+        files: Default::default(),
     };
     if doc.animations().len() > 0 {
         cx.warnings.push(
@@ -390,6 +402,7 @@ fn import_slice(
         mesh_count: meshes_seen.len(),
         settings,
         warnings: cx.warnings.0,
+        files: cx.files.into_inner().into_iter().collect(),
     })
 }
 

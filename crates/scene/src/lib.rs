@@ -34,6 +34,7 @@
 
 mod accessor;
 mod container;
+mod deps;
 pub mod digest;
 mod error;
 mod image;
@@ -46,6 +47,7 @@ pub mod settings;
 mod validate;
 
 pub use accessor::MAX_ACCESSOR_COUNT;
+pub use deps::dependencies;
 pub use digest::{SceneDigests, digest};
 pub use error::{Error, ErrorKind, Warning};
 pub use image::{MAX_TEXTURE_SIDE, srgb_to_linear};

@@ -24,6 +24,10 @@ pub struct Scene {
     pub settings: LevelSettings,
     /// Problems that did not stop the import, in the order found.
     pub warnings: Vec<Warning>,
+    /// Every file the import read: the level itself, its sidecar if present, and the external
+    /// buffers and images its URIs name (sorted, no duplicates). Saving any of them changes the
+    /// level; `import_bytes` lists only the files behind URIs.
+    pub files: Vec<std::path::PathBuf>,
 }
 
 impl Scene {

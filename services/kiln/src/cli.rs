@@ -1,6 +1,6 @@
 //! Command-line flags and dispatch.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Parser, Subcommand};
 
@@ -46,6 +46,9 @@ pub enum Command {
         /// Print the manifest as JSON on stdout.
         #[arg(long)]
         json: bool,
+        /// The cache folder (default: `.kiln/cache` beside the level).
+        #[arg(long)]
+        cache: Option<PathBuf>,
     },
     /// Stitch the seams of a map that came from elsewhere (any channels; `A` is kept as is).
     Stitch {
@@ -64,10 +67,89 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run the daemon on a project folder: watch its levels, bake them on save (preview, then
+    /// final), and serve manifests and artifacts over HTTP.
+    Serve {
+        /// The project folder (its `.gltf`/`.glb` files, recursively, are the levels).
+        project: PathBuf,
+        /// Where to listen (loopback by default; another address needs `--token-file`).
+        #[arg(long, default_value = "127.0.0.1:7777")]
+        addr: std::net::SocketAddr,
+        /// The cache folder (default: `PROJECT/.kiln/cache`).
+        #[arg(long)]
+        cache: Option<PathBuf>,
+        /// A file holding the bearer token that state-changing requests must present.
+        #[arg(long)]
+        token_file: Option<PathBuf>,
+        /// Threads per bake (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Occlusion precompute that is not tied to a level.
+    Occlusion {
+        /// What to build.
+        #[command(subcommand)]
+        action: OcclusionAction,
+    },
+    /// Inspect and maintain the content-addressed cache.
+    Cache {
+        /// What to do.
+        #[command(subcommand)]
+        action: CacheAction,
+        /// The project folder (for the default cache location and the manifests gc keeps).
+        #[arg(long, default_value = ".", global = true)]
+        project: PathBuf,
+        /// The cache folder (default: `PROJECT/.kiln/cache`).
+        #[arg(long, global = true)]
+        cache: Option<PathBuf>,
+    },
     /// Write the bundled example project (a Cornell box level and its settings) into DIR.
     Example {
         /// Where to write it.
         dir: PathBuf,
+    },
+}
+
+/// `kiln occlusion` subcommands.
+#[derive(Debug, Subcommand)]
+pub enum OcclusionAction {
+    /// Build the cone-sphere occlusion table (cached by its parameters) and write it.
+    Table {
+        /// Output: `.dds`, `.ktx2` or `.exr` writes that format, any other name all three
+        /// (`FILE.dds`, `FILE.ktx2`, `FILE.exr`); the JSON description goes to `FILE.json`.
+        #[arg(short = 'o', long = "out")]
+        out: PathBuf,
+        /// Cone half-angles in degrees, increasing, comma-separated (default 5,10,...,90).
+        #[arg(long, value_delimiter = ',')]
+        cone_angles: Option<Vec<f64>>,
+        /// Table size: `N` (theta x phi = N x N) or `ROWSxCOLS`.
+        #[arg(long, default_value = "32", value_parser = crate::occlusion::parse_size)]
+        size: [u32; 2],
+        /// Monte Carlo standard error every cell must meet.
+        #[arg(long, default_value_t = 0.003)]
+        error: f64,
+        /// The cache folder (default: `./.kiln/cache`).
+        #[arg(long)]
+        cache: Option<PathBuf>,
+        /// Print what was written as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `kiln cache` subcommands; each prints one JSON object on stdout.
+#[derive(Debug, Subcommand)]
+pub enum CacheAction {
+    /// Counts and sizes of blobs, action records and leftovers.
+    Stats,
+    /// Re-hash every blob and parse every record; quarantine what is corrupt (exit status 1
+    /// when anything was).
+    Verify,
+    /// Evict least recently used entries past a size cap, keeping what published manifests use.
+    Gc {
+        /// The size cap in bytes (default: no cap; only leftovers and dangling records go).
+        #[arg(long)]
+        max_bytes: Option<u64>,
     },
 }
 
@@ -91,8 +173,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             bounces,
             threads,
             json,
+            cache,
         } => {
             let req = crate::bake::BakeRequest {
+                cache,
                 scene,
                 out,
                 preset,
@@ -144,6 +228,72 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                     req.out.display()
                 );
             }
+            Ok(())
+        }
+        Command::Serve {
+            project,
+            addr,
+            cache,
+            token_file,
+            threads,
+        } => crate::serve::serve(&crate::serve::ServeRequest {
+            project,
+            addr,
+            cache,
+            token_file,
+            threads,
+        }),
+        Command::Occlusion {
+            action:
+                OcclusionAction::Table {
+                    out,
+                    cone_angles,
+                    size,
+                    error,
+                    cache,
+                    json,
+                },
+        } => {
+            let req = crate::occlusion::TableRequest {
+                out,
+                cone_angles_degrees: cone_angles
+                    .unwrap_or_else(crate::occlusion::default_cone_angles),
+                size,
+                error,
+                cache: cache.unwrap_or_else(|| crate::cache::default_dir(Path::new("."))),
+            };
+            let report = crate::occlusion::table_command(&req)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                for f in report["files"].as_array().into_iter().flatten() {
+                    eprintln!("wrote {}", f.as_str().unwrap_or_default());
+                }
+            }
+            Ok(())
+        }
+        Command::Cache {
+            action,
+            project,
+            cache,
+        } => {
+            let dir = cache.unwrap_or_else(|| crate::cache::default_dir(&project));
+            let store = cas::Store::open(&dir)?;
+            let report = match action {
+                CacheAction::Stats => crate::cache::stats(&store)?,
+                CacheAction::Verify => {
+                    let (report, clean) = crate::cache::verify(&store)?;
+                    if !clean {
+                        println!("{}", serde_json::to_string_pretty(&report)?);
+                        anyhow::bail!("{}: corrupt entries were quarantined", dir.display());
+                    }
+                    report
+                }
+                CacheAction::Gc { max_bytes } => {
+                    crate::cache::gc(&store, &project, max_bytes.unwrap_or(u64::MAX))?
+                }
+            };
+            println!("{}", serde_json::to_string_pretty(&report)?);
             Ok(())
         }
         Command::Example { dir } => {

@@ -7,8 +7,13 @@
 //! input is bad (the message names the file and object), 2 for a command-line mistake (clap).
 
 pub mod bake;
+pub mod cache;
 pub mod cli;
 pub mod example;
 pub mod inspect;
+pub mod jobs;
+pub mod level;
+pub mod occlusion;
 mod progress;
+pub mod serve;
 pub mod stitching;

@@ -6,6 +6,14 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let cli = kiln::cli::Cli::parse();
+    // Structured logs on stderr; `RUST_LOG` picks what is shown (default: warnings, and the
+    // daemon's info lines).
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,daemon=info,kiln=info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
     match kiln::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -44,12 +44,35 @@ pub fn edges_per_page(seams: &stitch::Seams) -> Vec<usize> {
     counts
 }
 
+/// The per-page `stitch` stats of a level whose stitch step is not scheduled, and why.
+pub fn not_scheduled(seams: &stitch::Seams, reason: &str) -> Vec<Map<String, Value>> {
+    edges_per_page(seams)
+        .iter()
+        .map(|&n| {
+            let Value::Object(m) = json!({
+                "scheduled": false,
+                "reason": reason,
+                "seam_edges": n,
+                "level_seam_edges": seams.edges.len(),
+            }) else {
+                unreachable!("a JSON object literal")
+            };
+            m
+        })
+        .collect()
+}
+
 fn stats_json(s: &stitch::StitchStats) -> Value {
     json!({
         "error_before": s.error_before,
         "error_after": s.error_after,
         "deviation": s.deviation,
         "solve_seconds": s.solve_seconds,
+        "components": s.components,
+        "cholesky_components": s.cholesky_components,
+        "cg_components": s.cg_components,
+        "cg_iterations": s.cg_iterations,
+        "factor_bytes": s.factor_bytes,
     })
 }
 
@@ -82,31 +105,15 @@ pub fn stitch_projected(
 ) -> anyhow::Result<StitchReport> {
     let t = std::time::Instant::now();
     let per_page = edges_per_page(seams);
-    let not_scheduled = |reason: &str| -> Vec<Map<String, Value>> {
-        per_page
-            .iter()
-            .map(|&n| {
-                let Value::Object(m) = json!({
-                    "scheduled": false,
-                    "reason": reason,
-                    "seam_edges": n,
-                    "level_seam_edges": seams.edges.len(),
-                }) else {
-                    unreachable!("a JSON object literal")
-                };
-                m
-            })
-            .collect()
-    };
     if !settings.enabled {
         return Ok(StitchReport {
-            pages: not_scheduled("disabled by [stitch] enabled = false"),
+            pages: not_scheduled(seams, "disabled by [stitch] enabled = false"),
             seconds: 0.0,
         });
     }
     if seams.edges.is_empty() {
         return Ok(StitchReport {
-            pages: not_scheduled("the level has no seams"),
+            pages: not_scheduled(seams, "the level has no seams"),
             seconds: 0.0,
         });
     }
@@ -126,18 +133,21 @@ pub fn stitch_projected(
         };
         let stats = stitch::stitch(&mut maps, seams, settings)
             .map_err(|e| anyhow::anyhow!("stitching the {layer} layer: {}", e.message))?;
+        if layer == "direction" {
+            for (p, m) in maps.iter_mut().enumerate() {
+                let touched = stats.touched_on(p);
+                renormalized += touched.len() as u64;
+                stitch::renormalize_directions(m, touched)
+                    .map_err(|e| anyhow::anyhow!("renormalizing directions: {}", e.message))?;
+            }
+        }
         layers.insert(layer.to_owned(), stats_json(&stats));
-        solver.get_or_insert(stats);
         for (p, m) in projected.iter_mut().zip(&maps) {
             let texels = m.data.chunks_exact(3).map(|c| [c[0], c[1], c[2]]);
             match layer {
                 "direction" => {
                     for (d, c) in p.direction.iter_mut().zip(texels) {
-                        let v = glam::Vec3::from_array(c);
-                        if v != *d {
-                            renormalized += 1;
-                            *d = v.try_normalize().unwrap_or(*d);
-                        }
+                        *d = glam::Vec3::from_array(c);
                     }
                 }
                 _ => {
@@ -159,6 +169,7 @@ pub fn stitch_projected(
                 }
             }
         }
+        solver.get_or_insert(stats);
     }
     let solver = solver.unwrap_or_default();
     let pages = per_page
@@ -166,6 +177,7 @@ pub fn stitch_projected(
         .map(|&n| {
             let Value::Object(m) = json!({
                 "scheduled": true,
+                "solve_scope": "level",
                 "seam_edges": n,
                 "level_seam_edges": seams.edges.len(),
                 "points": solver.points,

@@ -191,3 +191,126 @@ fn kiln_stitch_rejects_nan_naming_the_texel() {
     assert!(err.contains(&format!("texel ({x}, {y})")), "{err}");
     assert!(!out.exists());
 }
+
+/// The compressed layers open in an independent DDS reader (`ddsfile`) with the right formats
+/// and sizes, and the BC6H seams are re-stitched: the seam error after re-stitching is below
+/// that of plain compression.
+#[test]
+fn compressed_layers_are_standard_dds_and_restitched() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = cylinder_level(dir.path(), "");
+    let out = dir.path().join("out");
+    let m = bake(&scene, &out);
+    let page = &m["lightmaps"][0];
+    let (w, h) = (
+        page["width"].as_u64().unwrap() as u32,
+        page["height"].as_u64().unwrap() as u32,
+    );
+    for (layer, format) in [
+        ("ambient_bc6h", ddsfile::DxgiFormat::BC6H_UF16),
+        ("directional_bc6h", ddsfile::DxgiFormat::BC6H_UF16),
+        ("direction_bc", ddsfile::DxgiFormat::BC7_UNorm),
+    ] {
+        let file = out.join(page["layers"][layer]["file"].as_str().unwrap());
+        let dds = ddsfile::Dds::read(std::fs::File::open(&file).unwrap()).unwrap();
+        assert_eq!(dds.get_dxgi_format(), Some(format), "{layer}");
+        assert_eq!((dds.get_width(), dds.get_height()), (w, h), "{layer}");
+        // One 16-byte block per 4x4 texels.
+        assert_eq!(
+            dds.get_data(0).unwrap().len(),
+            (w / 4 * h / 4 * 16) as usize
+        );
+        let twin = out.join(
+            page["layers"][format!("{layer}_ktx2")]["file"]
+                .as_str()
+                .unwrap(),
+        );
+        assert!(std::fs::read(twin).unwrap().starts_with(b"\xabKTX 20\xbb"));
+    }
+    let r = &page["stats"]["restitch"]["layers"]["ambient"];
+    let (plain, restitched) = (
+        r["seam_error_compressed"].as_f64().unwrap(),
+        r["seam_error_restitched"].as_f64().unwrap(),
+    );
+    assert!(restitched < plain, "{r}");
+}
+
+/// A node flagged `occlusion_volume` gets its volume job: the manifest lists the volume and its
+/// files, which exist with the listed digests; the header JSON has the grid's resolution.
+#[test]
+fn flagged_nodes_get_occlusion_volumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut b = GltfBuilder::default();
+    let m = b.add_mesh("floor", scene::procedural::quad());
+    b.nodes.push(NodeSpec::mesh("floor", m).resolution(8));
+    let c = b.add_mesh("pillar", scene::procedural::cut_cylinder(16, 4));
+    let mut pillar = NodeSpec::mesh("pillar", c);
+    pillar.extras = Some(serde_json::json!({"kiln": {"resolution": 8,
+        "occlusion_volume": {"resolution": 4, "margin": 0.25}}}));
+    b.nodes.push(pillar);
+    let scene = dir.path().join("room.gltf");
+    b.write(&scene).unwrap();
+    std::fs::write(
+        dir.path().join("room.kiln.toml"),
+        "[sky]\nradiance = [1.0, 1.0, 1.0]\n[bake]\nsamples = 4\nbounces = 1\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let m = bake(&scene, &out);
+    let volumes = m["occlusion_volumes"].as_array().unwrap();
+    assert_eq!(volumes.len(), 1, "{m}");
+    assert_eq!(volumes[0]["name"], "pillar");
+    for f in volumes[0]["files"].as_object().unwrap().values() {
+        let bytes = std::fs::read(out.join(f["file"].as_str().unwrap())).unwrap();
+        assert_eq!(blake3::hash(&bytes).to_hex().as_str(), f["blake3"]);
+    }
+    let header: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(out.join(volumes[0]["files"]["volume"]["file"].as_str().unwrap())).unwrap(),
+    )
+    .unwrap();
+    let res = header["resolution"].as_array().unwrap();
+    assert_eq!(res.iter().map(|v| v.as_u64().unwrap()).max(), Some(4));
+}
+
+/// `kiln occlusion table` writes the DDS, KTX2 and EXR and the JSON description with the
+/// contract's keys; asked again, the job is a cache hit with the same bytes.
+#[test]
+fn occlusion_table_command_is_a_cached_job() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("table");
+    let cache = dir.path().join("cache");
+    let run = || {
+        kiln_json(&[
+            "occlusion".as_ref(),
+            "table".as_ref(),
+            "-o".as_ref(),
+            out.as_os_str(),
+            "--cone-angles".as_ref(),
+            "20,45,80".as_ref(),
+            "--size".as_ref(),
+            "6x8".as_ref(),
+            "--error".as_ref(),
+            "0.05".as_ref(),
+            "--cache".as_ref(),
+            cache.as_os_str(),
+        ])
+    };
+    let first = run();
+    assert_eq!(first["cache_hit"], false);
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("table.json")).unwrap()).unwrap();
+    assert_eq!(json["cone_angles"].as_array().unwrap().len(), 3);
+    assert!((json["cone_angles"][1].as_f64().unwrap() - 45f64.to_radians()).abs() < 1e-6);
+    for axis in ["theta", "phi"] {
+        for k in ["min", "max", "count", "centered"] {
+            assert!(json[axis].get(k).is_some(), "{axis}.{k}");
+        }
+    }
+    assert_eq!(json["theta"]["count"], 6);
+    assert_eq!(json["phi"]["count"], 8);
+    let dds = std::fs::read(dir.path().join("table.dds")).unwrap();
+    let second = run();
+    assert_eq!(second["cache_hit"], true);
+    assert_eq!(std::fs::read(dir.path().join("table.dds")).unwrap(), dds);
+    assert!(dir.path().join("table.ktx2").exists() && dir.path().join("table.exr").exists());
+}

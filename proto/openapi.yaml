@@ -1,0 +1,325 @@
+openapi: 3.1.0
+info:
+  title: Kiln daemon API (`kiln serve`)
+  version: "1"
+  description: |
+    The HTTP contract of the Kiln daemon (crate `services/daemon`). JSON bodies are the serde
+    types of `proto::api` (and `proto::Manifest`). Every error is
+    `{"error": {"code": "...", "message": "..."}}` (`ApiError`).
+
+    Levels are the `.gltf`/`.glb` files found recursively in the project folder (hidden folders
+    such as `.kiln/` skipped). A level id is its relative path with `/` written `~` and every
+    byte outside `[A-Za-z0-9._-]` written `!XX` (two uppercase hex digits): `halls/Main Hall.gltf`
+    is `halls~Main!20Hall.gltf`. Ids are looked up, never turned into paths; an id with other
+    characters (for example a decoded `../`) is a 400.
+
+    The daemon listens on loopback by default. With a token configured (`--token-file`), every
+    `POST`, `PUT` and `DELETE` needs `Authorization: Bearer <token>`; reads are open.
+servers:
+  - url: http://127.0.0.1:7777
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+  parameters:
+    LevelId:
+      name: id
+      in: path
+      required: true
+      schema: { type: string, pattern: "^[A-Za-z0-9._~!-]{1,1024}$" }
+    Digest:
+      name: blake3
+      in: path
+      required: true
+      description: BLAKE3 of the uncompressed bytes, 64 lowercase hex digits.
+      schema: { type: string, pattern: "^[0-9a-f]{64}$" }
+  headers:
+    ETag:
+      description: The digest in quotes (strong validator; the content never changes).
+      schema: { type: string }
+    CacheControl:
+      description: "`public, max-age=31536000, immutable`"
+      schema: { type: string }
+  responses:
+    Error:
+      description: An error.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/ApiError" }
+  schemas:
+    ApiError:
+      type: object
+      required: [error]
+      properties:
+        error:
+          type: object
+          required: [code, message]
+          properties:
+            code:
+              type: string
+              description: |
+                `bad_digest` (400), `bad_level_id` (400), `bad_request` (400), `bad_body` (400),
+                `unauthorized` (401), `not_found` (404), `not_published` (404), `corrupt` (404),
+                `already_done` (409), `not_hashable` (409), `too_large` (413),
+                `bad_range` (416), `digest_mismatch` (422), `invalid_level` (422),
+                `internal` (500).
+            message: { type: string, description: What went wrong and what to fix. }
+    Quality:
+      type: string
+      enum: [preview, final]
+    LevelStatus:
+      type: string
+      enum: [pending, queued, baking, ready, failed, cancelled]
+    LevelSummary:
+      type: object
+      required: [id, path, status, manifest_digest, quality, inputs_digest]
+      properties:
+        id: { type: string }
+        path: { type: string, description: Relative to the project, `/` separators. }
+        status: { $ref: "#/components/schemas/LevelStatus" }
+        manifest_digest: { type: [string, "null"], description: BLAKE3 of the published manifest JSON (a CAS blob). }
+        quality: { oneOf: [{ $ref: "#/components/schemas/Quality" }, { type: "null" }] }
+        inputs_digest: { type: [string, "null"], description: BLAKE3 over the level and its dependencies. }
+        error: { type: string, description: Present when the latest bake failed. }
+    LevelList:
+      type: object
+      required: [levels]
+      properties:
+        levels: { type: array, items: { $ref: "#/components/schemas/LevelSummary" } }
+    LayerFile:
+      type: object
+      required: [file, blake3, bytes]
+      properties:
+        file: { type: string }
+        blake3: { type: string, description: Digest of the layer; fetch it from /v1/cas/{blake3}. }
+        bytes: { type: integer }
+    Manifest:
+      type: object
+      description: Same shape as `kiln bake`'s `manifest.json` (`proto::Manifest`).
+      required: [scene, scene_digest, lightmaps, nodes_layout, timings]
+      properties:
+        scene: { type: string }
+        scene_digest: { type: string }
+        lightmaps:
+          type: array
+          items:
+            type: object
+            required: [id, width, height, layers, stats]
+            properties:
+              id: { type: string }
+              width: { type: integer }
+              height: { type: integer }
+              layers: { type: object, additionalProperties: { $ref: "#/components/schemas/LayerFile" } }
+              stats: { type: object }
+        nodes_layout: { type: array, items: { type: object } }
+        timings: { type: object, additionalProperties: { type: number } }
+    BakeRequest:
+      type: object
+      properties:
+        quality: { $ref: "#/components/schemas/Quality" }
+        force: { type: boolean, default: false, description: Bake even on an action-cache hit. }
+    BakeAccepted:
+      type: object
+      required: [level, qualities, jobs]
+      properties:
+        level: { type: string }
+        qualities: { type: array, items: { $ref: "#/components/schemas/Quality" } }
+        jobs: { type: array, items: { type: string }, description: Job keys, same order. }
+    JobState:
+      type: string
+      enum: [queued, running, finished, failed, cancelled]
+    JobInfo:
+      type: object
+      required: [key, level, kind, label, state, progress, cache_hit]
+      properties:
+        key: { type: string }
+        level: { type: string }
+        kind: { type: string, description: "`bake` for the daemon's level bakes; pipeline stage names otherwise." }
+        label: { type: string }
+        state: { $ref: "#/components/schemas/JobState" }
+        progress: { type: number, minimum: 0, maximum: 1 }
+        cache_hit: { type: boolean }
+        error: { type: string }
+    JobList:
+      type: object
+      required: [jobs]
+      properties:
+        jobs: { type: array, items: { $ref: "#/components/schemas/JobInfo" } }
+    Event:
+      description: The `data` of a server-sent event; the SSE `event:` field equals `type`.
+      oneOf:
+        - type: object
+          required: [type, job]
+          properties:
+            type: { enum: [job_started, job_progress, job_finished, job_failed, job_cancelled] }
+            job: { $ref: "#/components/schemas/JobInfo" }
+        - type: object
+          required: [type, level, manifest_digest, quality]
+          properties:
+            type: { const: level_published }
+            level: { type: string }
+            manifest_digest: { type: string }
+            quality: { $ref: "#/components/schemas/Quality" }
+        - type: object
+          required: [type, oldest_retained]
+          description: Sent (without an id) when events after Last-Event-ID were lost; re-read /v1/levels and /v1/jobs.
+          properties:
+            type: { const: lagged }
+            oldest_retained: { type: integer }
+    BlobStored:
+      type: object
+      required: [digest, bytes]
+      properties:
+        digest: { type: string }
+        bytes: { type: integer }
+    Health:
+      type: object
+      required: [status, levels]
+      properties:
+        status: { const: ok }
+        levels: { type: integer }
+paths:
+  /healthz:
+    get:
+      summary: Liveness.
+      responses:
+        "200": { description: Up., content: { application/json: { schema: { $ref: "#/components/schemas/Health" } } } }
+  /metrics:
+    get:
+      summary: Prometheus text exposition.
+      description: |
+        `kiln_jobs_executed_total{kind}` (counter; jobs actually run, cache hits excluded),
+        `kiln_cache_hits_total`, `kiln_cache_misses_total` (counters), `kiln_jobs{state}` (gauge,
+        every state listed), `kiln_cache_bytes` (gauge; compressed bytes of blobs on disk),
+        `kiln_queue_depth` (gauge; bakes waiting for a worker).
+      responses:
+        "200": { description: Metrics., content: { text/plain: { schema: { type: string } } } }
+  /v1/levels:
+    get:
+      summary: Every level, sorted by id.
+      responses:
+        "200": { description: The levels., content: { application/json: { schema: { $ref: "#/components/schemas/LevelList" } } } }
+  /v1/levels/{id}:
+    parameters: [{ $ref: "#/components/parameters/LevelId" }]
+    get:
+      summary: The level's published manifest.
+      description: |
+        Publication is atomic: the previous manifest is served until a new one is complete.
+        Headers `ETag` (the manifest digest in quotes), `X-Kiln-Manifest-Digest`, `X-Kiln-Quality`
+        (`preview` or `final`), `Cache-Control: no-cache`.
+      responses:
+        "200": { description: The manifest., content: { application/json: { schema: { $ref: "#/components/schemas/Manifest" } } } }
+        "400": { $ref: "#/components/responses/Error" }
+        "404": { description: "Unknown level (`not_found`) or nothing published yet (`not_published`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+  /v1/levels/{id}/bake:
+    parameters: [{ $ref: "#/components/parameters/LevelId" }]
+    post:
+      summary: Schedule a bake of the level as its files are now.
+      description: |
+        Cancels the level's running work. Without a body (or without `quality`): preview then
+        final. Unless `force`, a bake whose job key is in the action cache is a cache hit.
+      security: [{ bearer: [] }]
+      requestBody:
+        required: false
+        content: { application/json: { schema: { $ref: "#/components/schemas/BakeRequest" } } }
+      responses:
+        "202": { description: Scheduled., content: { application/json: { schema: { $ref: "#/components/schemas/BakeAccepted" } } } }
+        "400": { $ref: "#/components/responses/Error" }
+        "401": { $ref: "#/components/responses/Error" }
+        "404": { $ref: "#/components/responses/Error" }
+        "409": { description: The level cannot be hashed (`not_hashable`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "413": { $ref: "#/components/responses/Error" }
+  /v1/levels/{id}/texel:
+    parameters:
+      - { $ref: "#/components/parameters/LevelId" }
+      - { name: lightmap, in: query, required: true, schema: { type: string } }
+      - { name: x, in: query, required: true, schema: { type: integer, minimum: 0 } }
+      - { name: y, in: query, required: true, schema: { type: integer, minimum: 0 } }
+    get:
+      summary: What one texel holds in the published manifest (values per stage, samples, seams).
+      responses:
+        "200": { description: "A JSON object defined by the pipeline.", content: { application/json: { schema: { type: object } } } }
+        "400": { $ref: "#/components/responses/Error" }
+        "404": { description: Unknown level, nothing published, unknown page or texel outside it., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "422": { $ref: "#/components/responses/Error" }
+  /v1/cas/{blake3}:
+    parameters: [{ $ref: "#/components/parameters/Digest" }]
+    get:
+      summary: A blob's bytes.
+      description: |
+        Strong `ETag` (the digest in quotes), `Cache-Control: public, max-age=31536000,
+        immutable`, `Accept-Ranges: bytes`, `Vary: Accept-Encoding`.
+        `If-None-Match` with the ETag or `*`: 304. One `Range` (`bytes=a-b`, `a-`, `-n`): 206
+        with `Content-Range: bytes a-b/len`; a range starting at or past the end: 416 with
+        `Content-Range: bytes */len`. Several ranges or an unparsable `Range`: ignored, 200 with
+        the whole blob. Without a range and with `Accept-Encoding` naming `zstd`: the stored
+        zstd stream with `Content-Encoding: zstd`. Identity bodies are verified while streaming;
+        a corrupt blob is quarantined and the connection cut before the end.
+      parameters:
+        - { name: Range, in: header, schema: { type: string } }
+        - { name: If-None-Match, in: header, schema: { type: string } }
+        - { name: Accept-Encoding, in: header, schema: { type: string } }
+      responses:
+        "200":
+          description: The whole blob.
+          headers: { ETag: { $ref: "#/components/headers/ETag" }, Cache-Control: { $ref: "#/components/headers/CacheControl" } }
+          content: { application/octet-stream: { schema: { type: string, format: binary } } }
+        "206":
+          description: One range.
+          headers: { Content-Range: { schema: { type: string } }, ETag: { $ref: "#/components/headers/ETag" } }
+          content: { application/octet-stream: { schema: { type: string, format: binary } } }
+        "304": { description: Not modified (If-None-Match matched). }
+        "400": { description: Malformed digest (`bad_digest`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "404": { description: Not in the cache (`not_found`) or found corrupt (`corrupt`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "416": { description: Unsatisfiable range (`bad_range`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+    head:
+      summary: Same headers as GET (Content-Length is the uncompressed length), no body.
+      responses:
+        "200": { description: Present. }
+        "304": { description: Not modified. }
+        "400": { description: Malformed digest. }
+        "404": { description: Not in the cache. }
+    put:
+      summary: Store a blob under its digest (farm workers).
+      description: |
+        The body is spooled to disk and hashed before anything is stored; bytes that do not hash
+        to `{blake3}` are refused and nothing is stored.
+      security: [{ bearer: [] }]
+      requestBody:
+        required: true
+        content: { application/octet-stream: { schema: { type: string, format: binary } } }
+      responses:
+        "201": { description: Stored., content: { application/json: { schema: { $ref: "#/components/schemas/BlobStored" } } } }
+        "200": { description: Verified; it was already stored., content: { application/json: { schema: { $ref: "#/components/schemas/BlobStored" } } } }
+        "400": { description: Malformed digest., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "401": { description: Missing or wrong bearer token (`WWW-Authenticate: Bearer`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "413": { description: Body over the daemon's upload limit (`too_large`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "422": { description: The bytes hash to another digest (`digest_mismatch`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+  /v1/jobs:
+    get:
+      summary: Jobs (queued, running and the last 1024 finished), sorted by key.
+      responses:
+        "200": { description: The jobs., content: { application/json: { schema: { $ref: "#/components/schemas/JobList" } } } }
+  /v1/jobs/{key}:
+    parameters: [{ name: key, in: path, required: true, schema: { type: string } }]
+    delete:
+      summary: Cancel a job (and the level bake it belongs to).
+      security: [{ bearer: [] }]
+      responses:
+        "202": { description: Cancellation requested; the job as it was., content: { application/json: { schema: { $ref: "#/components/schemas/JobInfo" } } } }
+        "401": { $ref: "#/components/responses/Error" }
+        "404": { $ref: "#/components/responses/Error" }
+        "409": { description: Already finished, failed or cancelled (`already_done`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+  /v1/events:
+    get:
+      summary: Server-sent events.
+      description: |
+        `event:` is the `type` of the JSON `data`; `id:` increases by one per event. With
+        `Last-Event-ID: N` the stream first replays the retained events after N (the daemon
+        keeps the last 1024 by default), then continues live; if some were lost a `lagged` event
+        (without an id) comes first. Keep-alive comments every 15 s.
+      parameters:
+        - { name: Last-Event-ID, in: header, schema: { type: integer } }
+      responses:
+        "200": { description: The stream., content: { text/event-stream: { schema: { $ref: "#/components/schemas/Event" } } } }

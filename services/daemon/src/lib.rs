@@ -1,0 +1,347 @@
+//! The daemon behind `kiln serve`: watches a project folder, bakes levels when their files
+//! change, keeps every artifact in the content-addressed cache ([`cas`]) and serves levels,
+//! manifests, blobs, jobs, events and metrics over HTTP.
+//!
+//! Main items:
+//! - [`Baker`]: the bake pipeline, implemented by the `kiln` binary (contract in its docs);
+//!   [`BakeContext`] (cancellation, job reports), [`JobEvent`], [`BakeError`], [`Quality`].
+//! - [`Config`]: project folder, address, cache folder, token, workers.
+//! - [`serve`] starts everything and returns a [`RunningServer`] (bound address, shutdown).
+//! - [`pinned_digests`]: what the published manifests reference, for `kiln cache gc`.
+//!
+//! How it works: the watcher (module `watcher`) turns file events into level checks; the
+//! scheduler (module `scheduler`) re-hashes a level's inputs and, when they changed, bakes a
+//! preview then a final pass on a bounded pool of blocking threads, cancelling the level's
+//! stale work; each result is published atomically (the previous manifest is served until the
+//! new one is complete) and persisted (manifest JSON in the CAS, a pointer file in
+//! `.kiln/levels/`), so a restart serves the last published manifest at once. The HTTP routes
+//! are in module `http` and specified in `proto/openapi.yaml`.
+//!
+//! ```
+//! use std::path::{Path, PathBuf};
+//! use std::sync::Arc;
+//! use daemon::{BakeContext, BakeError, BakeErrorKind, Baker, Config, Quality};
+//!
+//! /// A baker that publishes one page holding the level's bytes.
+//! struct CopyBaker;
+//! impl Baker for CopyBaker {
+//!     fn dependencies(&self, _level: &Path) -> Result<Vec<PathBuf>, BakeError> {
+//!         Ok(vec![])
+//!     }
+//!     fn bake(&self, level: &Path, _q: Quality, store: &cas::Store, _ctx: &BakeContext)
+//!         -> Result<proto::Manifest, BakeError> {
+//!         let bytes = std::fs::read(level).map_err(|e| BakeError::new(BakeErrorKind::Io, e.to_string()))?;
+//!         let digest = store.put(&bytes).map_err(|e| BakeError::new(BakeErrorKind::Io, e.to_string()))?;
+//!         let layer = proto::LayerFile { file: "p/raw".into(), blake3: digest.to_hex(), bytes: bytes.len() as u64 };
+//!         Ok(proto::Manifest {
+//!             scene: level.display().to_string(),
+//!             scene_digest: digest.to_hex(),
+//!             lightmaps: vec![proto::LightmapEntry {
+//!                 id: "p".into(), width: 1, height: 1,
+//!                 layers: [("raw".to_string(), layer)].into(), stats: Default::default(),
+//!             }],
+//!             nodes_layout: vec![],
+//!             timings: Default::default(),
+//!             occlusion_volumes: vec![],
+//!         })
+//!     }
+//!     fn texel(&self, _: &Path, _: &proto::Manifest, _: &cas::Store, _: &str, _: u32, _: u32)
+//!         -> Result<serde_json::Value, BakeError> {
+//!         Ok(serde_json::json!({}))
+//!     }
+//! }
+//!
+//! # tokio::runtime::Runtime::new().unwrap().block_on(async {
+//! let project = tempfile::tempdir().unwrap();
+//! std::fs::write(project.path().join("room.gltf"), b"{}").unwrap();
+//! let mut config = Config::new(project.path());
+//! config.addr = "127.0.0.1:0".parse().unwrap();
+//! let server = daemon::serve(config, Arc::new(CopyBaker)).await.unwrap();
+//! println!("listening on http://{}", server.local_addr());
+//! server.shutdown().await.unwrap();
+//! # });
+//! ```
+
+mod baker;
+mod error;
+mod http;
+pub mod level;
+mod scheduler;
+mod state;
+mod watcher;
+
+use std::collections::BTreeSet;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use tokio::sync::watch;
+use tracing::info;
+
+pub use baker::{BakeContext, BakeError, BakeErrorKind, Baker, JobEvent, JobEventState, Quality};
+pub use error::{Error, ErrorKind, Result};
+pub use http::IMMUTABLE;
+pub use scheduler::BAKE_JOB_VERSION;
+
+use crate::state::{LevelState, Published, Shared, lock};
+
+/// Default listen address: loopback only.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:7777";
+
+/// How the daemon runs. Build with [`Config::new`] and set fields.
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct Config {
+    /// The project folder (levels are the `.gltf`/`.glb` files found recursively in it).
+    pub project_dir: PathBuf,
+    /// Listen address; default [`DEFAULT_ADDR`]. Port 0 picks a free port (see
+    /// [`RunningServer::local_addr`]). A non-loopback address requires a token.
+    pub addr: SocketAddr,
+    /// The cache folder; `None` means `PROJECT/.kiln/cache`.
+    pub cache_dir: Option<PathBuf>,
+    /// Bearer token required by every state-changing request (`POST`, `PUT`, `DELETE`).
+    pub token: Option<String>,
+    /// Bakes running at once; 0 means the machine's available parallelism.
+    pub workers: usize,
+    /// Debounce delay of file events; default 200 ms.
+    pub debounce: Duration,
+    /// Largest `PUT /v1/cas/{blake3}` body in bytes; default 4 GiB.
+    pub max_upload_bytes: u64,
+    /// Server-sent events kept for resuming with `Last-Event-ID`; default 1024.
+    pub event_buffer: usize,
+}
+
+impl Config {
+    /// Defaults for `project_dir`.
+    pub fn new(project_dir: impl Into<PathBuf>) -> Self {
+        Self {
+            project_dir: project_dir.into(),
+            addr: DEFAULT_ADDR
+                .parse()
+                .unwrap_or_else(|_| SocketAddr::from(([127, 0, 0, 1], 7777))),
+            cache_dir: None,
+            token: None,
+            workers: 0,
+            debounce: Duration::from_millis(200),
+            max_upload_bytes: 4 << 30,
+            event_buffer: 1024,
+        }
+    }
+
+    /// Reads a token file (`kiln serve --token-file F`): its content, surrounding whitespace
+    /// trimmed; an empty file is an error.
+    pub fn read_token_file(path: &Path) -> Result<String> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            Error::new(
+                ErrorKind::Token,
+                format!("cannot read token file {}: {e}", path.display()),
+            )
+        })?;
+        let token = text.trim();
+        if token.is_empty() {
+            return Err(Error::new(
+                ErrorKind::Token,
+                format!(
+                    "token file {} is empty: put the token on one line",
+                    path.display()
+                ),
+            ));
+        }
+        Ok(token.to_string())
+    }
+}
+
+/// A started daemon. Dropping it does not stop it; call [`RunningServer::shutdown`].
+#[derive(Debug)]
+pub struct RunningServer {
+    addr: SocketAddr,
+    shutdown: watch::Sender<bool>,
+    server: tokio::task::JoinHandle<std::io::Result<()>>,
+    watcher: tokio::task::JoinHandle<()>,
+    shared: Arc<Shared>,
+}
+
+impl std::fmt::Debug for Shared {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Shared")
+            .field("project", &self.project)
+            .finish_non_exhaustive()
+    }
+}
+
+impl RunningServer {
+    /// The address actually bound.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Stops watching, cancels running bakes, closes event streams and waits for the HTTP
+    /// server to finish its open requests.
+    pub async fn shutdown(self) -> Result<()> {
+        let _ = self.shutdown.send(true);
+        for level in lock(&self.shared.levels).by_id.values() {
+            level.cancel.store(true, Ordering::Release);
+        }
+        let _ = self.watcher.await;
+        match self.server.await {
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(e)) => Err(Error::new(ErrorKind::Server, format!("HTTP server: {e}"))),
+            Err(e) => Err(Error::new(
+                ErrorKind::Server,
+                format!("HTTP server task: {e}"),
+            )),
+        }
+    }
+
+    /// Runs until `signal` completes (for example `tokio::signal::ctrl_c()`), then shuts down.
+    pub async fn run_until<F: std::future::Future>(self, signal: F) -> Result<()> {
+        signal.await;
+        self.shutdown().await
+    }
+}
+
+/// Starts the daemon: opens the cache, loads published manifests, binds `config.addr`, starts
+/// the watcher (whose first act is a full rescan) and the HTTP server. Must be called inside a
+/// tokio runtime (multi-threaded).
+pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServer> {
+    let project = config.project_dir.canonicalize().map_err(|e| {
+        Error::new(
+            ErrorKind::Project,
+            format!("project folder {}: {e}", config.project_dir.display()),
+        )
+    })?;
+    if !project.is_dir() {
+        return Err(Error::new(
+            ErrorKind::Project,
+            format!("{} is not a folder", project.display()),
+        ));
+    }
+    if !config.addr.ip().is_loopback() && config.token.is_none() {
+        return Err(Error::new(
+            ErrorKind::Bind,
+            format!(
+                "refusing to listen on {} (not loopback) without a token: pass --token-file",
+                config.addr
+            ),
+        ));
+    }
+    let cache_dir = config
+        .cache_dir
+        .clone()
+        .unwrap_or_else(|| project.join(".kiln").join("cache"));
+    let pointers = project.join(".kiln").join("levels");
+    let (store, loaded) = {
+        let pointers = pointers.clone();
+        tokio::task::spawn_blocking(move || -> Result<_> {
+            std::fs::create_dir_all(&pointers).map_err(|e| {
+                Error::new(
+                    ErrorKind::Io,
+                    format!("cannot create {}: {e}", pointers.display()),
+                )
+            })?;
+            let store = cas::Store::open(&cache_dir).map_err(|e| {
+                Error::new(
+                    ErrorKind::Cache,
+                    format!("cache {}: {e}", cache_dir.display()),
+                )
+            })?;
+            let loaded = scheduler::read_pointers(&pointers, &store);
+            Ok((store, loaded))
+        })
+        .await
+        .map_err(|e| Error::new(ErrorKind::Io, format!("startup task: {e}")))??
+    };
+    let workers = if config.workers == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        config.workers
+    };
+    let shared = Arc::new(Shared::new(
+        project.clone(),
+        pointers,
+        store,
+        baker,
+        config.token.clone(),
+        config.max_upload_bytes,
+        workers,
+        config.event_buffer,
+    ));
+    {
+        let mut levels = lock(&shared.levels);
+        for (pointer, manifest, digest) in loaded {
+            let Ok(inputs) = pointer.inputs_digest.parse() else {
+                continue;
+            };
+            let abs = project.join(&pointer.path);
+            let mut level = LevelState::new(pointer.id.clone(), pointer.path.clone(), abs);
+            level.inputs = Some(inputs);
+            level.status = if pointer.quality == Quality::Final {
+                proto::api::LevelStatus::Ready
+            } else {
+                proto::api::LevelStatus::Pending
+            };
+            level.published = Some(Published {
+                manifest: Arc::new(manifest),
+                manifest_digest: digest,
+                quality: pointer.quality,
+                inputs,
+            });
+            levels.by_id.insert(pointer.id, level);
+        }
+    }
+    let listener = tokio::net::TcpListener::bind(config.addr)
+        .await
+        .map_err(|e| {
+            Error::new(
+                ErrorKind::Bind,
+                format!("cannot listen on {}: {e}", config.addr),
+            )
+        })?;
+    let addr = listener
+        .local_addr()
+        .map_err(|e| Error::new(ErrorKind::Bind, format!("bound address: {e}")))?;
+    let (shutdown, shutdown_rx) = watch::channel(false);
+    let watcher = watcher::start(shared.clone(), config.debounce, shutdown_rx.clone())?;
+    let app = http::App {
+        shared: shared.clone(),
+        shutdown: shutdown_rx.clone(),
+    };
+    let router = http::router(app);
+    let mut stop = shutdown_rx;
+    let server = tokio::spawn(async move {
+        axum::serve(listener, router)
+            .with_graceful_shutdown(async move {
+                let _ = stop.wait_for(|s| *s).await;
+            })
+            .await
+    });
+    info!(%addr, project = %project.display(), workers, "kiln daemon listening");
+    Ok(RunningServer {
+        addr,
+        shutdown,
+        server,
+        watcher,
+        shared,
+    })
+}
+
+/// Every digest the published manifests of `project_dir` reference (each manifest blob and all
+/// its layers), read from the pointer files in `.kiln/levels/`: pass them as
+/// `cas::GcOptions::pins` so garbage collection never evicts what a level serves.
+pub fn pinned_digests(project_dir: &Path, store: &cas::Store) -> BTreeSet<cas::Digest> {
+    let mut pins = BTreeSet::new();
+    for (_, manifest, digest) in scheduler::read_pointers(&project_dir.join(".kiln/levels"), store)
+    {
+        pins.insert(digest);
+        for page in &manifest.lightmaps {
+            for layer in page.layers.values() {
+                if let Ok(d) = layer.blake3.parse() {
+                    pins.insert(d);
+                }
+            }
+        }
+    }
+    pins
+}

@@ -1,0 +1,779 @@
+//! A level's job graph and the runner that does each job's work.
+//!
+//! [`plan`] turns a loaded [`Level`] into a [`pipeline::Graph`]:
+//!
+//! ```text
+//! import ─┬─ bake(page) ── project(page) ─┬─ stitch(level) ─┬─ compress(page) ─┬─ restitch(level) ─┬─ package(page)
+//!         └───────────────────────────────┴─────────────────┴──────────────────┴───────────────────┘
+//! ```
+//!
+//! Stages a level does not need are not added: no stitch job without seams or with
+//! `[stitch] enabled = false`, no compress job with `[compress] enabled = false`, no restitch job
+//! without seams or with `restitch = false`, no occlusion volume job without a flagged node. Every job's parameters are the settings that
+//! change its output (the raw sidecar section in canonical JSON, or the effective numbers), so a
+//! changed setting reruns its stage and, through content addressing, only what its new output
+//! changes.
+//!
+//! Blobs between jobs (all in the CAS, named by BLAKE3 of their bytes):
+//! - `import/scene`: JSON `{"level", "nodes"}`, the canonical content digests;
+//! - `bake/radiance`, `bake/coverage`: the `sh` and `coverage` layers' EXR files;
+//! - `project/projected`, `stitch/p<i>`: EXR, channels `ambient.{R,G,B}`, `directional.{R,G,B}`,
+//!   `direction.{X,Y,Z}` (32-bit float);
+//! - `compress/compressed`, `compress/directional`: raw BC6H_UF16 blocks of the ambient and
+//!   directional maps; `compress/direction`: raw BC7 blocks; `restitch/a<i>`, `restitch/d<i>`:
+//!   the re-stitched BC6H blocks; `stitch/stitched` and `restitch/restitched`: their stats JSON;
+//! - `package/<layer>`: the files of the manifest's layers; `package/manifest`: their names;
+//! - `occlusion_volume/volume` (JSON header), `cone`, `unoccluded` (DDS) and `_ktx2` twins: one
+//!   flagged node's occlusion volume, keyed by the node's content digest alone.
+
+use std::collections::BTreeMap;
+
+use cas::Digest;
+use pipeline::{Graph, JobContext, JobError, JobId, JobKind, JobResult, JobSpec, Params};
+use serde_json::{Map, Value, json};
+
+use crate::level::Level;
+
+/// The channels of a `projected` blob, in order.
+pub const PROJECTED_CHANNELS: [&str; 9] = [
+    "ambient.R",
+    "ambient.G",
+    "ambient.B",
+    "directional.R",
+    "directional.G",
+    "directional.B",
+    "direction.X",
+    "direction.Y",
+    "direction.Z",
+];
+
+/// The channel names of the `sh` layer, in the contract's order.
+pub fn sh_channels() -> Vec<String> {
+    (0..9)
+        .flat_map(|c| ["R", "G", "B"].map(|ch| format!("c{c}.{ch}")))
+        .collect()
+}
+
+/// The file name of a package layer inside its page folder.
+pub fn layer_file(layer: &str) -> String {
+    match layer {
+        "preview" => "preview.png".to_owned(),
+        l if l.ends_with("_ktx2") => format!("{}.ktx2", l.trim_end_matches("_ktx2")),
+        l if l.ends_with("_bc6h") || l == "direction_bc" => format!("{l}.dds"),
+        l if l.ends_with("_exr") => format!("{}.exr", l.trim_end_matches("_exr")),
+        l => format!("{l}.exr"),
+    }
+}
+
+/// The ids of a planned level's jobs, for reading the report.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The graph.
+    pub graph: Graph,
+    /// The import job.
+    pub import: JobId,
+    /// Per page: its bake job.
+    pub bake: Vec<JobId>,
+    /// Per page: its projection job.
+    pub project: Vec<JobId>,
+    /// The stitch job, when the level needs one.
+    pub stitch: Option<JobId>,
+    /// Per page: its compress job, when compression is on.
+    pub compress: Vec<JobId>,
+    /// The restitch job, when the level needs one.
+    pub restitch: Option<JobId>,
+    /// Per page: its package job.
+    pub package: Vec<JobId>,
+    /// Per flagged node: (node index, its occlusion volume job).
+    pub volumes: Vec<(usize, JobId)>,
+}
+
+/// The sidecar section `name` as canonical JSON (`""` when absent): TOML tables are ordered
+/// maps, so equal settings give equal text.
+fn section(level: &Level, name: &str) -> String {
+    level
+        .scene
+        .settings
+        .stages
+        .get(name)
+        .map(|v| serde_json::to_string(v).expect("TOML values serialize to JSON"))
+        .unwrap_or_default()
+}
+
+/// The layers a package job writes, by the compress settings.
+fn package_layers(level: &Level) -> Vec<&'static str> {
+    let mut layers = vec!["ambient", "directional", "direction", "preview"];
+    let c = &level.compress;
+    if c.enabled {
+        if c.container.dds() {
+            layers.extend(["ambient_bc6h", "directional_bc6h", "direction_bc"]);
+        }
+        if c.container.ktx2() {
+            layers.extend([
+                "ambient_bc6h_ktx2",
+                "directional_bc6h_ktx2",
+                "direction_bc_ktx2",
+            ]);
+        }
+        layers.extend(["ambient_bc6h_exr", "directional_bc6h_exr"]);
+    }
+    layers
+}
+
+/// Why the stitch step is not scheduled for `level`, if it is not.
+pub fn stitch_skipped(level: &Level) -> Option<&'static str> {
+    if !level.stitch.enabled {
+        Some("disabled by [stitch] enabled = false")
+    } else if level.seams.edges.is_empty() {
+        Some("the level has no seams")
+    } else {
+        None
+    }
+}
+
+/// Why the restitch step is not scheduled for `level`, if it is not.
+pub fn restitch_skipped(level: &Level) -> Option<&'static str> {
+    if !level.compress.enabled {
+        Some("compression is off")
+    } else if !level.compress.restitch {
+        Some("disabled by [compress] restitch = false")
+    } else if let Some(why) = stitch_skipped(level) {
+        Some(why)
+    } else {
+        None
+    }
+}
+
+/// The graph of `level`. `files` are the level's input files with their digests (the import
+/// job's inputs: saving any of them is a new import key).
+pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
+    let name = level.name();
+    let mut g = Graph::new();
+    let mut import = JobSpec::new(JobKind::Import, name.clone());
+    for (file, digest) in files {
+        import = import.with_blob(file.clone(), *digest);
+    }
+    let import = g.add(import);
+    let b = &level.bake;
+    let pages = &level.layout.pages;
+    let mut bake = Vec::new();
+    let mut project = Vec::new();
+    for (p, page) in pages.iter().enumerate() {
+        let label = format!("{name}/{}", page.id);
+        let params = Params::new()
+            .with_u64("page", p as u64)
+            .with_str("id", page.id.clone())
+            .with_u64("width", page.width.into())
+            .with_u64("height", page.height.into())
+            .with_u64("min_samples", b.min_samples.into())
+            .with_u64("max_samples", b.max_samples.into())
+            .with_u64("bounces", b.bounces.into())
+            .with_u64("russian_roulette_after", b.russian_roulette_after.into())
+            .with_u64("seed", b.seed)
+            .with_f64("error_target", b.error_target.into())
+            .with_str("sky", level.sky_key.clone())
+            .with_u64("bake_version", bake::VERSION.into());
+        let job = g.add(
+            JobSpec::new(JobKind::Bake, label.clone())
+                .with_params(params)
+                .with_input("scene", import, "scene")
+                .with_output("coverage"),
+        );
+        bake.push(job);
+        project.push(
+            g.add(
+                JobSpec::new(JobKind::Project, label)
+                    .with_params(
+                        Params::new()
+                            .with_u64("page", p as u64)
+                            .with_str("project", section(level, "project")),
+                    )
+                    .with_input("scene", import, "scene")
+                    .with_input("radiance", job, "radiance")
+                    .with_input("coverage", job, "coverage"),
+            ),
+        );
+    }
+    // What each page's final maps are: the stitch job's, or the projection's.
+    let mut maps: Vec<(JobId, String)> = project.iter().map(|&j| (j, "projected".into())).collect();
+    let stitch = stitch_skipped(level).is_none().then(|| {
+        let mut spec = JobSpec::new(JobKind::Stitch, name.clone())
+            .with_params(Params::new().with_str("stitch", section(level, "stitch")))
+            .with_input("scene", import, "scene");
+        for (p, &j) in project.iter().enumerate() {
+            spec = spec
+                .with_input(format!("p{p}"), j, "projected")
+                .with_output(format!("p{p}"));
+        }
+        let id = g.add(spec);
+        for (p, m) in maps.iter_mut().enumerate() {
+            *m = (id, format!("p{p}"));
+        }
+        id
+    });
+    let compress_params = || {
+        Params::new()
+            .with_str("compress", section(level, "compress"))
+            .with_str("quality", level.compress.quality.name)
+    };
+    let compress: Vec<JobId> = if level.compress.enabled {
+        (0..pages.len())
+            .map(|p| {
+                g.add(
+                    JobSpec::new(JobKind::Compress, format!("{name}/{}", pages[p].id))
+                        .with_params(compress_params().with_u64("page", p as u64))
+                        .with_input("maps", maps[p].0, maps[p].1.clone())
+                        .with_output("directional")
+                        .with_output("direction"),
+                )
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let restitch = (restitch_skipped(level).is_none()).then(|| {
+        let mut spec = JobSpec::new(JobKind::Restitch, name.clone())
+            .with_params(compress_params().with_str("stitch", section(level, "stitch")))
+            .with_input("scene", import, "scene");
+        for (p, &c) in compress.iter().enumerate() {
+            spec = spec
+                .with_input(format!("maps{p}"), maps[p].0, maps[p].1.clone())
+                .with_input(format!("a{p}"), c, "compressed")
+                .with_input(format!("d{p}"), c, "directional")
+                .with_output(format!("a{p}"))
+                .with_output(format!("d{p}"));
+        }
+        g.add(spec)
+    });
+    let layers = package_layers(level);
+    let mut package = Vec::new();
+    for (p, page) in pages.iter().enumerate() {
+        let mut spec = JobSpec::new(JobKind::Package, format!("{name}/{}", page.id))
+            .with_params(
+                Params::new()
+                    .with_u64("page", p as u64)
+                    .with_str("layers", layers.join(",")),
+            )
+            .with_input("scene", import, "scene")
+            .with_input("maps", maps[p].0, maps[p].1.clone())
+            .with_input("coverage", bake[p], "coverage");
+        if let Some(&c) = compress.get(p) {
+            spec = spec.with_input("direction_bc", c, "direction");
+            match restitch {
+                Some(r) => {
+                    spec = spec
+                        .with_input("ambient_bc6h", r, format!("a{p}"))
+                        .with_input("directional_bc6h", r, format!("d{p}"));
+                }
+                None => {
+                    spec = spec.with_input("ambient_bc6h", c, "compressed").with_input(
+                        "directional_bc6h",
+                        c,
+                        "directional",
+                    );
+                }
+            }
+        }
+        for l in &layers {
+            spec = spec.with_output(*l);
+        }
+        package.push(g.add(spec));
+    }
+    let volumes = (0..level.scene.nodes.len())
+        .filter_map(|n| {
+            let s = crate::occlusion::volume_settings(level, n)?;
+            Some((n, g.add(crate::occlusion::volume_job(level, n, &s))))
+        })
+        .collect();
+    Plan {
+        volumes,
+        graph: g,
+        import,
+        bake,
+        project,
+        stitch,
+        compress,
+        restitch,
+        package,
+    }
+}
+
+/// Does the work of a level's jobs, reading and writing blobs in `store`.
+pub struct LevelRunner<'a> {
+    /// The level.
+    pub level: &'a Level,
+    /// Where blobs live.
+    pub store: &'a cas::Store,
+    /// Called with (page, texels done, page total) while a page bakes.
+    pub progress: &'a (dyn Fn(usize, u64, u64) + Sync),
+}
+
+fn fail(e: impl std::fmt::Display) -> JobError {
+    JobError::failed(e.to_string())
+}
+
+fn obj(v: Value) -> Map<String, Value> {
+    match v {
+        Value::Object(m) => m,
+        _ => Map::new(),
+    }
+}
+
+impl LevelRunner<'_> {
+    fn put(&self, bytes: &[u8]) -> Result<Digest, JobError> {
+        self.store.put(bytes).map_err(fail)
+    }
+
+    fn get(&self, inputs: &BTreeMap<String, Digest>, name: &str) -> Result<Vec<u8>, JobError> {
+        let d = inputs
+            .get(name)
+            .ok_or_else(|| fail(format!("internal: input {name:?} missing")))?;
+        self.store.get(d).map_err(fail)
+    }
+
+    /// Reads an EXR input's named channels.
+    fn planes(
+        &self,
+        inputs: &BTreeMap<String, Digest>,
+        name: &str,
+        channels: &[&str],
+    ) -> Result<formats::Image, JobError> {
+        let bytes = self.get(inputs, name)?;
+        formats::exr_from_bytes(
+            &bytes,
+            formats::Channels::Named(channels),
+            &formats::ReadLimits::default(),
+        )
+        .map_err(fail)
+    }
+
+    fn page(&self, job: &JobSpec) -> Result<usize, JobError> {
+        let p = job.params.get_u64("page").unwrap_or(u64::MAX) as usize;
+        if p >= self.level.layout.pages.len() {
+            return Err(fail(format!("internal: page {p} out of range")));
+        }
+        Ok(p)
+    }
+
+    fn import(&self) -> Result<JobResult, JobError> {
+        let d = &self.level.digests;
+        let bytes =
+            serde_json::to_vec(&json!({"level": d.level, "nodes": d.nodes})).map_err(fail)?;
+        let mut r = JobResult::default();
+        r.outputs.insert("scene".into(), self.put(&bytes)?);
+        r.stats = obj(json!({
+            "nodes": self.level.scene.nodes.len(),
+            "triangles": self.level.scene.triangle_count(),
+            "files": self.level.files.len(),
+        }));
+        Ok(r)
+    }
+
+    fn bake(&self, job: &JobSpec, ctx: &JobContext<'_>) -> Result<JobResult, JobError> {
+        let level = self.level;
+        let p = self.page(job)?;
+        let page = &level.layout.pages[p];
+        let raster = level.raster(p);
+        let scene = level.bake_scene().map_err(fail)?;
+        let report = |done: u64, total: u64| {
+            (self.progress)(p, done, total);
+            if total > 0 {
+                ctx.progress(done as f32 / total as f32);
+            }
+        };
+        let baked = level
+            .pool
+            .install(|| bake::bake_page(scene, raster, p as u32, &level.bake, &report));
+        let (w, h) = (page.width as usize, page.height as usize);
+        let names = sh_channels();
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        let sh = formats::Image::from_data(w, h, &names, baked.sh).map_err(fail)?;
+        let coverage = formats::Image::from_data(
+            w,
+            h,
+            &["Y"],
+            baked
+                .valid
+                .iter()
+                .map(|&v| if v { 1.0 } else { 0.0 })
+                .collect(),
+        )
+        .map_err(fail)?;
+        let f32 = formats::ExrOptions::f32();
+        let mut r = JobResult::default();
+        r.outputs.insert(
+            "radiance".into(),
+            self.put(&formats::exr_to_bytes(&sh, &f32).map_err(fail)?)?,
+        );
+        r.outputs.insert(
+            "coverage".into(),
+            self.put(&formats::exr_to_bytes(&coverage, &f32).map_err(fail)?)?,
+        );
+        let s = &baked.stats;
+        r.stats = obj(json!({
+            "charts": page.charts,
+            "covered_texels": s.covered_texels,
+            "invalid_texels": s.invalid_texels,
+            "samples_mean": s.samples_mean,
+            "samples_max": s.samples_max,
+            "rays_traced": s.rays_traced,
+            "bake_seconds": s.bake_seconds,
+        }));
+        Ok(r)
+    }
+
+    fn valid(&self, inputs: &BTreeMap<String, Digest>) -> Result<Vec<bool>, JobError> {
+        Ok(self
+            .planes(inputs, "coverage", &["Y"])?
+            .data
+            .iter()
+            .map(|&c| c == 1.0)
+            .collect())
+    }
+
+    fn project(
+        &self,
+        job: &JobSpec,
+        inputs: &BTreeMap<String, Digest>,
+    ) -> Result<JobResult, JobError> {
+        let level = self.level;
+        let p = self.page(job)?;
+        let names = sh_channels();
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        let sh = self.planes(inputs, "radiance", &names)?;
+        let valid = self.valid(inputs)?;
+        let frame = lightmap::TexelFrame::from_raster(level.raster(p), &valid);
+        let projected = level
+            .pool
+            .install(|| lightmap::project(&sh.data, &frame, &level.project))
+            .map_err(fail)?;
+        let mut r = JobResult::default();
+        r.outputs.insert(
+            "projected".into(),
+            self.put(&projected_bytes(&projected, sh.width, sh.height)?)?,
+        );
+        r.stats = obj(json!({
+            "project_seconds": projected.stats.seconds,
+            "project_bounded_channels": projected.stats.bounded_channels,
+            "project_degenerate_texels": projected.stats.degenerate_texels,
+        }));
+        Ok(r)
+    }
+
+    fn read_projected(
+        &self,
+        inputs: &BTreeMap<String, Digest>,
+        name: &str,
+    ) -> Result<lightmap::Projected, JobError> {
+        let img = self.planes(inputs, name, &PROJECTED_CHANNELS)?;
+        let px = img.data.chunks_exact(9);
+        Ok(lightmap::Projected {
+            ambient: px.clone().map(|c| [c[0], c[1], c[2]]).collect(),
+            directional: px.clone().map(|c| [c[3], c[4], c[5]]).collect(),
+            direction: px.map(|c| glam::Vec3::new(c[6], c[7], c[8])).collect(),
+            stats: Default::default(),
+        })
+    }
+
+    fn stitch(&self, inputs: &BTreeMap<String, Digest>) -> Result<JobResult, JobError> {
+        let level = self.level;
+        let mut pages = (0..level.layout.pages.len())
+            .map(|p| self.read_projected(inputs, &format!("p{p}")))
+            .collect::<Result<Vec<_>, _>>()?;
+        let report = level
+            .pool
+            .install(|| crate::stitching::stitch_projected(&mut pages, &level.seams, &level.stitch))
+            .map_err(fail)?;
+        let mut r = JobResult::default();
+        for (p, (proj, page)) in pages.iter().zip(&level.layout.pages).enumerate() {
+            let bytes = projected_bytes(proj, page.width as usize, page.height as usize)?;
+            r.outputs.insert(format!("p{p}"), self.put(&bytes)?);
+        }
+        let stats = json!({"pages": report.pages, "seconds": report.seconds});
+        r.outputs.insert(
+            "stitched".into(),
+            self.put(&serde_json::to_vec(&stats).map_err(fail)?)?,
+        );
+        r.stats = obj(stats);
+        Ok(r)
+    }
+
+    fn compress(
+        &self,
+        job: &JobSpec,
+        inputs: &BTreeMap<String, Digest>,
+    ) -> Result<JobResult, JobError> {
+        let level = self.level;
+        let p = self.page(job)?;
+        let page = &level.layout.pages[p];
+        let (w, h) = (page.width as usize, page.height as usize);
+        let maps = self.read_projected(inputs, "maps")?;
+        let q = level.compress.quality;
+        let t = std::time::Instant::now();
+        let (ambient, sa) = level
+            .pool
+            .install(|| bcn::encode::encode_bc6h(&maps.ambient, w, h, q))
+            .map_err(fail)?;
+        let (directional, sd) = level
+            .pool
+            .install(|| bcn::encode::encode_bc6h(&maps.directional, w, h, q))
+            .map_err(fail)?;
+        let dirs: Vec<[f32; 3]> = maps.direction.iter().map(|d| d.to_array()).collect();
+        let (direction, sl) = level
+            .pool
+            .install(|| bcn::encode::encode_directions(&dirs, w, h))
+            .map_err(fail)?;
+        let mut r = JobResult::default();
+        r.outputs.insert("compressed".into(), self.put(&ambient)?);
+        r.outputs
+            .insert("directional".into(), self.put(&directional)?);
+        r.outputs.insert("direction".into(), self.put(&direction)?);
+        r.stats = obj(json!({
+            "quality": q.name,
+            "ambient_rmsle": sa.rmsle,
+            "directional_rmsle": sd.rmsle,
+            "clamped_values": sa.clamped.total() + sd.clamped.total(),
+            "direction_format": "BC7_UNORM xyz*0.5+0.5",
+            "direction_mean_degrees": sl.mean_degrees,
+            "direction_max_degrees": sl.max_degrees,
+            "direction_invalid": sl.invalid,
+            "encode_seconds": t.elapsed().as_secs_f64(),
+        }));
+        Ok(r)
+    }
+
+    fn restitch(&self, inputs: &BTreeMap<String, Digest>) -> Result<JobResult, JobError> {
+        let level = self.level;
+        let n = level.layout.pages.len();
+        let sources = (0..n)
+            .map(|p| self.read_projected(inputs, &format!("maps{p}")))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut r = JobResult::default();
+        let mut stats = Map::new();
+        for (layer, prefix) in [("ambient", "a"), ("directional", "d")] {
+            let mut pages = Vec::with_capacity(n);
+            let mut source = Vec::with_capacity(n);
+            for (p, (page, s)) in level.layout.pages.iter().zip(&sources).enumerate() {
+                pages.push(bcn::restitch::CompressedPage {
+                    width: page.width,
+                    height: page.height,
+                    blocks: self.get(inputs, &format!("{prefix}{p}"))?,
+                });
+                let texels = if layer == "ambient" {
+                    &s.ambient
+                } else {
+                    &s.directional
+                };
+                source.push(stitch::PageMap {
+                    width: page.width,
+                    height: page.height,
+                    channels: 3,
+                    data: texels.iter().flatten().copied().collect(),
+                });
+            }
+            let s = level
+                .pool
+                .install(|| {
+                    bcn::restitch::restitch_bc6h(
+                        &mut pages,
+                        &source,
+                        &level.seams,
+                        &level.stitch,
+                        &bcn::restitch::RestitchSettings::default(),
+                    )
+                })
+                .map_err(fail)?;
+            for (p, page) in pages.iter().enumerate() {
+                r.outputs
+                    .insert(format!("{prefix}{p}"), self.put(&page.blocks)?);
+            }
+            stats.insert(
+                layer.to_owned(),
+                json!({
+                    "seam_error_stitched": s.seam_error_source,
+                    "seam_error_compressed": s.seam_error_plain,
+                    "seam_error_restitched": s.seam_error_restitched,
+                    "rmsle_compressed": s.rmsle_plain,
+                    "rmsle_restitched": s.rmsle_restitched,
+                    "seam_blocks": s.seam_blocks,
+                    "blocks_changed": s.blocks_changed,
+                    "blocks_reencoded": s.blocks_reencoded,
+                    "restitch_seconds": s.seconds,
+                }),
+            );
+        }
+        let stats = Value::Object(stats);
+        r.outputs.insert(
+            "restitched".into(),
+            self.put(&serde_json::to_vec(&stats).map_err(fail)?)?,
+        );
+        r.stats = obj(json!({ "layers": stats }));
+        Ok(r)
+    }
+
+    fn package(
+        &self,
+        job: &JobSpec,
+        inputs: &BTreeMap<String, Digest>,
+    ) -> Result<JobResult, JobError> {
+        let level = self.level;
+        let p = self.page(job)?;
+        let page = &level.layout.pages[p];
+        let (w, h) = (page.width as usize, page.height as usize);
+        let maps = self.read_projected(inputs, "maps")?;
+        let valid = self.valid(inputs)?;
+        let mut r = JobResult::default();
+        let f32 = formats::ExrOptions::f32();
+        let cov = |i: usize| if valid[i] { 1.0 } else { 0.0 };
+        let rgba = |v: &[[f32; 3]]| {
+            v.iter()
+                .enumerate()
+                .flat_map(|(i, c)| [c[0], c[1], c[2], cov(i)])
+                .collect::<Vec<f32>>()
+        };
+        let mut files: Vec<(&str, Vec<u8>)> = Vec::new();
+        for (name, data) in [
+            ("ambient", rgba(&maps.ambient)),
+            ("directional", rgba(&maps.directional)),
+        ] {
+            let img = formats::Image::from_data(w, h, &["R", "G", "B", "A"], data).map_err(fail)?;
+            files.push((name, formats::exr_to_bytes(&img, &f32).map_err(fail)?));
+        }
+        let dir = formats::Image::from_data(
+            w,
+            h,
+            &["X", "Y", "Z"],
+            maps.direction.iter().flat_map(|d| d.to_array()).collect(),
+        )
+        .map_err(fail)?;
+        files.push((
+            "direction",
+            formats::exr_to_bytes(&dir, &f32).map_err(fail)?,
+        ));
+        // A thumbnail for editors: the runtime model's irradiance at each texel's normal.
+        let frame = lightmap::TexelFrame::from_raster(level.raster(p), &valid);
+        let preview: Vec<f32> = (0..w * h)
+            .flat_map(|i| {
+                let cos = frame.normals[i].dot(maps.direction[i]).max(0.0);
+                let (a, d) = (maps.ambient[i], maps.directional[i]);
+                [a[0] + d[0] * cos, a[1] + d[1] * cos, a[2] + d[2] * cos]
+            })
+            .collect();
+        let preview = formats::Image::from_data(w, h, &["R", "G", "B"], preview).map_err(fail)?;
+        files.push((
+            "preview",
+            formats::png_preview_to_bytes(
+                &preview,
+                &["R", "G", "B"],
+                &formats::PreviewSettings::default(),
+            )
+            .map_err(fail)?,
+        ));
+        if inputs.contains_key("ambient_bc6h") {
+            let c = &level.compress;
+            for (layer, format) in [
+                ("ambient_bc6h", formats::TextureFormat::Bc6hUf16),
+                ("directional_bc6h", formats::TextureFormat::Bc6hUf16),
+                ("direction_bc", formats::TextureFormat::Bc7Unorm),
+            ] {
+                let blocks = self.get(inputs, layer)?;
+                let texture = formats::Texture {
+                    format,
+                    dimension: formats::Dimension::D2 {
+                        width: page.width,
+                        height: page.height,
+                    },
+                    data: &blocks,
+                };
+                if c.container.dds() {
+                    files.push((layer, formats::dds_to_bytes(&texture).map_err(fail)?));
+                }
+                if c.container.ktx2() {
+                    let twin = match layer {
+                        "ambient_bc6h" => "ambient_bc6h_ktx2",
+                        "directional_bc6h" => "directional_bc6h_ktx2",
+                        _ => "direction_bc_ktx2",
+                    };
+                    files.push((twin, formats::ktx2_to_bytes(&texture).map_err(fail)?));
+                }
+                if format == formats::TextureFormat::Bc6hUf16 {
+                    // What the GPU will sample, as a half-float EXR any tool opens.
+                    let decoded = bcn::restitch::CompressedPage {
+                        width: page.width,
+                        height: page.height,
+                        blocks,
+                    }
+                    .decode()
+                    .map_err(fail)?;
+                    let img = formats::Image::from_data(
+                        w,
+                        h,
+                        &["R", "G", "B"],
+                        decoded.iter().flatten().copied().collect(),
+                    )
+                    .map_err(fail)?;
+                    let name = if layer == "ambient_bc6h" {
+                        "ambient_bc6h_exr"
+                    } else {
+                        "directional_bc6h_exr"
+                    };
+                    files.push((
+                        name,
+                        formats::exr_to_bytes(&img, &formats::ExrOptions::f16()).map_err(fail)?,
+                    ));
+                }
+            }
+        }
+        let mut names = Vec::new();
+        for (name, bytes) in files {
+            if !job.declares_output(name) {
+                return Err(fail(format!(
+                    "internal: package wrote undeclared layer {name}"
+                )));
+            }
+            r.outputs.insert(name.to_owned(), self.put(&bytes)?);
+            names.push(name);
+        }
+        r.outputs.insert(
+            "manifest".into(),
+            self.put(&serde_json::to_vec(&names).map_err(fail)?)?,
+        );
+        Ok(r)
+    }
+}
+
+/// A projected page as a `projected` blob.
+fn projected_bytes(p: &lightmap::Projected, w: usize, h: usize) -> Result<Vec<u8>, JobError> {
+    let data: Vec<f32> = (0..w * h)
+        .flat_map(|i| {
+            let (a, d, l) = (p.ambient[i], p.directional[i], p.direction[i]);
+            [a[0], a[1], a[2], d[0], d[1], d[2], l.x, l.y, l.z]
+        })
+        .collect();
+    let img = formats::Image::from_data(w, h, &PROJECTED_CHANNELS, data).map_err(fail)?;
+    formats::exr_to_bytes(&img, &formats::ExrOptions::f32()).map_err(fail)
+}
+
+impl pipeline::Runner for LevelRunner<'_> {
+    fn run(
+        &self,
+        job: &JobSpec,
+        inputs: &BTreeMap<String, Digest>,
+        ctx: &JobContext<'_>,
+    ) -> Result<JobResult, JobError> {
+        if ctx.is_cancelled() {
+            return Err(JobError::cancelled());
+        }
+        match job.kind {
+            JobKind::Import => self.import(),
+            JobKind::Bake => self.bake(job, ctx),
+            JobKind::Project => self.project(job, inputs),
+            JobKind::Stitch => self.stitch(inputs),
+            JobKind::Compress => self.compress(job, inputs),
+            JobKind::Restitch => self.restitch(inputs),
+            JobKind::Package => self.package(job, inputs),
+            JobKind::OcclusionVolume => crate::occlusion::run_volume(self.level, self.store, job),
+            other => Err(fail(format!("kiln bake does not plan {other} jobs"))),
+        }
+    }
+}

@@ -1,0 +1,300 @@
+//! Occlusion precompute as jobs: the cone-sphere table (`kiln occlusion table`) and one
+//! occlusion volume per node flagged `extras.kiln.occlusion_volume` (inside `kiln bake`).
+//!
+//! Both are [`pipeline::JobKind::OcclusionTable`] / [`pipeline::JobKind::OcclusionVolume`] jobs
+//! keyed by their parameters (and, for a volume, the node's content digest), so an unchanged
+//! table or node is a cache hit.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use anyhow::{Context as _, bail};
+use cas::Digest;
+use pipeline::{Executor as _, Graph, JobContext, JobError, JobKind, JobResult, JobSpec, Params};
+use serde_json::{Value, json};
+
+use crate::level::{Level, Preset};
+
+fn fail(e: impl std::fmt::Display) -> JobError {
+    JobError::failed(e.to_string())
+}
+
+/// What `kiln occlusion table` was asked to do.
+#[derive(Debug, Clone)]
+pub struct TableRequest {
+    /// Output file: `.dds`, `.ktx2` or `.exr` writes that format; any other name writes all
+    /// three (`FILE.dds`, `FILE.ktx2`, `FILE.exr`). The JSON description goes to `FILE.json`.
+    pub out: PathBuf,
+    /// Cone half-angles in degrees, increasing (the slices).
+    pub cone_angles_degrees: Vec<f64>,
+    /// Rows (theta) and columns (phi).
+    pub size: [u32; 2],
+    /// The Monte Carlo standard error every cell must meet.
+    pub error: f64,
+    /// The cache folder.
+    pub cache: PathBuf,
+}
+
+/// The default cone angles: 5 to 90 degrees in steps of 5 (18 slices).
+pub fn default_cone_angles() -> Vec<f64> {
+    (1..=18).map(|i| 5.0 * i as f64).collect()
+}
+
+/// Parses `--size`: `N` (N x N) or `ROWSxCOLS`.
+pub fn parse_size(s: &str) -> Result<[u32; 2], String> {
+    let parse = |t: &str| {
+        t.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&n| (2..=1024).contains(&n))
+            .ok_or_else(|| format!("--size {s:?}: each side must be an integer in 2..=1024"))
+    };
+    match s.split_once(['x', 'X']) {
+        Some((a, b)) => Ok([parse(a)?, parse(b)?]),
+        None => {
+            let n = parse(s)?;
+            Ok([n, n])
+        }
+    }
+}
+
+fn table_runner(
+    store: &cas::Store,
+) -> impl Fn(&JobSpec, &BTreeMap<String, Digest>, &JobContext<'_>) -> Result<JobResult, JobError>
++ Sync
++ '_ {
+    move |job, _inputs, _ctx| {
+        let p = &job.params;
+        let angles: Vec<f32> = p
+            .get_str("cone_angles")
+            .unwrap_or_default()
+            .split(',')
+            .filter_map(|a| a.parse::<f32>().ok())
+            .collect();
+        let rows = p.get_u64("theta").unwrap_or(0) as u32;
+        let cols = p.get_u64("phi").unwrap_or(0) as u32;
+        let settings = occlusion::TableSettings {
+            target_standard_error: p.get_f64("error").unwrap_or(0.0),
+            seed: p.get_u64("seed").unwrap_or(0),
+        };
+        let build = occlusion::ConeSphereTable::build(
+            &angles,
+            occlusion::Axis::default_theta(rows),
+            occlusion::Axis::default_phi(cols),
+            &settings,
+        )
+        .map_err(fail)?;
+        let files = occlusion::table_build_files(&build).map_err(fail)?;
+        let mut r = JobResult::default();
+        for (name, bytes) in [
+            ("table", files.json.as_bytes()),
+            ("dds", &files.dds[..]),
+            ("ktx2", &files.ktx2[..]),
+            ("exr", &files.exr[..]),
+        ] {
+            r.outputs
+                .insert(name.to_owned(), store.put(bytes).map_err(fail)?);
+        }
+        let Value::Object(stats) = json!({
+            "samples_per_cell": build.samples_per_cell(),
+            "max_standard_error": build.max_standard_error(),
+            "max_error_against_exact": build.table.max_error_against_exact(),
+        }) else {
+            unreachable!("a JSON object literal")
+        };
+        r.stats = stats;
+        Ok(r)
+    }
+}
+
+/// Builds (or fetches from the cache) the cone-sphere table and writes its files.
+pub fn table_command(req: &TableRequest) -> anyhow::Result<Value> {
+    if req.cone_angles_degrees.is_empty() {
+        bail!("--cone-angles: give at least one angle");
+    }
+    let angles: Vec<String> = req
+        .cone_angles_degrees
+        .iter()
+        .map(|d| (d.to_radians() as f32).to_string())
+        .collect();
+    let store = cas::Store::open(&req.cache)
+        .with_context(|| format!("cannot open the cache at {}", req.cache.display()))?;
+    let mut g = Graph::new();
+    let params = Params::new()
+        .with_str("cone_angles", angles.join(","))
+        .with_u64("theta", req.size[0].into())
+        .with_u64("phi", req.size[1].into())
+        .with_f64("error", req.error)
+        .with_u64("seed", occlusion::TableSettings::final_quality().seed)
+        .with_u64("table_version", occlusion::TABLE_VERSION.into());
+    let id = g.add(
+        JobSpec::new(JobKind::OcclusionTable, "cone-sphere table")
+            .with_params(params)
+            .with_output("dds")
+            .with_output("ktx2")
+            .with_output("exr"),
+    );
+    let report = pipeline::LocalExecutor::new(1)
+        .execute(
+            &g,
+            &table_runner(&store),
+            &crate::cache::StoreCache { store: &store },
+            &pipeline::RunControl::new(),
+            &pipeline::NoEvents,
+        )
+        .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
+    if let Some(f) = report.failures().first() {
+        bail!("{f}");
+    }
+    let outcome = &report.jobs[id.index()];
+    let ext = req.out.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let formats: Vec<&str> = match ext {
+        "dds" | "ktx2" | "exr" => vec![ext],
+        _ => vec!["dds", "ktx2", "exr"],
+    };
+    let base = if formats.len() == 1 {
+        req.out.with_extension("")
+    } else {
+        req.out.clone()
+    };
+    let mut written = Vec::new();
+    let mut write = |path: PathBuf, output: &str| -> anyhow::Result<()> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        formats::write_atomic(&path, &store.get(&outcome.outputs[output])?)?;
+        written.push(path.display().to_string());
+        Ok(())
+    };
+    for f in &formats {
+        write(base.with_extension(f), f)?;
+    }
+    let json_path = PathBuf::from(format!("{}.json", req.out.display()));
+    write(json_path, "table")?;
+    Ok(json!({
+        "files": written,
+        "cache_hit": outcome.status == pipeline::JobStatus::CacheHit,
+        "key": outcome.key.map(|k| k.to_hex()),
+        "stats": outcome.stats,
+    }))
+}
+
+/// The volume settings of node `n`, if it is flagged.
+pub fn volume_settings(level: &Level, n: usize) -> Option<occlusion::VolumeSettings> {
+    use scene::settings::OcclusionVolumeFlag;
+    let mut s = occlusion::VolumeSettings::default();
+    match level.scene.nodes[n].settings.occlusion_volume.as_ref()? {
+        OcclusionVolumeFlag::Enabled(false) => return None,
+        OcclusionVolumeFlag::Enabled(true) => {}
+        OcclusionVolumeFlag::Custom { resolution, margin } => {
+            s.resolution = *resolution;
+            s.margin = *margin;
+        }
+    }
+    s.rays_per_voxel = match level.preset {
+        Preset::Preview => 64,
+        Preset::Draft => 256,
+        Preset::Final => 1024,
+    };
+    Some(s)
+}
+
+/// The volume job of node `n` (inputs: the node's content digest; params: its settings).
+pub fn volume_job(level: &Level, n: usize, s: &occlusion::VolumeSettings) -> JobSpec {
+    let node = &level.scene.nodes[n];
+    let digest: Digest = level.digests.nodes[n]
+        .parse()
+        .unwrap_or_else(|_| Digest::of(level.digests.nodes[n].as_bytes()));
+    JobSpec::new(
+        JobKind::OcclusionVolume,
+        format!("{}/{}", level.name(), node.name),
+    )
+    .with_params(
+        Params::new()
+            .with_u64("node", n as u64)
+            .with_u64("resolution", s.resolution.into())
+            .with_f64("margin", s.margin.into())
+            .with_u64("rays_per_voxel", s.rays_per_voxel.into())
+            .with_u64("seed", s.seed)
+            .with_u64("volume_version", occlusion::VOLUME_VERSION.into()),
+    )
+    .with_blob("node", digest)
+    .with_output("cone")
+    .with_output("cone_ktx2")
+    .with_output("unoccluded")
+    .with_output("unoccluded_ktx2")
+}
+
+/// Runs a volume job: builds node `n`'s volume from its world-space triangles.
+pub fn run_volume(level: &Level, store: &cas::Store, job: &JobSpec) -> Result<JobResult, JobError> {
+    let n = job.params.get_u64("node").unwrap_or(u64::MAX) as usize;
+    let node = level
+        .scene
+        .nodes
+        .get(n)
+        .ok_or_else(|| fail(format!("internal: node {n} out of range")))?;
+    let s = volume_settings(level, n)
+        .ok_or_else(|| fail(format!("internal: node {n} is not flagged")))?;
+    let triangles: Vec<[glam::Vec3; 3]> = node
+        .indices
+        .iter()
+        .map(|t| t.map(|i| node.positions[i as usize]))
+        .collect();
+    let volume = level
+        .pool
+        .install(|| occlusion::build_volume(&triangles, &s))
+        .map_err(|e| fail(format!("node {:?}: {e}", node.name)))?;
+    let files = occlusion::volume_files(&volume).map_err(fail)?;
+    let mut r = JobResult::default();
+    for (name, bytes) in [
+        ("volume", files.json.as_bytes()),
+        ("cone", &files.cone.dds[..]),
+        ("cone_ktx2", &files.cone.ktx2[..]),
+        ("unoccluded", &files.unoccluded.dds[..]),
+        ("unoccluded_ktx2", &files.unoccluded.ktx2[..]),
+    ] {
+        r.outputs
+            .insert(name.to_owned(), store.put(bytes).map_err(fail)?);
+    }
+    let Value::Object(stats) = json!({
+        "node": n,
+        "name": node.name,
+        "resolution": volume.resolution,
+        "bounds_min": volume.bounds_min.to_array(),
+        "bounds_max": volume.bounds_max.to_array(),
+        "rays_per_voxel": volume.rays_per_voxel,
+        "voxels": volume.voxels.len(),
+    }) else {
+        unreachable!("a JSON object literal")
+    };
+    r.stats = stats;
+    Ok(r)
+}
+
+/// The file name of a volume output inside its folder.
+pub fn volume_file(output: &str) -> &'static str {
+    match output {
+        "volume" => "volume.json",
+        "cone" => "cone.dds",
+        "cone_ktx2" => "cone.ktx2",
+        "unoccluded" => "unoccluded.dds",
+        _ => "unoccluded.ktx2",
+    }
+}
+
+/// The folder of node `n`'s volume files, relative to the output folder.
+pub fn volume_dir(level: &Level, n: usize) -> String {
+    let name: String = level.scene.nodes[n]
+        .name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    format!("occlusion/{n}-{name}")
+}

@@ -1,0 +1,294 @@
+//! `kiln serve`: the daemon (crate `daemon`: watcher, scheduler, HTTP API over the CAS) with
+//! Kiln's pipeline behind it. [`KilnBaker`] is the bridge: a daemon bake is the level's job
+//! graph run against the daemon's store, with the pipeline's job events forwarded and the
+//! daemon's cancellation passed on.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use daemon::{BakeContext, BakeError, BakeErrorKind, JobEvent, JobEventState, Quality};
+use serde_json::{Map, Value, json};
+
+use crate::level::{BakeOptions, Level, Preset};
+
+/// The pipeline as the daemon sees it.
+#[derive(Debug, Clone, Default)]
+pub struct KilnBaker {
+    /// Threads per bake (default: all cores).
+    pub threads: Option<usize>,
+}
+
+fn invalid(e: impl std::fmt::Display) -> BakeError {
+    BakeError::new(BakeErrorKind::InvalidLevel, e.to_string())
+}
+
+/// The files a level's bake reads: the level, its sidecar (even when absent), its buffers and
+/// images ([`scene::dependencies`], from the JSON alone) and the sky map the sidecar names.
+pub fn level_dependencies(level: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files = scene::dependencies(level)?;
+    let sidecar = scene::settings::sidecar_path(level);
+    if let Ok(text) = std::fs::read_to_string(&sidecar) {
+        let table: toml::Table = text
+            .parse()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", sidecar.display()))?;
+        if let Some(exr) = table
+            .get("sky")
+            .and_then(|s| s.get("exr"))
+            .and_then(|v| v.as_str())
+        {
+            files.push(level.parent().unwrap_or(Path::new(".")).join(exr));
+        }
+    }
+    files.sort();
+    files.dedup();
+    Ok(files)
+}
+
+/// Forwards pipeline events to the daemon.
+struct Forward<'a>(&'a BakeContext);
+
+impl pipeline::EventSink for Forward<'_> {
+    fn event(&self, e: pipeline::Event) {
+        let Some(key) = e.key else {
+            // A job that never started (cancelled or skipped before its inputs resolved) has
+            // no key and never reached the daemon's job list.
+            return;
+        };
+        let state = match e.state {
+            pipeline::EventState::Started => JobEventState::Started,
+            pipeline::EventState::Progress(f) => JobEventState::Progress(f.into()),
+            pipeline::EventState::Finished { cache_hit } => JobEventState::Finished { cache_hit },
+            pipeline::EventState::Failed(message) => JobEventState::Failed { message },
+            pipeline::EventState::Cancelled => JobEventState::Cancelled,
+            pipeline::EventState::Skipped => JobEventState::Failed {
+                message: "not run: a job it depends on failed".into(),
+            },
+        };
+        self.0.job(JobEvent {
+            key: key.to_hex(),
+            kind: e.kind.as_str().to_owned(),
+            label: e.label,
+            state,
+        });
+    }
+}
+
+impl daemon::Baker for KilnBaker {
+    fn dependencies(&self, level: &Path) -> Result<Vec<PathBuf>, BakeError> {
+        level_dependencies(level).map_err(|e| invalid(format!("{e:#}")))
+    }
+
+    fn bake(
+        &self,
+        level: &Path,
+        quality: Quality,
+        store: &cas::Store,
+        ctx: &BakeContext,
+    ) -> Result<proto::Manifest, BakeError> {
+        let preset = match quality {
+            Quality::Preview => Preset::Preview,
+            _ => Preset::Final,
+        };
+        let options = BakeOptions {
+            preset,
+            samples: None,
+            bounces: None,
+            threads: self.threads,
+        };
+        let loaded = Level::load(level, &options).map_err(|e| invalid(format!("{e:#}")))?;
+        if ctx.is_cancelled() {
+            return Err(BakeError::cancelled());
+        }
+        let control = pipeline::RunControl::new();
+        let done = AtomicBool::new(false);
+        let result = std::thread::scope(|s| {
+            // The daemon's flag is polled and passed on: jobs check the pipeline's token.
+            s.spawn(|| {
+                while !done.load(Ordering::Acquire) {
+                    if ctx.is_cancelled() {
+                        control.cancel();
+                        return;
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+            });
+            let r = crate::bake::run_level(&loaded, store, &control, &Forward(ctx), &|_, _, _| {});
+            done.store(true, Ordering::Release);
+            r
+        });
+        match result {
+            Ok((manifest, _)) => Ok(manifest),
+            Err(_) if control.is_cancelled() => Err(BakeError::cancelled()),
+            Err(e) => Err(BakeError::new(BakeErrorKind::Failed, format!("{e:#}"))),
+        }
+    }
+
+    fn texel(
+        &self,
+        level: &Path,
+        manifest: &proto::Manifest,
+        store: &cas::Store,
+        lightmap: &str,
+        x: u32,
+        y: u32,
+    ) -> Result<Value, BakeError> {
+        texel_report(level, manifest, store, lightmap, x, y)
+    }
+
+    fn cache_salt(&self) -> String {
+        // The daemon's whole-level cache key: the pipeline's stage versions decide the bytes.
+        let versions: Vec<String> = pipeline::JobKind::ALL
+            .iter()
+            .map(|k| format!("{}={}", k.as_str(), k.version()))
+            .collect();
+        format!(
+            "kiln {} bake {} {}",
+            env!("CARGO_PKG_VERSION"),
+            bake::VERSION,
+            versions.join(",")
+        )
+    }
+}
+
+/// What texel `(x, y)` of page `lightmap` holds at each stage of the published `manifest`.
+pub fn texel_report(
+    level: &Path,
+    manifest: &proto::Manifest,
+    store: &cas::Store,
+    lightmap: &str,
+    x: u32,
+    y: u32,
+) -> Result<Value, BakeError> {
+    let not_found = |m: String| BakeError::new(BakeErrorKind::NotFound, m);
+    let entry = manifest
+        .lightmaps
+        .iter()
+        .find(|l| l.id == lightmap)
+        .ok_or_else(|| not_found(format!("no lightmap {lightmap:?} in the manifest")))?;
+    if x >= entry.width || y >= entry.height {
+        return Err(not_found(format!(
+            "texel ({x}, {y}) is outside lightmap {lightmap:?} ({}x{})",
+            entry.width, entry.height
+        )));
+    }
+    let mut stages = Map::new();
+    for (name, layer) in &entry.layers {
+        if !layer.file.ends_with(".exr") {
+            continue;
+        }
+        let digest: cas::Digest = layer.blake3.parse().map_err(invalid)?;
+        let bytes = store
+            .get(&digest)
+            .map_err(|e| BakeError::new(BakeErrorKind::Io, e.to_string()))?;
+        let image = formats::exr_from_bytes(
+            &bytes,
+            formats::Channels::All,
+            &formats::ReadLimits::default(),
+        )
+        .map_err(invalid)?;
+        let px = image
+            .pixel(x as usize, y as usize)
+            .ok_or_else(|| not_found(format!("texel ({x}, {y}) outside layer {name}")))?;
+        let values: Map<String, Value> = image
+            .channels
+            .iter()
+            .zip(px)
+            .map(|(c, v)| (c.clone(), json!(v)))
+            .collect();
+        stages.insert(name.clone(), Value::Object(values));
+    }
+    // Seam membership: the seam edges whose stitching footprints read this texel.
+    let seam = crate::level::Level::load(
+        level,
+        &BakeOptions {
+            preset: Preset::Preview,
+            samples: None,
+            bounces: None,
+            threads: Some(1),
+        },
+    )
+    .ok()
+    .and_then(|l| {
+        let page = l.layout.pages.iter().position(|p| p.id == lightmap)?;
+        let t = y * entry.width + x;
+        let points = stitch::stitching_points(&l.seams, &l.stitch);
+        let hits = points
+            .iter()
+            .filter(|p| {
+                (p.page_a == page && p.a.iter().any(|&(i, w)| i == t && w > 0.0))
+                    || (p.page_b == page && p.b.iter().any(|&(i, w)| i == t && w > 0.0))
+            })
+            .count();
+        Some(json!({"stitching_points": hits, "member": hits > 0}))
+    });
+    let stats = &entry.stats;
+    Ok(json!({
+        "lightmap": lightmap,
+        "x": x,
+        "y": y,
+        "stages": stages,
+        "samples": {
+            "page_mean": stats.get("samples_mean"),
+            "page_max": stats.get("samples_max"),
+        },
+        "seam": seam,
+    }))
+}
+
+/// What `kiln serve` was asked to do.
+#[derive(Debug, Clone)]
+pub struct ServeRequest {
+    /// The project folder.
+    pub project: PathBuf,
+    /// Where to listen.
+    pub addr: std::net::SocketAddr,
+    /// The cache folder (default `PROJECT/.kiln/cache`).
+    pub cache: Option<PathBuf>,
+    /// A file holding the bearer token for state-changing requests.
+    pub token_file: Option<PathBuf>,
+    /// Threads per bake.
+    pub threads: Option<usize>,
+}
+
+/// Runs the daemon until Ctrl-C (or SIGTERM). Prints `listening on ADDR` on stdout once bound.
+pub fn serve(req: &ServeRequest) -> anyhow::Result<()> {
+    let mut config = daemon::Config::new(&req.project);
+    config.addr = req.addr;
+    config.cache_dir = req.cache.clone();
+    if let Some(f) = &req.token_file {
+        config.token = Some(daemon::Config::read_token_file(f)?);
+    }
+    let baker = Arc::new(KilnBaker {
+        threads: req.threads,
+    });
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(async move {
+        let server = daemon::serve(config, baker).await?;
+        println!("listening on {}", server.local_addr());
+        use std::io::Write as _;
+        let _ = std::io::stdout().flush();
+        server
+            .run_until(async {
+                let ctrl_c = tokio::signal::ctrl_c();
+                #[cfg(unix)]
+                {
+                    let mut term =
+                        tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+                            .expect("SIGTERM handler");
+                    tokio::select! {
+                        _ = ctrl_c => {}
+                        _ = term.recv() => {}
+                    }
+                }
+                #[cfg(not(unix))]
+                {
+                    let _ = ctrl_c.await;
+                }
+            })
+            .await?;
+        anyhow::Ok(())
+    })
+}

@@ -1,0 +1,221 @@
+//! The daemon end to end: a real `kiln serve` on port 0 over a temp project, driven over HTTP
+//! as an editor would, with the real pipeline behind it.
+
+use std::io::{BufRead as _, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use scene::procedural::{GltfBuilder, NodeSpec, material};
+use serde_json::Value;
+
+const TIMEOUT: Duration = Duration::from_secs(240);
+
+struct Daemon {
+    child: Child,
+    base: String,
+}
+
+impl Daemon {
+    fn start(project: &Path) -> Daemon {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_kiln"))
+            .arg("serve")
+            .arg(project)
+            .args(["--addr", "127.0.0.1:0", "--threads", "2"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        let addr = line
+            .trim()
+            .strip_prefix("listening on ")
+            .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
+            .to_owned();
+        Daemon {
+            child,
+            base: format!("http://{addr}"),
+        }
+    }
+
+    fn get(&self, path: &str) -> reqwest::blocking::Response {
+        reqwest::blocking::get(format!("{}{path}", self.base)).unwrap()
+    }
+
+    fn json(&self, path: &str) -> Value {
+        self.get(path).json().unwrap()
+    }
+
+    /// The first level's summary once its published manifest differs from `old` and is final.
+    fn wait_published(&self, old: Option<&str>) -> Value {
+        let start = Instant::now();
+        loop {
+            let list = self.json("/v1/levels");
+            if let Some(l) = list["levels"].get(0) {
+                let digest = l["manifest_digest"].as_str();
+                assert_ne!(l["status"], "failed", "bake failed: {l}");
+                if l["status"] == "ready"
+                    && l["quality"] == "final"
+                    && digest.is_some()
+                    && digest != old
+                {
+                    return l.clone();
+                }
+            }
+            assert!(start.elapsed() < TIMEOUT, "no new manifest: {list}");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// `kiln_jobs_executed_total` by kind.
+    fn executed(&self) -> std::collections::BTreeMap<String, f64> {
+        let text = self.get("/metrics").text().unwrap();
+        text.lines()
+            .filter_map(|l| {
+                let rest = l.strip_prefix("kiln_jobs_executed_total{kind=\"")?;
+                let (kind, value) = rest.split_once("\"}")?;
+                Some((kind.to_owned(), value.trim().parse().ok()?))
+            })
+            .collect()
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A cut cylinder (one seam) with a material of colour `base`, lit by a sky; small bakes.
+fn write_level(dir: &Path, base: [f32; 3], samples: u32) -> PathBuf {
+    let mut b = GltfBuilder::default();
+    b.materials.push(material("paint", base, [0.0; 3], true));
+    let mut prim = scene::procedural::cut_cylinder(32, 8);
+    prim.material = Some(0);
+    let m = b.add_mesh("cylinder", prim);
+    b.nodes.push(NodeSpec::mesh("cylinder", m).resolution(32));
+    let path = dir.join("level.gltf");
+    std::fs::write(&path, b.to_gltf_embedded()).unwrap();
+    std::fs::write(
+        dir.join("level.kiln.toml"),
+        format!(
+            "[sky]\nradiance = [0.8, 0.9, 1.0]\n[bake]\nsamples = {samples}\nbounces = 1\n\
+             [compress]\nquality = \"very_fast\"\n"
+        ),
+    )
+    .unwrap();
+    path
+}
+
+/// Save, fetch, re-save, change a stitch setting, change a material: the manifest appears,
+/// artifacts hash to their digests with 304 and 206, an identical save runs nothing, a stitch
+/// setting reruns stitching but not the bake, and a material change reruns the bake.
+#[test]
+fn save_fetch_and_incremental_rebakes() {
+    let dir = tempfile::tempdir().unwrap();
+    let level = write_level(dir.path(), [0.7, 0.7, 0.7], 8);
+    let d = Daemon::start(dir.path());
+    let summary = d.wait_published(None);
+    let id = summary["id"].as_str().unwrap().to_owned();
+    let manifest = d.json(&format!("/v1/levels/{id}"));
+    let page = &manifest["lightmaps"][0];
+    assert_eq!(page["stats"]["stitch"]["scheduled"], true, "{page}");
+    let digest = page["layers"]["ambient_bc6h"]["blake3"].as_str().unwrap();
+    let bytes = d.get(&format!("/v1/cas/{digest}")).bytes().unwrap();
+    assert_eq!(blake3::hash(&bytes).to_hex().as_str(), digest);
+    let client = reqwest::blocking::Client::new();
+    let url = format!("{}/v1/cas/{digest}", d.base);
+    let not_modified = client
+        .get(&url)
+        .header("If-None-Match", format!("\"{digest}\""))
+        .send()
+        .unwrap();
+    assert_eq!(not_modified.status(), 304);
+    let partial = client
+        .get(&url)
+        .header("Range", "bytes=4-13")
+        .send()
+        .unwrap();
+    assert_eq!(partial.status(), 206);
+    assert_eq!(&partial.bytes().unwrap()[..], &bytes[4..14]);
+
+    // The same bytes saved again: events are hints, the content did not change.
+    let before = d.executed();
+    assert!(
+        before.get("bake").copied().unwrap_or(0.0) >= 1.0,
+        "{before:?}"
+    );
+    std::fs::write(&level, std::fs::read(&level).unwrap()).unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    assert_eq!(d.executed(), before, "an identical save ran jobs");
+
+    // Only a stitch setting: the bake is a cache hit, stitching reruns.
+    let sidecar = dir.path().join("level.kiln.toml");
+    let mut text = std::fs::read_to_string(&sidecar).unwrap();
+    text.push_str("[stitch]\nstrength = 0.2\n");
+    std::fs::write(&sidecar, text).unwrap();
+    let after_stitch = d.wait_published(summary["manifest_digest"].as_str());
+    let m = d.executed();
+    assert_eq!(m.get("bake"), before.get("bake"), "{before:?} -> {m:?}");
+    assert_eq!(
+        m.get("project"),
+        before.get("project"),
+        "{before:?} -> {m:?}"
+    );
+    assert!(
+        m.get("stitch") > before.get("stitch"),
+        "{before:?} -> {m:?}"
+    );
+
+    // A material: the bake reruns.
+    write_level(dir.path(), [0.2, 0.5, 0.9], 8);
+    d.wait_published(after_stitch["manifest_digest"].as_str());
+    let m2 = d.executed();
+    assert!(m2.get("bake") > m.get("bake"), "{m:?} -> {m2:?}");
+}
+
+/// SIGKILL in the middle of a bake, restart: the cache verifies clean and the level completes.
+#[test]
+fn sigkill_during_a_bake_leaves_a_clean_cache() {
+    let dir = tempfile::tempdir().unwrap();
+    write_level(dir.path(), [0.7, 0.7, 0.7], 512);
+    let d = Daemon::start(dir.path());
+    let start = Instant::now();
+    loop {
+        let jobs = d.json("/v1/jobs");
+        let baking = jobs["jobs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|j| j["kind"] == "bake" && j["state"] == "running");
+        if baking {
+            break;
+        }
+        assert!(start.elapsed() < TIMEOUT, "no bake started: {jobs}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    drop(d); // SIGKILL: `Child::kill` on Unix.
+
+    let cache = dir.path().join(".kiln").join("cache");
+    let verify = Command::new(env!("CARGO_BIN_EXE_kiln"))
+        .args(["cache", "verify", "--cache"])
+        .arg(&cache)
+        .output()
+        .unwrap();
+    assert!(
+        verify.status.success(),
+        "{}",
+        String::from_utf8_lossy(&verify.stdout)
+    );
+    let report: Value = serde_json::from_slice(&verify.stdout).unwrap();
+    assert_eq!(report["clean"], true);
+
+    // Lower the cost so the restarted bake finishes quickly.
+    write_level(dir.path(), [0.7, 0.7, 0.7], 8);
+    let d = Daemon::start(dir.path());
+    d.wait_published(None);
+}
