@@ -111,6 +111,11 @@ pub struct Config {
     pub max_upload_bytes: u64,
     /// Server-sent events kept for resuming with `Last-Event-ID`; default 1024.
     pub event_buffer: usize,
+    /// Size cap of the cache: a background task evicts least recently used entries past it,
+    /// never what a published manifest references. Default 32 GiB; `None`: no eviction.
+    pub max_cache_bytes: Option<u64>,
+    /// How often the background eviction runs (first run at start); default 10 minutes.
+    pub gc_interval: Duration,
 }
 
 impl Config {
@@ -127,6 +132,8 @@ impl Config {
             debounce: Duration::from_millis(200),
             max_upload_bytes: 4 << 30,
             event_buffer: 1024,
+            max_cache_bytes: Some(32 << 30),
+            gc_interval: Duration::from_secs(600),
         }
     }
 
@@ -309,6 +316,7 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
         shutdown: shutdown_rx.clone(),
     };
     let router = http::router(app);
+    let watch_stop = shutdown_rx.clone();
     let mut stop = shutdown_rx;
     let server = tokio::spawn(async move {
         axum::serve(listener, router)
@@ -317,6 +325,15 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
             })
             .await
     });
+    if let Some(max_bytes) = config.max_cache_bytes {
+        spawn_gc(
+            shared.clone(),
+            project.clone(),
+            (max_bytes, workers),
+            config.gc_interval,
+            watch_stop,
+        );
+    }
     info!(%addr, project = %project.display(), workers, "kiln daemon listening");
     Ok(RunningServer {
         addr,
@@ -325,6 +342,54 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
         watcher,
         shared,
     })
+}
+
+/// The background eviction: every `interval`, garbage-collect the store down to `max_bytes`,
+/// pinning every digest a published manifest references. It holds every worker permit while
+/// it runs, so no bake is in flight (a bake's outputs are pinned only once published) and none
+/// starts. Runs on a blocking thread; a failure is logged and retried at the next tick.
+fn spawn_gc(
+    shared: Arc<Shared>,
+    project: PathBuf,
+    (max_bytes, workers): (u64, usize),
+    interval: Duration,
+    mut stop: watch::Receiver<bool>,
+) {
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(interval.max(Duration::from_secs(1)));
+        loop {
+            tokio::select! {
+                _ = tick.tick() => {}
+                _ = stop.wait_for(|s| *s) => return,
+            }
+            let permits = u32::try_from(workers.max(1)).unwrap_or(u32::MAX);
+            let Ok(held) = shared.pool.clone().acquire_many_owned(permits).await else {
+                return;
+            };
+            let store = shared.store.clone();
+            let project = project.clone();
+            let result = tokio::task::spawn_blocking(move || {
+                let _held = held;
+                let pins = pinned_digests(&project, &store);
+                store.gc(&cas::GcOptions {
+                    max_bytes,
+                    pins,
+                    ..Default::default()
+                })
+            })
+            .await;
+            match result {
+                Ok(Ok(r)) => info!(
+                    blobs_removed = r.blobs_removed(),
+                    bytes_freed = r.bytes_freed,
+                    bytes_after = r.bytes_after,
+                    "cache eviction"
+                ),
+                Ok(Err(e)) => tracing::warn!(error = %e, "cache eviction failed"),
+                Err(e) => tracing::warn!(error = %e, "cache eviction task failed"),
+            }
+        }
+    });
 }
 
 /// Every digest the published manifests of `project_dir` reference (each manifest blob and all

@@ -456,3 +456,42 @@ async fn a_restart_serves_the_last_published_manifest_without_baking() {
     assert!(pins.contains(&manifest.lightmaps[0].layers["sh"].blake3.parse().unwrap()));
     h.stop().await;
 }
+
+/// Background eviction: with a cap of 0 bytes, an unreferenced blob is evicted at the next run
+/// while the published manifest and its layers (the pins) stay served.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn background_gc_evicts_only_what_no_manifest_references() {
+    let project = tempfile::tempdir().unwrap();
+    let h = Harness::start_in(project, TestBaker::default(), |c| {
+        c.max_cache_bytes = Some(0);
+        c.gc_interval = Duration::from_millis(300);
+    })
+    .await;
+    h.write("room.gltf", LEVEL);
+    let (manifest, manifest_digest) = h.published("room.gltf", LEVEL).await;
+    let stray = b"a blob no manifest references".to_vec();
+    let digest = blake3_hex(&stray);
+    let r = h
+        .client
+        .put(h.url(&format!("/v1/cas/{digest}")))
+        .bearer_auth(TOKEN)
+        .body(stray)
+        .send()
+        .await
+        .unwrap();
+    assert!(r.status().is_success(), "{}", r.status());
+    wait_for("the stray blob to be evicted", || async {
+        (h.get(&format!("/v1/cas/{digest}")).await.status() == 404).then_some(())
+    })
+    .await;
+    assert_eq!(
+        h.get(&format!("/v1/cas/{manifest_digest}")).await.status(),
+        200
+    );
+    for l in &manifest.lightmaps {
+        for layer in l.layers.values() {
+            let r = h.get(&format!("/v1/cas/{}", layer.blake3)).await;
+            assert_eq!(r.status(), 200, "pinned layer {} was evicted", layer.file);
+        }
+    }
+}

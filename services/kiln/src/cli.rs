@@ -84,6 +84,10 @@ pub enum Command {
         /// Threads per bake (default: every core).
         #[arg(long)]
         threads: Option<usize>,
+        /// Cache size cap: a background task evicts least recently used entries past it, never
+        /// what a published manifest uses (default 32 GiB).
+        #[arg(long)]
+        max_cache_bytes: Option<u64>,
     },
     /// Occlusion precompute that is not tied to a level.
     Occlusion {
@@ -236,12 +240,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             cache,
             token_file,
             threads,
+            max_cache_bytes,
         } => crate::serve::serve(&crate::serve::ServeRequest {
             project,
             addr,
             cache,
             token_file,
             threads,
+            max_cache_bytes,
         }),
         Command::Occlusion {
             action:

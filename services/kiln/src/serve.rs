@@ -249,6 +249,8 @@ pub struct ServeRequest {
     pub token_file: Option<PathBuf>,
     /// Threads per bake.
     pub threads: Option<usize>,
+    /// Cache size cap for background eviction (`None`: the daemon's default).
+    pub max_cache_bytes: Option<u64>,
 }
 
 /// Runs the daemon until Ctrl-C (or SIGTERM). Prints `listening on ADDR` on stdout once bound.
@@ -256,6 +258,9 @@ pub fn serve(req: &ServeRequest) -> anyhow::Result<()> {
     let mut config = daemon::Config::new(&req.project);
     config.addr = req.addr;
     config.cache_dir = req.cache.clone();
+    if let Some(cap) = req.max_cache_bytes {
+        config.max_cache_bytes = Some(cap);
+    }
     if let Some(f) = &req.token_file {
         config.token = Some(daemon::Config::read_token_file(f)?);
     }
