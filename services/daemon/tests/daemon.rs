@@ -435,8 +435,11 @@ async fn events_announce_publication_and_resume_from_last_event_id() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_restart_serves_the_last_published_manifest_without_baking() {
-    let h = Harness::start(TestBaker::default()).await;
-    h.write("room.gltf", LEVEL);
+    // The level is in place before the daemon starts: a save racing the startup rescan (an
+    // empty file, then its content) would rightly bake twice and publish a newer manifest.
+    let project = tempfile::tempdir().unwrap();
+    std::fs::write(project.path().join("room.gltf"), LEVEL).unwrap();
+    let h = Harness::start_in(project, TestBaker::default(), |_| {}).await;
     let (manifest, digest) = h.published("room.gltf", LEVEL).await;
     let project = h.stop().await;
 

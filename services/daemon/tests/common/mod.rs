@@ -227,11 +227,19 @@ impl Harness {
         r.json().await.unwrap()
     }
 
-    /// Writes a file in the project (the way a plain editor save does).
+    /// Writes a file in the project (the way a plain editor save does). A file that does not
+    /// exist yet is created by rename, so the startup rescan never hashes it half-written (that
+    /// race would rightly bake twice and make bake counts timing-dependent).
     pub fn write(&self, rel: &str, bytes: &[u8]) {
         let path = self.project.path().join(rel);
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-        std::fs::write(path, bytes).unwrap();
+        if path.exists() {
+            std::fs::write(path, bytes).unwrap();
+        } else {
+            let tmp = self.project.path().join(".kiln-test-create.tmp");
+            std::fs::write(&tmp, bytes).unwrap();
+            std::fs::rename(tmp, path).unwrap();
+        }
     }
 
     /// Saves the way many editors do: write a temp file, rename it over the target.
