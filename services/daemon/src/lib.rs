@@ -319,6 +319,14 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
     let watch_stop = shutdown_rx.clone();
     let mut stop = shutdown_rx;
     let server = tokio::spawn(async move {
+        // No Nagle: small responses (manifests, 304s, small blobs) would otherwise wait for the
+        // client's delayed ACK (about 40 ms each; see services/kiln/BENCH.md).
+        use axum::serve::ListenerExt as _;
+        let listener = listener.tap_io(|tcp| {
+            if let Err(e) = tcp.set_nodelay(true) {
+                tracing::debug!(error = %e, "TCP_NODELAY not set");
+            }
+        });
         axum::serve(listener, router)
             .with_graceful_shutdown(async move {
                 let _ = stop.wait_for(|s| *s).await;
