@@ -144,6 +144,18 @@ pub fn restitch_skipped(level: &Level) -> Option<&'static str> {
     }
 }
 
+/// The restitch job's parameters: what changes its output.
+fn restitch_params(level: &Level, base: Params) -> Params {
+    let r = &level.restitch;
+    base.with_str("stitch", section(level, "stitch"))
+        .with_f64("endpoint_weight", r.endpoint_weight)
+        .with_f64("source_weight", r.source_weight)
+        .with_u64("iterations", r.iterations.into())
+        .with_u64("search_sweeps", r.search_sweeps.into())
+        .with_bool("reencode", r.reencode)
+        .with_str("reencode_quality", r.reencode_quality.name)
+}
+
 /// The graph of `level`. `files` are the level's input files with their digests (the import
 /// job's inputs: saving any of them is a new import key).
 pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
@@ -233,7 +245,7 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
     };
     let restitch = (restitch_skipped(level).is_none()).then(|| {
         let mut spec = JobSpec::new(JobKind::Restitch, name.clone())
-            .with_params(compress_params().with_str("stitch", section(level, "stitch")))
+            .with_params(restitch_params(level, compress_params()))
             .with_input("scene", import, "scene");
         for (p, &c) in compress.iter().enumerate() {
             spec = spec
@@ -579,7 +591,7 @@ impl LevelRunner<'_> {
                         &source,
                         &level.seams,
                         &level.stitch,
-                        &bcn::restitch::RestitchSettings::default(),
+                        &level.restitch,
                     )
                 })
                 .map_err(fail)?;

@@ -70,6 +70,9 @@ pub struct Level {
     pub seams: stitch::Seams,
     /// `[compress]` settings (a preview bake defaults to the fastest preset).
     pub compress: bcn::settings::CompressSettings,
+    /// Re-stitch settings: a preview bake skips the ISPC restarts (about 5x faster, seam error
+    /// still within the bound in `crates/bcn/QUALITY.md`).
+    pub restitch: bcn::restitch::RestitchSettings,
     /// The pool every data-parallel stage runs on.
     pub pool: rayon::ThreadPool,
     rasters: Vec<OnceLock<texel::PageRaster>>,
@@ -116,6 +119,10 @@ impl Level {
         if options.preset == Preset::Preview && !quality_given {
             compress.quality = bcn::settings::CompressSettings::preview().quality;
         }
+        let mut restitch = bcn::restitch::RestitchSettings::default();
+        if options.preset == Preset::Preview {
+            restitch.reencode = false;
+        }
         let threads = options
             .threads
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -137,6 +144,7 @@ impl Level {
             stitch,
             seams,
             compress,
+            restitch,
             pool,
             rasters,
             bake_scene: OnceLock::new(),
