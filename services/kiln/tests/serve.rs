@@ -143,6 +143,31 @@ fn save_fetch_and_incremental_rebakes() {
     assert_eq!(partial.status(), 206);
     assert_eq!(&partial.bytes().unwrap()[..], &bytes[4..14]);
 
+    // What a texel holds at each stage, and whether a seam reads it: the texel at the cut
+    // (atlas u = offset_u, the chart's u = 0) is in the seam's footprints.
+    let lm = page["id"].as_str().unwrap();
+    let so = &manifest["nodes_layout"][0]["scale_offset"];
+    let w = page["width"].as_f64().unwrap();
+    let x = (so[2].as_f64().unwrap() * w).round() as u32;
+    let y = ((so[3].as_f64().unwrap() + 0.25 * so[1].as_f64().unwrap()) * w) as u32;
+    let texel = d.json(&format!("/v1/levels/{id}/texel?lightmap={lm}&x={x}&y={y}"));
+    for stage in [
+        "sh",
+        "coverage",
+        "ambient",
+        "directional",
+        "direction",
+        "ambient_bc6h_exr",
+    ] {
+        assert!(texel["stages"][stage].is_object(), "{stage}: {texel}");
+    }
+    assert_eq!(texel["seam"]["member"], true, "{texel}");
+    let far = d.json(&format!(
+        "/v1/levels/{id}/texel?lightmap={lm}&x={}&y={y}",
+        x + 8
+    ));
+    assert_eq!(far["seam"]["member"], false, "{far}");
+
     // The same bytes saved again: events are hints, the content did not change.
     let before = d.executed();
     assert!(
