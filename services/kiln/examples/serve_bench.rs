@@ -299,16 +299,21 @@ impl Daemon {
         Ok(value)
     }
 
-    /// The sum of every `kiln_jobs_executed_total{kind=...}` sample.
-    fn executed(&self) -> Result<f64> {
+    /// The sum of the `kiln_jobs_executed_total{kind=...}` samples: of `kind` only, or of
+    /// every kind.
+    fn executed(&self, kind: Option<&str>) -> Result<f64> {
         let text = self
             .client
             .get(format!("http://{}/metrics", self.addr))
             .send()?
             .text()?;
+        let prefix = match kind {
+            Some(k) => format!("kiln_jobs_executed_total{{kind=\"{k}\"}}"),
+            None => "kiln_jobs_executed_total{".to_owned(),
+        };
         Ok(text
             .lines()
-            .filter(|l| l.starts_with("kiln_jobs_executed_total{"))
+            .filter(|l| l.starts_with(&prefix))
             .filter_map(|l| l.rsplit(' ').next()?.parse::<f64>().ok())
             .sum())
     }
@@ -451,6 +456,9 @@ fn get_throughput(d: &Daemon, seconds: f64) -> Result<()> {
     println!("| artifact | concurrency | req/s | MB/s | p50 ms | p99 ms | errors |");
     println!("|---|---:|---:|---:|---:|---:|---:|");
     let exe = std::env::current_exe()?;
+    // p50 at concurrency 1, by artifact: a small body much slower than a large one is a
+    // fixed per-request stall, not bandwidth.
+    let mut p50_single = Vec::new();
     for (label, (size, digest, _)) in [("large", &large), ("small", &small)] {
         for concurrency in [1, 4, 16] {
             let out = Command::new(&exe)
@@ -467,6 +475,9 @@ fn get_throughput(d: &Daemon, seconds: f64) -> Result<()> {
                 return Err(format!("load process exited with {}", out.status).into());
             }
             let r: Value = serde_json::from_slice(&out.stdout)?;
+            if concurrency == 1 {
+                p50_single.push(r["p50_ms"].as_f64().unwrap_or(f64::NAN));
+            }
             let secs = r["seconds"].as_f64().unwrap_or(f64::NAN);
             let requests = r["requests"].as_f64().unwrap_or(0.0);
             let bytes = r["bytes"].as_f64().unwrap_or(0.0);
@@ -485,6 +496,20 @@ fn get_throughput(d: &Daemon, seconds: f64) -> Result<()> {
         }
     }
     println!();
+    if let [large_p50, small_p50] = p50_single[..]
+        && small_p50 > 20.0
+        && small_p50 > 4.0 * large_p50
+    {
+        println!(
+            "Note: the small artifact takes {small_p50:.1} ms per request against \
+             {large_p50:.1} ms for the large one, the same at every concurrency (req/s grows \
+             linearly with it): a fixed stall per response, the signature of Nagle's \
+             algorithm on the server's socket (headers and body in separate writes) meeting \
+             the client's delayed ACK (about 40 ms on Linux). Setting `TCP_NODELAY` on \
+             accepted connections should remove it."
+        );
+        println!();
+    }
     Ok(())
 }
 
@@ -573,11 +598,11 @@ fn rescan_100(bin: &Path, scratch: &Path) -> Result<()> {
                 .iter()
                 .all(|l| l["status"] == "ready" && l["quality"] == "final"))
     };
-    let cold = {
+    let (cold, cold_bakes) = {
         let d = Daemon::start(bin, &project, false)?;
         loop {
             if all_final(&d)? {
-                break d.spawned.elapsed();
+                break (d.spawned.elapsed(), d.executed(Some("bake"))?);
             }
             if d.spawned.elapsed() > TIMEOUT {
                 return Err(format!("{LEVELS} levels not baked within {TIMEOUT:?}").into());
@@ -591,11 +616,14 @@ fn rescan_100(bin: &Path, scratch: &Path) -> Result<()> {
     println!(
         "{LEVELS} copies of the Cornell level (`level_000.gltf` ...), each with `[bake] \
          samples = 1, bounces = 0` and `[compress] enabled = false`. The cold start (every \
-         level baked, preview then final) took {:.1} s. Then the daemon is killed and started \
+         level baked, preview then final) took {:.1} s and ran {cold_bakes} pipeline `bake` jobs \
+         for {} level passes: the copies are byte-identical, so the pipeline's content-keyed \
+         job cache answers most of them. Then the daemon is killed and started \
          again on the same project, three times: the pointer files make every level `ready` \
          at once, and the start-up rescan hashes every level and its dependencies and finds \
          nothing to do (the time of the {LEVELS}th `inputs unchanged` debug line).",
-        cold.as_secs_f64()
+        cold.as_secs_f64(),
+        2 * LEVELS
     );
     println!();
     println!(
@@ -629,7 +657,7 @@ fn rescan_100(bin: &Path, scratch: &Path) -> Result<()> {
         };
         // Give a wrongly scheduled bake a moment to show up in the counters.
         std::thread::sleep(Duration::from_millis(500));
-        let jobs = d.executed()? + d.metric("kiln_cache_misses_total")?;
+        let jobs = d.executed(None)? + d.metric("kiln_cache_misses_total")?;
         rescans.push(ms(done));
         println!(
             "| {rep} | {:.1} | {:.1} | {:.1} | {jobs} |",
