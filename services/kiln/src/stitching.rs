@@ -212,7 +212,8 @@ pub struct StitchMapRequest {
 }
 
 /// Stitches a map that came from elsewhere along the seams of one lightmap of a level, and
-/// writes it (32-bit float EXR, same channels). Seams whose other side is on another page are
+/// writes it (32-bit float EXR, same channels; a map whose channels are `X Y Z` is a direction
+/// map and its stitched texels are renormalized). Seams whose other side is on another page are
 /// left out: only this page's texels are known. The sidecar's `[stitch]` settings apply, except
 /// `enabled` (asking for it is enabling it). Returns the stats as JSON.
 pub fn stitch_map(req: &StitchMapRequest) -> anyhow::Result<Value> {
@@ -287,6 +288,16 @@ pub fn stitch_map(req: &StitchMapRequest) -> anyhow::Result<Value> {
             _ => anyhow::anyhow!("{}: {}", req.map.display(), e.message),
         }
     })?;
+    // A direction map (channels X, Y, Z, as the bake writes it) stays unit length.
+    let names: Vec<&str> = stitched
+        .iter()
+        .map(|&c| image.channels[c].as_str())
+        .collect();
+    let direction = names == ["X", "Y", "Z"];
+    if direction {
+        stitch::renormalize_directions(&mut map, stats.touched_on(0))
+            .map_err(|e| anyhow::anyhow!("{}: {}", req.map.display(), e.message))?;
+    }
     let mut out = image.clone();
     for (px, src) in out
         .data
@@ -311,6 +322,7 @@ pub fn stitch_map(req: &StitchMapRequest) -> anyhow::Result<Value> {
         "channels": stitched.iter().map(|&c| image.channels[c].clone()).collect::<Vec<_>>(),
         "seam_edges": seams.edges.len(),
         "seam_edges_to_other_pages": other_page,
+        "renormalized_directions": direction,
         "points": stats.points,
         "unknowns": stats.unknowns,
         "error_before": stats.error_before,

@@ -147,6 +147,30 @@ fn bake_stitches_and_kiln_stitch_matches() {
     for (c, o) in cli.data.chunks_exact(4).zip(a_off.data.chunks_exact(4)) {
         assert_eq!(c[3], o[3], "coverage must not be stitched");
     }
+
+    // A direction map stays unit length where stitching moved it.
+    let dirs = dir.path().join("direction.exr");
+    let stats = kiln_json(&[
+        "stitch".as_ref(),
+        off.join("out").join(id).join("direction.exr").as_os_str(),
+        "--scene".as_ref(),
+        scene_off.as_os_str(),
+        "--lightmap".as_ref(),
+        id.as_ref(),
+        "-o".as_ref(),
+        dirs.as_os_str(),
+    ]);
+    assert_eq!(stats["renormalized_directions"], true);
+    let d = formats::read_exr(
+        &dirs,
+        formats::Channels::Named(&["X", "Y", "Z"]),
+        &formats::ReadLimits::default(),
+    )
+    .unwrap();
+    for v in d.data.chunks_exact(3) {
+        let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        assert!(len == 0.0 || (len - 1.0).abs() < 1e-4, "length {len}");
+    }
 }
 
 /// A NaN in a map under a seam is a clear error naming the file and the texel, and no output
