@@ -320,11 +320,13 @@ pub struct LevelRunner<'a> {
     pub progress: &'a (dyn Fn(usize, u64, u64) + Sync),
 }
 
-fn fail(e: impl std::fmt::Display) -> JobError {
+/// A job failure from any displayable error.
+pub(crate) fn fail(e: impl std::fmt::Display) -> JobError {
     JobError::failed(e.to_string())
 }
 
-fn obj(v: Value) -> Map<String, Value> {
+/// The map of a JSON object (`json!({...})` literals); anything else is empty.
+pub(crate) fn obj(v: Value) -> Map<String, Value> {
     match v {
         Value::Object(m) => m,
         _ => Map::new(),
@@ -334,6 +336,14 @@ fn obj(v: Value) -> Map<String, Value> {
 impl LevelRunner<'_> {
     fn put(&self, bytes: &[u8]) -> Result<Digest, JobError> {
         self.store.put(bytes).map_err(fail)
+    }
+
+    /// A level-wide job's stats: stored as its output `name` (a JSON blob) and as its stats.
+    fn put_stats(&self, r: &mut JobResult, name: &str, stats: Value) -> Result<(), JobError> {
+        let bytes = serde_json::to_vec(&stats).map_err(fail)?;
+        r.outputs.insert(name.to_owned(), self.put(&bytes)?);
+        r.stats = obj(stats);
+        Ok(())
     }
 
     fn get(&self, inputs: &BTreeMap<String, Digest>, name: &str) -> Result<Vec<u8>, JobError> {
@@ -501,12 +511,11 @@ impl LevelRunner<'_> {
             let bytes = projected_bytes(proj, page.width as usize, page.height as usize)?;
             r.outputs.insert(format!("p{p}"), self.put(&bytes)?);
         }
-        let stats = json!({"pages": report.pages, "seconds": report.seconds});
-        r.outputs.insert(
-            "stitched".into(),
-            self.put(&serde_json::to_vec(&stats).map_err(fail)?)?,
-        );
-        r.stats = obj(stats);
+        self.put_stats(
+            &mut r,
+            "stitched",
+            json!({"pages": report.pages, "seconds": report.seconds}),
+        )?;
         Ok(r)
     }
 
@@ -614,12 +623,7 @@ impl LevelRunner<'_> {
                 }),
             );
         }
-        let stats = Value::Object(stats);
-        r.outputs.insert(
-            "restitched".into(),
-            self.put(&serde_json::to_vec(&stats).map_err(fail)?)?,
-        );
-        r.stats = obj(json!({ "layers": stats }));
+        self.put_stats(&mut r, "restitched", json!({ "layers": stats }))?;
         Ok(r)
     }
 

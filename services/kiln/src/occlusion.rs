@@ -13,11 +13,8 @@ use cas::Digest;
 use pipeline::{Executor as _, Graph, JobContext, JobError, JobKind, JobResult, JobSpec, Params};
 use serde_json::{Value, json};
 
+use crate::jobs::{fail, obj};
 use crate::level::{Level, Preset};
-
-fn fail(e: impl std::fmt::Display) -> JobError {
-    JobError::failed(e.to_string())
-}
 
 /// What `kiln occlusion table` was asked to do.
 #[derive(Debug, Clone)]
@@ -95,14 +92,11 @@ fn table_runner(
             r.outputs
                 .insert(name.to_owned(), store.put(bytes).map_err(fail)?);
         }
-        let Value::Object(stats) = json!({
+        r.stats = obj(json!({
             "samples_per_cell": build.samples_per_cell(),
             "max_standard_error": build.max_standard_error(),
             "max_error_against_exact": build.table.max_error_against_exact(),
-        }) else {
-            unreachable!("a JSON object literal")
-        };
-        r.stats = stats;
+        }));
         Ok(r)
     }
 }
@@ -257,7 +251,7 @@ pub fn run_volume(level: &Level, store: &cas::Store, job: &JobSpec) -> Result<Jo
         r.outputs
             .insert(name.to_owned(), store.put(bytes).map_err(fail)?);
     }
-    let Value::Object(stats) = json!({
+    r.stats = obj(json!({
         "node": n,
         "name": node.name,
         "resolution": volume.resolution,
@@ -265,10 +259,7 @@ pub fn run_volume(level: &Level, store: &cas::Store, job: &JobSpec) -> Result<Jo
         "bounds_max": volume.bounds_max.to_array(),
         "rays_per_voxel": volume.rays_per_voxel,
         "voxels": volume.voxels.len(),
-    }) else {
-        unreachable!("a JSON object literal")
-    };
-    r.stats = stats;
+    }));
     Ok(r)
 }
 

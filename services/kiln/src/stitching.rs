@@ -49,15 +49,12 @@ pub fn not_scheduled(seams: &stitch::Seams, reason: &str) -> Vec<Map<String, Val
     edges_per_page(seams)
         .iter()
         .map(|&n| {
-            let Value::Object(m) = json!({
+            crate::jobs::obj(json!({
                 "scheduled": false,
                 "reason": reason,
                 "seam_edges": n,
                 "level_seam_edges": seams.edges.len(),
-            }) else {
-                unreachable!("a JSON object literal")
-            };
-            m
+            }))
         })
         .collect()
 }
@@ -97,7 +94,8 @@ fn to_maps(
 /// Stitches the `ambient`, `directional` and `direction` layers of every page in place
 /// (`projected[i]` is page `i` of `seams`). Colours are clamped to `>= 0` after the solve (a
 /// least-squares fit may undershoot next to a strong discontinuity; the count is reported) and
-/// directions that moved are renormalized.
+/// directions that moved are renormalized. Called only when the step is scheduled
+/// ([`crate::jobs::stitch_skipped`] decides; `stitch::stitch` itself is a no-op otherwise).
 pub fn stitch_projected(
     projected: &mut [lightmap::Projected],
     seams: &stitch::Seams,
@@ -105,18 +103,6 @@ pub fn stitch_projected(
 ) -> anyhow::Result<StitchReport> {
     let t = std::time::Instant::now();
     let per_page = edges_per_page(seams);
-    if !settings.enabled {
-        return Ok(StitchReport {
-            pages: not_scheduled(seams, "disabled by [stitch] enabled = false"),
-            seconds: 0.0,
-        });
-    }
-    if seams.edges.is_empty() {
-        return Ok(StitchReport {
-            pages: not_scheduled(seams, "the level has no seams"),
-            seconds: 0.0,
-        });
-    }
     let sizes = &seams.page_sizes;
     let flat = |v: &[[f32; 3]]| v.iter().flatten().copied().collect::<Vec<f32>>();
     let mut layers = Map::new();
@@ -175,7 +161,7 @@ pub fn stitch_projected(
     let pages = per_page
         .iter()
         .map(|&n| {
-            let Value::Object(m) = json!({
+            crate::jobs::obj(json!({
                 "scheduled": true,
                 "solve_scope": "level",
                 "seam_edges": n,
@@ -186,10 +172,7 @@ pub fn stitch_projected(
                 "clamped_negative": clamped,
                 "renormalized_directions": renormalized,
                 "layers": layers,
-            }) else {
-                unreachable!("a JSON object literal")
-            };
-            m
+            }))
         })
         .collect();
     Ok(StitchReport {
