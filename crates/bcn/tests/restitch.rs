@@ -16,15 +16,7 @@ use common::{radiance, seam_scene, seam_scene_with};
 fn cylinder_seam_is_restitched() {
     let scene = seam_scene(64, 16, 4);
     assert!(!scene.seams.edges.is_empty());
-    let mut pages = scene.plain.clone();
-    let stats = restitch_bc6h(
-        &mut pages,
-        &scene.source,
-        &scene.seams,
-        &scene.stitch_settings,
-        &RestitchSettings::default(),
-    )
-    .unwrap();
+    let (pages, stats) = scene.restitch(&RestitchSettings::default());
     assert!(stats.seam_blocks > 0 && stats.points > 0, "{stats:?}");
     assert!(
         stats.seam_error_plain > stats.seam_error_source,
@@ -74,15 +66,7 @@ fn cylinder_seam_is_restitched() {
 #[test]
 fn issue_bound_on_cylinder_seam() {
     let scene = seam_scene(64, 16, 4);
-    let mut pages = scene.plain.clone();
-    let stats = restitch_bc6h(
-        &mut pages,
-        &scene.source,
-        &scene.seams,
-        &scene.stitch_settings,
-        &RestitchSettings::default(),
-    )
-    .unwrap();
+    let (_, stats) = scene.restitch(&RestitchSettings::default());
     let bound = (1.5 * stats.seam_error_source).max(0.002);
     assert!(stats.seam_error_restitched <= bound, "{stats:?}");
     assert!(
@@ -94,18 +78,10 @@ fn issue_bound_on_cylinder_seam() {
         "{stats:?}"
     );
     assert!(stats.blocks_reencoded > 0 && stats.blocks_reencoded <= stats.blocks_changed);
-    let mut pages = scene.plain.clone();
-    let descent_only = restitch_bc6h(
-        &mut pages,
-        &scene.source,
-        &scene.seams,
-        &scene.stitch_settings,
-        &RestitchSettings {
-            reencode: false,
-            ..RestitchSettings::default()
-        },
-    )
-    .unwrap();
+    let (_, descent_only) = scene.restitch(&RestitchSettings {
+        reencode: false,
+        ..RestitchSettings::default()
+    });
     assert!(
         descent_only.seam_error_restitched <= bound,
         "{descent_only:?}"
@@ -146,15 +122,7 @@ fn restitch_is_deterministic_across_thread_counts() {
 #[test]
 fn constant_map_is_left_alone() {
     let scene = seam_scene_with(32, 16, 4, Quality::basic(), &|_, _| [0.75, 2.0, 0.125]);
-    let mut pages = scene.plain.clone();
-    let stats = restitch_bc6h(
-        &mut pages,
-        &scene.source,
-        &scene.seams,
-        &scene.stitch_settings,
-        &RestitchSettings::default(),
-    )
-    .unwrap();
+    let (pages, stats) = scene.restitch(&RestitchSettings::default());
     // Zero up to the rounding of the bilinear weights' sum (1 - 1 in f64).
     assert!(stats.seam_error_plain < 1e-12, "{stats:?}");
     assert!(stats.seam_error_restitched < 1e-12, "{stats:?}");
@@ -205,15 +173,7 @@ fn extreme_source_values_are_defined() {
             blocks,
         };
     }
-    let mut pages = scene.plain.clone();
-    let stats = restitch_bc6h(
-        &mut pages,
-        &scene.source,
-        &scene.seams,
-        &scene.stitch_settings,
-        &RestitchSettings::default(),
-    )
-    .unwrap();
+    let (pages, stats) = scene.restitch(&RestitchSettings::default());
     for v in [
         stats.seam_error_plain,
         stats.seam_error_restitched,

@@ -23,6 +23,25 @@ pub struct SeamScene {
     pub plain: Vec<CompressedPage>,
 }
 
+impl SeamScene {
+    /// Re-stitches a copy of the plain pages with `settings`: the pages and the stats.
+    pub fn restitch(
+        &self,
+        settings: &bcn::restitch::RestitchSettings,
+    ) -> (Vec<CompressedPage>, bcn::restitch::RestitchStats) {
+        let mut pages = self.plain.clone();
+        let stats = bcn::restitch::restitch_bc6h(
+            &mut pages,
+            &self.source,
+            &self.seams,
+            &self.stitch_settings,
+            settings,
+        )
+        .unwrap();
+        (pages, stats)
+    }
+}
+
 /// A smooth HDR-ish function of atlas `(u, v)`, discontinuous at the cut (`u = 0` vs `u = 1`
 /// meet on the cylinder but have different values): range about 0.05 to 12.
 pub fn radiance(u: f32, v: f32) -> [f32; 3] {
