@@ -148,6 +148,21 @@ pub fn bake_page(
     settings: &BakeSettings,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> PageBake {
+    bake_page_cancellable(scene, raster, page_index, settings, progress, &|| false)
+        .expect("never cancelled")
+}
+
+/// [`bake_page`] that stops early when `cancelled()` turns true: it is asked before every
+/// texel, so a stale bake stops within one texel's time per worker (milliseconds), and
+/// returns `None` with nothing half-done escaping.
+pub fn bake_page_cancellable(
+    scene: &BakeScene,
+    raster: &texel::PageRaster,
+    page_index: u32,
+    settings: &BakeSettings,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancelled: &(dyn Fn() -> bool + Sync),
+) -> Option<PageBake> {
     let start = Instant::now();
     let settings = settings.sanitized();
     let n = raster.width as usize * raster.height as usize;
@@ -156,18 +171,22 @@ pub fn bake_page(
         .collect();
     let total = covered.len() as u64;
     let done = AtomicU64::new(0);
-    let results: Vec<TexelResult> = covered
+    let results: Option<Vec<TexelResult>> = covered
         .par_iter()
         .map(|&t| {
+            if cancelled() {
+                return None;
+            }
             let seq = TexelSequence::new(settings.seed, page_index, t);
             let r = bake_texel(scene, texel_points(raster, t), seq, &settings);
             let d = done.fetch_add(1, Ordering::Relaxed) + 1;
             if d.is_multiple_of(64) || d == total {
                 progress(d, total);
             }
-            r
+            Some(r)
         })
         .collect();
+    let results = results?;
     if total == 0 {
         progress(0, 0);
     }
@@ -195,13 +214,13 @@ pub fn bake_page(
         fill_invalid(&mut sh, &valid, raster);
     }
     stats.bake_seconds = start.elapsed().as_secs_f64();
-    PageBake {
+    Some(PageBake {
         width: raster.width,
         height: raster.height,
         sh,
         valid,
         stats,
-    }
+    })
 }
 
 /// The sample points of texel `t`, empty when the raster's arrays do not hold them (a raster

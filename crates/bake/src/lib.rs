@@ -49,7 +49,7 @@ pub mod sky;
 
 pub use bake_scene::BakeScene;
 pub use error::{Error, ErrorKind};
-pub use integrator::{PageBake, PageStats, SH_FLOATS, bake_page};
+pub use integrator::{PageBake, PageStats, SH_FLOATS, bake_page, bake_page_cancellable};
 pub use settings::{BakeSettings, ROUND};
 pub use sky::{Sky, SkySampler};
 

@@ -186,3 +186,49 @@ fn odd_input_does_not_panic() {
     let empty = BakeScene::new(&lv.scene, Sky::Constant([f32::NAN; 3]));
     assert_eq!(empty.unwrap_err().kind(), bake::ErrorKind::InvalidSky);
 }
+
+/// Issue 17: cancellation reaches the texel loop. A bake cancelled after 10 texels stops there
+/// (each worker finishes at most the texel it is on) and returns nothing, instead of baking the
+/// whole page first; the same bake uncancelled covers every texel.
+#[test]
+fn issue_17_a_cancelled_bake_stops_between_texels() {
+    let l = level(&quad_with_box(), "quad");
+    let scene = BakeScene::new(&l.scene, Sky::Constant([1.0; 3])).unwrap();
+    let settings = BakeSettings::preview();
+    let asked = std::sync::atomic::AtomicU64::new(0);
+    let baked = std::sync::atomic::AtomicU64::new(0);
+    let cancelled = || asked.fetch_add(1, std::sync::atomic::Ordering::SeqCst) >= 10;
+    let progress = |d: u64, _| {
+        baked.fetch_max(d, std::sync::atomic::Ordering::SeqCst);
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let out = pool.install(|| {
+        bake::bake_page_cancellable(
+            &scene,
+            &l.raster,
+            l.page as u32,
+            &settings,
+            &progress,
+            &cancelled,
+        )
+    });
+    assert!(out.is_none());
+    let covered = (0..l.raster.width * l.raster.height)
+        .filter(|&t| l.raster.chart[t as usize] != texel::UNCOVERED)
+        .count() as u64;
+    assert!(covered > 100, "{covered}");
+    // Progress is reported every 64 texels: a bake that ran on would have reported it.
+    assert_eq!(baked.load(std::sync::atomic::Ordering::SeqCst), 0);
+    let full = bake::bake_page_cancellable(
+        &scene,
+        &l.raster,
+        l.page as u32,
+        &settings,
+        &|_, _| {},
+        &|| false,
+    );
+    assert_eq!(full.unwrap().stats.covered_texels, covered);
+}

@@ -368,11 +368,27 @@ pub fn read_exr(
 /// Samples are made usable as radiance: negative values and NaN become 0 (lossy codecs such as
 /// DWAB ring to large negative values around the sun), +infinity becomes `f32::MAX`.
 pub fn read_sky_rgb(path: impl AsRef<Path>, limits: &ReadLimits) -> Result<Image> {
-    let mut image = read_exr(path, Channels::Named(&["R", "G", "B"]), limits)?;
+    Ok(clamp_sky(read_exr(
+        path,
+        Channels::Named(&["R", "G", "B"]),
+        limits,
+    )?))
+}
+
+/// [`read_sky_rgb`] on the bytes of an EXR file already read (by a confined reader).
+pub fn sky_rgb_from_bytes(bytes: &[u8], limits: &ReadLimits) -> Result<Image> {
+    Ok(clamp_sky(exr_from_bytes(
+        bytes,
+        Channels::Named(&["R", "G", "B"]),
+        limits,
+    )?))
+}
+
+fn clamp_sky(mut image: Image) -> Image {
     for v in &mut image.data {
         *v = if *v > 0.0 { v.min(f32::MAX) } else { 0.0 };
     }
-    Ok(image)
+    image
 }
 
 /// Reads a whole file, refusing files longer than `max_len` bytes before reading them.

@@ -3,7 +3,7 @@
 //! - [`Image`]: a plain multi-channel `f32` image (named channels, interleaved, row 0 first = glTF
 //!   v = 0) that the writers take and the EXR reader returns.
 //! - OpenEXR ([`exr_to_bytes`], [`write_exr`], [`exr_from_bytes`], [`read_exr`],
-//!   [`read_sky_rgb`]): any number of named channels, f32 or f16, chosen lossless compression,
+//!   [`read_sky_rgb`], [`sky_rgb_from_bytes`]): any number of named channels, f32 or f16, chosen lossless compression,
 //!   deterministic bytes; the reader maps channels by name and checks [`ReadLimits`] before it
 //!   allocates.
 //! - GPU textures ([`Texture`], [`TextureFormat`]): DDS with the DX10 header ([`dds_to_bytes`]) and
@@ -45,7 +45,7 @@ pub use dds::{DdsInfo, dds_to_bytes, parse_dds, write_dds};
 pub use error::{Error, ErrorKind, Result};
 pub use exr_io::{
     Channels, ExrCompression, ExrOptions, ExrPixel, ReadLimits, exr_from_bytes, exr_to_bytes,
-    read_exr, read_sky_rgb, write_exr,
+    read_exr, read_sky_rgb, sky_rgb_from_bytes, write_exr,
 };
 pub use image::Image;
 pub use ktx::{Ktx2Info, ktx2_to_bytes, parse_ktx2, write_ktx2};

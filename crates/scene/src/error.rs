@@ -33,6 +33,9 @@ pub enum ErrorKind {
     TooLarge,
     /// The sidecar settings file or an `extras.kiln` block is invalid.
     Settings,
+    /// A file the level names lies outside the folder it may read from, or is a symbolic link
+    /// that is not followed (see [`crate::files`]); nothing of it was read.
+    Outside,
 }
 
 impl Error {

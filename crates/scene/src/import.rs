@@ -7,6 +7,7 @@ use glam::{DMat3, DMat4, DVec3, Vec2, Vec3};
 use gltf::mesh::Mode;
 
 use crate::error::{Error, ErrorKind, Warnings};
+use crate::files::FileAccess;
 use crate::image;
 use crate::model::*;
 use crate::settings::{LevelSettings, NodeSettings};
@@ -19,18 +20,23 @@ pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_unlit",
 ];
 
-/// The largest scene file Kiln reads (2 GiB).
-pub const MAX_FILE_BYTES: u64 = 2 << 30;
-
 /// How deep a node hierarchy may nest before it is taken for a cycle.
 const MAX_NODE_DEPTH: usize = 512;
 
-/// Imports the level at `path`, with its sidecar settings (`<stem>.kiln.toml`) if present.
+/// Imports the level at `path`, with its sidecar settings (`<stem>.kiln.toml`) if present,
+/// reading files only inside the level's own folder tree ([`FileAccess::level_folder`]).
 pub fn import(path: &Path) -> Result<Scene, Error> {
+    import_with(path, &FileAccess::level_folder(path)?)
+}
+
+/// Imports the level at `path`, reading every file (the level, its sidecar, buffers, images)
+/// through `access`: the confinement rule and size limits of [`crate::files`].
+pub fn import_with(path: &Path, access: &FileAccess) -> Result<Scene, Error> {
     let mut warnings = Warnings::default();
-    let settings = LevelSettings::load_for(path, &mut warnings)?;
-    let bytes = read_file(path, path)?;
-    let mut scene = import_slice(&bytes, path, settings, warnings)?;
+    let settings = LevelSettings::load_with(path, access, &mut warnings)?;
+    access.set_max_level_bytes(settings.limits.max_level_bytes);
+    let bytes = access.read(path, path, "the level file", true)?;
+    let mut scene = import_slice(&bytes, path, settings, warnings, access)?;
     let sidecar = crate::settings::sidecar_path(path);
     scene.files.push(path.to_path_buf());
     if sidecar.is_file() {
@@ -41,38 +47,11 @@ pub fn import(path: &Path) -> Result<Scene, Error> {
     Ok(scene)
 }
 
-/// Imports a level from its bytes; `path` locates relative URIs and names the file in messages.
+/// Imports a level from its bytes; `path` locates relative URIs (confined to its folder, as
+/// [`import`] does) and names the file in messages.
 pub fn import_bytes(bytes: &[u8], path: &Path, settings: LevelSettings) -> Result<Scene, Error> {
-    import_slice(bytes, path, settings, Warnings::default())
-}
-
-fn read_file(path: &Path, reported: &Path) -> Result<Vec<u8>, Error> {
-    // The error is reported against `reported` (the scene); name `path` only when it differs.
-    let what = if path == reported {
-        "file".to_owned()
-    } else {
-        path.display().to_string()
-    };
-    let meta = std::fs::metadata(path)
-        .map_err(|e| Error::new(ErrorKind::Io, reported, format!("cannot read {what}: {e}")))?;
-    if meta.len() > MAX_FILE_BYTES {
-        return Err(Error::new(
-            ErrorKind::TooLarge,
-            reported,
-            format!(
-                "{} is {} bytes, over the limit of {MAX_FILE_BYTES}",
-                path.display(),
-                meta.len()
-            ),
-        ));
-    }
-    std::fs::read(path).map_err(|e| {
-        Error::new(
-            ErrorKind::Io,
-            reported,
-            format!("cannot read {}: {e}", path.display()),
-        )
-    })
+    let access = FileAccess::level_folder(path).unwrap_or_else(|_| FileAccess::nowhere());
+    import_slice(bytes, path, settings, Warnings::default(), &access)
 }
 
 /// Import state: the document, its lazily loaded buffers and images, and the output so far.
@@ -88,6 +67,8 @@ pub(crate) struct Context<'g> {
     pub warnings: Warnings,
     /// Files read through relative URIs (buffers and images).
     pub(crate) files: std::cell::RefCell<std::collections::BTreeSet<PathBuf>>,
+    /// Where those files may be.
+    access: &'g FileAccess,
 }
 
 impl Context<'_> {
@@ -194,13 +175,15 @@ impl Context<'_> {
                 )
                 .at(pointer)
             })?;
+        let what = format!("URI {uri:?}");
         let file = self
-            .path
-            .parent()
-            .unwrap_or(Path::new("."))
-            .join(decoded.as_ref());
+            .access
+            .resolve(&self.path, decoded.as_ref(), &what)
+            .map_err(|e| e.at(pointer))?;
         self.files.borrow_mut().insert(file.clone());
-        read_file(&file, &self.path).map_err(|e| e.at(pointer))
+        self.access
+            .read(&file, &self.path, &what, false)
+            .map_err(|e| e.at(pointer))
     }
 
     /// Decodes texture `index` once; `None` when its image cannot be used (a warning says why).
@@ -237,6 +220,7 @@ fn import_slice(
     path: &Path,
     settings: LevelSettings,
     warnings: Warnings,
+    access: &FileAccess,
 ) -> Result<Scene, Error> {
     let mut warnings = warnings;
     let parsed = crate::parse::parse(bytes, path, &mut warnings)?;
@@ -254,6 +238,7 @@ fn import_slice(
         decoded_images: std::collections::BTreeSet::new(),
         warnings,
         files: Default::default(),
+        access,
     };
     if doc.animations().len() > 0 {
         cx.warnings.push(

@@ -30,6 +30,25 @@ pub struct LevelSettings {
     pub lights: BTreeMap<String, LightOverride>,
     /// The sections of later stages, as parsed TOML, by section name.
     pub stages: BTreeMap<String, toml::Value>,
+    /// `[limits]`: how much the level may read (not part of any digest: it changes no output).
+    pub limits: LimitSettings,
+}
+
+/// `[limits]` settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LimitSettings {
+    /// Bytes the level's files may hold together (scene, sidecar, buffers, images, sky),
+    /// checked by size before each file is read.
+    pub max_level_bytes: u64,
+}
+
+impl Default for LimitSettings {
+    fn default() -> Self {
+        LimitSettings {
+            max_level_bytes: crate::files::DEFAULT_MAX_LEVEL_BYTES,
+        }
+    }
 }
 
 /// `[import]` settings.
@@ -149,18 +168,23 @@ pub fn sidecar_path(scene: &Path) -> std::path::PathBuf {
 }
 
 impl LevelSettings {
-    /// Reads the sidecar beside `scene`; a missing file gives the defaults.
-    pub(crate) fn load_for(scene: &Path, warnings: &mut Warnings) -> Result<Self, Error> {
+    /// Reads the sidecar beside `scene` through `access` (confined, size-checked, not followed
+    /// when it is a link the access refuses); a missing file gives the defaults.
+    pub fn load_with(
+        scene: &Path,
+        access: &crate::files::FileAccess,
+        warnings: &mut impl WarningSink,
+    ) -> Result<Self, Error> {
         let path = sidecar_path(scene);
-        match std::fs::read_to_string(&path) {
-            Ok(text) => Self::parse(&text, &path, warnings),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Self::default()),
-            Err(e) => Err(Error::new(
-                ErrorKind::Io,
-                &path,
-                format!("cannot read settings: {e}"),
-            )),
+        match std::fs::symlink_metadata(&path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
+            _ => {}
         }
+        let bytes = access.read(&path, &path, "the sidecar", true)?;
+        let text = String::from_utf8(bytes).map_err(|_| {
+            Error::new(ErrorKind::Settings, &path, "the sidecar is not valid UTF-8")
+        })?;
+        Self::parse(&text, &path, warnings)
     }
 
     /// Parses sidecar text; `path` is used in messages.
@@ -182,6 +206,11 @@ impl LevelSettings {
                         .try_into()
                         .map_err(|e| settings_error(format!("[layout]: {e}")))?
                 }
+                "limits" => {
+                    out.limits = value
+                        .try_into()
+                        .map_err(|e| settings_error(format!("[limits]: {e}")))?
+                }
                 "lights" => {
                     out.lights = value
                         .try_into()
@@ -193,7 +222,7 @@ impl LevelSettings {
                 _ => warnings.warn(
                     path.display().to_string(),
                     format!(
-                        "unknown section [{key}] ignored (known: import, layout, lights, {})",
+                        "unknown section [{key}] ignored (known: import, layout, lights, limits, {})",
                         STAGE_SECTIONS.join(", ")
                     ),
                 ),
