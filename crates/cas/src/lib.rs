@@ -68,4 +68,4 @@ pub use action::ActionRecord;
 pub use digest::{DIGEST_HEX_LEN, Digest};
 pub use error::{Error, ErrorKind, Result};
 pub use maintenance::{CorruptEntry, GcOptions, GcReport, StoreStats, VerifyReport};
-pub use store::{BlobReader, DEFAULT_ZSTD_LEVEL, Store, StoreOptions};
+pub use store::{BlobReader, DEFAULT_ZSTD_LEVEL, PutOutcome, Store, StoreOptions};

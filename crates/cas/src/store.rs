@@ -42,6 +42,15 @@ impl Default for StoreOptions {
     }
 }
 
+/// What a put did: stored a new blob, or found the same bytes already stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PutOutcome {
+    /// This call moved the blob into place.
+    Created,
+    /// The blob was already there (stored earlier, or by a concurrent put that won the race).
+    Existed,
+}
+
 /// A content-addressed store on a local folder. Cheap to clone; every clone (and every other
 /// process) opened on the same folder sees the same blobs. All coordination goes through the
 /// file system (atomic renames), so there is no lock to hold or to leave behind.
@@ -144,7 +153,21 @@ impl Store {
     /// nothing) unless the bytes hash to `expected`. For blobs that arrive under a claimed name,
     /// such as uploads from farm workers.
     pub fn put_reader_expecting(&self, reader: impl Read, expected: &Digest) -> Result<()> {
-        self.write_blob_checked(reader, Some(expected)).map(|_| ())
+        self.put_reader_expecting_outcome(reader, expected)
+            .map(|_| ())
+    }
+
+    /// Like [`Store::put_reader_expecting`], and says whether this call created the blob.
+    /// Among concurrent puts of one digest exactly one gets [`PutOutcome::Created`]: the new file
+    /// is moved into place with a rename that refuses to replace (`RENAME_NOREPLACE`, or a hard
+    /// link where that is missing), and the losers find the winner's file and keep it.
+    pub fn put_reader_expecting_outcome(
+        &self,
+        reader: impl Read,
+        expected: &Digest,
+    ) -> Result<PutOutcome> {
+        self.write_blob_checked(reader, Some(expected))
+            .map(|(_, outcome)| outcome)
     }
 
     /// Whether the blob is present (a metadata lookup; not verified, last use not refreshed).
@@ -363,15 +386,17 @@ impl Store {
 
     fn write_blob(&self, reader: impl Read) -> Result<Digest> {
         self.write_blob_checked(reader, None)
+            .map(|(digest, _)| digest)
     }
 
     /// Compresses `reader` into a temp file in `tmp/` while hashing the same bytes, fills in the
-    /// header, fsyncs and renames into place.
+    /// header, fsyncs and renames into place (never over an existing blob: same name, same
+    /// bytes, so the first one stays and the outcome says which call put it there).
     fn write_blob_checked(
         &self,
         mut reader: impl Read,
         expected: Option<&Digest>,
-    ) -> Result<Digest> {
+    ) -> Result<(Digest, PutOutcome)> {
         let tmp_dir = &self.paths.tmp;
         let mut temp = tempfile::Builder::new()
             .prefix(".put-")
@@ -429,14 +454,21 @@ impl Store {
         if dest.is_file() {
             // Someone else stored it first (or it was there all along): same bytes, keep theirs.
             touch(&dest);
-            return Ok(digest);
+            return Ok((digest, PutOutcome::Existed));
         }
         let shard = dest.parent().expect("blob paths have a shard folder");
         fs::create_dir_all(shard).map_err(|e| Error::io("cannot create folder", shard, e))?;
-        temp.persist(&dest)
-            .map_err(|e| Error::io("cannot move the new blob to", &dest, e.error))?;
+        match temp.persist_noclobber(&dest) {
+            Ok(_) => {}
+            // A concurrent put won the race between the check above and the rename.
+            Err(e) if e.error.kind() == io::ErrorKind::AlreadyExists => {
+                touch(&dest);
+                return Ok((digest, PutOutcome::Existed));
+            }
+            Err(e) => return Err(Error::io("cannot move the new blob to", &dest, e.error)),
+        }
         sync_dir(shard);
-        Ok(digest)
+        Ok((digest, PutOutcome::Created))
     }
 
     /// Writes `bytes` to `dest` atomically (temp file in `tmp/`, fsync, rename, fsync folder).

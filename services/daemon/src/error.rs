@@ -20,6 +20,9 @@ pub enum ErrorKind {
     Io,
     /// The HTTP server stopped with an error.
     Server,
+    /// Another daemon serves the same project: it holds `PROJECT/.kiln/daemon.lock` (the
+    /// message names the file and the pid written in it).
+    Locked,
 }
 
 /// An error from the daemon. `Display` gives a message meant for the person running `kiln serve`.

@@ -17,13 +17,55 @@
 //!
 //! # Authentication
 //!
-//! With a token configured, `POST`, `PUT` and `DELETE` need `Authorization: Bearer <token>`,
-//! compared in constant time; a missing or wrong token gives `401` with `WWW-Authenticate:
-//! Bearer`. Reads are open (the daemon listens on loopback by default).
+//! With a token configured, `POST`, `PUT` and `DELETE` need `Authorization: Bearer <token>`
+//! (the scheme in any case, RFC 9110 section 11.1), compared in constant time; a missing or
+//! wrong token gives `401` with `WWW-Authenticate: Bearer`. Reads are open (the daemon listens
+//! on loopback by default).
+//!
+//! # Web pages (the browser threat model)
+//!
+//! A page the user visits can make the browser send requests to `127.0.0.1:7777`. Two guards,
+//! checked before anything else, each failing with `403` and an `ApiError`:
+//!
+//! - **Host** (every request; against DNS rebinding, where a page's own domain is re-pointed at
+//!   127.0.0.1 so the browser treats the daemon as same-origin and lets the page read it):
+//!   `Host` (or an absolute request target's authority) must be `localhost`, `127.0.0.1` or
+//!   `[::1]` with the bound port, the bound address itself (any IP literal when bound to
+//!   `0.0.0.0`/`::`; a rebinding page always names a domain), or a name of
+//!   `Config::allowed_hosts` (`kiln serve --allow-host NAME`). A missing `Host` (HTTP/1.0
+//!   clients; browsers always send one) passes. Code `host_not_allowed`.
+//! - **Cross-site state changes** (only without a token: with one, a page cannot add the
+//!   `Authorization` header without a CORS preflight, which the daemon never approves):
+//!   `POST`, `PUT` and `DELETE` are refused when `Origin` is present and does not name an
+//!   allowed host (`Origin: null` included), when `Content-Type` is one an HTML form can send
+//!   (`text/plain`, `multipart/form-data`, `application/x-www-form-urlencoded`), and for
+//!   `POST .../bake` unless `Content-Type` is `application/json`, even with an empty body:
+//!   JSON is not a CORS-safelisted type, so a page cannot send it cross-site at all, which holds
+//!   even where a browser omits `Origin`. Code `cross_site`. (`PUT` and `DELETE` always need a
+//!   preflight from a page, so for them the checks are defence in depth.)
+//!
+//! # Resource limits
+//!
+//! - Connections, header read and idle keep-alive timeouts: module `listener`.
+//! - Request bodies: `Config::body_read_timeout` between chunks, then `408` (`timeout`).
+//! - Expensive routes (`GET .../texel`, which re-imports the level and decodes its layers, and
+//!   `POST .../bake`, which re-hashes its inputs) run at most `Config::expensive_concurrency`
+//!   at once; up to `Config::expensive_queue` more wait in arrival order, and one past that is
+//!   answered at once with `503` (`busy`) and `Retry-After: 1`. Rejecting beyond a short queue
+//!   keeps memory bounded (a waiting request holds nothing) while a burst from one dashboard is
+//!   still served rather than bounced.
+//!
+//! # Error messages
+//!
+//! Ids, keys and paths taken from the request are echoed shortened to 64 characters (then
+//! `…`), and a whole message to 1024 bytes, so a client cannot make the daemon amplify input.
+//! A full disk (`ENOSPC`, or a quota) while storing an upload is `507` (`insufficient_storage`).
 
 use std::convert::Infallible;
+use std::net::{IpAddr, SocketAddr};
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Duration;
 
 use axum::Router;
 use axum::body::{Body, Bytes};
@@ -41,7 +83,7 @@ use proto::api::{
 };
 use serde::Deserialize;
 use tokio::io::AsyncReadExt;
-use tokio::sync::watch;
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, watch};
 use tracing::warn;
 
 use crate::baker::BakeErrorKind;
@@ -59,6 +101,193 @@ const MAX_BAKE_BODY: usize = 64 * 1024;
 pub(crate) struct App {
     pub shared: Arc<Shared>,
     pub shutdown: watch::Receiver<bool>,
+    edge: Arc<Edge>,
+}
+
+impl App {
+    /// The router's state for a daemon bound to `bound`.
+    pub fn new(
+        shared: Arc<Shared>,
+        shutdown: watch::Receiver<bool>,
+        bound: SocketAddr,
+        config: &crate::Config,
+    ) -> Self {
+        Self {
+            shared,
+            shutdown,
+            edge: Arc::new(Edge {
+                hosts: HostPolicy::new(bound, &config.allowed_hosts),
+                body_read_timeout: config.body_read_timeout,
+                expensive: Arc::new(Semaphore::new(
+                    config
+                        .expensive_concurrency
+                        .clamp(1, Semaphore::MAX_PERMITS),
+                )),
+                expensive_waiting: Arc::new(AtomicUsize::new(0)),
+                expensive_queue: config.expensive_queue,
+            }),
+        }
+    }
+
+    /// A slot for an expensive request: at once, after waiting in the bounded queue, or `503`.
+    async fn expensive_slot(&self) -> HttpResult<OwnedSemaphorePermit> {
+        let edge = &self.edge;
+        if let Ok(permit) = edge.expensive.clone().try_acquire_owned() {
+            return Ok(permit);
+        }
+        let busy = || {
+            HttpError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "busy",
+                "too many texel queries and bakes in flight; retry in a second",
+            )
+            .with_header(header::RETRY_AFTER, "1".into())
+        };
+        /// One place in the queue, given back however the wait ends (a client that hangs up
+        /// drops the future).
+        struct Waiting(Arc<AtomicUsize>);
+        impl Drop for Waiting {
+            fn drop(&mut self) {
+                self.0.fetch_sub(1, Ordering::AcqRel);
+            }
+        }
+        if edge.expensive_waiting.fetch_add(1, Ordering::AcqRel) >= edge.expensive_queue {
+            edge.expensive_waiting.fetch_sub(1, Ordering::AcqRel);
+            return Err(busy());
+        }
+        let _waiting = Waiting(edge.expensive_waiting.clone());
+        edge.expensive
+            .clone()
+            .acquire_owned()
+            .await
+            .map_err(|_| busy())
+    }
+}
+
+/// The HTTP edge's settings and limits (see the module docs).
+struct Edge {
+    hosts: HostPolicy,
+    body_read_timeout: Duration,
+    /// Permits of the expensive routes.
+    expensive: Arc<Semaphore>,
+    /// Requests waiting for one of those permits.
+    expensive_waiting: Arc<AtomicUsize>,
+    expensive_queue: usize,
+}
+
+/// Longest echo of a request's id, key or path in an error message, in characters.
+const MAX_ECHO: usize = 64;
+
+/// Longest error message, in bytes.
+const MAX_MESSAGE: usize = 1024;
+
+/// `text` shortened to [`MAX_ECHO`] characters, with `…` where it was cut.
+fn shown(text: &str) -> String {
+    match text.char_indices().nth(MAX_ECHO) {
+        Some((cut, _)) => format!("{}…", &text[..cut]),
+        None => text.to_string(),
+    }
+}
+
+/// Which `Host` (and `Origin`) values the daemon answers (see the module docs).
+#[derive(Debug, Clone)]
+pub(crate) struct HostPolicy {
+    bound: SocketAddr,
+    any: bool,
+    /// Configured names, lowercase, with their port if one was given.
+    names: Vec<(String, Option<u16>)>,
+}
+
+impl HostPolicy {
+    pub(crate) fn new(bound: SocketAddr, allowed: &[String]) -> Self {
+        let any = allowed.iter().any(|a| a.trim() == "*");
+        let names = allowed
+            .iter()
+            .filter(|a| a.trim() != "*")
+            .filter_map(|a| split_authority(a.trim()))
+            .collect();
+        Self { bound, any, names }
+    }
+
+    /// Whether `host` (lowercase, IPv6 in brackets) on `port` is this daemon.
+    fn allows(&self, host: &str, port: u16) -> bool {
+        if self.any {
+            return true;
+        }
+        if self
+            .names
+            .iter()
+            .any(|(name, p)| name == host && p.is_none_or(|p| p == port))
+        {
+            return true;
+        }
+        if port != self.bound.port() {
+            return false;
+        }
+        if matches!(host, "localhost" | "127.0.0.1" | "[::1]") {
+            return true;
+        }
+        let literal = host
+            .strip_prefix('[')
+            .and_then(|h| h.strip_suffix(']'))
+            .unwrap_or(host)
+            .parse::<IpAddr>();
+        match literal {
+            // A bracketed name must be IPv6 and a bare one IPv4, as a URL writes them.
+            Ok(ip) if ip.is_ipv6() == host.starts_with('[') => {
+                self.bound.ip().is_unspecified() || ip == self.bound.ip()
+            }
+            _ => false,
+        }
+    }
+
+    /// Checks a `Host` value (`name`, `name:port`, `[v6]:port`; no port means 80).
+    pub(crate) fn allows_host(&self, value: &str) -> bool {
+        split_authority(value).is_some_and(|(host, port)| self.allows(&host, port.unwrap_or(80)))
+    }
+
+    /// Checks an `Origin` value (`http://name:port`; `null` and other schemes fail).
+    pub(crate) fn allows_origin(&self, value: &str) -> bool {
+        let value = value.trim();
+        let (rest, default_port) = if let Some(rest) = value.strip_prefix("http://") {
+            (rest, 80)
+        } else if let Some(rest) = value.strip_prefix("https://") {
+            (rest, 443)
+        } else {
+            return false;
+        };
+        split_authority(rest)
+            .is_some_and(|(host, port)| self.allows(&host, port.unwrap_or(default_port)))
+    }
+}
+
+/// Splits `host[:port]` (IPv6 as `[addr]`), lowercasing the host. `None` if it does not parse
+/// (empty, a path or user info in it, a bad port).
+fn split_authority(value: &str) -> Option<(String, Option<u16>)> {
+    let value = value.trim();
+    if value.is_empty() || value.contains(['/', '@', '?', '#', ' ']) {
+        return None;
+    }
+    let (host, port) = if value.starts_with('[') {
+        let end = value.find(']')?;
+        match &value[end + 1..] {
+            "" => (&value[..=end], None),
+            rest => (&value[..=end], Some(rest.strip_prefix(':')?)),
+        }
+    } else {
+        match value.split_once(':') {
+            Some((h, p)) => (h, Some(p)),
+            None => (value, None),
+        }
+    };
+    if host.is_empty() || host == "[]" {
+        return None;
+    }
+    let port = match port {
+        Some(p) => Some(p.parse::<u16>().ok()?),
+        None => None,
+    };
+    Some((host.to_ascii_lowercase(), port))
 }
 
 /// An error answer: status, code and message, as `{"error": {"code", "message"}}`.
@@ -72,11 +301,34 @@ pub(crate) struct HttpError {
 
 impl HttpError {
     fn new(status: StatusCode, code: &'static str, message: impl Into<String>) -> Self {
+        let mut message = message.into();
+        if message.len() > MAX_MESSAGE {
+            let mut cut = MAX_MESSAGE;
+            while !message.is_char_boundary(cut) {
+                cut -= 1;
+            }
+            message.truncate(cut);
+            message.push('…');
+        }
         Self {
             status,
             code,
-            message: message.into(),
+            message,
             headers: Vec::new(),
+        }
+    }
+
+    /// A file system failure while handling the request: `507` when the disk (or a quota) is
+    /// full, otherwise an internal error.
+    fn storage(context: &str, e: &(dyn std::error::Error + 'static)) -> Self {
+        if is_storage_full(e) {
+            Self::new(
+                StatusCode::INSUFFICIENT_STORAGE,
+                "insufficient_storage",
+                format!("{context}: the daemon's disk is full; free space and retry"),
+            )
+        } else {
+            Self::internal(format!("{context}: {e}"))
         }
     }
 
@@ -110,6 +362,37 @@ impl IntoResponse for HttpError {
 
 type HttpResult<T> = Result<T, HttpError>;
 
+/// Whether `e`, or an error it was caused by, is an `io::Error` saying the disk or a quota is
+/// full (`ENOSPC` 28, `EDQUOT` 122 on Linux, whatever kind the standard library gave them).
+pub(crate) fn is_storage_full(e: &(dyn std::error::Error + 'static)) -> bool {
+    let mut next = Some(e);
+    while let Some(e) = next {
+        if let Some(io) = e.downcast_ref::<std::io::Error>() {
+            let full = matches!(
+                io.kind(),
+                std::io::ErrorKind::StorageFull | std::io::ErrorKind::QuotaExceeded
+            ) || matches!(io.raw_os_error(), Some(28 | 122));
+            if full {
+                return true;
+            }
+        }
+        next = e.source();
+    }
+    false
+}
+
+/// Whether a request body error is the body idle timeout.
+fn is_body_timeout(e: &axum::Error) -> bool {
+    let mut next: Option<&(dyn std::error::Error + 'static)> = Some(e);
+    while let Some(e) = next {
+        if e.is::<tower_http::timeout::TimeoutError>() {
+            return true;
+        }
+        next = e.source();
+    }
+    false
+}
+
 fn json<T: serde::Serialize>(status: StatusCode, value: &T) -> Response {
     match serde_json::to_vec(value) {
         Ok(body) => (status, [(header::CONTENT_TYPE, "application/json")], body).into_response(),
@@ -119,6 +402,7 @@ fn json<T: serde::Serialize>(status: StatusCode, value: &T) -> Response {
 
 /// The router with every route of `proto/openapi.yaml`.
 pub(crate) fn router(app: App) -> Router {
+    let body_timeout = app.edge.body_read_timeout;
     Router::new()
         .route("/healthz", get(healthz))
         .route("/metrics", get(metrics))
@@ -134,7 +418,10 @@ pub(crate) fn router(app: App) -> Router {
         .route("/v1/jobs/{key}", delete(cancel_job))
         .route("/v1/events", get(events))
         .fallback(not_found)
-        .layer(middleware::from_fn_with_state(app.clone(), auth))
+        .layer(middleware::from_fn_with_state(app.clone(), guard))
+        .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
+            body_timeout,
+        ))
         .with_state(app)
 }
 
@@ -142,38 +429,126 @@ async fn not_found(method: Method, uri: axum::http::Uri) -> HttpError {
     HttpError::new(
         StatusCode::NOT_FOUND,
         "not_found",
-        format!("no route {method} {}; see proto/openapi.yaml", uri.path()),
+        format!(
+            "no route {method} {}; see proto/openapi.yaml",
+            shown(uri.path())
+        ),
     )
 }
 
-/// Bearer-token check for state-changing methods.
-async fn auth(State(app): State<App>, request: Request, next: Next) -> Response {
+/// The checks every request passes before its route: `Host`, then for state changes the
+/// cross-site rules (no token) or the bearer token (see the module docs).
+async fn guard(State(app): State<App>, request: Request, next: Next) -> Response {
+    match check_request(&app, &request) {
+        Ok(()) => next.run(request).await,
+        Err(e) => e.into_response(),
+    }
+}
+
+fn check_request(app: &App, request: &Request) -> HttpResult<()> {
+    let headers = request.headers();
+    let policy = &app.edge.hosts;
+    let host = match request.uri().authority() {
+        Some(authority) => Some(authority.as_str()),
+        None => headers
+            .get(header::HOST)
+            .map(|v| v.to_str().unwrap_or("\u{fffd}")),
+    };
+    if let Some(host) = host
+        && !policy.allows_host(host)
+    {
+        return Err(HttpError::new(
+            StatusCode::FORBIDDEN,
+            "host_not_allowed",
+            format!(
+                "Host `{}` is not this daemon's address; pass `kiln serve --allow-host NAME` \
+                 to serve it under another name",
+                shown(host)
+            ),
+        ));
+    }
     let changes_state = matches!(
         *request.method(),
         Method::POST | Method::PUT | Method::DELETE | Method::PATCH
     );
-    if let (true, Some(token)) = (changes_state, app.shared.token.as_deref()) {
-        let given = request
-            .headers()
-            .get(header::AUTHORIZATION)
-            .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.strip_prefix("Bearer "))
-            .map(str::trim);
-        let ok = given
-            .is_some_and(|g| constant_time_eq::constant_time_eq(g.as_bytes(), token.as_bytes()));
-        if !ok {
-            let message = if given.is_none() {
-                "this request changes state and needs `Authorization: Bearer <token>` (the token \
-                 given to `kiln serve --token-file`)"
-            } else {
-                "the bearer token does not match the daemon's token"
-            };
-            return HttpError::new(StatusCode::UNAUTHORIZED, "unauthorized", message)
-                .with_header(header::WWW_AUTHENTICATE, "Bearer".into())
-                .into_response();
+    if !changes_state {
+        return Ok(());
+    }
+    match app.shared.token.as_deref() {
+        Some(token) => check_bearer(headers, token),
+        None => check_same_site(request, policy),
+    }
+}
+
+fn check_bearer(headers: &HeaderMap, token: &str) -> HttpResult<()> {
+    // RFC 9110 section 11.1: the scheme is case-insensitive; one or more spaces follow it.
+    let given = headers
+        .get(header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| {
+            let (scheme, rest) = v.trim_start().split_once(' ')?;
+            scheme.eq_ignore_ascii_case("bearer").then_some(rest)
+        })
+        .map(str::trim);
+    let ok =
+        given.is_some_and(|g| constant_time_eq::constant_time_eq(g.as_bytes(), token.as_bytes()));
+    if ok {
+        return Ok(());
+    }
+    let message = if given.is_none() {
+        "this request changes state and needs `Authorization: Bearer <token>` (the token given \
+         to `kiln serve --token-file`)"
+    } else {
+        "the bearer token does not match the daemon's token"
+    };
+    Err(
+        HttpError::new(StatusCode::UNAUTHORIZED, "unauthorized", message)
+            .with_header(header::WWW_AUTHENTICATE, "Bearer".into()),
+    )
+}
+
+/// Without a token: a state change must be one a web page on another site cannot send.
+fn check_same_site(request: &Request, policy: &HostPolicy) -> HttpResult<()> {
+    let headers = request.headers();
+    let refuse = |why: String| {
+        Err(HttpError::new(
+            StatusCode::FORBIDDEN,
+            "cross_site",
+            format!(
+                "{why}; without a token the daemon refuses state changes a web page could send \
+                 (see proto/openapi.yaml)"
+            ),
+        ))
+    };
+    if let Some(origin) = headers.get(header::ORIGIN) {
+        let origin = origin.to_str().unwrap_or("\u{fffd}");
+        if !policy.allows_origin(origin) {
+            return refuse(format!("Origin `{}` is not this daemon", shown(origin)));
         }
     }
-    next.run(request).await
+    let content_type = headers.get(header::CONTENT_TYPE).map(|v| {
+        v.to_str()
+            .unwrap_or("")
+            .split(';')
+            .next()
+            .unwrap_or("")
+            .trim()
+            .to_ascii_lowercase()
+    });
+    if let Some(ct) = content_type.as_deref()
+        && matches!(
+            ct,
+            "text/plain" | "multipart/form-data" | "application/x-www-form-urlencoded"
+        )
+    {
+        return refuse(format!("Content-Type `{ct}` can be sent by an HTML form"));
+    }
+    if *request.method() == Method::POST && content_type.as_deref() != Some("application/json") {
+        return refuse(
+            "POST needs `Content-Type: application/json` (an empty body is fine)".to_string(),
+        );
+    }
+    Ok(())
 }
 
 async fn healthz(State(app): State<App>) -> Response {
@@ -284,8 +659,9 @@ fn check_id(id: &str) -> HttpResult<()> {
             StatusCode::BAD_REQUEST,
             "bad_level_id",
             format!(
-                "`{id}` is not a level id (ids use only A-Z a-z 0-9 . _ - ~ !); list them with \
-                 GET /v1/levels"
+                "`{}` is not a level id (ids use only A-Z a-z 0-9 . _ - ~ !); list them with \
+                 GET /v1/levels",
+                shown(id)
             ),
         ))
     }
@@ -295,7 +671,10 @@ fn unknown_level(id: &str) -> HttpError {
     HttpError::new(
         StatusCode::NOT_FOUND,
         "not_found",
-        format!("no level `{id}` in the project; list them with GET /v1/levels"),
+        format!(
+            "no level `{}` in the project; list them with GET /v1/levels",
+            shown(id)
+        ),
     )
 }
 
@@ -310,7 +689,10 @@ async fn get_level(State(app): State<App>, Path(id): Path<String>) -> HttpResult
         HttpError::new(
             StatusCode::NOT_FOUND,
             "not_published",
-            format!("level `{id}` has no published manifest yet; follow GET /v1/events"),
+            format!(
+                "level `{}` has no published manifest yet; follow GET /v1/events",
+                shown(&id)
+            ),
         )
     })?;
     let mut response = json(StatusCode::OK, &*published.manifest);
@@ -337,12 +719,16 @@ async fn bake_level(
     check_id(&id)?;
     let bytes = axum::body::to_bytes(body, MAX_BAKE_BODY)
         .await
-        .map_err(|_| {
-            HttpError::new(
-                StatusCode::PAYLOAD_TOO_LARGE,
-                "too_large",
-                format!("a bake request body is at most {MAX_BAKE_BODY} bytes"),
-            )
+        .map_err(|e| {
+            if is_body_timeout(&e) {
+                body_timeout(&app)
+            } else {
+                HttpError::new(
+                    StatusCode::PAYLOAD_TOO_LARGE,
+                    "too_large",
+                    format!("a bake request body is at most {MAX_BAKE_BODY} bytes"),
+                )
+            }
         })?;
     let request: BakeRequest = if bytes.iter().all(|b| b.is_ascii_whitespace()) {
         BakeRequest::default()
@@ -366,8 +752,11 @@ async fn bake_level(
             .abs
             .clone()
     };
-    // Re-hash now: the bake is of the files as they are.
+    // Re-hash now: the bake is of the files as they are. Hashing reads every input, so it
+    // takes a slot of the expensive routes.
+    let slot = app.expensive_slot().await?;
     scheduler::check_level(&app.shared, abs).await;
+    drop(slot);
     let inputs = {
         let levels = lock(&app.shared.levels);
         levels
@@ -380,7 +769,10 @@ async fn bake_level(
         HttpError::new(
             StatusCode::CONFLICT,
             "not_hashable",
-            format!("level `{id}` could not be hashed; see its `error` in GET /v1/levels"),
+            format!(
+                "level `{}` could not be hashed; see its `error` in GET /v1/levels",
+                shown(&id)
+            ),
         )
     })?;
     let qualities = match request.quality {
@@ -428,11 +820,15 @@ async fn texel(
         HttpError::new(
             StatusCode::NOT_FOUND,
             "not_published",
-            format!("level `{id}` has no published manifest yet"),
+            format!("level `{}` has no published manifest yet", shown(&id)),
         )
     })?;
+    let slot = app.expensive_slot().await?;
     let shared = app.shared.clone();
+    // The slot is held by the blocking work itself: a client that hangs up does not free it
+    // before the work is done.
     let answer = tokio::task::spawn_blocking(move || {
+        let _slot = slot;
         shared.baker.texel(
             &abs,
             &published.manifest,
@@ -465,7 +861,10 @@ fn parse_digest(text: &str) -> HttpResult<Digest> {
         HttpError::new(
             StatusCode::BAD_REQUEST,
             "bad_digest",
-            format!("`{text}` is not a BLAKE3 digest: use 64 lowercase hex digits"),
+            format!(
+                "`{}` is not a BLAKE3 digest: use 64 lowercase hex digits",
+                shown(text)
+            ),
         )
     })
 }
@@ -488,8 +887,21 @@ fn cas_error(e: cas::Error) -> HttpError {
             "corrupt",
             format!("{e} (the blob was quarantined; put it again)"),
         ),
+        _ if is_storage_full(&e) => HttpError::storage("storing the blob", &e),
         _ => HttpError::internal(e.to_string()),
     }
+}
+
+fn body_timeout(app: &App) -> HttpError {
+    HttpError::new(
+        StatusCode::REQUEST_TIMEOUT,
+        "timeout",
+        format!(
+            "the request body stalled for {} s; send it without pauses",
+            app.edge.body_read_timeout.as_secs_f64()
+        ),
+    )
+    .with_header(header::CONNECTION, "close".into())
 }
 
 /// A parsed `Range` header against a blob of `len` bytes.
@@ -776,17 +1188,21 @@ async fn put_blob(
     let spool = tokio::task::spawn_blocking(move || tempfile::tempfile_in(root))
         .await
         .map_err(|e| HttpError::internal(e.to_string()))?
-        .map_err(|e| HttpError::internal(format!("cannot spool the upload: {e}")))?;
+        .map_err(|e| HttpError::storage("cannot spool the upload", &e))?;
     let mut spool = tokio::fs::File::from_std(spool);
     let mut stream = body.into_data_stream();
     let mut received: u64 = 0;
     while let Some(chunk) = stream.next().await {
         let chunk = chunk.map_err(|e| {
-            HttpError::new(
-                StatusCode::BAD_REQUEST,
-                "bad_body",
-                format!("reading the upload: {e}"),
-            )
+            if is_body_timeout(&e) {
+                body_timeout(&app)
+            } else {
+                HttpError::new(
+                    StatusCode::BAD_REQUEST,
+                    "bad_body",
+                    format!("reading the upload: {e}"),
+                )
+            }
         })?;
         received += chunk.len() as u64;
         if received > limit {
@@ -794,29 +1210,29 @@ async fn put_blob(
         }
         tokio::io::AsyncWriteExt::write_all(&mut spool, &chunk)
             .await
-            .map_err(|e| HttpError::internal(format!("spooling the upload: {e}")))?;
+            .map_err(|e| HttpError::storage("spooling the upload", &e))?;
     }
     tokio::io::AsyncWriteExt::flush(&mut spool)
         .await
-        .map_err(|e| HttpError::internal(format!("spooling the upload: {e}")))?;
+        .map_err(|e| HttpError::storage("spooling the upload", &e))?;
     let mut spool = spool.into_std().await;
     let store = app.shared.store.clone();
-    let existed = store.contains(&digest);
-    tokio::task::spawn_blocking(move || {
+    // The store says whether this call created the blob (decided by the rename itself), so
+    // among concurrent uploads of one digest exactly one gets 201.
+    let outcome = tokio::task::spawn_blocking(move || {
         use std::io::Seek;
         spool
             .seek(std::io::SeekFrom::Start(0))
             .map_err(|e| HttpError::internal(e.to_string()))?;
         store
-            .put_reader_expecting(spool, &digest)
+            .put_reader_expecting_outcome(spool, &digest)
             .map_err(cas_error)
     })
     .await
     .map_err(|e| HttpError::internal(e.to_string()))??;
-    let status = if existed {
-        StatusCode::OK
-    } else {
-        StatusCode::CREATED
+    let status = match outcome {
+        cas::PutOutcome::Created => StatusCode::CREATED,
+        cas::PutOutcome::Existed => StatusCode::OK,
     };
     Ok(json(
         status,
@@ -843,14 +1259,18 @@ async fn cancel_job(State(app): State<App>, Path(key): Path<String>) -> HttpResu
             HttpError::new(
                 StatusCode::NOT_FOUND,
                 "not_found",
-                format!("no job `{key}`; list them with GET /v1/jobs"),
+                format!("no job `{}`; list them with GET /v1/jobs", shown(&key)),
             )
         })?;
         if is_final(job.info.state) {
             return Err(HttpError::new(
                 StatusCode::CONFLICT,
                 "already_done",
-                format!("job `{key}` is already {}", job.info.state.as_str()),
+                format!(
+                    "job `{}` is already {}",
+                    shown(&key),
+                    job.info.state.as_str()
+                ),
             ));
         }
         // Cancelling a job cancels the bake it belongs to (one flag per level generation).
@@ -975,6 +1395,105 @@ mod tests {
                 RangeSpec::Full => proptest::prop_assert!(false, "a well-formed range was ignored"),
             }
         }
+    }
+
+    /// The Host rule of the module docs, for a daemon on 127.0.0.1:7777 with two extra names.
+    #[test]
+    fn issue_17_host_policy_accepts_only_this_daemons_names() {
+        let bound: SocketAddr = "127.0.0.1:7777".parse().unwrap();
+        let p = HostPolicy::new(bound, &["kiln.lan".into(), "Proxy.Lan:8443".into()]);
+        for ok in [
+            "localhost:7777",
+            "LOCALHOST:7777",
+            "127.0.0.1:7777",
+            "[::1]:7777",
+            "kiln.lan",
+            "kiln.lan:1234",
+            "proxy.lan:8443",
+        ] {
+            assert!(p.allows_host(ok), "{ok}");
+        }
+        for bad in [
+            "attacker.example:7777",
+            "localhost",
+            "localhost:7778",
+            "127.0.0.2:7777",
+            "proxy.lan",
+            "proxy.lan:8444",
+            "[127.0.0.1]:7777",
+            "::1:7777",
+            "localhost:7777/x",
+            "user@localhost:7777",
+            "localhost:port",
+            "",
+        ] {
+            assert!(!p.allows_host(bad), "{bad}");
+        }
+        assert!(p.allows_origin("http://localhost:7777"));
+        assert!(p.allows_origin("https://kiln.lan"));
+        for bad in [
+            "null",
+            "http://localhost",
+            "file://",
+            "http://attacker.example:7777",
+        ] {
+            assert!(!p.allows_origin(bad), "{bad}");
+        }
+        // Bound to every interface: any IP literal on the port (a rebinding page names a
+        // domain), still no foreign domain; `*` lets everything through.
+        let any = HostPolicy::new("0.0.0.0:7777".parse().unwrap(), &[]);
+        assert!(any.allows_host("192.168.1.20:7777"));
+        assert!(any.allows_host("[fe80::1]:7777"));
+        assert!(!any.allows_host("attacker.example:7777"));
+        assert!(HostPolicy::new(bound, &["*".into()]).allows_host("attacker.example"));
+    }
+
+    /// A full disk (ENOSPC, or EDQUOT) anywhere in an error's source chain is 507; other io
+    /// failures stay 500.
+    #[test]
+    fn issue_17_full_disk_maps_to_507() {
+        #[derive(Debug)]
+        struct Wrapped(std::io::Error);
+        impl std::fmt::Display for Wrapped {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "cannot write temp file: {}", self.0)
+            }
+        }
+        impl std::error::Error for Wrapped {
+            fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+                Some(&self.0)
+            }
+        }
+        let full = [
+            std::io::Error::from_raw_os_error(28),
+            std::io::Error::from_raw_os_error(122),
+            std::io::Error::from(std::io::ErrorKind::StorageFull),
+        ];
+        for e in full {
+            let wrapped = Wrapped(e);
+            assert!(is_storage_full(&wrapped), "{wrapped}");
+            let answer = HttpError::storage("spooling the upload", &wrapped);
+            assert_eq!(answer.status, StatusCode::INSUFFICIENT_STORAGE);
+            assert_eq!(answer.code, "insufficient_storage");
+        }
+        let denied = std::io::Error::from(std::io::ErrorKind::PermissionDenied);
+        assert!(!is_storage_full(&denied));
+        assert_eq!(
+            HttpError::storage("spooling", &denied).status,
+            StatusCode::INTERNAL_SERVER_ERROR
+        );
+    }
+
+    /// Echoes are cut at 64 characters (not bytes: never inside a UTF-8 sequence), messages
+    /// at 1024 bytes.
+    #[test]
+    fn issue_17_echoes_and_messages_are_bounded() {
+        assert_eq!(shown("short"), "short");
+        assert_eq!(shown(&"x".repeat(64)), "x".repeat(64));
+        assert_eq!(shown(&"é".repeat(100)), format!("{}…", "é".repeat(64)));
+        let e = HttpError::new(StatusCode::BAD_REQUEST, "bad_request", "ü".repeat(2000));
+        assert!(e.message.len() <= MAX_MESSAGE + '…'.len_utf8());
+        assert!(e.message.ends_with('…'));
     }
 
     #[test]

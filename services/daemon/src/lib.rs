@@ -5,7 +5,8 @@
 //! Main items:
 //! - [`Baker`]: the bake pipeline, implemented by the `kiln` binary (contract in its docs);
 //!   [`BakeContext`] (cancellation, job reports), [`JobEvent`], [`BakeError`], [`Quality`].
-//! - [`Config`]: project folder, address, cache folder, token, workers.
+//! - [`Config`]: project folder, address, cache folder, token, workers, and the HTTP edge's
+//!   limits (connections, timeouts, expensive requests, allowed hosts).
 //! - [`serve`] starts everything and returns a [`RunningServer`] (bound address, shutdown).
 //! - [`pinned_digests`]: what the published manifests reference, for `kiln cache gc`.
 //!
@@ -66,6 +67,8 @@ mod baker;
 mod error;
 mod http;
 pub mod level;
+mod listener;
+mod lockfile;
 mod scheduler;
 mod state;
 mod watcher;
@@ -116,6 +119,25 @@ pub struct Config {
     pub max_cache_bytes: Option<u64>,
     /// How often the background eviction runs (first run at start); default 10 minutes.
     pub gc_interval: Duration,
+    /// Extra names accepted in the `Host` header (and in `Origin`), besides `localhost`,
+    /// `127.0.0.1` and `[::1]` with the bound port and the bound address itself: `NAME` accepts
+    /// that name with any port, `NAME:PORT` only that port, `*` any host. Default none. Other
+    /// hosts get `403` (a DNS-rebinding page names its own domain; see module `http`).
+    pub allowed_hosts: Vec<String>,
+    /// Connections served at once; a connection past it is answered `503` and closed.
+    /// Default 1024.
+    pub max_connections: usize,
+    /// Longest wait for a request's head (request line and headers), which is also how long
+    /// an idle keep-alive connection stays open; default 10 s.
+    pub header_read_timeout: Duration,
+    /// Longest wait for the next chunk of a request body (`PUT /v1/cas`, `POST .../bake`)
+    /// before the request fails with `408`; default 60 s.
+    pub body_read_timeout: Duration,
+    /// Expensive requests (texel queries, manual bakes) running at once; default 2.
+    pub expensive_concurrency: usize,
+    /// Expensive requests waiting for a slot; one more is answered `503` with `Retry-After`.
+    /// Default 16.
+    pub expensive_queue: usize,
 }
 
 impl Config {
@@ -134,6 +156,12 @@ impl Config {
             event_buffer: 1024,
             max_cache_bytes: Some(32 << 30),
             gc_interval: Duration::from_secs(600),
+            allowed_hosts: Vec::new(),
+            max_connections: 1024,
+            header_read_timeout: Duration::from_secs(10),
+            body_read_timeout: Duration::from_secs(60),
+            expensive_concurrency: 2,
+            expensive_queue: 16,
         }
     }
 
@@ -225,6 +253,8 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
             format!("{} is not a folder", project.display()),
         ));
     }
+    // Before anything reads or writes `.kiln/`: a second daemon stops here.
+    let lock_file = lockfile::acquire(&project)?;
     if !config.addr.ip().is_loopback() && config.token.is_none() {
         return Err(Error::new(
             ErrorKind::Bind,
@@ -311,28 +341,20 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
         .map_err(|e| Error::new(ErrorKind::Bind, format!("bound address: {e}")))?;
     let (shutdown, shutdown_rx) = watch::channel(false);
     let watcher = watcher::start(shared.clone(), config.debounce, shutdown_rx.clone())?;
-    let app = http::App {
-        shared: shared.clone(),
-        shutdown: shutdown_rx.clone(),
-    };
+    let app = http::App::new(shared.clone(), shutdown_rx.clone(), addr, &config);
     let router = http::router(app);
     let watch_stop = shutdown_rx.clone();
-    let mut stop = shutdown_rx;
-    let server = tokio::spawn(async move {
-        // No Nagle: small responses (manifests, 304s, small blobs) would otherwise wait for the
-        // client's delayed ACK (about 40 ms each; see services/kiln/BENCH.md).
-        use axum::serve::ListenerExt as _;
-        let listener = listener.tap_io(|tcp| {
-            if let Err(e) = tcp.set_nodelay(true) {
-                tracing::debug!(error = %e, "TCP_NODELAY not set");
-            }
-        });
-        axum::serve(listener, router)
-            .with_graceful_shutdown(async move {
-                let _ = stop.wait_for(|s| *s).await;
-            })
-            .await
-    });
+    let limits = listener::Limits {
+        max_connections: config.max_connections,
+        header_read_timeout: config.header_read_timeout,
+    };
+    let server = tokio::spawn(listener::serve(
+        listener,
+        router,
+        limits,
+        shutdown_rx,
+        lock_file,
+    ));
     if let Some(max_bytes) = config.max_cache_bytes {
         spawn_gc(
             shared.clone(),
