@@ -980,7 +980,7 @@ fn accepts_zstd(headers: &HeaderMap) -> bool {
         })
 }
 
-fn etag_matches(headers: &HeaderMap, etag: &str) -> bool {
+pub(crate) fn etag_matches(headers: &HeaderMap, etag: &str) -> bool {
     headers
         .get_all(header::IF_NONE_MATCH)
         .iter()

@@ -440,3 +440,30 @@ pub fn pinned_digests(project_dir: &Path, store: &cas::Store) -> BTreeSet<cas::D
     }
     pins
 }
+
+/// Entry points for the fuzz targets in `fuzz/` (issue 17); not an API.
+#[doc(hidden)]
+pub mod fuzzing {
+    use crate::http::{self, RangeSpec};
+
+    /// `Range` parsing: `None` serves the whole blob, `Some(None)` is 416, `Some(Some((a, b)))`
+    /// serves bytes `a..=b`.
+    pub fn parse_range(value: &str, len: u64) -> Option<Option<(u64, u64)>> {
+        match http::parse_range(value, len) {
+            RangeSpec::Full => None,
+            RangeSpec::Unsatisfiable => Some(None),
+            RangeSpec::Single(a, b) => Some(Some((a, b))),
+        }
+    }
+
+    /// Whether `If-None-Match` header values (those that are valid header bytes) match `etag`.
+    pub fn etag_matches(if_none_match: &[&[u8]], etag: &str) -> bool {
+        let mut headers = axum::http::HeaderMap::new();
+        for value in if_none_match {
+            if let Ok(v) = axum::http::HeaderValue::from_bytes(value) {
+                headers.append(axum::http::header::IF_NONE_MATCH, v);
+            }
+        }
+        http::etag_matches(&headers, etag)
+    }
+}
