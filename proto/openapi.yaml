@@ -14,7 +14,22 @@ info:
     characters (for example a decoded `../`) is a 400.
 
     The daemon listens on loopback by default. With a token configured (`--token-file`), every
-    `POST`, `PUT` and `DELETE` needs `Authorization: Bearer <token>`; reads are open.
+    `POST`, `PUT` and `DELETE` needs `Authorization: Bearer <token>` (scheme in any case); reads
+    are open.
+
+    Against web pages (module docs of `services/daemon/src/http.rs`): every request's `Host` must
+    name the daemon (`localhost`, `127.0.0.1` or `[::1]` with the bound port, the bound address,
+    or a name given to `kiln serve --allow-host`), else `403 host_not_allowed`. Without a token,
+    `POST`, `PUT` and `DELETE` are refused with `403 cross_site` when `Origin` names another
+    host (or is `null`), when `Content-Type` is one an HTML form can send (`text/plain`,
+    `multipart/form-data`, `application/x-www-form-urlencoded`), and for `POST` unless
+    `Content-Type` is `application/json` (even with an empty body).
+
+    Limits (all configurable in `daemon::Config`): at most 1024 connections (one more is answered
+    `503 too_many_connections` and closed); a request head must arrive within 10 s, which is also
+    the idle keep-alive time; a request body that stalls for 60 s is `408 timeout`; texel queries
+    and manual bakes run 2 at a time with 16 more waiting, past that `503 busy` with
+    `Retry-After: 1`. Error messages echo ids at most 64 characters long.
 servers:
   - url: http://127.0.0.1:7777
 components:
@@ -28,6 +43,7 @@ components:
       in: path
       required: true
       schema: { type: string, pattern: "^[A-Za-z0-9._~!-]{1,1024}$" }
+      example: cornell.gltf
     Digest:
       name: blake3
       in: path
@@ -47,6 +63,22 @@ components:
       content:
         application/json:
           schema: { $ref: "#/components/schemas/ApiError" }
+    Forbidden:
+      description: "`Host` is not this daemon (`host_not_allowed`), or, without a token, a state change a web page could send (`cross_site`)."
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/ApiError" }
+    Busy:
+      description: "Too many expensive requests in flight (`busy`; `Retry-After: 1`)."
+      headers: { Retry-After: { schema: { type: integer } } }
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/ApiError" }
+    Timeout:
+      description: The request body stalled past the daemon's body read timeout (`timeout`).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/ApiError" }
   schemas:
     ApiError:
       type: object
@@ -60,11 +92,13 @@ components:
               type: string
               description: |
                 `bad_digest` (400), `bad_level_id` (400), `bad_request` (400), `bad_body` (400),
-                `unauthorized` (401), `not_found` (404), `not_published` (404), `corrupt` (404),
+                `unauthorized` (401), `host_not_allowed` (403), `cross_site` (403),
+                `not_found` (404), `not_published` (404), `corrupt` (404), `timeout` (408),
                 `already_done` (409), `not_hashable` (409), `too_large` (413),
                 `bad_range` (416), `digest_mismatch` (422), `invalid_level` (422),
-                `internal` (500).
-            message: { type: string, description: What went wrong and what to fix. }
+                `internal` (500), `busy` (503), `too_many_connections` (503),
+                `insufficient_storage` (507).
+            message: { type: string, description: "What went wrong and what to fix." }
     Quality:
       type: string
       enum: [preview, final]
@@ -76,12 +110,12 @@ components:
       required: [id, path, status, manifest_digest, quality, inputs_digest]
       properties:
         id: { type: string }
-        path: { type: string, description: Relative to the project, `/` separators. }
+        path: { type: string, description: "Relative to the project, `/` separators." }
         status: { $ref: "#/components/schemas/LevelStatus" }
-        manifest_digest: { type: [string, "null"], description: BLAKE3 of the published manifest JSON (a CAS blob). }
+        manifest_digest: { type: [string, "null"], description: "BLAKE3 of the published manifest JSON (a CAS blob)." }
         quality: { oneOf: [{ $ref: "#/components/schemas/Quality" }, { type: "null" }] }
-        inputs_digest: { type: [string, "null"], description: BLAKE3 over the level and its dependencies. }
-        error: { type: string, description: Present when the latest bake failed. }
+        inputs_digest: { type: [string, "null"], description: "BLAKE3 over the level and its dependencies." }
+        error: { type: string, description: "Present when the latest bake failed." }
     LevelList:
       type: object
       required: [levels]
@@ -92,7 +126,7 @@ components:
       required: [file, blake3, bytes]
       properties:
         file: { type: string }
-        blake3: { type: string, description: Digest of the layer; fetch it from /v1/cas/{blake3}. }
+        blake3: { type: string, description: "Digest of the layer; fetch it from /v1/cas/{blake3}." }
         bytes: { type: integer }
     Manifest:
       type: object
@@ -117,15 +151,17 @@ components:
     BakeRequest:
       type: object
       properties:
-        quality: { $ref: "#/components/schemas/Quality" }
-        force: { type: boolean, default: false, description: Bake even on an action-cache hit. }
+        quality:
+          oneOf: [{ $ref: "#/components/schemas/Quality" }, { type: "null" }]
+          description: "Only this quality; absent or null: preview then final."
+        force: { type: boolean, default: false, description: "Bake even on an action-cache hit." }
     BakeAccepted:
       type: object
       required: [level, qualities, jobs]
       properties:
         level: { type: string }
         qualities: { type: array, items: { $ref: "#/components/schemas/Quality" } }
-        jobs: { type: array, items: { type: string }, description: Job keys, same order. }
+        jobs: { type: array, items: { type: string }, description: "Job keys, same order." }
     JobState:
       type: string
       enum: [queued, running, finished, failed, cancelled]
@@ -162,6 +198,18 @@ components:
             manifest_digest: { type: string }
             quality: { $ref: "#/components/schemas/Quality" }
         - type: object
+          required: [type, level]
+          description: A level's status or error changed (queued, baking, ready, failed, cancelled, recovered).
+          properties:
+            type: { const: level_changed }
+            level: { $ref: "#/components/schemas/LevelSummary" }
+        - type: object
+          required: [type, level]
+          description: A level's file was removed, or is no longer a level.
+          properties:
+            type: { const: level_removed }
+            level: { type: string }
+        - type: object
           required: [type, oldest_retained]
           description: Sent (without an id) when events after Last-Event-ID were lost; re-read /v1/levels and /v1/jobs.
           properties:
@@ -184,7 +232,7 @@ paths:
     get:
       summary: Liveness.
       responses:
-        "200": { description: Up., content: { application/json: { schema: { $ref: "#/components/schemas/Health" } } } }
+        "200": { description: "Up.", content: { application/json: { schema: { $ref: "#/components/schemas/Health" } } } }
   /metrics:
     get:
       summary: Prometheus text exposition.
@@ -194,12 +242,12 @@ paths:
         every state listed), `kiln_cache_bytes` (gauge; compressed bytes of blobs on disk),
         `kiln_queue_depth` (gauge; bakes waiting for a worker).
       responses:
-        "200": { description: Metrics., content: { text/plain: { schema: { type: string } } } }
+        "200": { description: "Metrics.", content: { text/plain: { schema: { type: string } } } }
   /v1/levels:
     get:
       summary: Every level, sorted by id.
       responses:
-        "200": { description: The levels., content: { application/json: { schema: { $ref: "#/components/schemas/LevelList" } } } }
+        "200": { description: "The levels.", content: { application/json: { schema: { $ref: "#/components/schemas/LevelList" } } } }
   /v1/levels/{id}:
     parameters: [{ $ref: "#/components/parameters/LevelId" }]
     get:
@@ -209,7 +257,7 @@ paths:
         Headers `ETag` (the manifest digest in quotes), `X-Kiln-Manifest-Digest`, `X-Kiln-Quality`
         (`preview` or `final`), `Cache-Control: no-cache`.
       responses:
-        "200": { description: The manifest., content: { application/json: { schema: { $ref: "#/components/schemas/Manifest" } } } }
+        "200": { description: "The manifest.", content: { application/json: { schema: { $ref: "#/components/schemas/Manifest" } } } }
         "400": { $ref: "#/components/responses/Error" }
         "404": { description: "Unknown level (`not_found`) or nothing published yet (`not_published`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
   /v1/levels/{id}/bake:
@@ -219,30 +267,36 @@ paths:
       description: |
         Cancels the level's running work. Without a body (or without `quality`): preview then
         final. Unless `force`, a bake whose job key is in the action cache is a cache hit.
+        Without a token, `Content-Type: application/json` is required even for an empty body.
       security: [{ bearer: [] }]
       requestBody:
         required: false
         content: { application/json: { schema: { $ref: "#/components/schemas/BakeRequest" } } }
       responses:
-        "202": { description: Scheduled., content: { application/json: { schema: { $ref: "#/components/schemas/BakeAccepted" } } } }
+        "202": { description: "Scheduled.", content: { application/json: { schema: { $ref: "#/components/schemas/BakeAccepted" } } } }
         "400": { $ref: "#/components/responses/Error" }
         "401": { $ref: "#/components/responses/Error" }
+        "403": { $ref: "#/components/responses/Forbidden" }
         "404": { $ref: "#/components/responses/Error" }
-        "409": { description: The level cannot be hashed (`not_hashable`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "408": { $ref: "#/components/responses/Timeout" }
+        "409": { description: "The level cannot be hashed (`not_hashable`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
         "413": { $ref: "#/components/responses/Error" }
+        "503": { $ref: "#/components/responses/Busy" }
   /v1/levels/{id}/texel:
     parameters:
       - { $ref: "#/components/parameters/LevelId" }
       - { name: lightmap, in: query, required: true, schema: { type: string } }
-      - { name: x, in: query, required: true, schema: { type: integer, minimum: 0 } }
-      - { name: y, in: query, required: true, schema: { type: integer, minimum: 0 } }
+      - { name: x, in: query, required: true, schema: { type: integer, minimum: 0, maximum: 4294967295 } }
+      - { name: y, in: query, required: true, schema: { type: integer, minimum: 0, maximum: 4294967295 } }
     get:
       summary: What one texel holds in the published manifest (values per stage, samples, seams).
       responses:
         "200": { description: "A JSON object defined by the pipeline.", content: { application/json: { schema: { type: object } } } }
         "400": { $ref: "#/components/responses/Error" }
-        "404": { description: Unknown level, nothing published, unknown page or texel outside it., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { description: "Unknown level, nothing published, unknown page or texel outside it.", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
         "422": { $ref: "#/components/responses/Error" }
+        "503": { $ref: "#/components/responses/Busy" }
   /v1/cas/{blake3}:
     parameters: [{ $ref: "#/components/parameters/Digest" }]
     get:
@@ -269,48 +323,53 @@ paths:
           description: One range.
           headers: { Content-Range: { schema: { type: string } }, ETag: { $ref: "#/components/headers/ETag" } }
           content: { application/octet-stream: { schema: { type: string, format: binary } } }
-        "304": { description: Not modified (If-None-Match matched). }
-        "400": { description: Malformed digest (`bad_digest`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
-        "404": { description: Not in the cache (`not_found`) or found corrupt (`corrupt`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
-        "416": { description: Unsatisfiable range (`bad_range`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "304": { description: "Not modified (If-None-Match matched)." }
+        "400": { description: "Malformed digest (`bad_digest`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "404": { description: "Not in the cache (`not_found`) or found corrupt (`corrupt`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "416": { description: "Unsatisfiable range (`bad_range`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
     head:
       summary: Same headers as GET (Content-Length is the uncompressed length), no body.
       responses:
-        "200": { description: Present. }
-        "304": { description: Not modified. }
-        "400": { description: Malformed digest. }
-        "404": { description: Not in the cache. }
+        "200": { description: "Present." }
+        "304": { description: "Not modified." }
+        "400": { description: "Malformed digest." }
+        "404": { description: "Not in the cache." }
     put:
       summary: Store a blob under its digest (farm workers).
       description: |
         The body is spooled to disk and hashed before anything is stored; bytes that do not hash
-        to `{blake3}` are refused and nothing is stored.
+        to `{blake3}` are refused and nothing is stored. Among concurrent uploads of one digest
+        exactly one gets `201`.
       security: [{ bearer: [] }]
       requestBody:
         required: true
         content: { application/octet-stream: { schema: { type: string, format: binary } } }
       responses:
-        "201": { description: Stored., content: { application/json: { schema: { $ref: "#/components/schemas/BlobStored" } } } }
-        "200": { description: Verified; it was already stored., content: { application/json: { schema: { $ref: "#/components/schemas/BlobStored" } } } }
-        "400": { description: Malformed digest., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
-        "401": { description: Missing or wrong bearer token (`WWW-Authenticate: Bearer`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
-        "413": { description: Body over the daemon's upload limit (`too_large`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
-        "422": { description: The bytes hash to another digest (`digest_mismatch`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "201": { description: "Stored.", content: { application/json: { schema: { $ref: "#/components/schemas/BlobStored" } } } }
+        "200": { description: "Verified; it was already stored.", content: { application/json: { schema: { $ref: "#/components/schemas/BlobStored" } } } }
+        "400": { description: "Malformed digest.", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "401": { description: "Missing or wrong bearer token (`WWW-Authenticate: Bearer`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/Timeout" }
+        "413": { description: "Body over the daemon's upload limit (`too_large`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "422": { description: "The bytes hash to another digest (`digest_mismatch`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "507": { description: "The daemon's disk (or quota) is full (`insufficient_storage`); nothing was stored.", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
   /v1/jobs:
     get:
       summary: Jobs (queued, running and the last 1024 finished), sorted by key.
       responses:
-        "200": { description: The jobs., content: { application/json: { schema: { $ref: "#/components/schemas/JobList" } } } }
+        "200": { description: "The jobs.", content: { application/json: { schema: { $ref: "#/components/schemas/JobList" } } } }
   /v1/jobs/{key}:
     parameters: [{ name: key, in: path, required: true, schema: { type: string } }]
     delete:
       summary: Cancel a job (and the level bake it belongs to).
       security: [{ bearer: [] }]
       responses:
-        "202": { description: Cancellation requested; the job as it was., content: { application/json: { schema: { $ref: "#/components/schemas/JobInfo" } } } }
+        "202": { description: "Cancellation requested; the job as it was.", content: { application/json: { schema: { $ref: "#/components/schemas/JobInfo" } } } }
         "401": { $ref: "#/components/responses/Error" }
+        "403": { $ref: "#/components/responses/Forbidden" }
         "404": { $ref: "#/components/responses/Error" }
-        "409": { description: Already finished, failed or cancelled (`already_done`)., content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "409": { description: "Already finished, failed or cancelled (`already_done`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
   /v1/events:
     get:
       summary: Server-sent events.
@@ -320,6 +379,20 @@ paths:
         keeps the last 1024 by default), then continues live; if some were lost a `lagged` event
         (without an id) comes first. Keep-alive comments every 15 s.
       parameters:
-        - { name: Last-Event-ID, in: header, schema: { type: integer } }
+        - { name: Last-Event-ID, in: header, description: "The `id` of the last event received. A value that is no event id is ignored (the stream starts live), so that a reconnecting EventSource is never refused.", schema: { type: string } }
       responses:
-        "200": { description: The stream., content: { text/event-stream: { schema: { $ref: "#/components/schemas/Event" } } } }
+        "200":
+          description: The stream.
+          content:
+            text/event-stream:
+              schema:
+                description: One event; keep-alive comments carry no event.
+                type: object
+                required: [event, data]
+                properties:
+                  event: { type: string, description: "The `type` of `data`." }
+                  id: { type: string, pattern: "^[0-9]+$", description: "Absent on `lagged`." }
+                  data:
+                    type: string
+                    contentMediaType: application/json
+                    contentSchema: { $ref: "#/components/schemas/Event" }

@@ -207,6 +207,17 @@ pub enum Event {
         /// Quality of the manifest.
         quality: Quality,
     },
+    /// A level's status or error changed (queued, baking, ready, failed, cancelled, or
+    /// recovered from a failure): its summary as `GET /v1/levels` lists it.
+    LevelChanged {
+        /// The level, after the change.
+        level: LevelSummary,
+    },
+    /// A level's file was removed (or is no longer a level): it is gone from `/v1/levels`.
+    LevelRemoved {
+        /// Level id.
+        level: String,
+    },
     /// The client resumed from an id older than the retained events: some were lost and it
     /// should re-read `/v1/levels` and `/v1/jobs`.
     Lagged {

@@ -14,6 +14,7 @@ fn request(scene: &std::path::Path, out: &std::path::Path, threads: usize) -> Ba
         progress: false,
         // A cache per output folder: the second bake must compute, not reuse the first's.
         cache: Some(out.join("cache")),
+        confine: Default::default(),
     }
 }
 

@@ -38,7 +38,7 @@ fn project(n: usize) -> (tempfile::TempDir, PathBuf) {
 fn noop_rescan_100_levels(bencher: divan::Bencher) {
     let (_dir, root) = project(100);
     bencher.bench_local(|| {
-        let levels = level::scan_levels(&root).unwrap();
+        let levels = level::scan_levels(&root, false).unwrap();
         let mut digests = Vec::with_capacity(levels.len());
         for l in &levels {
             let deps = vec![
@@ -46,7 +46,7 @@ fn noop_rescan_100_levels(bencher: divan::Bencher) {
                 l.with_extension("bin"),
                 l.with_extension("kiln.toml"),
             ];
-            digests.push(level::inputs_digest(&root, &deps).unwrap().0);
+            digests.push(level::inputs_digest(&root, &deps, u64::MAX).unwrap().0);
         }
         divan::black_box(digests)
     });

@@ -403,22 +403,28 @@ fn json<T: serde::Serialize>(status: StatusCode, value: &T) -> Response {
 /// The router with every route of `proto/openapi.yaml`.
 pub(crate) fn router(app: App) -> Router {
     let body_timeout = app.edge.body_read_timeout;
+    // State-change checks wrap only the routes' own methods (`route_layer`), so that a method
+    // a route does not have is `405`, not `401` or `403`; the Host check wraps everything.
+    let changes = || middleware::from_fn_with_state(app.clone(), state_change_guard);
     Router::new()
         .route("/healthz", get(healthz))
         .route("/metrics", get(metrics))
         .route("/v1/levels", get(list_levels))
         .route("/v1/levels/{id}", get(get_level))
-        .route("/v1/levels/{id}/bake", post(bake_level))
+        .route("/v1/levels/{id}/bake", post(bake_level).route_layer(changes()))
         .route("/v1/levels/{id}/texel", get(texel))
         .route(
             "/v1/cas/{digest}",
-            get(get_blob).head(head_blob).put(put_blob),
+            get(get_blob)
+                .head(head_blob)
+                .put(put_blob)
+                .route_layer(changes()),
         )
         .route("/v1/jobs", get(list_jobs))
-        .route("/v1/jobs/{key}", delete(cancel_job))
+        .route("/v1/jobs/{key}", delete(cancel_job).route_layer(changes()))
         .route("/v1/events", get(events))
         .fallback(not_found)
-        .layer(middleware::from_fn_with_state(app.clone(), guard))
+        .layer(middleware::from_fn_with_state(app.clone(), host_guard))
         .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
             body_timeout,
         ))
@@ -436,16 +442,33 @@ async fn not_found(method: Method, uri: axum::http::Uri) -> HttpError {
     )
 }
 
-/// The checks every request passes before its route: `Host`, then for state changes the
-/// cross-site rules (no token) or the bearer token (see the module docs).
-async fn guard(State(app): State<App>, request: Request, next: Next) -> Response {
-    match check_request(&app, &request) {
+/// The `Host` check every request passes first (see the module docs).
+async fn host_guard(State(app): State<App>, request: Request, next: Next) -> Response {
+    match check_host(&app, &request) {
         Ok(()) => next.run(request).await,
         Err(e) => e.into_response(),
     }
 }
 
-fn check_request(app: &App, request: &Request) -> HttpResult<()> {
+/// For `POST`, `PUT` and `DELETE` of a route that has them: the bearer token, or without one
+/// the cross-site rules (see the module docs).
+async fn state_change_guard(State(app): State<App>, request: Request, next: Next) -> Response {
+    let changes_state = matches!(
+        *request.method(),
+        Method::POST | Method::PUT | Method::DELETE | Method::PATCH
+    );
+    let checked = match (changes_state, app.shared.token.as_deref()) {
+        (false, _) => Ok(()),
+        (true, Some(token)) => check_bearer(request.headers(), token),
+        (true, None) => check_same_site(&request, &app.edge.hosts),
+    };
+    match checked {
+        Ok(()) => next.run(request).await,
+        Err(e) => e.into_response(),
+    }
+}
+
+fn check_host(app: &App, request: &Request) -> HttpResult<()> {
     let headers = request.headers();
     let policy = &app.edge.hosts;
     let host = match request.uri().authority() {
@@ -467,17 +490,7 @@ fn check_request(app: &App, request: &Request) -> HttpResult<()> {
             ),
         ));
     }
-    let changes_state = matches!(
-        *request.method(),
-        Method::POST | Method::PUT | Method::DELETE | Method::PATCH
-    );
-    if !changes_state {
-        return Ok(());
-    }
-    match app.shared.token.as_deref() {
-        Some(token) => check_bearer(headers, token),
-        None => check_same_site(request, policy),
-    }
+    Ok(())
 }
 
 fn check_bearer(headers: &HeaderMap, token: &str) -> HttpResult<()> {
@@ -1288,6 +1301,8 @@ fn event_name(event: &Event) -> &'static str {
         Event::JobFailed { .. } => "job_failed",
         Event::JobCancelled { .. } => "job_cancelled",
         Event::LevelPublished { .. } => "level_published",
+        Event::LevelChanged { .. } => "level_changed",
+        Event::LevelRemoved { .. } => "level_removed",
         Event::Lagged { .. } => "lagged",
     }
 }

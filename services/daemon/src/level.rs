@@ -6,7 +6,9 @@
 //! A level is any `.gltf` or `.glb` file (extension compared case-insensitively) found by a
 //! **recursive** walk of the project folder. The walk skips folders and files whose name starts
 //! with `.` (so `.kiln/`, `.git/`), editor temp files (see [`is_editor_noise`]) and symbolic
-//! links (a link could point outside the project).
+//! links (a link could point outside the project), unless the daemon is configured to follow
+//! links: then a link to a file inside the project is a level like any other. The same rule
+//! ([`is_adoptable`]) decides at startup and for every watcher event.
 //!
 //! # Level ids
 //!
@@ -127,9 +129,22 @@ pub fn rel_string(rel: &Path) -> String {
         .join("/")
 }
 
+/// Whether the level file at `path` may be adopted: a regular file, or (only when
+/// `follow_links`) a symbolic link whose target is a regular file inside `project` (canonical).
+pub fn is_adoptable(project: &Path, path: &Path, follow_links: bool) -> bool {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_file() => true,
+        Ok(m) if m.file_type().is_symlink() && follow_links => path
+            .canonicalize()
+            .is_ok_and(|real| real.starts_with(project) && real.is_file()),
+        _ => false,
+    }
+}
+
 /// All level files under `project` (absolute paths, sorted), walking recursively and skipping
-/// hidden entries, editor noise and symbolic links.
-pub fn scan_levels(project: &Path) -> io::Result<Vec<PathBuf>> {
+/// hidden entries, editor noise and symbolic links (links to files inside the project are kept
+/// when `follow_links`; linked folders are never walked).
+pub fn scan_levels(project: &Path, follow_links: bool) -> io::Result<Vec<PathBuf>> {
     let mut found = Vec::new();
     let mut stack = vec![project.to_path_buf()];
     while let Some(dir) = stack.pop() {
@@ -149,7 +164,11 @@ pub fn scan_levels(project: &Path) -> io::Result<Vec<PathBuf>> {
             let kind = entry.file_type()?;
             if kind.is_dir() {
                 stack.push(path);
-            } else if kind.is_file() && is_level_file(&path) && !is_editor_noise(&path) {
+            } else if (kind.is_file() || kind.is_symlink())
+                && is_level_file(&path)
+                && !is_editor_noise(&path)
+                && is_adoptable(project, &path, follow_links)
+            {
                 found.push(path);
             }
         }
@@ -190,8 +209,13 @@ pub fn resolve_dependency(project: &Path, level: &Path, dep: &Path) -> Option<Pa
 
 /// The inputs digest (see the module docs) of a level whose dependencies are `deps` (absolute,
 /// inside `project`; the level itself included by the caller). Returns the digest and the
-/// dependencies in the order hashed.
-pub fn inputs_digest(project: &Path, deps: &[PathBuf]) -> io::Result<(Digest, Vec<PathBuf>)> {
+/// dependencies in the order hashed. A file over `max_file_bytes` is an error found by its size
+/// on the open handle, before any of it is read (a 5 GB `.glb` fails in microseconds).
+pub fn inputs_digest(
+    project: &Path,
+    deps: &[PathBuf],
+    max_file_bytes: u64,
+) -> io::Result<(Digest, Vec<PathBuf>)> {
     let mut sorted: Vec<(String, PathBuf)> = deps
         .iter()
         .map(|p| (rel_string(p.strip_prefix(project).unwrap_or(p)), p.clone()))
@@ -205,8 +229,15 @@ pub fn inputs_digest(project: &Path, deps: &[PathBuf]) -> io::Result<(Digest, Ve
         hasher.update(b"\0");
         match std::fs::File::open(path) {
             Ok(file) => {
+                let len = file.metadata()?.len();
+                if len > max_file_bytes {
+                    return Err(io::Error::other(format!(
+                        "{rel} is {len} bytes, over the limit of {max_file_bytes} bytes for one \
+                         input file"
+                    )));
+                }
                 let mut h = blake3::Hasher::new();
-                h.update_reader(file)?;
+                h.update_reader(std::io::Read::take(file, len))?;
                 hasher.update(b"1");
                 hasher.update(h.finalize().as_bytes());
             }

@@ -119,6 +119,12 @@ pub struct Config {
     pub max_cache_bytes: Option<u64>,
     /// How often the background eviction runs (first run at start); default 10 minutes.
     pub gc_interval: Duration,
+    /// Whether levels that are symbolic links are adopted (at startup and in the watcher
+    /// alike; the link must still resolve inside the project). Default `false`: refused.
+    pub follow_symlinks: bool,
+    /// Largest file a level may depend on, checked by size before it is hashed; default
+    /// 2 GiB (the importer's own limit).
+    pub max_input_bytes: u64,
     /// Extra names accepted in the `Host` header (and in `Origin`), besides `localhost`,
     /// `127.0.0.1` and `[::1]` with the bound port and the bound address itself: `NAME` accepts
     /// that name with any port, `NAME:PORT` only that port, `*` any host. Default none. Other
@@ -156,6 +162,8 @@ impl Config {
             event_buffer: 1024,
             max_cache_bytes: Some(32 << 30),
             gc_interval: Duration::from_secs(600),
+            follow_symlinks: false,
+            max_input_bytes: 2 << 30,
             allowed_hosts: Vec::new(),
             max_connections: 1024,
             header_read_timeout: Duration::from_secs(10),
@@ -295,7 +303,7 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
     } else {
         config.workers
     };
-    let shared = Arc::new(Shared::new(
+    let mut shared = Shared::new(
         project.clone(),
         pointers,
         store,
@@ -304,7 +312,10 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
         config.max_upload_bytes,
         workers,
         config.event_buffer,
-    ));
+    );
+    shared.follow_symlinks = config.follow_symlinks;
+    shared.max_input_bytes = config.max_input_bytes;
+    let shared = Arc::new(shared);
     {
         let mut levels = lock(&shared.levels);
         for (pointer, manifest, digest) in loaded {

@@ -67,15 +67,30 @@ pub(crate) fn bake_key(salt: &str, id: &str, quality: Quality, inputs: &Digest) 
     h.finalize().to_hex().to_string()
 }
 
-/// Hashes a level's inputs on a blocking thread. `None` when the level file is gone.
+/// Hashes a level's inputs on a blocking thread. `None` when the level file is gone (or is a
+/// symbolic link the daemon does not follow: see [`level::is_adoptable`]). A dependency outside
+/// the project is an error: the bake would refuse to read it, and an input that is not hashed
+/// could change without a rebake.
 async fn hash_level(
     shared: &Arc<Shared>,
     abs: PathBuf,
 ) -> Option<Result<(Digest, Vec<PathBuf>), String>> {
     let s = shared.clone();
     let task = tokio::task::spawn_blocking(move || {
-        if !abs.is_file() {
+        if !level::is_adoptable(&s.project, &abs, s.follow_symlinks) {
             return None;
+        }
+        let rel = level::rel_string(abs.strip_prefix(&s.project).unwrap_or(&abs));
+        // The level's size is checked before the baker parses it for its dependencies.
+        match std::fs::metadata(&abs) {
+            Ok(m) if m.len() > s.max_input_bytes => {
+                return Some(Err(format!(
+                    "{rel} is {} bytes, over the limit of {} bytes for one input file",
+                    m.len(),
+                    s.max_input_bytes
+                )));
+            }
+            _ => {}
         }
         let named = match s.baker.dependencies(&abs) {
             Ok(d) => d,
@@ -85,16 +100,16 @@ async fn hash_level(
         for dep in named {
             match level::resolve_dependency(&s.project, &abs, &dep) {
                 Some(p) => deps.push(p),
-                None => warn!(
-                    level = %abs.display(),
-                    dependency = %dep.display(),
-                    "dependency outside the project ignored (it is never read)"
-                ),
+                None => {
+                    return Some(Err(format!(
+                        "a file {rel} reads lies outside the project; it is refused and not read"
+                    )));
+                }
             }
         }
         Some(
-            level::inputs_digest(&s.project, &deps)
-                .map_err(|e| format!("hashing inputs of {}: {e}", abs.display())),
+            level::inputs_digest(&s.project, &deps, s.max_input_bytes)
+                .map_err(|e| format!("hashing inputs of {rel}: {e}")),
         )
     });
     match task.await {
@@ -121,6 +136,7 @@ pub(crate) async fn check_level(shared: &Arc<Shared>, abs: PathBuf) {
             info!(level = %id, "level removed");
             let pointer = shared.pointers.join(format!("{id}.json"));
             let _ = std::fs::remove_file(pointer);
+            shared.events.push(Event::LevelRemoved { level: id });
         }
         return;
     };
@@ -132,8 +148,14 @@ pub(crate) async fn check_level(shared: &Arc<Shared>, abs: PathBuf) {
         Ok(v) => v,
         Err(message) => {
             warn!(level = %id, %message, "cannot hash level");
+            // Stop the stale generation, and forget the inputs: whatever the files become next
+            // (their last good bytes included) is a change that schedules.
+            level.cancel.store(true, Ordering::Release);
+            level.generation += 1;
+            level.inputs = None;
             level.status = LevelStatus::Failed;
             level.error = Some(message);
+            shared.level_changed(level);
             return;
         }
     };
@@ -180,6 +202,7 @@ pub(crate) fn schedule(
     level.inputs = Some(digest);
     level.status = LevelStatus::Queued;
     level.error = None;
+    shared.level_changed(level);
     let generation = level.generation;
     let abs = level.abs.clone();
     let rel = level.rel.clone();
@@ -274,6 +297,7 @@ impl Pipeline {
         {
             level.status = status;
             level.error = error;
+            self.shared.level_changed(level);
         }
     }
 

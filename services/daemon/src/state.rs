@@ -48,6 +48,8 @@ pub(crate) struct LevelState {
     pub status: LevelStatus,
     pub error: Option<String>,
     pub published: Option<Published>,
+    /// What the last `level_changed` event said (status, error), to send each change once.
+    pub notified: Option<(LevelStatus, Option<String>)>,
 }
 
 impl LevelState {
@@ -63,6 +65,7 @@ impl LevelState {
             status: LevelStatus::Pending,
             error: None,
             published: None,
+            notified: None,
         }
     }
 
@@ -237,6 +240,10 @@ pub(crate) struct Shared {
     pub pointers: PathBuf,
     pub store: cas::Store,
     pub baker: Arc<dyn Baker>,
+    /// `Config::follow_symlinks`.
+    pub follow_symlinks: bool,
+    /// `Config::max_input_bytes`.
+    pub max_input_bytes: u64,
     pub token: Option<String>,
     pub max_upload_bytes: u64,
     pub levels: Mutex<Levels>,
@@ -267,6 +274,8 @@ impl Shared {
             pointers,
             store,
             baker,
+            follow_symlinks: false,
+            max_input_bytes: 2 << 30,
             token,
             max_upload_bytes,
             levels: Mutex::new(Levels::default()),
@@ -277,6 +286,20 @@ impl Shared {
             publish: tokio::sync::Mutex::new(()),
             run_counter: AtomicU64::new(1),
         }
+    }
+
+    /// Sends a `level_changed` event when `level`'s status or error differs from the last one
+    /// sent: every state change (queued, baking, ready, failed, cancelled, recovered) is seen by
+    /// event clients exactly once.
+    pub fn level_changed(&self, level: &mut LevelState) {
+        let now = (level.status, level.error.clone());
+        if level.notified.as_ref() == Some(&now) {
+            return;
+        }
+        level.notified = Some(now);
+        self.events.push(Event::LevelChanged {
+            level: level.summary(),
+        });
     }
 
     /// A fresh run id (increasing).

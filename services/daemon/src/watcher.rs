@@ -127,7 +127,8 @@ async fn handle_paths(shared: &Arc<Shared>, paths: BTreeSet<PathBuf>) {
 /// Checks every level on disk and every known level (known ones that vanished are removed).
 pub(crate) async fn rescan(shared: &Arc<Shared>) {
     let project = shared.project.clone();
-    let found = tokio::task::spawn_blocking(move || level::scan_levels(&project)).await;
+    let follow = shared.follow_symlinks;
+    let found = tokio::task::spawn_blocking(move || level::scan_levels(&project, follow)).await;
     let found = match found {
         Ok(Ok(found)) => found,
         Ok(Err(e)) => {

@@ -5,7 +5,7 @@ mod common;
 
 use std::time::Duration;
 
-use common::{Harness, TOKEN, TestBaker, metric_value, wait_for};
+use common::{Harness, TOKEN, TestBaker, metric_value, read_events, wait_for};
 
 const LEVEL: &[u8] = br#"{"asset": {"version": "2.0"}, "buffers": [{"uri": "room.bin"}]}"#;
 const LEVEL_V2: &[u8] =
@@ -355,41 +355,6 @@ async fn bad_requests_get_their_status_and_the_daemon_keeps_serving() {
     // Still serving.
     assert_eq!(h.json("/healthz").await["status"], "ok");
     h.stop().await;
-}
-
-/// Reads SSE frames from `response` until `stop` says so; returns `(id, event, data)` triples.
-async fn read_events(
-    response: &mut reqwest::Response,
-    mut stop: impl FnMut(&[(Option<u64>, String, serde_json::Value)]) -> bool,
-) -> Vec<(Option<u64>, String, serde_json::Value)> {
-    let mut buf = String::new();
-    let mut out = Vec::new();
-    let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
-    while !stop(&out) {
-        let chunk = tokio::time::timeout_at(deadline, response.chunk())
-            .await
-            .expect("timed out reading events")
-            .unwrap()
-            .expect("event stream ended");
-        buf.push_str(std::str::from_utf8(&chunk).unwrap());
-        while let Some(end) = buf.find("\n\n") {
-            let frame: String = buf.drain(..end + 2).collect();
-            let (mut id, mut name, mut data) = (None, String::new(), String::new());
-            for line in frame.lines() {
-                if let Some(v) = line.strip_prefix("id:") {
-                    id = v.trim().parse().ok();
-                } else if let Some(v) = line.strip_prefix("event:") {
-                    name = v.trim().to_string();
-                } else if let Some(v) = line.strip_prefix("data:") {
-                    data.push_str(v.trim());
-                }
-            }
-            if !data.is_empty() {
-                out.push((id, name, serde_json::from_str(&data).unwrap()));
-            }
-        }
-    }
-    out
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

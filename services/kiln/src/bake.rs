@@ -40,6 +40,8 @@ pub struct BakeRequest {
     pub progress: bool,
     /// The cache folder (default: `.kiln/cache` beside the level).
     pub cache: Option<PathBuf>,
+    /// Where the level's files may be.
+    pub confine: crate::level::Confine,
 }
 
 /// The channel names of the `sh` layer, in the contract's order.
@@ -236,6 +238,7 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
         samples: req.samples,
         bounces: req.bounces,
         threads: req.threads,
+        confine: req.confine.clone(),
     };
     let level = Level::load(&req.scene, &options)?;
     for w in level.scene.warnings.iter().chain(&level.layout.warnings) {

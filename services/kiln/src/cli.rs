@@ -23,6 +23,9 @@ pub enum Command {
         /// Print exactly one JSON object on stdout instead of a readable summary.
         #[arg(long)]
         json: bool,
+        /// Read files outside the level's folder tree (buffers, images, sidecar, sky) too.
+        #[arg(long)]
+        allow_outside: bool,
     },
     /// Bake a level's lightmaps: writes `OUT/manifest.json` and `OUT/<lightmap>/*.exr`.
     Bake {
@@ -49,6 +52,9 @@ pub enum Command {
         /// The cache folder (default: `.kiln/cache` beside the level).
         #[arg(long)]
         cache: Option<PathBuf>,
+        /// Read files outside the level's folder tree (buffers, images, sidecar, sky) too.
+        #[arg(long)]
+        allow_outside: bool,
     },
     /// Stitch the seams of a map that came from elsewhere (any channels; `A` is kept as is).
     Stitch {
@@ -66,6 +72,9 @@ pub enum Command {
         /// Print the stats as JSON on stdout.
         #[arg(long)]
         json: bool,
+        /// Read files outside the level's folder tree (buffers, images, sidecar, sky) too.
+        #[arg(long)]
+        allow_outside: bool,
     },
     /// Run the daemon on a project folder: watch its levels, bake them on save (preview, then
     /// final), and serve manifests and artifacts over HTTP.
@@ -88,6 +97,10 @@ pub enum Command {
         /// what a published manifest uses (default 32 GiB).
         #[arg(long)]
         max_cache_bytes: Option<u64>,
+        /// Adopt levels and sidecars that are symbolic links (default: refused, at startup and
+        /// in the watcher alike; a link must still resolve inside the project).
+        #[arg(long)]
+        follow_symlinks: bool,
     },
     /// Occlusion precompute that is not tied to a level.
     Occlusion {
@@ -160,8 +173,13 @@ pub enum CacheAction {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Inspect { scene, json } => {
-            let report = crate::inspect::inspect(&scene)?;
+        Command::Inspect {
+            scene,
+            json,
+            allow_outside,
+        } => {
+            let report =
+                crate::inspect::inspect(&scene, &crate::level::Confine::cli(allow_outside))?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -178,9 +196,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             threads,
             json,
             cache,
+            allow_outside,
         } => {
             let req = crate::bake::BakeRequest {
                 cache,
+                confine: crate::level::Confine::cli(allow_outside),
                 scene,
                 out,
                 preset,
@@ -213,12 +233,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             lightmap,
             out,
             json,
+            allow_outside,
         } => {
             let req = crate::stitching::StitchMapRequest {
                 map,
                 scene,
                 lightmap,
                 out,
+                confine: crate::level::Confine::cli(allow_outside),
             };
             let stats = crate::stitching::stitch_map(&req)?;
             if json {
@@ -241,6 +263,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             token_file,
             threads,
             max_cache_bytes,
+            follow_symlinks,
         } => crate::serve::serve(&crate::serve::ServeRequest {
             project,
             addr,
@@ -248,6 +271,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             token_file,
             threads,
             max_cache_bytes,
+            follow_symlinks,
         }),
         Command::Occlusion {
             action:

@@ -9,10 +9,10 @@ use proto::{InspectReport, LightmapSummary, NodeLayout, SeamSummary};
 const MAX_OVERLAP_LINES: usize = 8;
 
 /// Imports `path`, lays out and rasterizes its lightmaps, finds its seams, and reports.
-pub fn inspect(path: &Path) -> anyhow::Result<InspectReport> {
+pub fn inspect(path: &Path, confine: &crate::level::Confine) -> anyhow::Result<InspectReport> {
     let mut timings = std::collections::BTreeMap::new();
     let t = std::time::Instant::now();
-    let level = scene::import(path)?;
+    let level = scene::import_with(path, &confine.access(path)?)?;
     let digests = scene::digest(&level);
     timings.insert("import".to_owned(), t.elapsed().as_secs_f64());
     let t = std::time::Instant::now();

@@ -403,9 +403,20 @@ impl LevelRunner<'_> {
                 ctx.progress(done as f32 / total as f32);
             }
         };
+        let cancelled = || ctx.is_cancelled();
         let baked = level
             .pool
-            .install(|| bake::bake_page(scene, raster, p as u32, &level.bake, &report));
+            .install(|| {
+                bake::bake_page_cancellable(
+                    scene,
+                    raster,
+                    p as u32,
+                    &level.bake,
+                    &report,
+                    &cancelled,
+                )
+            })
+            .ok_or_else(JobError::cancelled)?;
         let (w, h) = (page.width as usize, page.height as usize);
         let names = sh_channels();
         let names: Vec<&str> = names.iter().map(String::as_str).collect();

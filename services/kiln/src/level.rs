@@ -41,6 +41,48 @@ pub struct BakeOptions {
     pub bounces: Option<u32>,
     /// Worker threads (default: all cores).
     pub threads: Option<usize>,
+    /// Where the level's files may be.
+    pub confine: Confine,
+}
+
+/// Where a level's files may be: the confinement rule of `scene::files`, as each front end
+/// sets it.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum Confine {
+    /// The level's own folder tree (the CLI's default).
+    #[default]
+    LevelFolder,
+    /// A project folder (the daemon).
+    Project {
+        /// The project folder.
+        root: PathBuf,
+        /// Whether the level file and sidecar may be symbolic links (inside the project).
+        follow_links: bool,
+    },
+    /// Anywhere (`--allow-outside`).
+    Anywhere,
+}
+
+impl Confine {
+    /// `LevelFolder`, or `Anywhere` when `allow_outside`.
+    pub fn cli(allow_outside: bool) -> Self {
+        if allow_outside {
+            Confine::Anywhere
+        } else {
+            Confine::LevelFolder
+        }
+    }
+
+    /// The file access for the level at `level` under this rule.
+    pub fn access(&self, level: &Path) -> anyhow::Result<scene::FileAccess> {
+        Ok(match self {
+            Confine::LevelFolder => scene::FileAccess::level_folder(level)?,
+            Confine::Project { root, follow_links } => {
+                scene::FileAccess::within(root)?.follow_links(*follow_links)
+            }
+            Confine::Anywhere => scene::FileAccess::anywhere(),
+        })
+    }
 }
 
 /// Everything a level's jobs read, loaded once.
@@ -89,7 +131,8 @@ fn sidecar_context(path: &Path, section: &str) -> String {
 impl Level {
     /// Imports `path` and reads every stage's settings; nothing is baked yet.
     pub fn load(path: &Path, options: &BakeOptions) -> anyhow::Result<Self> {
-        let scene = scene::import(path)?;
+        let access = options.confine.access(path)?;
+        let scene = scene::import_with(path, &access)?;
         let layout = scene::layout(&scene);
         layout
             .validate(
@@ -100,7 +143,7 @@ impl Level {
         let digests = scene::digest(&scene);
         let bake = bake_settings(path, &scene, options)?;
         let mut files = scene.files.clone();
-        let (sky, sky_file) = load_sky(path, &scene)?;
+        let (sky, sky_file) = load_sky(path, &scene, &access)?;
         files.extend(sky_file);
         files.sort();
         files.dedup();
@@ -205,14 +248,23 @@ fn bake_settings(
 }
 
 /// The sky, and the file it came from (if any).
-fn load_sky(path: &Path, level: &scene::Scene) -> anyhow::Result<(bake::Sky, Option<PathBuf>)> {
-    let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+fn load_sky(
+    path: &Path,
+    level: &scene::Scene,
+    access: &scene::FileAccess,
+) -> anyhow::Result<(bake::Sky, Option<PathBuf>)> {
     let mut read = None;
     let sky = bake::Sky::from_stage_table(level.settings.stages.get("sky"), |file| {
-        let path = dir.join(file);
-        read = Some(path.clone());
-        let img = formats::read_sky_rgb(&path, &formats::ReadLimits::default())
-            .map_err(|e| e.to_string())?;
+        let what = format!("[sky] exr = {file:?}");
+        let file = access
+            .resolve(path, file, &what)
+            .map_err(|e| e.message().to_owned())?;
+        read = Some(file.clone());
+        let bytes = access
+            .read(&file, path, &what, false)
+            .map_err(|e| e.message().to_owned())?;
+        let img = formats::sky_rgb_from_bytes(&bytes, &formats::ReadLimits::default())
+            .map_err(|e| format!("{what}: {e}"))?;
         let texels = img
             .data
             .chunks_exact(3)

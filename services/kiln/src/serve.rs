@@ -17,28 +17,69 @@ use crate::level::{BakeOptions, Level, Preset};
 pub struct KilnBaker {
     /// Threads per bake (default: all cores).
     pub threads: Option<usize>,
+    /// Where levels may read files: the project folder (see `scene::files`).
+    pub confine: crate::level::Confine,
 }
 
 fn invalid(e: impl std::fmt::Display) -> BakeError {
     BakeError::new(BakeErrorKind::InvalidLevel, e.to_string())
 }
 
-/// The files a level's bake reads: the level, its sidecar (even when absent), its buffers and
-/// images ([`scene::dependencies`], from the JSON alone) and the sky map the sidecar names.
-pub fn level_dependencies(level: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let mut files = scene::dependencies(level)?;
-    let sidecar = scene::settings::sidecar_path(level);
-    if let Ok(text) = std::fs::read_to_string(&sidecar) {
-        let table: toml::Table = text
-            .parse()
-            .map_err(|e| anyhow::anyhow!("{}: {e}", sidecar.display()))?;
-        if let Some(exr) = table
-            .get("sky")
-            .and_then(|s| s.get("exr"))
-            .and_then(|v| v.as_str())
-        {
-            files.push(level.parent().unwrap_or(Path::new(".")).join(exr));
+impl KilnBaker {
+    /// A baker for the daemon on `project` (canonical), levels and sidecars that are symbolic
+    /// links refused unless `follow_links`.
+    pub fn for_project(project: &Path, threads: Option<usize>, follow_links: bool) -> Self {
+        KilnBaker {
+            threads,
+            confine: crate::level::Confine::Project {
+                root: project.to_path_buf(),
+                follow_links,
+            },
         }
+    }
+
+    /// `message` with the project's absolute path taken out: what the daemon serves names
+    /// files relative to the project, never where the server keeps them.
+    fn relative(&self, message: String) -> String {
+        match &self.confine {
+            crate::level::Confine::Project { root, .. } => {
+                let prefix = format!("{}/", root.display());
+                message.replace(&prefix, "")
+            }
+            _ => message,
+        }
+    }
+
+    /// `path` relative to the project (as given when not inside it).
+    fn relative_path(&self, path: &Path) -> String {
+        match &self.confine {
+            crate::level::Confine::Project { root, .. } => path
+                .strip_prefix(root)
+                .unwrap_or(path)
+                .display()
+                .to_string(),
+            _ => path.display().to_string(),
+        }
+    }
+}
+
+/// The files a level's bake reads: the level, its sidecar (even when absent), its buffers and
+/// images ([`scene::dependencies_with`], from the JSON alone) and the sky map the sidecar names,
+/// every one resolved under `confine` (a file the bake would refuse is an error here too).
+pub fn level_dependencies(
+    level: &Path,
+    confine: &crate::level::Confine,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let access = confine.access(level)?;
+    let mut files = scene::dependencies_with(level, &access)?;
+    let settings = scene::LevelSettings::load_with(level, &access, &mut Vec::new())?;
+    if let Some(exr) = settings
+        .stages
+        .get("sky")
+        .and_then(|s| s.get("exr"))
+        .and_then(|v| v.as_str())
+    {
+        files.push(access.resolve(level, exr, &format!("[sky] exr = {exr:?}"))?);
     }
     files.sort();
     files.dedup();
@@ -76,7 +117,8 @@ impl pipeline::EventSink for Forward<'_> {
 
 impl daemon::Baker for KilnBaker {
     fn dependencies(&self, level: &Path) -> Result<Vec<PathBuf>, BakeError> {
-        level_dependencies(level).map_err(|e| invalid(format!("{e:#}")))
+        level_dependencies(level, &self.confine)
+            .map_err(|e| invalid(self.relative(format!("{e:#}"))))
     }
 
     fn bake(
@@ -95,8 +137,10 @@ impl daemon::Baker for KilnBaker {
             samples: None,
             bounces: None,
             threads: self.threads,
+            confine: self.confine.clone(),
         };
-        let loaded = Level::load(level, &options).map_err(|e| invalid(format!("{e:#}")))?;
+        let loaded =
+            Level::load(level, &options).map_err(|e| invalid(self.relative(format!("{e:#}"))))?;
         if ctx.is_cancelled() {
             return Err(BakeError::cancelled());
         }
@@ -118,9 +162,15 @@ impl daemon::Baker for KilnBaker {
             r
         });
         match result {
-            Ok((manifest, _)) => Ok(manifest),
+            Ok((mut manifest, _)) => {
+                manifest.scene = self.relative_path(level);
+                Ok(manifest)
+            }
             Err(_) if control.is_cancelled() => Err(BakeError::cancelled()),
-            Err(e) => Err(BakeError::new(BakeErrorKind::Failed, format!("{e:#}"))),
+            Err(e) => Err(BakeError::new(
+                BakeErrorKind::Failed,
+                self.relative(format!("{e:#}")),
+            )),
         }
     }
 
@@ -133,7 +183,7 @@ impl daemon::Baker for KilnBaker {
         x: u32,
         y: u32,
     ) -> Result<Value, BakeError> {
-        texel_report(level, manifest, store, lightmap, x, y)
+        texel_report(level, &self.confine, manifest, store, lightmap, x, y)
     }
 
     fn cache_salt(&self) -> String {
@@ -154,6 +204,7 @@ impl daemon::Baker for KilnBaker {
 /// What texel `(x, y)` of page `lightmap` holds at each stage of the published `manifest`.
 pub fn texel_report(
     level: &Path,
+    confine: &crate::level::Confine,
     manifest: &proto::Manifest,
     store: &cas::Store,
     lightmap: &str,
@@ -206,6 +257,7 @@ pub fn texel_report(
             samples: None,
             bounces: None,
             threads: Some(1),
+            confine: confine.clone(),
         },
     )
     .ok()
@@ -251,6 +303,8 @@ pub struct ServeRequest {
     pub threads: Option<usize>,
     /// Cache size cap for background eviction (`None`: the daemon's default).
     pub max_cache_bytes: Option<u64>,
+    /// Adopt levels and sidecars that are symbolic links (to files inside the project).
+    pub follow_symlinks: bool,
 }
 
 /// Runs the daemon until Ctrl-C (or SIGTERM). Prints `listening on ADDR` on stdout once bound.
@@ -264,13 +318,20 @@ pub fn serve(req: &ServeRequest) -> anyhow::Result<()> {
     if let Some(f) = &req.token_file {
         config.token = Some(daemon::Config::read_token_file(f)?);
     }
-    let baker = Arc::new(KilnBaker {
-        threads: req.threads,
-    });
+    config.follow_symlinks = req.follow_symlinks;
+    let root = req
+        .project
+        .canonicalize()
+        .map_err(|e| anyhow::anyhow!("project folder {}: {e}", req.project.display()))?;
+    let baker = Arc::new(KilnBaker::for_project(
+        &root,
+        req.threads,
+        req.follow_symlinks,
+    ));
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
-    runtime.block_on(async move {
+    let served = runtime.block_on(async move {
         let server = daemon::serve(config, baker).await?;
         println!("listening on {}", server.local_addr());
         use std::io::Write as _;
@@ -295,5 +356,10 @@ pub fn serve(req: &ServeRequest) -> anyhow::Result<()> {
             })
             .await?;
         anyhow::Ok(())
-    })
+    });
+    // Bakes see the cancellation between texels and stop within milliseconds; a blocking task
+    // that still runs past this bound is abandoned (the cache's writes are atomic, so what it
+    // leaves is a temp file `kiln cache gc` removes, never a torn entry).
+    runtime.shutdown_timeout(std::time::Duration::from_secs(2));
+    served
 }

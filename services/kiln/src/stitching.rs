@@ -192,6 +192,8 @@ pub struct StitchMapRequest {
     pub lightmap: String,
     /// Where to write the stitched map.
     pub out: std::path::PathBuf,
+    /// Where the level's files may be.
+    pub confine: crate::level::Confine,
 }
 
 /// Stitches a map that came from elsewhere along the seams of one lightmap of a level, and
@@ -200,7 +202,7 @@ pub struct StitchMapRequest {
 /// left out: only this page's texels are known. The sidecar's `[stitch]` settings apply, except
 /// `enabled` (asking for it is enabling it). Returns the stats as JSON.
 pub fn stitch_map(req: &StitchMapRequest) -> anyhow::Result<Value> {
-    let level = scene::import(&req.scene)?;
+    let level = scene::import_with(&req.scene, &req.confine.access(&req.scene)?)?;
     let layout = scene::layout(&level);
     let Some(page) = layout.pages.iter().position(|p| p.id == req.lightmap) else {
         let ids: Vec<&str> = layout.pages.iter().map(|p| p.id.as_str()).collect();

@@ -244,3 +244,129 @@ fn sigkill_during_a_bake_leaves_a_clean_cache() {
     let d = Daemon::start(dir.path());
     d.wait_published(None);
 }
+
+/// [`write_level`] at 4096 samples per texel with no early stop: a bake of many seconds.
+fn write_slow_level(dir: &Path) {
+    write_level(dir, [0.7, 0.7, 0.7], 4096);
+    let sidecar = dir.join("level.kiln.toml");
+    let text = std::fs::read_to_string(&sidecar).unwrap();
+    std::fs::write(
+        &sidecar,
+        text.replace("[bake]\n", "[bake]\nerror_target = 1e-9\n"),
+    )
+    .unwrap();
+}
+
+/// Polls `/v1/jobs` until a bake job runs; returns its key.
+fn wait_bake_running(d: &Daemon) -> String {
+    let start = Instant::now();
+    loop {
+        let jobs = d.json("/v1/jobs");
+        let running = jobs["jobs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|j| j["kind"] == "bake" && j["state"] == "running")
+            .map(|j| j["key"].as_str().unwrap().to_owned());
+        if let Some(key) = running {
+            return key;
+        }
+        assert!(start.elapsed() < TIMEOUT, "no bake started: {jobs}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Issue 17: `ln -s /etc/passwd p/leak.kiln.toml`. The sidecar is never read (links are not
+/// followed by the daemon), so its first line cannot reach the unauthenticated level list, and
+/// no absolute server path appears there either.
+#[cfg(unix)]
+#[test]
+fn issue_17_a_symlinked_sidecar_is_never_read_or_served() {
+    let outside = tempfile::tempdir().unwrap();
+    let passwd = outside.path().join("passwd");
+    std::fs::write(&passwd, "root:x:0:0:root:/root:/bin/bash\n").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    write_level(dir.path(), [0.7, 0.7, 0.7], 8);
+    let sidecar = dir.path().join("level.kiln.toml");
+    std::fs::remove_file(&sidecar).unwrap();
+    std::os::unix::fs::symlink(&passwd, &sidecar).unwrap();
+    let d = Daemon::start(dir.path());
+    let start = Instant::now();
+    let level = loop {
+        let list = d.json("/v1/levels");
+        if let Some(l) = list["levels"].get(0)
+            && l["status"] == "failed"
+        {
+            break l.clone();
+        }
+        assert!(start.elapsed() < TIMEOUT, "level did not fail: {list}");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let error = level["error"].as_str().unwrap();
+    assert!(error.contains("symbolic link"), "{error}");
+    assert!(!error.contains("root:"), "{error}");
+    let root = dir.path().canonicalize().unwrap();
+    assert!(!error.contains(root.to_str().unwrap()), "{error}");
+}
+
+/// Issue 17: a newer save cancels the stale bake inside its texel loop (it used to run to the
+/// end: the last preview came 24 s late), and the manifest names the scene relative to the
+/// project, not by the server's absolute path.
+#[test]
+fn issue_17_a_newer_save_stops_the_stale_bake_mid_page() {
+    let dir = tempfile::tempdir().unwrap();
+    write_slow_level(dir.path());
+    let d = Daemon::start(dir.path());
+    let stale = wait_bake_running(&d);
+    write_level(dir.path(), [0.2, 0.5, 0.9], 8);
+    let level = d.wait_published(None);
+    assert_eq!(level["path"], "level.gltf");
+    let manifest = d.json("/v1/levels/level.gltf");
+    assert_eq!(manifest["scene"], "level.gltf");
+    let jobs = d.json("/v1/jobs");
+    let job = jobs["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|j| j["key"] == stale.as_str())
+        .unwrap_or_else(|| panic!("stale job {stale} missing: {jobs}"));
+    assert_eq!(job["state"], "cancelled", "{job}");
+    assert!(job["progress"].as_f64().unwrap() < 1.0, "{job}");
+}
+
+/// Issue 17: SIGTERM in the middle of a long bake: the daemon exits promptly (it took 19 s;
+/// the bound here is loose for loaded CI machines, the note gives the measured time) and the
+/// cache verifies clean.
+#[cfg(unix)]
+#[test]
+fn issue_17_sigterm_during_a_bake_exits_promptly_with_a_clean_cache() {
+    let dir = tempfile::tempdir().unwrap();
+    write_slow_level(dir.path());
+    let mut d = Daemon::start(dir.path());
+    wait_bake_running(&d);
+    let start = Instant::now();
+    let status = Command::new("kill")
+        .args(["-TERM", &d.child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    loop {
+        if let Some(exit) = d.child.try_wait().unwrap() {
+            assert!(exit.success(), "{exit:?}");
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "still running 10 s after SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let cache = dir.path().join(".kiln").join("cache");
+    let verify = Command::new(env!("CARGO_BIN_EXE_kiln"))
+        .args(["cache", "verify", "--cache"])
+        .arg(&cache)
+        .output()
+        .unwrap();
+    let report: Value = serde_json::from_slice(&verify.stdout).unwrap();
+    assert_eq!(report["clean"], true, "{report}");
+}

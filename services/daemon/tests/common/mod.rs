@@ -12,6 +12,9 @@ use daemon::{
     BakeContext, BakeError, BakeErrorKind, Baker, Config, JobEvent, JobEventState, Quality,
 };
 
+/// A level starting with these bytes does not parse: the test baker's `dependencies` fails.
+pub const BROKEN: &[u8] = b"BROKEN";
+
 /// Page size of the test baker's single page.
 pub const SIZE: u32 = 64;
 
@@ -56,6 +59,12 @@ impl Baker for TestBaker {
     fn dependencies(&self, level: &Path) -> Result<Vec<PathBuf>, BakeError> {
         let mut deps = vec![Self::sidecar(level)];
         let bytes = std::fs::read(level).map_err(io)?;
+        if bytes.starts_with(BROKEN) {
+            return Err(BakeError::new(
+                BakeErrorKind::InvalidLevel,
+                "the level does not parse",
+            ));
+        }
         if let Ok(json) = serde_json::from_slice::<serde_json::Value>(&bytes) {
             for list in ["buffers", "images"] {
                 for item in json[list].as_array().into_iter().flatten() {
@@ -304,4 +313,39 @@ where
         );
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
+}
+
+/// Reads SSE frames from `response` until `stop` says so; returns `(id, event, data)` triples.
+pub async fn read_events(
+    response: &mut reqwest::Response,
+    mut stop: impl FnMut(&[(Option<u64>, String, serde_json::Value)]) -> bool,
+) -> Vec<(Option<u64>, String, serde_json::Value)> {
+    let mut buf = String::new();
+    let mut out = Vec::new();
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
+    while !stop(&out) {
+        let chunk = tokio::time::timeout_at(deadline, response.chunk())
+            .await
+            .expect("timed out reading events")
+            .unwrap()
+            .expect("event stream ended");
+        buf.push_str(std::str::from_utf8(&chunk).unwrap());
+        while let Some(end) = buf.find("\n\n") {
+            let frame: String = buf.drain(..end + 2).collect();
+            let (mut id, mut name, mut data) = (None, String::new(), String::new());
+            for line in frame.lines() {
+                if let Some(v) = line.strip_prefix("id:") {
+                    id = v.trim().parse().ok();
+                } else if let Some(v) = line.strip_prefix("event:") {
+                    name = v.trim().to_string();
+                } else if let Some(v) = line.strip_prefix("data:") {
+                    data.push_str(v.trim());
+                }
+            }
+            if !data.is_empty() {
+                out.push((id, name, serde_json::from_str(&data).unwrap()));
+            }
+        }
+    }
+    out
 }
