@@ -1,5 +1,8 @@
 //! The watcher's cheap dependency scan, `scene::dependencies`: GLB split and JSON only, run on
 //! every file event. The bytes are written to a level file first, since the scan reads a path.
+//! Every URI goes through the confinement rule's lexical check (`scene::files`, no file named by a
+//! URI is opened), so absolute and `../` URIs are `ErrorKind::Outside` errors; no input is
+//! filtered.
 //!
 //! Property: no input panics; every failure is a `scene::Error`; a scan that succeeds lists the
 //! level itself, sorted and without duplicates.

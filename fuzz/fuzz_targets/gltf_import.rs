@@ -4,10 +4,12 @@
 //!
 //! Property: no input panics; every failure is a `scene::Error`.
 //!
-//! The level sits in an empty folder, so relative URIs name missing files. Inputs whose URIs
-//! could reach a device or process file (`/dev/zero` would allocate without end, `/dev/stdin`
-//! would block) are skipped: confining URIs to the project is item 1 of issue 17, with its own
-//! tests; here it would only turn the run into out-of-memory or timeout reports.
+//! The level sits in an empty temporary folder of its own, and `import_bytes` confines every URI
+//! to that folder's tree (`scene::files`, item 1 of issue 17): relative URIs name missing files,
+//! and absolute or `../` URIs (`/dev/zero`, `/proc/self/fd/0`, `%2E%2E/...`, JSON `\/` escapes
+//! alike) are refused with `ErrorKind::Outside` before the file they name is looked up. So no input is
+//! filtered: any device or process path the fuzzer spells exercises the confinement
+//! code, and one that got through would show up as an out-of-memory or timeout report.
 #![no_main]
 
 use std::path::{Path, PathBuf};
@@ -24,18 +26,7 @@ fn level_path() -> &'static Path {
     })
 }
 
-/// Byte patterns that could spell a path into `/dev`, `/proc` or `/sys`, escaped or not.
-const SKIPPED: &[&[u8]] = &[
-    b"/dev", b"/proc", b"/sys", b"%2f", b"%2F", b"%64", b"%70", b"%73", b"\\/", b"\\u",
-];
-
 fuzz_target!(|data: &[u8]| {
-    if SKIPPED
-        .iter()
-        .any(|p| data.windows(p.len()).any(|w| w == *p))
-    {
-        return;
-    }
     let Ok(level) = scene::import_bytes(data, level_path(), scene::LevelSettings::default()) else {
         return;
     };
