@@ -235,7 +235,7 @@ impl FileAccess {
             if !real.starts_with(root) {
                 return Err(self.outside(level, what));
             }
-            let file = File::open(&real).map_err(io)?;
+            let file = open_nonblocking(&real).map_err(io)?;
             // The path could have been swapped between the check and the open: check the file
             // actually opened.
             if let Some(opened) = opened_path(&file)
@@ -245,7 +245,7 @@ impl FileAccess {
             }
             file
         } else {
-            File::open(path).map_err(io)?
+            open_nonblocking(path).map_err(io)?
         };
         let meta = file.metadata().map_err(io)?;
         if !meta.is_file() {
@@ -285,6 +285,20 @@ impl FileAccess {
         self.used.set(used);
         Ok(())
     }
+}
+
+/// Opens `path` for reading without blocking on a FIFO or device that has no writer (the
+/// caller refuses anything but a regular file on the handle; for a regular file the flag
+/// changes nothing).
+pub fn open_nonblocking(path: &Path) -> std::io::Result<File> {
+    let mut options = std::fs::OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(libc::O_NONBLOCK);
+    }
+    options.open(path)
 }
 
 /// The path of the file behind an open handle (Linux: `/proc/self/fd`), `None` elsewhere.
@@ -345,6 +359,27 @@ mod tests {
         assert_eq!(e.kind(), ErrorKind::Outside);
         assert!(!e.to_string().contains("secret"), "{e}");
         assert_eq!(access.bytes_read(), 0);
+    }
+
+    /// A FIFO inside the root named by a URI is refused on its handle instead of blocking the
+    /// import forever (opening a FIFO for reading waits for a writer).
+    #[cfg(unix)]
+    #[test]
+    fn issue_17_fuzz_fifo_inside_root_is_refused_without_blocking() {
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("x.bin");
+        let status = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let level = dir.path().join("a.gltf");
+        let access = FileAccess::within(dir.path()).unwrap();
+        let path = access.resolve(&level, "x.bin", "URI \"x.bin\"").unwrap();
+        let e = access
+            .read(&path, &level, "URI \"x.bin\"", false)
+            .unwrap_err();
+        assert!(e.message().contains("not a regular file"), "{e}");
     }
 
     #[test]

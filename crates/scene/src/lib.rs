@@ -30,7 +30,8 @@
 //! Why these dependencies: `gltf` (prescribed; without its `import` feature, which would fail a
 //! whole file on one unusual image and pulls the whole `image` stack), `png` and `zune-jpeg` to
 //! decode only the textures the bake samples, `base64` and `percent-encoding` for data URIs and
-//! file URIs, `toml` for the sidecar, `blake3` for digests, `glam` for vectors.
+//! file URIs, `toml` for the sidecar, `blake3` for digests, `glam` for vectors, `libc` (Unix)
+//! for `O_NONBLOCK`, so that a FIFO a level names is refused instead of blocking the import.
 
 mod accessor;
 mod container;

@@ -227,9 +227,13 @@ pub fn inputs_digest(
     for (rel, path) in &sorted {
         hasher.update(rel.as_bytes());
         hasher.update(b"\0");
-        match std::fs::File::open(path) {
+        match open_nonblocking(path) {
             Ok(file) => {
-                let len = file.metadata()?.len();
+                let meta = file.metadata()?;
+                if !meta.is_file() {
+                    return Err(io::Error::other(format!("{rel} is not a regular file")));
+                }
+                let len = meta.len();
                 if len > max_file_bytes {
                     return Err(io::Error::other(format!(
                         "{rel} is {len} bytes, over the limit of {max_file_bytes} bytes for one \
@@ -251,6 +255,19 @@ pub fn inputs_digest(
         Digest::from(hasher.finalize()),
         sorted.into_iter().map(|(_, p)| p).collect(),
     ))
+}
+
+/// Opens `path` for reading without blocking on a FIFO that has no writer (the caller refuses
+/// anything but a regular file on the handle).
+fn open_nonblocking(path: &Path) -> io::Result<std::fs::File> {
+    let mut options = std::fs::OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(libc::O_NONBLOCK);
+    }
+    options.open(path)
 }
 
 #[cfg(test)]
@@ -309,6 +326,24 @@ mod tests {
             resolve_dependency(&project, &level, Path::new("/etc/passwd")),
             None
         );
+    }
+
+    /// A FIFO among a level's inputs is an error, not a hash that waits for a writer forever.
+    #[cfg(unix)]
+    #[test]
+    fn issue_17_a_fifo_input_is_refused_without_blocking() {
+        let dir = tempfile::tempdir().unwrap();
+        let project = dir.path().canonicalize().unwrap();
+        let fifo = project.join("x.bin");
+        assert!(
+            std::process::Command::new("mkfifo")
+                .arg(&fifo)
+                .status()
+                .unwrap()
+                .success()
+        );
+        let e = inputs_digest(&project, &[fifo], u64::MAX).unwrap_err();
+        assert!(e.to_string().contains("not a regular file"), "{e}");
     }
 
     proptest! {

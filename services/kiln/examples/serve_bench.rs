@@ -11,6 +11,11 @@
 //! 3. **No-op rescan of 100 levels**: 100 copies of the Cornell level with cheap settings are
 //!    baked once; then the daemon is restarted on the same project (every level a cache hit)
 //!    and the start-up rescan is timed.
+//! 4. **Cancellation and shutdown** (issue 17): the Cornell project at its own final preset
+//!    (up to 1024 samples per texel, no early `[bake] samples` cap); (a) while a pipeline `bake`
+//!    job runs, a sidecar save: the time from the save until that stale job reports
+//!    `cancelled` in `/v1/jobs`, and its progress then; (b) while a `bake` job runs, SIGTERM:
+//!    the time until the process has exited, and `kiln cache verify` afterwards.
 //!
 //! The daemon binary is taken from `$KILN_BIN`, or else from next to this example's own
 //! executable (`target/release/examples/serve_bench` -> `target/release/kiln`), so build it
@@ -108,6 +113,104 @@ fn main() -> Result<()> {
     get_throughput(&daemon, load_seconds)?;
     drop(daemon);
     rescan_100(&bin, scratch.path())?;
+    cancellation(&bin, scratch.path())?;
+    Ok(())
+}
+
+/// Polls `/v1/jobs` until a pipeline `bake` job runs; returns its key.
+fn running_bake(d: &Daemon) -> Result<String> {
+    let start = Instant::now();
+    loop {
+        let jobs = d.json("/v1/jobs")?;
+        let running = jobs["jobs"].as_array().into_iter().flatten().find(|j| {
+            j["kind"] == "bake" && j["state"] == "running" && j["progress"].as_f64() > Some(0.0)
+        });
+        if let Some(j) = running {
+            return Ok(j["key"].as_str().unwrap_or_default().to_owned());
+        }
+        if start.elapsed() > TIMEOUT {
+            return Err("no bake job started".into());
+        }
+        std::thread::sleep(POLL);
+    }
+}
+
+/// Part 4: how fast a stale bake and the whole daemon stop.
+fn cancellation(bin: &Path, scratch: &Path) -> Result<()> {
+    const RUNS: usize = 3;
+    println!("## 4. Cancellation and shutdown");
+    println!();
+    println!(
+        "`kiln example` project at the example's own settings (final pass up to 1024 samples \
+         per texel). (a) A sidecar save while a pipeline `bake` job runs (its progress above \
+         0): time from the save to that job's `cancelled` state in `/v1/jobs` (polled every \
+         5 ms; includes the watcher's 200 ms debounce and the re-hash). (b) SIGTERM while a \
+         `bake` job runs: time until the process has exited; then `kiln cache verify`."
+    );
+    println!();
+    println!(
+        "| run | save -> stale bake cancelled ms | its progress | SIGTERM -> exited ms | cache verify |"
+    );
+    println!("|---:|---:|---:|---:|---|");
+    for run in 1..=RUNS {
+        let project = scratch.join(format!("cancel_{run}"));
+        example_project(bin, &project)?;
+        let sidecar = project.join("cornell.kiln.toml");
+        let d = Daemon::start(bin, &project, false)?;
+        // The preview first, so that the job caught running is the final pass's.
+        d.wait_for(None, "preview")?;
+        let stale = running_bake(&d)?;
+        let saved = Instant::now();
+        set_samples(&sidecar, 1000 + run as u32)?;
+        let (cancelled_ms, progress) = loop {
+            let jobs = d.json("/v1/jobs")?;
+            let job = jobs["jobs"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .find(|j| j["key"] == stale.as_str())
+                .cloned()
+                .unwrap_or_default();
+            if job["state"] == "cancelled" {
+                break (ms(saved.elapsed()), job["progress"].as_f64().unwrap_or(0.0));
+            }
+            if job["state"] == "finished" {
+                break (f64::NAN, 1.0);
+            }
+            if saved.elapsed() > TIMEOUT {
+                return Err("the stale bake never stopped".into());
+            }
+            std::thread::sleep(POLL);
+        };
+        let mut d = d;
+        running_bake(&d)?;
+        let term = Instant::now();
+        let status = Command::new("kill")
+            .args(["-TERM", &d.child.id().to_string()])
+            .status()?;
+        if !status.success() {
+            return Err("kill -TERM failed".into());
+        }
+        while d.child.try_wait()?.is_none() {
+            if term.elapsed() > TIMEOUT {
+                return Err("the daemon did not exit after SIGTERM".into());
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let exited_ms = ms(term.elapsed());
+        let verify = Command::new(bin)
+            .args(["cache", "verify", "--project"])
+            .arg(&project)
+            .output()?;
+        let clean = serde_json::from_slice::<Value>(&verify.stdout)
+            .map(|v| v["clean"] == true)
+            .unwrap_or(false);
+        println!(
+            "| {run} | {cancelled_ms:.1} | {progress:.3} | {exited_ms:.1} | {} |",
+            if clean { "clean" } else { "NOT CLEAN" }
+        );
+    }
+    println!();
     Ok(())
 }
 
