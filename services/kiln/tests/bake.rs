@@ -216,3 +216,44 @@ fn project_settings_do_not_rebake() {
     std::fs::write(&sidecar, base.replace("bounces = 4", "bounces = 3")).unwrap();
     assert_eq!(bake()["stats"]["bake_reused"], false);
 }
+
+/// Issue 17: `[sky] exr` with an absolute path (or `../`) outside the level's folder is refused
+/// with an error naming the setting as written, and nothing is read; `--allow-outside` reads
+/// it, and the same file copied beside the level bakes without the flag.
+#[test]
+fn issue_17_a_sky_outside_the_level_folder_is_refused() {
+    let sky = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/hdri/sky.zip.exr")
+        .canonicalize()
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_quad_level(dir.path());
+    let sidecar = dir.path().join("quad.kiln.toml");
+    let settings = |exr: &str| {
+        std::fs::write(
+            &sidecar,
+            format!("[sky]\nexr = {exr:?}\n[bake]\nsamples = 4\nbounces = 0\n"),
+        )
+        .unwrap()
+    };
+    settings(sky.to_str().unwrap());
+    let out = dir.path().join("out");
+    let run = kiln()
+        .arg("bake")
+        .arg(&scene)
+        .arg("-o")
+        .arg(&out)
+        .args(["--preset", "preview"])
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("[sky] exr"), "{stderr}");
+    assert!(stderr.contains("outside the level's folder"), "{stderr}");
+    assert!(!out.join("manifest.json").exists());
+
+    bake_json(&scene, &out, &["--preset", "preview", "--allow-outside"]);
+    std::fs::copy(&sky, dir.path().join("sky.exr")).unwrap();
+    settings("sky.exr");
+    bake_json(&scene, &dir.path().join("out2"), &["--preset", "preview"]);
+}
