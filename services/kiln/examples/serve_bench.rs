@@ -138,6 +138,7 @@ fn running_bake(d: &Daemon) -> Result<String> {
 /// Part 4: how fast a stale bake and the whole daemon stop.
 fn cancellation(bin: &Path, scratch: &Path) -> Result<()> {
     const RUNS: usize = 3;
+    println!();
     println!("## 4. Cancellation and shutdown");
     println!();
     println!(
