@@ -23,6 +23,17 @@ fn for_level<'a>(
         .map(|(_, _, d)| d)
 }
 
+/// The error of the first level, once it has failed.
+async fn failed_error(h: &Harness) -> String {
+    let entry = wait_for("the level to fail", || async {
+        let list = h.json("/v1/levels").await;
+        let l = list["levels"].get(0)?.clone();
+        (l["status"] == "failed").then_some(l)
+    })
+    .await;
+    entry["error"].as_str().unwrap().to_owned()
+}
+
 /// A level that stops parsing sends `level_changed` (failed, with the error); put back to its
 /// last good bytes it recovers by itself (a cache hit, no forced bake) and says so; removed, it
 /// sends `level_removed`. Before, the parse failure and the removal sent nothing, and the
@@ -113,13 +124,7 @@ async fn issue_17_an_input_outside_the_project_fails_the_level() {
     let h = Harness::start(TestBaker::default()).await;
     let level = br#"{"asset": {"version": "2.0"}, "buffers": [{"uri": "../../../etc/passwd"}]}"#;
     h.write("leak.gltf", level);
-    let entry = wait_for("the level to fail", || async {
-        let list = h.json("/v1/levels").await;
-        let l = list["levels"].get(0)?.clone();
-        (l["status"] == "failed").then_some(l)
-    })
-    .await;
-    let error = entry["error"].as_str().unwrap();
+    let error = failed_error(&h).await;
     assert!(error.contains("outside the project"), "{error}");
     assert!(!error.contains("/etc"), "{error}");
     assert_eq!(h.baker.bakes(), 0);
@@ -139,13 +144,7 @@ async fn issue_17_a_huge_level_fails_by_its_size() {
     file.set_len(5 << 30).unwrap();
     drop(file);
     std::fs::rename(&tmp, h.project.path().join("huge.glb")).unwrap();
-    let entry = wait_for("the level to fail", || async {
-        let list = h.json("/v1/levels").await;
-        let l = list["levels"].get(0)?.clone();
-        (l["status"] == "failed").then_some(l)
-    })
-    .await;
-    let error = entry["error"].as_str().unwrap();
+    let error = failed_error(&h).await;
     assert!(error.contains("over the limit"), "{error}");
     assert!(error.contains("huge.glb"), "{error}");
     assert!(

@@ -209,20 +209,7 @@ fn sigkill_during_a_bake_leaves_a_clean_cache() {
     let dir = tempfile::tempdir().unwrap();
     write_level(dir.path(), [0.7, 0.7, 0.7], 512);
     let d = Daemon::start(dir.path());
-    let start = Instant::now();
-    loop {
-        let jobs = d.json("/v1/jobs");
-        let baking = jobs["jobs"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .any(|j| j["kind"] == "bake" && j["state"] == "running");
-        if baking {
-            break;
-        }
-        assert!(start.elapsed() < TIMEOUT, "no bake started: {jobs}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_bake_running(&d);
     drop(d); // SIGKILL: `Child::kill` on Unix.
 
     let cache = dir.path().join(".kiln").join("cache");
