@@ -47,6 +47,36 @@
 //! roulette after `russian_roulette_after` bounces continues with probability
 //! `max(0.05, min(1, max_rgb(throughput)))`.
 //!
+//! # Irradiance at the normal (E_N)
+//!
+//! Beside the SH, every texel accumulates the irradiance at its own normal `N` (the weighted
+//! mean shading normal of its sample points, the normal the SH is evaluated at) from the same
+//! samples, with the exact cosine instead of its L2 band limit:
+//!
+//! ```text
+//! E_N = integral over {w : w . n > 0} of L_in(w) max(N . w, 0) dw        (per channel)
+//!     ~ 1/S sum_{i<S} [ L_in(w_i) max(N . w_i, 0) / p(w_i)  +  sum_lights L_j max(N . l_ij, 0) ]
+//! ```
+//!
+//! (`n`: the shading normal of sample `i`'s point, about which `w_i` is drawn, as for `c_k`;
+//! `N`: the texel's normal; `S`: the texel's sample count.)
+//!
+//! Every deposit `v` that the SH gets as `v Y_k(w)` adds `v max(N . w, 0)` here: the gather
+//! term `v = L_in w_gather / p_gather`, the emitter and sky NEE terms `v = L w_light / p_light`
+//! (the same power-heuristic weights), and each baked light's `v = E` or `I / d^2` times the
+//! falloffs, so a sun of illuminance `E` through a disc deposits `E max(N . l, 0)` at a uniform
+//! point `l` of the disc: the disc's exact mean cosine. With the uniform gather
+//! (`p = 1 / 2 pi`) the gather term is `2 pi mean(L_in(w_i) max(N . w_i, 0))`. (Were the gather
+//! cosine-sampled about `N`, `p = cos / pi`, the cosine would cancel and the estimator be
+//! `pi mean(L_in(w_i))`; the SH's need for bounded weights, see [`crate::sampling`], keeps it
+//! uniform.) Both estimators see the same hemisphere (the one above each sample point's
+//! shading normal) and the same samples, so `E_N` is the unbiased, not band-limited twin of the
+//! SH's irradiance at `N`: the two agree where the lighting is smooth (a uniform sky: both `pi L`,
+//! the SH's L2 truncation is 0.1% there) and differ where it is not. A delta light at angle
+//! `theta` from `N` has L2 irradiance `pi/4 Y_0^2 + 2pi/3 Y_1(l).Y_1(N) + pi/4 Y_2(l).Y_2(N)`
+//! = `1/4 + cos(theta)/2 + 5/32 (3 cos^2(theta) - 1)`: 0.461 at 60 degrees, 7.8% under the
+//! cosine law's 0.5; `E_N` gets 0.5. Sums are f64, in sample order, per texel.
+//!
 //! A ray that hits the back face of a single-sided material is absorbed ("back-face hit"); if
 //! more than half of a texel's first round of gather rays do, the texel is inside geometry and
 //! marked invalid (its value then comes from dilation).
@@ -92,6 +122,9 @@ use crate::settings::{BakeSettings, ROUND};
 /// Floats per texel in [`PageBake::sh`]: 9 coefficients x RGB.
 pub const SH_FLOATS: usize = 27;
 
+/// Floats per texel in [`PageBake::irradiance`]: RGB.
+pub const IRRADIANCE_FLOATS: usize = 3;
+
 /// One baked page.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PageBake {
@@ -103,6 +136,10 @@ pub struct PageBake {
     /// (the `sh.exr` channel order). Uncovered texels are 0; invalid covered texels hold the
     /// dilated value of their chart's valid neighbours (0 if the chart has none).
     pub sh: Vec<f32>,
+    /// 3 floats per texel, row-major, RGB: `E_N`, the irradiance at the texel's normal with the
+    /// exact cosine (see the module doc), from the same samples as [`PageBake::sh`].
+    /// Uncovered texels are 0; invalid covered texels are dilated like `sh`.
+    pub irradiance: Vec<f32>,
     /// Per texel: covered and not inside geometry. Dilated texels stay `false`, so the coverage
     /// layer says 0 for them.
     pub valid: Vec<bool>,
@@ -131,12 +168,41 @@ pub struct PageStats {
 #[derive(Debug, Clone, Copy)]
 struct TexelResult {
     sh: [f32; SH_FLOATS],
+    irradiance: [f32; IRRADIANCE_FLOATS],
     valid: bool,
     samples: u32,
     rays: u64,
 }
 
 type ShSums = [[f64; 3]; COEFFS];
+
+/// One sample's (or a texel's summed) estimates: the SH projection of incoming radiance and
+/// `E_N`, the irradiance at the texel normal `normal` with the exact cosine.
+struct Sums {
+    sh: ShSums,
+    irradiance: [f64; 3],
+    normal: glam::DVec3,
+}
+
+impl Sums {
+    fn new(normal: glam::DVec3) -> Self {
+        Self {
+            sh: [[0.0; 3]; COEFFS],
+            irradiance: [0.0; 3],
+            normal,
+        }
+    }
+
+    /// Adds radiance estimate `rgb` arriving along `dir`: `rgb Y_k(dir)` to the SH, and
+    /// `rgb max(N . dir, 0)` to `E_N`.
+    fn deposit(&mut self, dir: Vec3, rgb: [f64; 3]) {
+        deposit(&mut self.sh, dir, rgb);
+        let cos = self.normal.dot(dir.as_dvec3()).max(0.0);
+        for c in 0..3 {
+            self.irradiance[c] += cos * rgb[c];
+        }
+    }
+}
 
 /// Bakes page `page_index` from its raster. Parallel over texels with rayon (install a pool to
 /// choose the thread count); the output bytes do not depend on it. `progress(done, total)` is
@@ -192,6 +258,7 @@ pub fn bake_page_cancellable(
     }
 
     let mut sh = vec![0.0f32; n * SH_FLOATS];
+    let mut irradiance = vec![0.0f32; n * IRRADIANCE_FLOATS];
     let mut valid = vec![false; n];
     let mut stats = PageStats {
         covered_texels: total,
@@ -201,6 +268,8 @@ pub fn bake_page_cancellable(
     for (&t, r) in covered.iter().zip(&results) {
         let t = t as usize;
         sh[t * SH_FLOATS..(t + 1) * SH_FLOATS].copy_from_slice(&r.sh);
+        irradiance[t * IRRADIANCE_FLOATS..(t + 1) * IRRADIANCE_FLOATS]
+            .copy_from_slice(&r.irradiance);
         valid[t] = r.valid;
         stats.invalid_texels += u64::from(!r.valid);
         stats.samples_max = stats.samples_max.max(r.samples);
@@ -211,13 +280,15 @@ pub fn bake_page_cancellable(
         stats.samples_mean = samples_sum as f64 / total as f64;
     }
     if stats.invalid_texels > 0 && raster.chart.len() == n {
-        fill_invalid(&mut sh, &valid, raster);
+        fill_invalid(&mut sh, SH_FLOATS, &valid, raster);
+        fill_invalid(&mut irradiance, IRRADIANCE_FLOATS, &valid, raster);
     }
     stats.bake_seconds = start.elapsed().as_secs_f64();
     Some(PageBake {
         width: raster.width,
         height: raster.height,
         sh,
+        irradiance,
         valid,
         stats,
     })
@@ -241,8 +312,9 @@ fn texel_points(raster: &PageRaster, t: u32) -> &[SamplePoint] {
 
 /// Dilation of invalid covered texels within their chart: uncovered texels are passed as
 /// "valid" with chart [`UNCOVERED`], so they neither get filled (they stay 0) nor feed a covered
-/// texel (dilation only reads neighbours of the texel's own chart).
-fn fill_invalid(sh: &mut [f32], valid: &[bool], raster: &PageRaster) {
+/// texel (dilation only reads neighbours of the texel's own chart). `values` holds `channels`
+/// floats per texel; every layer filled this way gets the same rings from the same neighbours.
+fn fill_invalid(values: &mut [f32], channels: usize, valid: &[bool], raster: &PageRaster) {
     let mut mask: Vec<bool> = valid
         .iter()
         .zip(&raster.chart)
@@ -250,8 +322,8 @@ fn fill_invalid(sh: &mut [f32], valid: &[bool], raster: &PageRaster) {
         .collect();
     let mut chart = raster.chart.clone();
     texel::dilate(
-        sh,
-        SH_FLOATS,
+        values,
+        channels,
         raster.width,
         raster.height,
         &mut mask,
@@ -301,6 +373,7 @@ fn bake_texel(
         .collect();
     let invalid = TexelResult {
         sh: [0.0; SH_FLOATS],
+        irradiance: [0.0; IRRADIANCE_FLOATS],
         valid: false,
         samples: 0,
         rays: 0,
@@ -321,7 +394,7 @@ fn bake_texel(
         seq,
         rays: 0,
     };
-    let mut sums: ShSums = [[0.0; 3]; COEFFS];
+    let mut sums = Sums::new(normal.as_dvec3());
     let mut round_means: Vec<f64> = Vec::new();
     let mut n = 0u32;
     let max = settings.max_samples;
@@ -342,13 +415,16 @@ fn bake_texel(
                 }
                 u -= p.weight as f64;
             }
-            let mut s: ShSums = [[0.0; 3]; COEFFS];
+            let mut s = Sums::new(sums.normal);
             back_faces += u32::from(tracer.texel_sample(point, i, &mut s));
-            round_sum += irradiance_luminance(&s, &y_n);
+            round_sum += irradiance_luminance(&s.sh, &y_n);
             for k in 0..COEFFS {
                 for c in 0..3 {
-                    sums[k][c] += s[k][c];
+                    sums.sh[k][c] += s.sh[k][c];
                 }
+            }
+            for c in 0..3 {
+                sums.irradiance[c] += s.irradiance[c];
             }
         }
         let count = end - n;
@@ -373,12 +449,17 @@ fn bake_texel(
     let mut out = [0.0f32; SH_FLOATS];
     for k in 0..COEFFS {
         for c in 0..3 {
-            let v = (sums[k][c] * inv) as f32;
+            let v = (sums.sh[k][c] * inv) as f32;
             out[k * 3 + c] = if v.is_finite() { v } else { 0.0 };
         }
     }
+    let irradiance = sums.irradiance.map(|e| {
+        let v = (e * inv) as f32;
+        if v.is_finite() { v } else { 0.0 }
+    });
     TexelResult {
         sh: out,
+        irradiance,
         valid: true,
         samples: n,
         rays: tracer.rays,
@@ -625,9 +706,9 @@ impl<'a> Tracer<'a> {
         Some((wi, sky.radiance(wi), ps))
     }
 
-    /// One sample of the texel at `point`: adds its SH contribution to `s`; returns whether the
-    /// gather ray hit a back face of single-sided geometry.
-    fn texel_sample(&mut self, point: &SamplePoint, n: u32, s: &mut ShSums) -> bool {
+    /// One sample of the texel at `point`: adds its SH and `E_N` contributions to `s`; returns
+    /// whether the gather ray hit a back face of single-sided geometry.
+    fn texel_sample(&mut self, point: &SamplePoint, n: u32, s: &mut Sums) -> bool {
         let ns = point.normal.normalize();
         let ng = if point.geometric_normal.dot(ns) < 0.0 {
             -point.geometric_normal
@@ -655,15 +736,15 @@ impl<'a> Tracer<'a> {
         let first_pdf = (cos_g > 0.0).then_some(gather_pdf);
         let (l, back_face) = self.path(origin, traced, n, first_pdf);
         let w = 1.0 / gather_pdf as f64;
-        deposit(s, dir, l.map(|v| v * w));
+        s.deposit(dir, l.map(|v| v * w));
         // NEE of emitters and the sky map at the texel, MIS-weighted against the gather.
         if let Some((wi, le, pl)) = self.sample_emitter(origin, ns, ng, n, DIM_TEXEL_EMITTER) {
             let w = power_heuristic(pl, uniform_hemisphere_pdf(0.0)) / pl;
-            deposit(s, wi, le.map(|v| (v * w) as f64));
+            s.deposit(wi, le.map(|v| (v * w) as f64));
         }
         if let Some((wi, le, ps)) = self.sample_sky(origin, ns, ng, n, DIM_TEXEL_SKY) {
             let w = power_heuristic(ps, uniform_hemisphere_pdf(0.0)) / ps;
-            deposit(s, wi, le.map(|v| (v * w) as f64));
+            s.deposit(wi, le.map(|v| (v * w) as f64));
         }
         for j in 0..self.scene.lights.len() {
             if self.scene.lights[j].mode != LightMode::Baked {
@@ -676,7 +757,7 @@ impl<'a> Tracer<'a> {
             if wi.dot(ns) <= 0.0 || wi.dot(ng) <= 0.0 || self.occluded(origin, ray_dir, t_max) {
                 continue;
             }
-            deposit(s, wi, value.map(f64::from));
+            s.deposit(wi, value.map(f64::from));
         }
         back_face
     }

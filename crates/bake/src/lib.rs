@@ -5,7 +5,8 @@
 //! A level is prepared once as a [`BakeScene`] (BVH over the casting triangles, materials,
 //! emitters sampled by power, lights, the sky with its importance sampler); each atlas page's
 //! [`texel::PageRaster`] is then baked by [`bake_page`] into a [`PageBake`]: SH coefficients
-//! per texel, the valid mask (covered and not inside geometry) and [`PageStats`]. How hard it
+//! per texel, the irradiance at each texel's normal with the exact cosine (`E_N`, from the same
+//! samples), the valid mask (covered and not inside geometry) and [`PageStats`]. How hard it
 //! tries is [`BakeSettings`] (presets [`BakeSettings::preview`], [`BakeSettings::draft`],
 //! [`BakeSettings::final_quality`], or the sidecar's `[bake]`); the sky is a [`Sky`].
 //!
@@ -28,6 +29,8 @@
 //! let sh = sh::ShRgb::from_slice(&page.sh[..27]).unwrap();
 //! let e = sh.eval_irradiance(glam::Vec3::Y);
 //! assert!((e[1] / std::f32::consts::PI - 1.0).abs() < 0.01, "{e:?}");
+//! // E_N, the exact-cosine irradiance at the normal, agrees under a uniform sky.
+//! assert!((page.irradiance[1] / std::f32::consts::PI - 1.0).abs() < 0.01);
 //! assert_eq!(page.stats.covered_texels, 64);
 //! ```
 //!
@@ -49,7 +52,9 @@ pub mod sky;
 
 pub use bake_scene::BakeScene;
 pub use error::{Error, ErrorKind};
-pub use integrator::{PageBake, PageStats, SH_FLOATS, bake_page, bake_page_cancellable};
+pub use integrator::{
+    IRRADIANCE_FLOATS, PageBake, PageStats, SH_FLOATS, bake_page, bake_page_cancellable,
+};
 pub use settings::{BakeSettings, ROUND};
 pub use sky::{Sky, SkySampler};
 
