@@ -411,7 +411,10 @@ pub(crate) fn router(app: App) -> Router {
         .route("/metrics", get(metrics))
         .route("/v1/levels", get(list_levels))
         .route("/v1/levels/{id}", get(get_level))
-        .route("/v1/levels/{id}/bake", post(bake_level).route_layer(changes()))
+        .route(
+            "/v1/levels/{id}/bake",
+            post(bake_level).route_layer(changes()),
+        )
         .route("/v1/levels/{id}/texel", get(texel))
         .route(
             "/v1/cas/{digest}",
@@ -746,7 +749,7 @@ async fn bake_level(
     let request: BakeRequest = if bytes.iter().all(|b| b.is_ascii_whitespace()) {
         BakeRequest::default()
     } else {
-        serde_json::from_slice(&bytes).map_err(|e| {
+        let bad = |e: String| {
             HttpError::new(
                 StatusCode::BAD_REQUEST,
                 "bad_request",
@@ -754,7 +757,14 @@ async fn bake_level(
                     "the body must be {{\"quality\": \"preview\"|\"final\", \"force\": bool}}: {e}"
                 ),
             )
-        })?
+        };
+        // An object only: serde would also read the struct from an array (`[]`, `["final"]`).
+        let value: serde_json::Value =
+            serde_json::from_slice(&bytes).map_err(|e| bad(e.to_string()))?;
+        if !value.is_object() {
+            return Err(bad("not a JSON object".into()));
+        }
+        serde_json::from_value(value).map_err(|e| bad(e.to_string()))?
     };
     let abs = {
         let levels = lock(&app.shared.levels);

@@ -612,3 +612,35 @@ async fn issue_17_concurrent_puts_of_one_digest_give_one_201() {
     assert_eq!(statuses, [200, 200, 200, 200, 200, 200, 200, 201]);
     d.stop().await;
 }
+
+/// Found by schemathesis (scripts/schemathesis): a bake body that is a JSON array was read as
+/// the request object (serde accepts a struct as a sequence), and a method a route does not
+/// have was answered 401 or 403 by the token and cross-site checks instead of 405.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn issue_17_contract_bake_body_is_an_object_and_unknown_methods_are_405() {
+    let d = Daemon::start(Arc::new(SlowTexel::default()), |_| {}).await;
+    for body in ["[]", "[\"final\", true]", "null", "\"final\""] {
+        let r = d
+            .client
+            .post(d.url("/v1/levels/room.gltf/bake"))
+            .bearer_auth(TOKEN)
+            .header("content-type", "application/json")
+            .body(body)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 400, "body {body}");
+    }
+    for path in ["/healthz", "/v1/levels", "/v1/levels/room.gltf", "/v1/jobs"] {
+        let r = d.client.post(d.url(path)).send().await.unwrap();
+        assert_eq!(r.status(), 405, "POST {path}");
+    }
+    let r = d
+        .client
+        .delete(d.url(&format!("/v1/cas/{}", "0".repeat(64))))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 405);
+    d.stop().await;
+}
