@@ -142,7 +142,7 @@ pub struct LightmapEntry {
     pub width: u32,
     /// Height in texels.
     pub height: u32,
-    /// The page's layers by name (`sh`, `coverage`, ...).
+    /// The page's layers by name (`sh`, `coverage`, `irradiance`, `ambient`, ...).
     pub layers: std::collections::BTreeMap<String, LayerFile>,
     /// Per-stage statistics (`covered_texels`, `invalid_texels`, `samples_mean`, ...).
     pub stats: serde_json::Map<String, serde_json::Value>,

@@ -257,7 +257,7 @@ mod tests {
         let key = job.key(&[Digest::of(b"scene"), Digest::of(b"{}")]).unwrap();
         assert_eq!(
             key.to_hex(),
-            "4976c1011d43834211e868e3c458c6e144c770f31567679167a68ff14aaae86a"
+            "35bc7b22e96abcd221a5743a50055cdc3cdea6e293b5a4f20f934bae5830ab40"
         );
     }
 

@@ -24,8 +24,9 @@ use crate::error::{Error, ErrorKind};
 
 /// Version of the [`JobKind::Import`] stage (glTF to the internal scene).
 pub const IMPORT_VERSION: u32 = 1;
-/// Version of the [`JobKind::Bake`] stage (path tracing one lightmap page).
-pub const BAKE_VERSION: u32 = 1;
+/// Version of the [`JobKind::Bake`] stage (path tracing one lightmap page). 2: the job also
+/// writes `irradiance` (the exact-cosine irradiance at each texel's normal, issue 12).
+pub const BAKE_VERSION: u32 = 2;
 /// Version of the [`JobKind::Project`] stage (filter and project one page to the stored basis).
 pub const PROJECT_VERSION: u32 = 1;
 /// Version of the [`JobKind::Stitch`] stage (seam least squares over all pages of a level).

@@ -2,7 +2,9 @@
 //!
 //! Output contract (`OUT/`): `manifest.json` (see [`proto::Manifest`]), and per page
 //! `OUT/<id>/sh.exr` (32-bit float, 27 channels `c0.R c0.G c0.B ... c8.B`: L2 SH of incoming
-//! radiance), `OUT/<id>/coverage.exr` (channel `Y`: 1 for valid texels), and the projection's
+//! radiance), `OUT/<id>/coverage.exr` (channel `Y`: 1 for valid texels),
+//! `OUT/<id>/irradiance.exr` (32-bit float, R G B A: the irradiance at each texel's normal with
+//! the exact cosine, from the same samples as the SH; A = coverage), and the projection's
 //! `ambient.exr` and `directional.exr` (R G B A, A = coverage) and `direction.exr` (X Y Z, unit
 //! vectors in glTF world space). Every file is written
 //! by temp file and rename, and the manifest last, so an interrupted bake never leaves a manifest
@@ -151,6 +153,7 @@ pub fn run_level(
         };
         add("sh", &bake.outputs["radiance"])?;
         add("coverage", &bake.outputs["coverage"])?;
+        add("irradiance", &bake.outputs["irradiance"])?;
         for (name, d) in &outcome(plan.package[p]).outputs {
             if name != "manifest" {
                 add(name, d)?;

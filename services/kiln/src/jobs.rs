@@ -16,7 +16,8 @@
 //!
 //! Blobs between jobs (all in the CAS, named by BLAKE3 of their bytes):
 //! - `import/scene`: JSON `{"level", "nodes"}`, the canonical content digests;
-//! - `bake/radiance`, `bake/coverage`: the `sh` and `coverage` layers' EXR files;
+//! - `bake/radiance`, `bake/coverage`, `bake/irradiance`: the `sh`, `coverage` and `irradiance`
+//!   layers' EXR files;
 //! - `project/projected`, `stitch/p<i>`: EXR, channels `ambient.{R,G,B}`, `directional.{R,G,B}`,
 //!   `direction.{X,Y,Z}` (32-bit float);
 //! - `compress/compressed`, `compress/directional`: raw BC6H_UF16 blocks of the ambient and
@@ -189,7 +190,8 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
             JobSpec::new(JobKind::Bake, label.clone())
                 .with_params(params)
                 .with_input("scene", import, "scene")
-                .with_output("coverage"),
+                .with_output("coverage")
+                .with_output("irradiance"),
         );
         bake.push(job);
         project.push(
@@ -432,8 +434,25 @@ impl LevelRunner<'_> {
                 .collect(),
         )
         .map_err(fail)?;
+        // E_N at the normal, with the coverage as alpha (the projection layers' convention).
+        let irradiance = formats::Image::from_data(
+            w,
+            h,
+            &["R", "G", "B", "A"],
+            baked
+                .irradiance
+                .chunks_exact(bake::IRRADIANCE_FLOATS)
+                .zip(&baked.valid)
+                .flat_map(|(e, &v)| [e[0], e[1], e[2], if v { 1.0 } else { 0.0 }])
+                .collect(),
+        )
+        .map_err(fail)?;
         let f32 = formats::ExrOptions::f32();
         let mut r = JobResult::default();
+        r.outputs.insert(
+            "irradiance".into(),
+            self.put(&formats::exr_to_bytes(&irradiance, &f32).map_err(fail)?)?,
+        );
         r.outputs.insert(
             "radiance".into(),
             self.put(&formats::exr_to_bytes(&sh, &f32).map_err(fail)?)?,

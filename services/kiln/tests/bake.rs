@@ -88,6 +88,64 @@ fn bake_writes_the_output_contract() {
     assert_eq!(lm["stats"]["covered_texels"], 256);
 }
 
+/// Issue 12: every page lists an `irradiance` layer, `<id>/irradiance.exr` with exactly the
+/// channels R G B A, A equal to the coverage layer's Y. Under the sidecar's uniform sky of
+/// radiance 1 the open quad's irradiance at the normal is pi: within 1/32 at 32 samples (one
+/// stratified gather coordinate per interval of 1/32, see `crates/bake/tests/irradiance.rs`),
+/// asserted at 5%.
+#[test]
+fn bake_writes_the_irradiance_layer() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_quad_level(dir.path());
+    let out = dir.path().join("out");
+    let stdout = bake_json(&scene, &out, &["--preset", "preview"]);
+    let m: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
+    for lm in m["lightmaps"].as_array().unwrap() {
+        let l = &lm["layers"]["irradiance"];
+        assert_eq!(
+            l["file"],
+            format!("{}/irradiance.exr", lm["id"].as_str().unwrap())
+        );
+        let path = out.join(l["file"].as_str().unwrap());
+        assert_eq!(
+            std::fs::metadata(&path).unwrap().len(),
+            l["bytes"].as_u64().unwrap()
+        );
+        let all = formats::read_exr(
+            &path,
+            formats::Channels::All,
+            &formats::ReadLimits::default(),
+        )
+        .unwrap();
+        let mut names = all.channels.clone();
+        names.sort();
+        assert_eq!(names, ["A", "B", "G", "R"]);
+        let e = formats::read_exr(
+            &path,
+            formats::Channels::Named(&["R", "G", "B", "A"]),
+            &formats::ReadLimits::default(),
+        )
+        .unwrap();
+        let coverage = formats::read_exr(
+            out.join(lm["layers"]["coverage"]["file"].as_str().unwrap()),
+            formats::Channels::Named(&["Y"]),
+            &formats::ReadLimits::default(),
+        )
+        .unwrap();
+        let mut valid = 0;
+        for (px, &y) in e.data.chunks_exact(4).zip(&coverage.data) {
+            assert_eq!(px[3], y);
+            if y == 1.0 {
+                valid += 1;
+                for &c in &px[..3] {
+                    assert!((c / std::f32::consts::PI - 1.0).abs() < 0.05, "{px:?}");
+                }
+            }
+        }
+        assert_eq!(valid, 256);
+    }
+}
+
 /// Same bytes for one and two threads.
 #[test]
 fn threads_do_not_change_the_bytes() {
