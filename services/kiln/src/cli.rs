@@ -101,6 +101,10 @@ pub enum Command {
         /// in the watcher alike; a link must still resolve inside the project).
         #[arg(long)]
         follow_symlinks: bool,
+        /// Another name the `Host` header (and `Origin`) may carry, besides localhost and the
+        /// bound address: `NAME` (any port), `NAME:PORT`, or `*` (any). Repeatable.
+        #[arg(long = "allow-host", value_name = "NAME")]
+        allow_host: Vec<String>,
     },
     /// Occlusion precompute that is not tied to a level.
     Occlusion {
@@ -264,6 +268,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             threads,
             max_cache_bytes,
             follow_symlinks,
+            allow_host,
         } => crate::serve::serve(&crate::serve::ServeRequest {
             project,
             addr,
@@ -272,6 +277,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             threads,
             max_cache_bytes,
             follow_symlinks,
+            allow_hosts: allow_host,
         }),
         Command::Occlusion {
             action:

@@ -305,6 +305,8 @@ pub struct ServeRequest {
     pub max_cache_bytes: Option<u64>,
     /// Adopt levels and sidecars that are symbolic links (to files inside the project).
     pub follow_symlinks: bool,
+    /// Extra names the `Host` header may carry (`daemon::Config::allowed_hosts`).
+    pub allow_hosts: Vec<String>,
 }
 
 /// Runs the daemon until Ctrl-C (or SIGTERM). Prints `listening on ADDR` on stdout once bound.
@@ -319,6 +321,7 @@ pub fn serve(req: &ServeRequest) -> anyhow::Result<()> {
         config.token = Some(daemon::Config::read_token_file(f)?);
     }
     config.follow_symlinks = req.follow_symlinks;
+    config.allowed_hosts = req.allow_hosts.clone();
     let root = req
         .project
         .canonicalize()

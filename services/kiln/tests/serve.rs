@@ -18,10 +18,15 @@ struct Daemon {
 
 impl Daemon {
     fn start(project: &Path) -> Daemon {
+        Self::start_with(project, &[])
+    }
+
+    fn start_with(project: &Path, args: &[&str]) -> Daemon {
         let mut child = Command::new(env!("CARGO_BIN_EXE_kiln"))
             .arg("serve")
             .arg(project)
             .args(["--addr", "127.0.0.1:0", "--threads", "2"])
+            .args(args)
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
             .spawn()
@@ -356,4 +361,26 @@ fn issue_17_sigterm_during_a_bake_exits_promptly_with_a_clean_cache() {
         .unwrap();
     let report: Value = serde_json::from_slice(&verify.stdout).unwrap();
     assert_eq!(report["clean"], true, "{report}");
+}
+
+/// Issue 17: `--allow-host` adds a name the `Host` header may carry (a studio's DNS name for
+/// the build box); any other name is refused (DNS rebinding), localhost still works.
+#[test]
+fn issue_17_allow_host_names_the_hosts_the_daemon_answers() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = Daemon::start_with(dir.path(), &["--allow-host", "kiln.studio.lan"]);
+    let client = reqwest::blocking::Client::new();
+    let status = |host: &str| {
+        client
+            .get(format!("{}/healthz", d.base))
+            .header("host", host)
+            .send()
+            .unwrap()
+            .status()
+            .as_u16()
+    };
+    assert_eq!(status("kiln.studio.lan"), 200);
+    assert_eq!(status("kiln.studio.lan:7777"), 200);
+    assert_eq!(status("attacker.example"), 403);
+    assert_eq!(d.get("/healthz").status(), 200);
 }
