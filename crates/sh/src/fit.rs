@@ -53,6 +53,25 @@
 //! the Gram matrix is singular to 1e-12 relative, the directional term is 0 and the ambient term is
 //! the clamped mean.
 //!
+//! # Anchored at the normal
+//!
+//! [`Fitter::fit_anchored`] adds the equality a + b c = E_N, with c = max(N . L, 0) and E_N the
+//! texel's own irradiance at its normal (an unbiased estimate from the bake, not the band-limited
+//! SH value), so the pair is exact where a flat surface samples it. Eliminating a = E_N - b c
+//! leaves a convex quadratic in b alone:
+//!
+//! ```text
+//!   F(b) = F(E_N - b c, b),   F'(b) = 0  at  b* = (r1 - c r0 - E_N (m1 - c m0)) / d,
+//!   d = m2 - 2 c m1 + c^2 m0 = integral_D (h - c)^2 >= 0,
+//! ```
+//!
+//! and the bounds a >= 0, b >= 0 become the interval b in [0, E_N / c] (b >= 0 only when
+//! c = 0), which is never empty since E_N >= 0: b = clamp(b*, 0, E_N / c) is the constrained
+//! optimum (a 1-D convex problem) and the equality holds exactly in every case. With d = 0 (h
+//! constant on D, e.g. L with no support) b = 0 and a = E_N. A bound and the equality can only
+//! conflict for E_N < 0 or not finite, which no estimate of non-negative radiance produces: such
+//! a channel drops the anchor and is fitted unanchored ([`FitFlags::ANCHOR_REJECTED`]).
+//!
 //! # Degenerate input
 //!
 //! - NaN or infinite SH coefficients are replaced by 0 ([`FitFlags::NON_FINITE_INPUT`]).
@@ -144,6 +163,9 @@ impl FitFlags {
     pub const BOUND_ACTIVE: FitFlags = FitFlags(16);
     /// Some output exceeded f32::MAX and was clamped to it.
     pub const OUTPUT_CLAMPED: FitFlags = FitFlags(32);
+    /// An anchored fit got a negative or non-finite anchor in some channel and fitted that
+    /// channel without it.
+    pub const ANCHOR_REJECTED: FitFlags = FitFlags(64);
 
     /// The raw bits.
     pub fn bits(self) -> u8 {
@@ -471,6 +493,51 @@ impl Fitter {
         report
     }
 
+    /// Fit one texel with the value at the normal held: `ambient + directional * max(N . L, 0)`
+    /// equals `anchor` (the texel's irradiance at its normal, per channel) exactly, and the
+    /// error over `domain` is the least such a pair allows (see "Anchored at the normal").
+    pub fn fit_anchored(
+        &self,
+        sh: &ShRgb,
+        normal: Vec3,
+        direction: Vec3,
+        domain: FitDomain,
+        anchor: [f32; 3],
+    ) -> FitReport {
+        let prepared = Prepared::new(sh, normal, direction, domain);
+        let moments = self.moments_f64(prepared.normal, prepared.direction, prepared.domain);
+        let c = prepared.normal.dot(prepared.direction).max(0.0);
+        let mut flags = prepared.flags;
+        let mut report = FitReport::default();
+        let mut ambient = [0.0; 3];
+        let mut directional = [0.0; 3];
+        for ch in 0..3 {
+            let e = f64::from(anchor[ch]);
+            let sol = if e.is_finite() && e >= 0.0 {
+                solve_anchored(&moments, &prepared.irradiance[ch], c, e)
+            } else {
+                flags |= FitFlags::ANCHOR_REJECTED;
+                solve_channel(&moments, &prepared.irradiance[ch])
+            };
+            if sol.unsupported {
+                flags |= FitFlags::NO_DIRECTIONAL_SUPPORT;
+            }
+            if sol.bound != Bound::Free {
+                flags |= FitFlags::BOUND_ACTIVE;
+            }
+            report.bounds[ch] = sol.bound;
+            ambient[ch] = to_output(sol.a, &mut flags);
+            directional[ch] = to_output(sol.b, &mut flags);
+        }
+        report.value = AmbientDirectional {
+            ambient,
+            directional,
+            direction: prepared.direction.as_vec3(),
+        };
+        report.flags = flags;
+        report
+    }
+
     /// The luminance-weighted objective the refinement minimizes at `direction`: sum over RGB of
     /// w_c (F_c(a_c, b_c) - integral_D E_c^2) at the bounded optimum, i.e. the fit's squared error
     /// minus a term that does not depend on the direction (lower is better). Inputs are
@@ -657,6 +724,39 @@ fn solve_channel(m: &Moments, e: &[f64; COEFFS]) -> ChannelFit {
         bound,
         unsupported,
         objective,
+    }
+}
+
+/// One channel of the anchored fit: a + b c = e exactly, b in [0, e / c] (see the module docs).
+fn solve_anchored(m: &Moments, irr: &[f64; COEFFS], c: f64, e: f64) -> ChannelFit {
+    let r0 = dot9(irr, &m.b0);
+    let r1 = dot9(irr, &m.b1);
+    let f =
+        |a: f64, b: f64| a * a * m.m0 + 2.0 * a * b * m.m1 + b * b * m.m2 - 2.0 * (a * r0 + b * r1);
+    let d = m.m2 - 2.0 * c * m.m1 + c * c * m.m0;
+    let unsupported = !(m.m2 > 1e-12 * m.m0);
+    let hi = if c > 0.0 { e / c } else { f64::INFINITY };
+    let b = if d > 1e-12 * m.m0 {
+        ((r1 - c * r0 - e * (m.m1 - c * m.m0)) / d).clamp(0.0, hi)
+    } else {
+        0.0
+    };
+    // At the upper end a is exactly 0 (not a rounding residue of e - (e / c) c).
+    let a = if b >= hi { 0.0 } else { (e - b * c).max(0.0) };
+    let bound = match (a > 0.0, b > 0.0) {
+        (true, true) => Bound::Free,
+        (true, false) => Bound::DirectionalZero,
+        (false, true) => Bound::AmbientZero,
+        (false, false) => Bound::BothZero,
+    };
+    // An all-zero anchor is not a bound that was hit: the pair is simply zero.
+    let bound = if e == 0.0 { Bound::Free } else { bound };
+    ChannelFit {
+        a,
+        b,
+        bound,
+        unsupported,
+        objective: f(a, b),
     }
 }
 

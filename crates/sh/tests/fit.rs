@@ -444,3 +444,97 @@ fn fits_are_bit_reproducible() {
         b.value.direction.to_array().map(f32::to_bits)
     );
 }
+
+/// Issue 12, step 3: the anchored fit holds the value at the normal exactly,
+/// `C_amb + C_dir max(N . L, 0) = E_N` in every channel, with both terms >= 0, for any plausible
+/// radiance and any non-negative anchor (here the band-limited value scaled by 0.8 to 1.25, as
+/// an unbiased estimate of a sun differs from it).
+#[test]
+fn anchored_fit_holds_the_value_at_the_normal() {
+    let fitter = Fitter::new();
+    let mut rng = Rng::new(12);
+    for _ in 0..500 {
+        let sh = rng.radiance();
+        let n = rng.dir();
+        let l = dominant_direction(&sh, n);
+        let e_sh = sh.eval_irradiance(n);
+        let anchor = [0, 1, 2].map(|c| e_sh[c].max(0.0) * rng.range(0.8, 1.25));
+        let r = fitter.fit_anchored(&sh, n, l, FitDomain::Hemisphere, anchor);
+        let c = n.dot(r.value.direction).max(0.0);
+        for ch in 0..3 {
+            let (a, b) = (r.value.ambient[ch], r.value.directional[ch]);
+            assert!(a >= 0.0 && b >= 0.0, "{r:?}");
+            let at_normal = a + b * c;
+            assert!(
+                (at_normal - anchor[ch]).abs() <= 1e-5 * anchor[ch].max(1e-3),
+                "{at_normal} vs {}: {r:?}",
+                anchor[ch]
+            );
+        }
+        assert!(!r.flags.contains(FitFlags::ANCHOR_REJECTED));
+    }
+}
+
+/// The anchored pair is the best pair on the constraint line: no other b in [0, E_N / c] (with
+/// a = E_N - b c) has a lower hemisphere error (checked by a scan of 200 values on the exact
+/// error metric), and it never beats the unanchored fit (which is free of the constraint).
+#[test]
+fn anchored_fit_is_the_constrained_least_squares_optimum() {
+    let fitter = Fitter::new();
+    let mut rng = Rng::new(13);
+    for _ in 0..40 {
+        let sh = rng.radiance();
+        let n = rng.dir();
+        let l = dominant_direction(&sh, n);
+        let e_sh = sh.eval_irradiance(n);
+        let anchor = [0, 1, 2].map(|c| e_sh[c].max(0.0) * rng.range(0.9, 1.1));
+        let fitted = fitter.fit_anchored(&sh, n, l, FitDomain::Hemisphere, anchor);
+        let c = n.dot(fitted.value.direction).max(0.0);
+        let err = |amb: [f32; 3], dir: [f32; 3]| {
+            hemisphere_irradiance_error(&sh, n, 48, |m| {
+                let h = m.dot(fitted.value.direction).max(0.0);
+                [0, 1, 2].map(|k| amb[k] + dir[k] * h)
+            })
+        };
+        let best = err(fitted.value.ambient, fitted.value.directional);
+        for i in 0..=200 {
+            let t = i as f32 / 200.0;
+            let dir = [0, 1, 2].map(|k| {
+                let hi = if c > 0.0 {
+                    anchor[k] / c
+                } else {
+                    4.0 * anchor[k]
+                };
+                t * hi
+            });
+            let amb = [0, 1, 2].map(|k| (anchor[k] - dir[k] * c).max(0.0));
+            assert!(err(amb, dir) >= best * (1.0 - 1e-3) - 1e-9, "t = {t}");
+        }
+        let free = fitter.fit_report(&sh, n, l, FitDomain::Hemisphere);
+        assert!(err(free.value.ambient, free.value.directional) <= best * (1.0 + 1e-3) + 1e-9);
+    }
+}
+
+/// Where the model is already exact the anchor costs nothing: radiance L from every direction
+/// has E(n) = pi L for every normal, which the free fit reproduces exactly (so also at N), and
+/// anchoring it at E_N = pi L gives the same pair. A negative or NaN anchor is rejected with a
+/// flag, and that channel is fitted as without an anchor.
+#[test]
+fn anchored_fit_matches_the_free_fit_where_they_agree() {
+    let fitter = Fitter::new();
+    let n = Vec3::Y;
+    let mut sh = ShRgb::ZERO;
+    let k = (4.0 * std::f32::consts::PI).sqrt();
+    sh.coeffs[0] = [k; 3];
+    let l = dominant_direction(&sh, n);
+    let free = fitter.fit_report(&sh, n, l, FitDomain::Hemisphere);
+    let e = sh.eval_irradiance(n);
+    let anchored = fitter.fit_anchored(&sh, n, l, FitDomain::Hemisphere, e);
+    for c in 0..3 {
+        assert!((anchored.value.ambient[c] - free.value.ambient[c]).abs() < 1e-5);
+        assert!((anchored.value.directional[c] - free.value.directional[c]).abs() < 1e-5);
+    }
+    let rejected = fitter.fit_anchored(&sh, n, l, FitDomain::Hemisphere, [-1.0, f32::NAN, 1.0]);
+    assert!(rejected.flags.contains(FitFlags::ANCHOR_REJECTED));
+    assert_eq!(rejected.value.ambient[0], free.value.ambient[0]);
+}
