@@ -734,7 +734,7 @@ fn solve_anchored(m: &Moments, irr: &[f64; COEFFS], c: f64, e: f64) -> ChannelFi
     let f =
         |a: f64, b: f64| a * a * m.m0 + 2.0 * a * b * m.m1 + b * b * m.m2 - 2.0 * (a * r0 + b * r1);
     let d = m.m2 - 2.0 * c * m.m1 + c * c * m.m0;
-    let unsupported = !(m.m2 > 1e-12 * m.m0);
+    let unsupported = m.m2 <= 1e-12 * m.m0;
     let hi = if c > 0.0 { e / c } else { f64::INFINITY };
     let b = if d > 1e-12 * m.m0 {
         ((r1 - c * r0 - e * (m.m1 - c * m.m0)) / d).clamp(0.0, hi)
