@@ -21,6 +21,7 @@ fn settings(filter_radius: f32, refine_direction: bool) -> ProjectSettings {
         domain: FitDomain::Hemisphere,
         filter_radius,
         refine_direction,
+        ..ProjectSettings::default_settings()
     }
 }
 

@@ -150,6 +150,7 @@ fn table(name: &str, field: &fields::Field) {
             domain: FitDomain::Hemisphere,
             filter_radius: radius,
             refine_direction: refine,
+            ..ProjectSettings::default_settings()
         };
         let (out, speed) = timed(&field.noisy, frame, &settings);
         let mut s = Sums::default();

@@ -4,13 +4,15 @@
 //! crate turns a page of it into the three runtime layers of "Lighting Technology of The Last of
 //! Us" (Iwanicki, SIGGRAPH 2013): `I(n) = C_amb + C_dir max(n . L, 0)`. It finds each texel's
 //! dominant direction, low-pass filters the directions within each chart (weighted by their
-//! strength), optionally refines them, fits C_amb and C_dir with `sh`'s least-squares fitter, and
-//! dilates the layers past chart borders so bilinear sampling never fetches black.
+//! strength), optionally refines them, fits C_amb and C_dir with `sh`'s least-squares fitter (held
+//! to the bake's irradiance at the normal when it is given), and dilates the layers past chart borders so bilinear sampling never fetches black.
 //!
 //! Main types:
 //! - [`TexelFrame`]: per-texel normal, chart and validity, from a [`texel::PageRaster`].
-//! - [`ProjectSettings`]: domain, filter radius, refinement; from the sidecar's `[project]` table.
-//! - [`project`] → [`Projected`] (the layers and [`ProjectStats`]); [`filter_directions`] alone.
+//! - [`ProjectSettings`]: domain, filter radius, refinement, anchor; from the sidecar's
+//!   `[project]` table.
+//! - [`project`] → [`Projected`] (the layers and [`ProjectStats`]); [`project_with_irradiance`]
+//!   with the bake's irradiance at the normal as the fit's anchor; [`filter_directions`] alone.
 //!
 //! Architecture invariant: `lightmap` does no IO and knows nothing about file formats; every
 //! output but the timing is a deterministic function of its inputs, on any thread count
@@ -44,6 +46,7 @@ pub use error::{Error, ErrorKind};
 pub use filter::filter_directions;
 pub use frame::TexelFrame;
 pub use project::{
-    DILATION_RINGS, ProjectStats, Projected, SH_FLOATS, direction_and_strength, project,
+    AnchorStats, DILATION_RINGS, FitErrors, HEMISPHERE_GRID, IRRADIANCE_FLOATS, NORMAL_ERROR_FLOOR,
+    ProjectStats, Projected, SH_FLOATS, direction_and_strength, project, project_with_irradiance,
 };
-pub use settings::{MAX_FILTER_RADIUS, ProjectSettings};
+pub use settings::{Anchor, MAX_FILTER_RADIUS, ProjectSettings};

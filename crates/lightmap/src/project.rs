@@ -10,6 +10,7 @@
 //!   d'_t  = filter_directions(d, s, frame, r)_t              (Gaussian within the chart)
 //!   L_t   = refine(S_t, N_t, start = d'_t)  if refine_direction,  else d'_t
 //!   (C_amb, C_dir)_t = sh::Fitter::fit_report(S_t, N_t, L_t, domain)
+//!                    or sh::Fitter::fit_anchored(S_t, N_t, L_t, domain, E_N,t)   (anchored)
 //! ```
 //!
 //! with l1 the luminance-weighted L1 vector (`sh::direction::luminance_l1`) and l00 its L0
@@ -20,6 +21,33 @@
 //! mean of the valid 8-neighbours of the same chart; uncovered texels join the majority chart),
 //! and dilated directions are renormalized. Coverage is not changed: `frame.valid` stays the
 //! record of which texels hold a baked value.
+//!
+//! # Anchored at the normal
+//!
+//! [`project_with_irradiance`] also takes E_N, the bake's irradiance at each texel's normal (its
+//! `irradiance` layer: exact cosine, not band-limited). With `anchor = "normal"` the final fit is
+//! `fit_anchored` at the filtered (and refined) direction L_t: C_amb + C_dir max(N_t . L_t, 0) =
+//! E_N,t exactly per channel, bounds C_amb, C_dir >= 0 kept, the hemisphere error the least that
+//! equality allows. Filtering then moves light between the two terms while keeping the value at
+//! the normal (no longer the hemisphere mean). A channel whose E_N is negative or not finite is
+//! fitted unanchored (`sh::FitFlags::ANCHOR_REJECTED`), counted in [`AnchorStats`] with its
+//! reason, never an error. With `anchor = "none"`, or through [`project`] (no E_N), the layers
+//! are the unanchored fit's, bit for bit.
+//!
+//! Whenever E_N is given, [`ProjectStats::anchor`] compares the unanchored fit ("before") with
+//! the fit written ("after"; the same as before with `anchor = "none"`), over the valid texels
+//! with finite E_N >= 0:
+//!
+//! ```text
+//!   err_N,t   = |I_t(N_t) - E_N,t| / |E_N,t|        (RGB Euclidean norms; texels with
+//!                                                   |E_N,t| > NORMAL_ERROR_FLOOR x page mean)
+//!   err_H     = sqrt( sum_t sum_c int_H (I_t,c - E_t,c)^2 / sum_t sum_c int_H E_t,c^2 )
+//! ```
+//!
+//! with E_t the SH irradiance, integrated on `sh::metrics`' equal-area hemisphere grid of
+//! [`HEMISPHERE_GRID`] (the relative RMS of `sh::metrics::hemisphere_irradiance_error`, summed
+//! over the page like crates/lightmap/QUALITY.md). The anchored fit trades some err_H (it
+//! departs from the band-limited SH to meet E_N) for err_N = 0 up to f32 rounding.
 //!
 //! # Texels without a fit (a documented contract)
 //!
@@ -45,7 +73,7 @@
 //! a direction that still matters to the neighbours. Filtering happens on directions only, and
 //! every texel is fitted against its own SH, so the filter moves light between the ambient and
 //! directional terms but keeps each texel's mean irradiance over the domain (when no bound is
-//! active; see `sh::fit`).
+//! active; see `sh::fit`), or, anchored, its value at the normal.
 //!
 //! The dilation rings: bilinear filtering at mip 0 reads one texel past a chart edge, and a
 //! box-filtered mip 1 or 2 reads 2 or 4; 4 rings also fill every 4x4 block-compression block
@@ -58,15 +86,27 @@
 use crate::error::{Error, ErrorKind};
 use crate::filter::filter_directions;
 use crate::frame::TexelFrame;
+use crate::settings::Anchor;
 use crate::settings::ProjectSettings;
 use glam::Vec3;
 use rayon::prelude::*;
 use sh::direction::{L1_THRESHOLD, luminance_l1};
-use sh::{AmbientDirectional, Bound, FitFlags, Fitter, Refinement, ShRgb};
+use sh::{AmbientDirectional, Bound, FitFlags, FitReport, Fitter, Refinement, ShRgb};
 use std::time::Instant;
 
 /// Floats of SH per texel: 9 coefficients x RGB, coefficient-major.
 pub const SH_FLOATS: usize = 27;
+
+/// Floats of E_N per texel (the bake's `irradiance` layer): RGB.
+pub const IRRADIANCE_FLOATS: usize = 3;
+
+/// Resolution of the hemisphere grid of the err_H statistic (2 x 8^2 = 128 cells per texel; the
+/// midpoint rule's error is O(res^-2), a few percent of the statistic itself).
+pub const HEMISPHERE_GRID: usize = 8;
+
+/// Texels whose |E_N| is below this fraction of the page's mean |E_N| are left out of the
+/// relative error at the normal (a black texel has no meaningful relative error).
+pub const NORMAL_ERROR_FLOOR: f64 = 1e-3;
 
 /// Rings of texels the output layers are dilated into (see the module docs).
 pub const DILATION_RINGS: u32 = 4;
@@ -97,6 +137,38 @@ pub struct ProjectStats {
     pub dilated_texels: u64,
     /// Wall time of the call, seconds.
     pub seconds: f64,
+    /// Errors at the normal and over the hemisphere, before and after the anchor; `None` when no
+    /// E_N was given ([`project`]).
+    pub anchor: Option<AnchorStats>,
+}
+
+/// The fit's errors against E_N and the SH (see the module docs, "Anchored at the normal").
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AnchorStats {
+    /// The setting the layers were fitted with.
+    pub anchor: Anchor,
+    /// Texels in the error at the normal (valid, finite E_N >= 0 above the floor).
+    pub measured_texels: u64,
+    /// The unanchored fit at the filtered direction.
+    pub before: FitErrors,
+    /// The fit written to the layers (equal to `before` with [`Anchor::None`]).
+    pub after: FitErrors,
+    /// Valid texels whose anchor was rejected in some channel because E_N was negative there
+    /// (that channel fitted unanchored). Only counted with [`Anchor::Normal`].
+    pub rejected_negative: u64,
+    /// Valid texels whose anchor was rejected because some channel of E_N was NaN or infinite.
+    pub rejected_non_finite: u64,
+}
+
+/// Errors of one fit over a page.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FitErrors {
+    /// Mean over the measured texels of err_N (relative error at the normal).
+    pub normal_mean: f64,
+    /// Largest err_N.
+    pub normal_max: f64,
+    /// err_H: relative RMS against the SH irradiance over the texels' hemispheres.
+    pub hemisphere: f64,
 }
 
 impl Projected {
@@ -163,15 +235,137 @@ struct TexelOut {
     source: bool,
     bounded: u8,
     degenerate: bool,
+    /// Diagnostics against E_N, when it was given and the texel was fitted.
+    anchor: Option<TexelAnchor>,
 }
 
-/// Projects a page of SH to ambient + directional layers (see the module docs).
+/// One texel's part of [`AnchorStats`].
+#[derive(Debug, Clone, Copy, Default)]
+struct TexelAnchor {
+    /// E_N is finite and >= 0 in every channel: the texel can be measured.
+    measurable: bool,
+    /// |E_N| (RGB norm).
+    e_norm: f64,
+    /// |I(N) - E_N| of the unanchored and of the written fit.
+    normal_before: f64,
+    normal_after: f64,
+    /// sum_c int_H (I - E)^2 of both fits, and sum_c int_H E^2 (grid sums).
+    hemi_before: f64,
+    hemi_after: f64,
+    hemi_den: f64,
+    rejected_negative: bool,
+    rejected_non_finite: bool,
+}
+
+impl TexelAnchor {
+    fn new(
+        sh: &ShRgb,
+        normal: Vec3,
+        e: [f32; 3],
+        before: &FitReport,
+        after: &FitReport,
+        anchored: bool,
+    ) -> Self {
+        let finite = e.iter().all(|v| v.is_finite());
+        let negative = finite && e.iter().any(|&v| v < 0.0);
+        let rejected = anchored && after.flags.contains(FitFlags::ANCHOR_REJECTED);
+        let at_normal = |r: &FitReport| -> f64 {
+            let i = r.value.eval(normal);
+            (0..3)
+                .map(|c| (f64::from(i[c]) - f64::from(e[c])).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let (mut hemi_before, mut hemi_after, mut hemi_den) = (0.0, 0.0, 0.0);
+        for n in sh::metrics::hemisphere_grid(normal, HEMISPHERE_GRID) {
+            let ex = sh.eval_irradiance(n);
+            let (ib, ia) = (before.value.eval(n), after.value.eval(n));
+            for c in 0..3 {
+                let x = f64::from(ex[c]);
+                hemi_before += (f64::from(ib[c]) - x).powi(2);
+                hemi_after += (f64::from(ia[c]) - x).powi(2);
+                hemi_den += x * x;
+            }
+        }
+        TexelAnchor {
+            measurable: finite && !negative,
+            e_norm: e.iter().map(|&v| f64::from(v).powi(2)).sum::<f64>().sqrt(),
+            normal_before: at_normal(before),
+            normal_after: at_normal(after),
+            hemi_before,
+            hemi_after,
+            hemi_den,
+            rejected_negative: rejected && negative,
+            rejected_non_finite: rejected && !finite,
+        }
+    }
+}
+
+/// Sums the texels' diagnostics in texel order (see the module docs).
+fn anchor_stats(anchor: Anchor, texels: &[TexelAnchor]) -> AnchorStats {
+    let mut stats = AnchorStats {
+        anchor,
+        ..AnchorStats::default()
+    };
+    let (mut sum_e, mut count) = (0.0f64, 0u64);
+    for t in texels.iter().filter(|t| t.measurable) {
+        sum_e += t.e_norm;
+        count += 1;
+    }
+    let floor = if count > 0 {
+        NORMAL_ERROR_FLOOR * sum_e / count as f64
+    } else {
+        0.0
+    };
+    let (mut hb, mut ha, mut hd) = (0.0f64, 0.0f64, 0.0f64);
+    for t in texels {
+        stats.rejected_negative += t.rejected_negative as u64;
+        stats.rejected_non_finite += t.rejected_non_finite as u64;
+        hb += t.hemi_before;
+        ha += t.hemi_after;
+        hd += t.hemi_den;
+        if t.measurable && t.e_norm > floor {
+            stats.measured_texels += 1;
+            let (b, a) = (t.normal_before / t.e_norm, t.normal_after / t.e_norm);
+            stats.before.normal_mean += b;
+            stats.after.normal_mean += a;
+            stats.before.normal_max = stats.before.normal_max.max(b);
+            stats.after.normal_max = stats.after.normal_max.max(a);
+        }
+    }
+    if stats.measured_texels > 0 {
+        stats.before.normal_mean /= stats.measured_texels as f64;
+        stats.after.normal_mean /= stats.measured_texels as f64;
+    }
+    let rel = |num: f64| if hd > 0.0 { (num / hd).sqrt() } else { 0.0 };
+    stats.before.hemisphere = rel(hb);
+    stats.after.hemisphere = rel(ha);
+    stats
+}
+
+/// Projects a page of SH to ambient + directional layers (see the module docs), unanchored
+/// (there is no E_N to anchor to, whatever `settings.anchor` says): the same as
+/// [`project_with_irradiance`] with `None`.
 ///
 /// `sh`: 27 floats per texel (coefficient-major then RGB: c0.R c0.G c0.B c1.R ...), row-major.
 /// Errors: a frame that fails [`TexelFrame::validate`], settings that fail
 /// [`ProjectSettings::validate`], or `sh` not holding 27 floats per texel of the frame.
 pub fn project(
     sh: &[f32],
+    frame: &TexelFrame,
+    settings: &ProjectSettings,
+) -> Result<Projected, Error> {
+    project_with_irradiance(sh, None, frame, settings)
+}
+
+/// [`project`], with `irradiance` (E_N: [`IRRADIANCE_FLOATS`] floats per texel, RGB, row-major,
+/// the bake's `irradiance` layer) as the anchor of the fit when `settings.anchor` is
+/// [`Anchor::Normal`], and the errors before and after the anchor in [`ProjectStats::anchor`]
+/// (see "Anchored at the normal"). `None`, or [`Anchor::None`], gives [`project`]'s layers bit
+/// for bit. Errors: those of [`project`], and `irradiance` not holding 3 floats per texel.
+pub fn project_with_irradiance(
+    sh: &[f32],
+    irradiance: Option<&[f32]>,
     frame: &TexelFrame,
     settings: &ProjectSettings,
 ) -> Result<Projected, Error> {
@@ -194,6 +388,21 @@ pub fn project(
                 frame.width,
                 frame.height,
                 n.saturating_mul(SH_FLOATS)
+            ),
+        ));
+    }
+    if let Some(e) = irradiance
+        && n.checked_mul(IRRADIANCE_FLOATS) != Some(e.len())
+    {
+        return Err(Error::new(
+            ErrorKind::WrongLength,
+            format!(
+                "the irradiance buffer has {} floats but the {}x{} page needs {n} x \
+                 {IRRADIANCE_FLOATS} = {} (RGB per texel, row-major)",
+                e.len(),
+                frame.width,
+                frame.height,
+                n.saturating_mul(IRRADIANCE_FLOATS)
             ),
         ));
     }
@@ -241,13 +450,25 @@ pub fn project(
                     source: false,
                     bounded: 0,
                     degenerate: frame.valid[t],
+                    anchor: None,
                 };
             }
             let l = match refinement {
                 Some(r) => fitter.refine_direction(&s, normal, filtered[t], settings.domain, r),
                 None => filtered[t],
             };
-            let report = fitter.fit_report(&s, normal, l, settings.domain);
+            let unanchored = fitter.fit_report(&s, normal, l, settings.domain);
+            let e_n = irradiance.map(|e| {
+                let e = &e[t * IRRADIANCE_FLOATS..(t + 1) * IRRADIANCE_FLOATS];
+                [e[0], e[1], e[2]]
+            });
+            let anchored = settings.anchor == Anchor::Normal;
+            let report = match e_n {
+                Some(e) if anchored => fitter.fit_anchored(&s, normal, l, settings.domain, e),
+                _ => unanchored,
+            };
+            let anchor =
+                e_n.map(|e| TexelAnchor::new(&s, normal, e, &unanchored, &report, anchored));
             let zero = s.coeffs.iter().flatten().all(|&v| v == 0.0);
             let none_positive = report.bounds.iter().all(|&b| b == Bound::BothZero);
             TexelOut {
@@ -259,6 +480,7 @@ pub fn project(
                 degenerate: zero
                     || none_positive
                     || report.flags.contains(FitFlags::OUTPUT_CLAMPED),
+                anchor,
             }
         })
         .collect();
@@ -275,6 +497,10 @@ pub fn project(
         values.extend_from_slice(&o.directional);
         values.extend_from_slice(&o.direction.to_array());
         source.push(o.source);
+    }
+    if irradiance.is_some() {
+        let texels: Vec<TexelAnchor> = outs.iter().filter_map(|o| o.anchor).collect();
+        stats.anchor = Some(anchor_stats(settings.anchor, &texels));
     }
     drop(outs);
 

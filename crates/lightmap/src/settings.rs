@@ -5,6 +5,7 @@
 //! domain = "hemisphere"     # or "sphere": where the fit measures its error
 //! filter_radius = 2.0       # texels; 0 = no direction filtering
 //! refine_direction = false  # pattern-search the direction after filtering
+//! anchor = "normal"         # or "none": hold the baked irradiance at the normal exactly
 //! ```
 //!
 //! Every key is optional (missing keys keep [`ProjectSettings::default_settings`]); unknown keys
@@ -18,6 +19,28 @@ use sh::FitDomain;
 /// filtering only has to steady directions across a shadow edge a few texels wide).
 pub const MAX_FILTER_RADIUS: f32 = 32.0;
 
+/// Whether the fit holds the texel's irradiance at its normal (see `project`, "Anchored at the
+/// normal").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Anchor {
+    /// `C_amb + C_dir max(N . L, 0) = E_N` exactly at the texel's normal, E_N the bake's
+    /// `irradiance` layer; the hemisphere error is the least that equality allows (the default).
+    #[default]
+    Normal,
+    /// The plain hemisphere (or sphere) least-squares fit of the SH, as before issue 12.
+    None,
+}
+
+impl Anchor {
+    /// The sidecar spelling: `"normal"` or `"none"`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Anchor::Normal => "normal",
+            Anchor::None => "none",
+        }
+    }
+}
+
 /// Settings of [`crate::project`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProjectSettings {
@@ -29,6 +52,9 @@ pub struct ProjectSettings {
     /// Refine the filtered direction with `sh`'s pattern search ([`sh::Refinement::standard`])
     /// before the final fit.
     pub refine_direction: bool,
+    /// Hold the value at the normal ([`Anchor::Normal`]) where the caller gives the bake's
+    /// irradiance at the normal ([`crate::project_with_irradiance`]).
+    pub anchor: Anchor,
 }
 
 impl Default for ProjectSettings {
@@ -44,11 +70,14 @@ impl ProjectSettings {
     /// variation), and no refinement: it costs about 48 fits per texel (some 20x slower), gains
     /// only 3-5% of relative error on clean input, and on noisy input walks from the filtered
     /// direction back towards each texel's own noisy optimum, undoing the filter (QUALITY.md).
+    /// The anchor is on: the value a flat surface shows is then the bake's unbiased E_N, not the
+    /// L2 band limit's (7 to 8% low on a sun at 60 degrees) spread over the hemisphere by the fit.
     pub const fn default_settings() -> Self {
         Self {
             domain: FitDomain::Hemisphere,
             filter_radius: 2.0,
             refine_direction: false,
+            anchor: Anchor::Normal,
         }
     }
 
@@ -109,12 +138,24 @@ impl ProjectSettings {
                         )
                     })?;
                 }
+                "anchor" => {
+                    s.anchor = match v.as_str() {
+                        Some("normal") => Anchor::Normal,
+                        Some("none") => Anchor::None,
+                        _ => {
+                            return Err(Error::new(
+                                ErrorKind::InvalidSetting,
+                                format!("[project] anchor = {v}: use \"normal\" or \"none\""),
+                            ));
+                        }
+                    }
+                }
                 other => {
                     return Err(Error::new(
                         ErrorKind::UnknownSetting,
                         format!(
                             "[project] has an unknown key `{other}`: the known keys are domain, \
-                             filter_radius and refine_direction"
+                             filter_radius, refine_direction and anchor"
                         ),
                     ));
                 }
@@ -158,16 +199,25 @@ mod tests {
             ProjectSettings::from_stage_table(None).unwrap(),
             ProjectSettings::default_settings()
         );
-        let s = parse("[project]\ndomain = \"sphere\"\nfilter_radius = 3\nrefine_direction = true")
-            .unwrap();
+        let s = parse(
+            "[project]\ndomain = \"sphere\"\nfilter_radius = 3\nrefine_direction = true\n\
+             anchor = \"none\"",
+        )
+        .unwrap();
         assert_eq!(
             s,
             ProjectSettings {
                 domain: FitDomain::Sphere,
                 filter_radius: 3.0,
-                refine_direction: true
+                refine_direction: true,
+                anchor: Anchor::None,
             }
         );
+        assert_eq!(
+            parse("[project]\nanchor = \"normal\"").unwrap().anchor,
+            Anchor::Normal
+        );
+        assert_eq!(ProjectSettings::default_settings().anchor, Anchor::Normal);
         assert_eq!(
             parse("[project]\nfilter_radius = 0.5")
                 .unwrap()
@@ -190,6 +240,8 @@ mod tests {
             ("[project]\nfilter_radius = nan", "filter_radius"),
             ("[project]\nfilter_radius = \"2\"", "filter_radius"),
             ("[project]\nrefine_direction = 1", "refine_direction"),
+            ("[project]\nanchor = \"Normal\"", "anchor"),
+            ("[project]\nanchor = true", "anchor"),
             ("project = 3", "[project]"),
         ] {
             let e = parse(src).unwrap_err();

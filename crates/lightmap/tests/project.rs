@@ -4,7 +4,7 @@
 mod fields;
 
 use glam::Vec3;
-use lightmap::{ProjectSettings, TexelFrame, filter_directions, project};
+use lightmap::{Anchor, ProjectSettings, TexelFrame, filter_directions, project};
 use proptest::prelude::*;
 use sh::{FitDomain, Fitter, ShRgb};
 use std::f32::consts::PI;
@@ -15,6 +15,7 @@ fn settings(domain: FitDomain, filter_radius: f32, refine_direction: bool) -> Pr
         domain,
         filter_radius,
         refine_direction,
+        ..ProjectSettings::default_settings()
     }
 }
 
@@ -399,4 +400,289 @@ fn deterministic_across_thread_counts() {
     };
     assert_eq!(bits(&a), bits(&b));
     assert_eq!(a.stats, b.stats);
+}
+
+/// A level baked with fixed samples: its page 0's frame, SH and E_N (the `irradiance` layer).
+fn baked_page(
+    builder: &scene::procedural::GltfBuilder,
+    sky: bake::Sky,
+    samples: u32,
+) -> (TexelFrame, bake::PageBake) {
+    let level = bake::scenes::import(builder).unwrap();
+    let layout = scene::layout(&level);
+    let raster = texel::rasterize_page(&level, &layout, 0);
+    let scene = bake::BakeScene::new(&level, sky).unwrap();
+    let settings = bake::BakeSettings {
+        min_samples: samples,
+        max_samples: samples,
+        bounces: 0,
+        seed: 1,
+        error_target: 0.0,
+        russian_roulette_after: 0,
+    };
+    let page = bake::bake_page(&scene, &raster, 0, &settings, &|_, _| {});
+    (TexelFrame::from_raster(&raster, &page.valid), page)
+}
+
+fn anchored(anchor: Anchor) -> ProjectSettings {
+    ProjectSettings {
+        anchor,
+        ..ProjectSettings::default_settings()
+    }
+}
+
+/// Issue 12: a quad facing +Y under a sun of illuminance E_sun = 2 at 60 degrees from the normal
+/// plus a dim uniform sky L_sky = 0.05, no bounces, 256 samples (the scene of bake's
+/// `sun_at_60_degrees_exact_where_the_sh_is_band_limited`). The analytic irradiance at the
+/// normal is E = E_sun cos 60 + pi L_sky = 1.1571, and the bake's E_N is within 0.1% of it
+/// (shown there). Anchored, the final pair at the normal equals E_N up to f32 rounding, so it is
+/// within 0.5% of E at every covered texel; the unanchored fit misses it by several percent (the
+/// L2 band limit puts the SH's own value 6.8% low, and the hemisphere fit spreads its error
+/// further), which the stats show as before/after.
+///
+/// The direction is the luminance L1 direction (filtered; all texels agree): the sun's L1 is
+/// E_sun Y_1(s) and the sky's over the visible hemisphere pi L_sky Y_1(N), so the L1 vector is
+/// parallel to E_sun s + pi L_sky N, 3.75 degrees from the sun towards the normal. That is
+/// asserted within 0.5 degrees; the brief's "within 0.5 degrees of the sun" needs the exact
+/// light directions of issue 12's step 2 (the directional term on the baked light), not the
+/// anchor.
+#[test]
+fn issue_12_anchor_holds_the_sun_at_60_degrees() {
+    let (e_sun, l_sky) = (2.0f32, 0.05f32);
+    let mut b = scene::procedural::open_quad(4);
+    // The courtyard's sun, made white with illuminance E_sun (this crate has no JSON
+    // dependency of its own to write one).
+    let mut sun = bake::scenes::courtyard(1, 4).lights[0].clone();
+    sun["intensity"] = e_sun.into();
+    sun["color"] = vec![1.0f32; 3].into();
+    b.lights.push(sun);
+    let a = 60f32.to_radians();
+    let towards = Vec3::new(a.sin(), a.cos(), 0.0);
+    b.nodes
+        .push(bake::scenes::light_node("sun", 0, Vec3::Y, -towards));
+    let (frame, page) = baked_page(&b, bake::Sky::Constant([l_sky; 3]), 256);
+    let exact = e_sun * a.cos() + PI * l_sky;
+    let l1 = (e_sun * towards + PI * l_sky * Vec3::Y).normalize();
+    assert!((l1.angle_between(towards).to_degrees() - 3.75).abs() < 0.01);
+
+    let before = lightmap::project_with_irradiance(
+        &page.sh,
+        Some(&page.irradiance),
+        &frame,
+        &anchored(Anchor::None),
+    )
+    .unwrap();
+    let after = lightmap::project_with_irradiance(
+        &page.sh,
+        Some(&page.irradiance),
+        &frame,
+        &anchored(Anchor::Normal),
+    )
+    .unwrap();
+    after.validate(frame.texels()).unwrap();
+    let mut checked = 0;
+    let mut worst_before = 0.0f32;
+    for t in (0..frame.texels()).filter(|&t| frame.valid[t]) {
+        let n = frame.normals[t];
+        let at_normal = after.texel(t).unwrap().eval(n);
+        let unanchored = before.texel(t).unwrap().eval(n);
+        for c in 0..3 {
+            let e_n = page.irradiance[3 * t + c];
+            assert!(
+                (at_normal[c] / exact - 1.0).abs() < 0.005,
+                "texel {t}: pair {at_normal:?} at the normal vs E = {exact}"
+            );
+            assert!((at_normal[c] / e_n - 1.0).abs() < 1e-5, "texel {t}");
+            worst_before = worst_before.max((unanchored[c] / exact - 1.0).abs());
+        }
+        let d = after.direction[t];
+        assert!(
+            d.angle_between(l1).to_degrees() < 0.5,
+            "texel {t}: direction {d} is {} deg from the L1 prediction",
+            d.angle_between(l1).to_degrees()
+        );
+        checked += 1;
+    }
+    assert!(checked >= 16, "{checked} texels");
+    assert!(
+        worst_before > 0.03,
+        "the unanchored fit is {worst_before} off"
+    );
+    let s = after.stats.anchor.unwrap();
+    assert_eq!(s.anchor, Anchor::Normal);
+    assert_eq!(s.measured_texels, checked);
+    assert!(s.after.normal_max < 1e-5, "{s:?}");
+    assert!(s.before.normal_mean > 0.03, "{s:?}");
+    assert!(s.after.hemisphere >= s.before.hemisphere, "{s:?}");
+    assert_eq!((s.rejected_negative, s.rejected_non_finite), (0, 0));
+    let s0 = before.stats.anchor.unwrap();
+    assert_eq!(s0.before, s0.after);
+    assert_eq!(s0.before, s.before);
+}
+
+/// Issue 12: an open floor facing +Y under a uniform sky of radiance 1. The incoming radiance is
+/// the hemisphere cap about +Y, whose L2 irradiance is exactly E(n) = pi/2 + (pi/2) n . Y (no L2
+/// part), and on the hemisphere of normals max(n . Y, 0) = n . Y: the fit is C_amb = C_dir =
+/// pi/2 along +Y, and its value at the normal, pi, is already the exact irradiance there. So the
+/// anchor changes nothing beyond the bake's noise. At 256 samples the unanchored terms are within
+/// 0.9% of pi/2 (measured: the SH's L1 noise moves light between the two terms), their sum
+/// within 0.1% of E_N (the SH and E_N come from the same samples; E_N itself is within 1/256 of
+/// pi, bake's stratification bound): the anchor moves the sum by that 0.1% only. Asserted: both
+/// fits within 1.5% of pi/2 per term and 0.5 degrees of +Y, their sums within 0.5% of each
+/// other, and the unanchored error at the normal (the stats' "before") under 0.5%.
+#[test]
+fn issue_12_anchor_keeps_the_uniform_sky_over_an_open_floor() {
+    let (frame, page) = baked_page(
+        &scene::procedural::open_quad(8),
+        bake::Sky::Constant([1.0; 3]),
+        256,
+    );
+    let run = |a: Anchor| {
+        lightmap::project_with_irradiance(&page.sh, Some(&page.irradiance), &frame, &anchored(a))
+            .unwrap()
+    };
+    let (before, after) = (run(Anchor::None), run(Anchor::Normal));
+    let half = PI / 2.0;
+    let mut checked = 0;
+    for t in (0..frame.texels()).filter(|&t| frame.valid[t]) {
+        for out in [&before, &after] {
+            for c in 0..3 {
+                assert!(
+                    (out.ambient[t][c] / half - 1.0).abs() < 0.015,
+                    "texel {t}: {:?}",
+                    out.ambient[t]
+                );
+                assert!(
+                    (out.directional[t][c] / half - 1.0).abs() < 0.015,
+                    "texel {t}: {:?}",
+                    out.directional[t]
+                );
+            }
+            assert!(out.direction[t].angle_between(Vec3::Y).to_degrees() < 0.5);
+        }
+        for c in 0..3 {
+            let sum = |o: &lightmap::Projected| o.ambient[t][c] + o.directional[t][c];
+            assert!((sum(&after) / sum(&before) - 1.0).abs() < 0.005);
+        }
+        checked += 1;
+    }
+    assert!(checked >= 64, "{checked} texels");
+    let s = after.stats.anchor.unwrap();
+    assert!(
+        s.before.normal_max < 0.005 && s.after.normal_max < 1e-5,
+        "{s:?}"
+    );
+}
+
+/// FNV-1a 64 of the layers' bits, in the order ambient, directional, direction.
+fn layer_hash(p: &lightmap::Projected) -> u64 {
+    let mut h = 0xcbf29ce484222325u64;
+    for v in p
+        .ambient
+        .iter()
+        .chain(&p.directional)
+        .flatten()
+        .copied()
+        .chain(p.direction.iter().flat_map(|d| d.to_array()))
+    {
+        for b in v.to_bits().to_le_bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x100000001b3);
+        }
+    }
+    h
+}
+
+/// Issue 12: `anchor = "none"`, or no E_N at all, gives the bytes of the projection before the
+/// anchor existed. The two hashes are those of `project` at commit 1fc4b91 (the last commit
+/// without the anchor) on this noisy sun-and-shadow page, filtered (default settings) and
+/// unfiltered. Control: the anchored layers are different bytes (E_N here is the SH's own
+/// irradiance at the normal scaled by 1.05, which the unanchored fit does not meet).
+#[test]
+fn issue_12_anchor_none_gives_the_previous_bytes() {
+    const FILTERED: u64 = 0x29b2_1b3d_a085_b16b;
+    const UNFILTERED: u64 = 0x851c_2a44_f005_4bf2;
+    let field = fields::sun_scene(24, 16, 0.5, 3);
+    let n = field.frame.texels();
+    let e_n: Vec<f32> = (0..n)
+        .flat_map(|t| {
+            fields::texel_sh(&field.noisy, t)
+                .eval_irradiance(field.frame.normals[t])
+                .map(|v| 1.05 * v.max(0.0))
+        })
+        .collect();
+    for radius in [2.0, 0.0] {
+        let pin = if radius > 0.0 { FILTERED } else { UNFILTERED };
+        let base = ProjectSettings {
+            filter_radius: radius,
+            ..ProjectSettings::default_settings()
+        };
+        let none = ProjectSettings {
+            anchor: Anchor::None,
+            ..base
+        };
+        let plain = project(&field.noisy, &field.frame, &base).unwrap();
+        assert_eq!(layer_hash(&plain), pin, "radius {radius}");
+        assert_eq!(plain.stats.anchor, None);
+        let with_none =
+            lightmap::project_with_irradiance(&field.noisy, Some(&e_n), &field.frame, &none)
+                .unwrap();
+        assert_eq!(layer_hash(&with_none), pin, "radius {radius}");
+        let without =
+            lightmap::project_with_irradiance(&field.noisy, None, &field.frame, &base).unwrap();
+        assert_eq!(layer_hash(&without), pin, "radius {radius}");
+        let anchored =
+            lightmap::project_with_irradiance(&field.noisy, Some(&e_n), &field.frame, &base)
+                .unwrap();
+        assert_ne!(layer_hash(&anchored), pin, "radius {radius}");
+        anchored.validate(n).unwrap();
+        let s = anchored.stats.anchor.unwrap();
+        assert!(
+            s.after.normal_max < 1e-5 && s.before.normal_mean > 1e-3,
+            "{s:?}"
+        );
+    }
+}
+
+/// Anchors that are negative or not finite are rejected per texel, counted by reason, and never
+/// an error: those texels are fitted unanchored (the same as `anchor = "none"` there). A buffer
+/// of the wrong length is an error naming the expected size.
+#[test]
+fn issue_12_rejected_anchors_are_counted_not_fatal() {
+    let field = fields::sun_scene(8, 6, 0.0, 1);
+    let n = field.frame.texels();
+    let mut e_n: Vec<f32> = (0..n)
+        .flat_map(|t| fields::texel_sh(&field.noisy, t).eval_irradiance(field.frame.normals[t]))
+        .collect();
+    e_n[3 * 5 + 1] = -1.0;
+    e_n[3 * 7] = f32::NAN;
+    e_n[3 * 9 + 2] = f32::INFINITY;
+    let s = ProjectSettings {
+        filter_radius: 0.0,
+        ..ProjectSettings::default_settings()
+    };
+    let out =
+        lightmap::project_with_irradiance(&field.noisy, Some(&e_n), &field.frame, &s).unwrap();
+    out.validate(n).unwrap();
+    let a = out.stats.anchor.unwrap();
+    assert_eq!((a.rejected_negative, a.rejected_non_finite), (1, 2));
+    assert_eq!(a.measured_texels, n as u64 - 3);
+    let none = project(&field.noisy, &field.frame, &s).unwrap();
+    for t in [5, 7, 9] {
+        for c in 0..3 {
+            // The other channels of these texels stay anchored; the rejected one is unanchored.
+            let rejected = e_n[3 * t + c] < 0.0 || !e_n[3 * t + c].is_finite();
+            if rejected {
+                assert_eq!(out.ambient[t][c], none.ambient[t][c]);
+                assert_eq!(out.directional[t][c], none.directional[t][c]);
+            }
+        }
+    }
+    let e = lightmap::project_with_irradiance(&field.noisy, Some(&e_n[1..]), &field.frame, &s)
+        .unwrap_err();
+    assert_eq!(e.kind(), lightmap::ErrorKind::WrongLength);
+    assert!(
+        e.message().contains(&format!("{}", 3 * n)),
+        "{}",
+        e.message()
+    );
 }
