@@ -28,7 +28,8 @@ pub const IMPORT_VERSION: u32 = 1;
 /// writes `irradiance` (the exact-cosine irradiance at each texel's normal, issue 12).
 pub const BAKE_VERSION: u32 = 2;
 /// Version of the [`JobKind::Project`] stage (filter and project one page to the stored basis).
-pub const PROJECT_VERSION: u32 = 1;
+/// 2: the fit holds the bake's irradiance at the normal (`[project] anchor`, issue 12).
+pub const PROJECT_VERSION: u32 = 2;
 /// Version of the [`JobKind::Stitch`] stage (seam least squares over all pages of a level).
 pub const STITCH_VERSION: u32 = 1;
 /// Version of the [`JobKind::Compress`] stage (BCn encoding of one page).

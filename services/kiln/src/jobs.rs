@@ -17,7 +17,8 @@
 //! Blobs between jobs (all in the CAS, named by BLAKE3 of their bytes):
 //! - `import/scene`: JSON `{"level", "nodes"}`, the canonical content digests;
 //! - `bake/radiance`, `bake/coverage`, `bake/irradiance`: the `sh`, `coverage` and `irradiance`
-//!   layers' EXR files;
+//!   layers' EXR files (the project job reads all three: `irradiance` is its fit's anchor, so
+//!   `[project] anchor` re-projects without rebaking);
 //! - `project/projected`, `stitch/p<i>`: EXR, channels `ambient.{R,G,B}`, `directional.{R,G,B}`,
 //!   `direction.{X,Y,Z}` (32-bit float);
 //! - `compress/compressed`, `compress/directional`: raw BC6H_UF16 blocks of the ambient and
@@ -200,11 +201,13 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
                     .with_params(
                         Params::new()
                             .with_u64("page", p as u64)
-                            .with_str("project", section(level, "project")),
+                            .with_str("project", section(level, "project"))
+                            .with_str("anchor", level.project.anchor.as_str()),
                     )
                     .with_input("scene", import, "scene")
                     .with_input("radiance", job, "radiance")
-                    .with_input("coverage", job, "coverage"),
+                    .with_input("coverage", job, "coverage")
+                    .with_input("irradiance", job, "irradiance"),
             ),
         );
     }
@@ -494,10 +497,24 @@ impl LevelRunner<'_> {
         let names: Vec<&str> = names.iter().map(String::as_str).collect();
         let sh = self.planes(inputs, "radiance", &names)?;
         let valid = self.valid(inputs)?;
+        // E_N, the anchor of the fit: R G B of the bake's irradiance layer (A is the coverage).
+        let irradiance: Vec<f32> = self
+            .planes(inputs, "irradiance", &["R", "G", "B", "A"])?
+            .data
+            .chunks_exact(4)
+            .flat_map(|px| [px[0], px[1], px[2]])
+            .collect();
         let frame = lightmap::TexelFrame::from_raster(level.raster(p), &valid);
         let projected = level
             .pool
-            .install(|| lightmap::project(&sh.data, &frame, &level.project))
+            .install(|| {
+                lightmap::project_with_irradiance(
+                    &sh.data,
+                    Some(&irradiance),
+                    &frame,
+                    &level.project,
+                )
+            })
             .map_err(fail)?;
         let mut r = JobResult::default();
         r.outputs.insert(
@@ -508,6 +525,7 @@ impl LevelRunner<'_> {
             "project_seconds": projected.stats.seconds,
             "project_bounded_channels": projected.stats.bounded_channels,
             "project_degenerate_texels": projected.stats.degenerate_texels,
+            "project_anchor": projected.stats.anchor.map(|a| anchor_stats_json(&a)),
         }));
         Ok(r)
     }
@@ -786,6 +804,30 @@ impl LevelRunner<'_> {
         );
         Ok(r)
     }
+}
+
+/// The `project_anchor` object of a page's stats: the fit's errors at the normal (against the
+/// bake's E_N) and over the hemisphere (against the SH), before and after the anchor, and the
+/// texels whose anchor was rejected, by reason (see `lightmap::project`).
+fn anchor_stats_json(a: &lightmap::AnchorStats) -> Value {
+    let errors = |e: &lightmap::FitErrors| {
+        json!({
+            "normal_error_mean": e.normal_mean,
+            "normal_error_max": e.normal_max,
+            "hemisphere_error": e.hemisphere,
+        })
+    };
+    json!({
+        "anchor": a.anchor.as_str(),
+        "measured_texels": a.measured_texels,
+        "before": errors(&a.before),
+        "after": errors(&a.after),
+        "rejected": {
+            "texels": a.rejected_negative + a.rejected_non_finite,
+            "negative_irradiance": a.rejected_negative,
+            "non_finite_irradiance": a.rejected_non_finite,
+        },
+    })
 }
 
 /// A projected page as a `projected` blob.

@@ -275,6 +275,67 @@ fn project_settings_do_not_rebake() {
     assert_eq!(bake()["stats"]["bake_reused"], false);
 }
 
+/// Issue 12: every page's stats carry `project_anchor`, the fit's errors at the normal (against
+/// the bake's E_N) and over the hemisphere (against the SH), before and after the anchor. On a
+/// 16x16 quad under a sun of illuminance 2 at 60 degrees and a sky of 0.05 (the scene of
+/// `crates/lightmap/tests/project.rs`), anchored by default: after, the pair meets E_N at every
+/// normal (max relative error under 1e-5, f32 rounding); before, the unanchored fit misses it by
+/// more than 3% on average (the L2 band limit of the sun); the anchor costs hemisphere error
+/// (after >= before); nothing is rejected (E_N >= 0 and finite). Then `anchor = "none"` re-projects
+/// without rebaking, with after equal to before and other ambient bytes.
+#[test]
+fn issue_12_manifest_stats_carry_the_anchor_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("sun.gltf");
+    let mut b = scene::procedural::open_quad(16);
+    b.lights.push(
+        serde_json::json!({"type": "directional", "intensity": 2.0, "color": [1.0, 1.0, 1.0]}),
+    );
+    let a = 60f32.to_radians();
+    let towards = glam::Vec3::new(a.sin(), a.cos(), 0.0);
+    b.nodes
+        .push(bake::scenes::light_node("sun", 0, glam::Vec3::Y, -towards));
+    b.write(&scene).unwrap();
+    let sidecar = dir.path().join("sun.kiln.toml");
+    let base = "[sky]\nradiance = [0.05, 0.05, 0.05]\n[bake]\nsamples = 64\n";
+    std::fs::write(&sidecar, base).unwrap();
+    let out = dir.path().join("out");
+    let bake = || {
+        let stdout = bake_json(&scene, &out, &["--preset", "preview"]);
+        serde_json::from_slice::<serde_json::Value>(&stdout).unwrap()["lightmaps"][0].clone()
+    };
+    let first = bake();
+    let s = &first["stats"]["project_anchor"];
+    assert_eq!(s["anchor"], "normal", "{s}");
+    let covered = first["stats"]["covered_texels"].as_u64().unwrap();
+    assert_eq!(s["measured_texels"].as_u64(), Some(covered), "{s}");
+    let f = |side: &str, key: &str| s[side][key].as_f64().unwrap();
+    assert!(f("after", "normal_error_max") < 1e-5, "{s}");
+    assert!(f("after", "normal_error_mean") <= f("after", "normal_error_max"));
+    assert!(f("before", "normal_error_mean") > 0.03, "{s}");
+    assert!(f("before", "normal_error_max") >= f("before", "normal_error_mean"));
+    assert!(
+        f("after", "hemisphere_error") >= f("before", "hemisphere_error"),
+        "{s}"
+    );
+    assert!(f("before", "hemisphere_error") > 0.0, "{s}");
+    assert_eq!(s["rejected"]["texels"], 0, "{s}");
+    assert_eq!(s["rejected"]["negative_irradiance"], 0, "{s}");
+    assert_eq!(s["rejected"]["non_finite_irradiance"], 0, "{s}");
+
+    std::fs::write(&sidecar, format!("{base}[project]\nanchor = \"none\"\n")).unwrap();
+    let second = bake();
+    assert_eq!(second["stats"]["bake_reused"], true);
+    let s2 = &second["stats"]["project_anchor"];
+    assert_eq!(s2["anchor"], "none", "{s2}");
+    assert_eq!(s2["before"], s2["after"], "{s2}");
+    assert_eq!(s2["before"], s["before"], "{s2}");
+    assert_ne!(
+        second["layers"]["ambient"]["blake3"],
+        first["layers"]["ambient"]["blake3"]
+    );
+}
+
 /// Issue 17: `[sky] exr` with an absolute path (or `../`) outside the level's folder is refused
 /// with an error naming the setting as written, and nothing is read; `--allow-outside` reads
 /// it, and the same file copied beside the level bakes without the flag.
