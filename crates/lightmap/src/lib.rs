@@ -46,7 +46,7 @@ pub use error::{Error, ErrorKind};
 pub use filter::filter_directions;
 pub use frame::TexelFrame;
 pub use project::{
-    AnchorStats, DILATION_RINGS, FitErrors, HEMISPHERE_GRID, IRRADIANCE_FLOATS, NORMAL_ERROR_FLOOR,
-    ProjectStats, Projected, SH_FLOATS, direction_and_strength, project, project_with_irradiance,
+    AnchorStats, DILATION_RINGS, FitErrors, IRRADIANCE_FLOATS, NORMAL_ERROR_FLOOR, ProjectStats,
+    Projected, SH_FLOATS, direction_and_strength, project, project_with_irradiance,
 };
 pub use settings::{Anchor, MAX_FILTER_RADIUS, ProjectSettings};

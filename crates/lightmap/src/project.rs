@@ -44,10 +44,21 @@
 //!   err_H     = sqrt( sum_t sum_c int_H (I_t,c - E_t,c)^2 / sum_t sum_c int_H E_t,c^2 )
 //! ```
 //!
-//! with E_t the SH irradiance, integrated on `sh::metrics`' equal-area hemisphere grid of
-//! [`HEMISPHERE_GRID`] (the relative RMS of `sh::metrics::hemisphere_irradiance_error`, summed
-//! over the page like crates/lightmap/QUALITY.md). The anchored fit trades some err_H (it
-//! departs from the band-limited SH to meet E_N) for err_N = 0 up to f32 rounding.
+//! with E_t the SH irradiance and H the hemisphere about N_t (whatever the fit's domain): the
+//! relative RMS of `sh::metrics::hemisphere_irradiance_error`, summed over the page like
+//! crates/lightmap/QUALITY.md, but integrated exactly rather than on a grid. The squared error is
+//! the fit objective, from the fitter's moments of (N_t, L_t):
+//!
+//! ```text
+//!   int_H (a + b h - E)^2 = a^2 m0 + 2 a b m1 + b^2 m2 - 2 a r0 - 2 b r1 + int_H E^2,
+//! ```
+//!
+//! and int_H E^2 (E^2 is a polynomial of degree 4 in n) is exact on 3 Gauss-Legendre nodes in
+//! n . N times 5 equally spaced azimuths (after the azimuthal integral only even powers of
+//! sin(theta) remain: a polynomial of degree <= 4 in cos(theta); the azimuthal part is a
+//! trigonometric polynomial of degree <= 4). So the statistic costs one set of moments and 15
+//! SH evaluations per texel, about one more fit. The anchored fit trades some err_H (it departs
+//! from the band-limited SH to meet E_N) for err_N = 0 up to f32 rounding.
 //!
 //! # Texels without a fit (a documented contract)
 //!
@@ -88,10 +99,11 @@ use crate::filter::filter_directions;
 use crate::frame::TexelFrame;
 use crate::settings::Anchor;
 use crate::settings::ProjectSettings;
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use sh::direction::{L1_THRESHOLD, luminance_l1};
-use sh::{AmbientDirectional, Bound, FitFlags, FitReport, Fitter, Refinement, ShRgb};
+use sh::{AmbientDirectional, Bound, FitDomain, FitFlags, FitReport, Fitter, Refinement, ShRgb};
+
 use std::time::Instant;
 
 /// Floats of SH per texel: 9 coefficients x RGB, coefficient-major.
@@ -99,10 +111,6 @@ pub const SH_FLOATS: usize = 27;
 
 /// Floats of E_N per texel (the bake's `irradiance` layer): RGB.
 pub const IRRADIANCE_FLOATS: usize = 3;
-
-/// Resolution of the hemisphere grid of the err_H statistic (2 x 8^2 = 128 cells per texel; the
-/// midpoint rule's error is O(res^-2), a few percent of the statistic itself).
-pub const HEMISPHERE_GRID: usize = 8;
 
 /// Texels whose |E_N| is below this fraction of the page's mean |E_N| are left out of the
 /// relative error at the normal (a black texel has no meaningful relative error).
@@ -249,7 +257,7 @@ struct TexelAnchor {
     /// |I(N) - E_N| of the unanchored and of the written fit.
     normal_before: f64,
     normal_after: f64,
-    /// sum_c int_H (I - E)^2 of both fits, and sum_c int_H E^2 (grid sums).
+    /// sum_c int_H (I - E)^2 of both fits, and sum_c int_H E^2.
     hemi_before: f64,
     hemi_after: f64,
     hemi_den: f64,
@@ -257,8 +265,36 @@ struct TexelAnchor {
     rejected_non_finite: bool,
 }
 
+/// int_H(N) E_c^2 per channel for the irradiance SH `irradiance` (exact: see the module docs).
+fn hemisphere_square_integral(irradiance: &ShRgb, normal: DVec3) -> [f64; 3] {
+    // Gauss-Legendre on t = n . N in [0, 1], 3 nodes: exact for degree 5.
+    let r = 0.5 * (0.6f64).sqrt();
+    let nodes = [
+        (0.5 - r, 5.0 / 18.0),
+        (0.5, 8.0 / 18.0),
+        (0.5 + r, 5.0 / 18.0),
+    ];
+    const AZIMUTHS: usize = 5;
+    let (u, v) = normal.any_orthonormal_pair();
+    let w_phi = std::f64::consts::TAU / AZIMUTHS as f64;
+    let mut out = [0.0f64; 3];
+    for (t, w) in nodes {
+        let s = (1.0 - t * t).sqrt();
+        for j in 0..AZIMUTHS {
+            let (sp, cp) = (w_phi * j as f64).sin_cos();
+            let n = t * normal + s * (cp * u + sp * v);
+            let e = irradiance.eval(n.as_vec3());
+            for c in 0..3 {
+                out[c] += w * w_phi * f64::from(e[c]).powi(2);
+            }
+        }
+    }
+    out
+}
+
 impl TexelAnchor {
     fn new(
+        fitter: &Fitter,
         sh: &ShRgb,
         normal: Vec3,
         e: [f32; 3],
@@ -276,16 +312,32 @@ impl TexelAnchor {
                 .sum::<f64>()
                 .sqrt()
         };
+        // Both fits share L (the anchor changes the terms, not the direction).
+        let (clean, _) = sh.sanitized();
+        let irradiance = clean.convolve_irradiance();
+        let m = fitter.moments(normal, before.value.direction, FitDomain::Hemisphere);
+        let e2 = hemisphere_square_integral(&irradiance, normal.as_dvec3().normalize());
         let (mut hemi_before, mut hemi_after, mut hemi_den) = (0.0, 0.0, 0.0);
-        for n in sh::metrics::hemisphere_grid(normal, HEMISPHERE_GRID) {
-            let ex = sh.eval_irradiance(n);
-            let (ib, ia) = (before.value.eval(n), after.value.eval(n));
-            for c in 0..3 {
-                let x = f64::from(ex[c]);
-                hemi_before += (f64::from(ib[c]) - x).powi(2);
-                hemi_after += (f64::from(ia[c]) - x).powi(2);
-                hemi_den += x * x;
+        for (c, &e2c) in e2.iter().enumerate() {
+            let (mut r0, mut r1) = (0.0f64, 0.0f64);
+            for ((coeff, b0), b1) in irradiance.coeffs.iter().zip(&m.b0).zip(&m.b1) {
+                let ek = f64::from(coeff[c]);
+                r0 += ek * b0;
+                r1 += ek * b1;
             }
+            let objective = |r: &FitReport| -> f64 {
+                let (a, b) = (
+                    f64::from(r.value.ambient[c]),
+                    f64::from(r.value.directional[c]),
+                );
+                let f =
+                    a * a * m.m0 + 2.0 * a * b * m.m1 + b * b * m.m2 - 2.0 * a * r0 - 2.0 * b * r1
+                        + e2c;
+                f.max(0.0)
+            };
+            hemi_before += objective(before);
+            hemi_after += objective(after);
+            hemi_den += e2c;
         }
         TexelAnchor {
             measurable: finite && !negative,
@@ -467,8 +519,8 @@ pub fn project_with_irradiance(
                 Some(e) if anchored => fitter.fit_anchored(&s, normal, l, settings.domain, e),
                 _ => unanchored,
             };
-            let anchor =
-                e_n.map(|e| TexelAnchor::new(&s, normal, e, &unanchored, &report, anchored));
+            let anchor = e_n
+                .map(|e| TexelAnchor::new(&fitter, &s, normal, e, &unanchored, &report, anchored));
             let zero = s.coeffs.iter().flatten().all(|&v| v == 0.0);
             let none_positive = report.bounds.iter().all(|&b| b == Bound::BothZero);
             TexelOut {

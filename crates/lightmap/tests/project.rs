@@ -686,3 +686,40 @@ fn issue_12_rejected_anchors_are_counted_not_fatal() {
         e.message()
     );
 }
+
+/// The hemisphere error of the stats (the fit objective from the fitter's moments plus an exact
+/// 15-node rule for int_H E^2) is `sh::metrics::hemisphere_irradiance_error` integrated exactly:
+/// on single-texel pages of the noisy interior field (broad lobes, bumped normals), both fits agree with the
+/// metric's equal-area grid at res 256 (midpoint error O(res^-2), about 1e-5 of the value here)
+/// within 1e-3 relative.
+#[test]
+fn issue_12_hemisphere_error_matches_the_metric() {
+    let field = fields::interior(6, 5, 0.3, 9);
+    let fitter = Fitter::new();
+    for t in 0..field.frame.texels() {
+        let sh = fields::texel_sh(&field.noisy, t);
+        let normal = field.frame.normals[t];
+        let frame = TexelFrame::uniform(1, 1, normal);
+        let e_n = sh.eval_irradiance(normal).map(|v| 1.1 * v.max(0.0));
+        let s = ProjectSettings {
+            filter_radius: 0.0,
+            ..ProjectSettings::default_settings()
+        };
+        let out = lightmap::project_with_irradiance(&sh.to_flat(), Some(&e_n), &frame, &s).unwrap();
+        let stats = out.stats.anchor.unwrap();
+        let l = sh::dominant_direction(&sh, normal);
+        let before = fitter.fit(&sh, normal, l, FitDomain::Hemisphere);
+        let after = out.texel(0).unwrap();
+        for (model, got) in [
+            (before, stats.before.hemisphere),
+            (after, stats.after.hemisphere),
+        ] {
+            let grid =
+                sh::metrics::hemisphere_irradiance_error(&sh, normal, 256, |n| model.eval(n));
+            assert!(
+                (got / grid - 1.0).abs() < 1e-3,
+                "texel {t}: {got} vs the grid's {grid}"
+            );
+        }
+    }
+}
