@@ -13,6 +13,13 @@
 //! - the mean angle between the texel's direction and the clean SH's dominant direction;
 //! - valid texels per second of `lightmap::project` (best of 3, release, all rayon threads).
 //!
+//! Baked pages also have the bake's E_N (the `irradiance` layer): their tables add the fit
+//! anchored at the input's E_N (`[project] anchor = "normal"`, the default of the kiln
+//! pipeline, timed with the statistics it computes), and a second table gives the relative RMS,
+//! over the valid texels, of the irradiance at each texel's own normal against the clean bake's
+//! E_N: of the input SH's L2 irradiance, of the input E_N and of the final pair, unanchored and
+//! anchored (issue 12).
+//!
 //! Run: `cargo run --release -p lightmap --example lightmap_quality > crates/lightmap/QUALITY.md`
 
 #[path = "fields/mod.rs"]
@@ -20,7 +27,7 @@ mod fields;
 
 use bake::{BakeScene, BakeSettings, Sky, bake_page};
 use glam::Vec3;
-use lightmap::{ProjectSettings, Projected, TexelFrame, project};
+use lightmap::{Anchor, ProjectSettings, Projected, TexelFrame, project, project_with_irradiance};
 use sh::metrics::hemisphere_grid;
 use sh::{FitDomain, Fitter, ShRgb};
 use std::time::Instant;
@@ -79,11 +86,24 @@ impl Sums {
 }
 
 fn timed(sh: &[f32], frame: &TexelFrame, s: &ProjectSettings) -> (Projected, f64) {
+    timed_with(sh, None, frame, s)
+}
+
+fn timed_with(
+    sh: &[f32],
+    irradiance: Option<&[f32]>,
+    frame: &TexelFrame,
+    s: &ProjectSettings,
+) -> (Projected, f64) {
     let mut best = f64::INFINITY;
     let mut out = None;
     for _ in 0..3 {
         let t = Instant::now();
-        let p = project(sh, frame, s).expect("valid page");
+        let p = match irradiance {
+            Some(e) => project_with_irradiance(sh, Some(e), frame, s),
+            None => project(sh, frame, s),
+        }
+        .expect("valid page");
         best = best.min(t.elapsed().as_secs_f64());
         out = Some(p);
     }
@@ -91,7 +111,13 @@ fn timed(sh: &[f32], frame: &TexelFrame, s: &ProjectSettings) -> (Projected, f64
     (out.expect("ran"), valid as f64 / best)
 }
 
-fn table(name: &str, field: &fields::Field) {
+/// The bake's E_N of a baked page: the input's (the anchor) and the clean bake's (the reference).
+struct BakedIrradiance {
+    input: Vec<f32>,
+    clean: Vec<f32>,
+}
+
+fn table(name: &str, field: &fields::Field, irradiance: Option<&BakedIrradiance>) {
     let frame = &field.frame;
     let n = frame.texels();
     // Errors and angles are summed over valid texels only (all of a synthetic page).
@@ -162,12 +188,86 @@ fn table(name: &str, field: &fields::Field) {
         }
         println!("{}", s.row(label, Some(speed)));
     }
+    let Some(e_n) = irradiance else {
+        return;
+    };
+    let anchored = ProjectSettings::default_settings();
+    let unanchored = ProjectSettings {
+        anchor: Anchor::None,
+        ..anchored
+    };
+    let (out, speed) = timed_with(&field.noisy, Some(&e_n.input), frame, &anchored);
+    let mut s = Sums::default();
+    for &t in &valid {
+        let texel = out.texel(t).expect("in page");
+        s.add(&clean[t], &input[t], frame.normals[t], |v| texel.eval(v));
+        s.angle += texel.direction.angle_between(clean_dir[t]).to_degrees() as f64;
+        s.angles += 1;
+    }
+    println!(
+        "{}",
+        s.row(
+            "ambient + directional, filtered r = 2, anchored at E_N (kiln's default)",
+            Some(speed)
+        )
+    );
+
+    // At each texel's own normal, against the clean bake's E_N.
+    let before = project_with_irradiance(&field.noisy, Some(&e_n.input), frame, &unanchored)
+        .expect("valid page");
+    let at_normal = |value: &dyn Fn(usize) -> [f32; 3]| {
+        let (mut num, mut den) = (0.0f64, 0.0f64);
+        for &t in &valid {
+            for (v, &r) in value(t).iter().zip(&e_n.clean[3 * t..3 * t + 3]) {
+                num += (*v as f64 - r as f64).powi(2);
+                den += r as f64 * r as f64;
+            }
+        }
+        (num / den).sqrt()
+    };
+    let input_e = |t: usize| [0, 1, 2].map(|c| e_n.input[3 * t + c]);
+    println!();
+    println!("| at each texel's normal | rel. RMS vs clean E_N |");
+    println!("|---|---|");
+    for (label, err) in [
+        (
+            "L2 SH irradiance (input)",
+            at_normal(&|t| input[t].eval_irradiance(frame.normals[t])),
+        ),
+        ("E_N (input, the irradiance layer)", at_normal(&input_e)),
+        (
+            "ambient + directional, filtered r = 2, anchor = \"none\"",
+            at_normal(&|t| before.texel(t).expect("in page").eval(frame.normals[t])),
+        ),
+        (
+            "ambient + directional, filtered r = 2, anchor = \"normal\"",
+            at_normal(&|t| out.texel(t).expect("in page").eval(frame.normals[t])),
+        ),
+    ] {
+        println!("| {label} | {err:.4} |");
+    }
+    if let Some(a) = out.stats.anchor {
+        println!();
+        println!(
+            "Stats (against the input): error at the normal mean {:.4} / max {:.4} before, \
+             {:.1e} / {:.1e} after; hemisphere error {:.4} before, {:.4} after; {} texels measured, \
+             {} anchors rejected.",
+            a.before.normal_mean,
+            a.before.normal_max,
+            a.after.normal_mean,
+            a.after.normal_max,
+            a.before.hemisphere,
+            a.after.hemisphere,
+            a.measured_texels,
+            a.rejected_negative + a.rejected_non_finite
+        );
+    }
 }
 
 /// A page of a `bake::scenes` level baked twice: at [`BAKED_SPP`] (the input, seed 1) and at
 /// [`REFERENCE_SPP`] (the clean SH, seed 1000); valid = valid in both bakes. Also returns the
 /// page's size and the valid texel count for the table's caption.
-fn baked(level: &scene::Scene, sky: Sky) -> (fields::Field, String) {
+fn baked(level: &scene::Scene, sky: Sky) -> (fields::Field, BakedIrradiance, String) {
     let layout = scene::layout(level);
     let raster = texel::rasterize_page(level, &layout, 0);
     let scene = BakeScene::new(level, sky).expect("procedural level bakes");
@@ -194,12 +294,16 @@ fn baked(level: &scene::Scene, sky: Sky) -> (fields::Field, String) {
         frame.height,
         frame.valid.iter().filter(|&&v| v).count()
     );
+    let irradiance = BakedIrradiance {
+        input: input.irradiance,
+        clean: clean.irradiance,
+    };
     let field = fields::Field {
         frame,
         noisy: input.sh,
         clean: clean.sh,
     };
-    (field, caption)
+    (field, irradiance, caption)
 }
 
 fn main() {
@@ -236,14 +340,27 @@ fn main() {
         "compare rows within a table loosely (runs differ by tens of percent); refinement costs"
     );
     println!("about 48 fits per texel.");
+    println!();
+    println!(
+        "Baked pages also have the bake's E_N (the irradiance layer): their tables add the fit"
+    );
+    println!(
+        "anchored at the input's E_N (kiln's default; its speed includes the before/after stats),"
+    );
+    println!(
+        "and a second table gives the relative RMS at each texel's own normal against the clean"
+    );
+    println!("bake's E_N (issue 12).");
     for noise in [0.0, 0.3] {
         table(
             &format!("Sun and sky with a shadow edge, noise {noise}"),
             &fields::sun_scene(SIDE, SIDE, noise, 11),
+            None,
         );
         table(
             &format!("Interior, broad lobes, noise {noise}"),
             &fields::interior(SIDE, SIDE, noise, 12),
+            None,
         );
     }
     // The scenes and skies of `bake`'s quality example (crates/bake/QUALITY.md).
@@ -261,7 +378,7 @@ fn main() {
             Sky::Constant([0.25, 0.3, 0.4]),
         ),
     ] {
-        let (field, caption) = baked(&level, sky);
-        table(&format!("{name}; {caption}"), &field);
+        let (field, irradiance, caption) = baked(&level, sky);
+        table(&format!("{name}; {caption}"), &field, Some(&irradiance));
     }
 }
