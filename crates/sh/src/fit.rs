@@ -468,29 +468,9 @@ impl Fitter {
     ) -> FitReport {
         let prepared = Prepared::new(sh, normal, direction, domain);
         let moments = self.moments_f64(prepared.normal, prepared.direction, prepared.domain);
-        let mut flags = prepared.flags;
-        let mut report = FitReport::default();
-        let mut ambient = [0.0; 3];
-        let mut directional = [0.0; 3];
-        for c in 0..3 {
-            let sol = solve_channel(&moments, &prepared.irradiance[c]);
-            if sol.unsupported {
-                flags |= FitFlags::NO_DIRECTIONAL_SUPPORT;
-            }
-            if sol.bound != Bound::Free {
-                flags |= FitFlags::BOUND_ACTIVE;
-            }
-            report.bounds[c] = sol.bound;
-            ambient[c] = to_output(sol.a, &mut flags);
-            directional[c] = to_output(sol.b, &mut flags);
-        }
-        report.value = AmbientDirectional {
-            ambient,
-            directional,
-            direction: prepared.direction.as_vec3(),
-        };
-        report.flags = flags;
-        report
+        assemble(&prepared, prepared.flags, |c| {
+            solve_channel(&moments, &prepared.irradiance[c])
+        })
     }
 
     /// Fit one texel with the value at the normal held: `ambient + directional * max(N . L, 0)`
@@ -507,35 +487,19 @@ impl Fitter {
         let prepared = Prepared::new(sh, normal, direction, domain);
         let moments = self.moments_f64(prepared.normal, prepared.direction, prepared.domain);
         let c = prepared.normal.dot(prepared.direction).max(0.0);
+        let usable = anchor.map(|e| e.is_finite() && e >= 0.0);
         let mut flags = prepared.flags;
-        let mut report = FitReport::default();
-        let mut ambient = [0.0; 3];
-        let mut directional = [0.0; 3];
-        for ch in 0..3 {
-            let e = f64::from(anchor[ch]);
-            let sol = if e.is_finite() && e >= 0.0 {
-                solve_anchored(&moments, &prepared.irradiance[ch], c, e)
-            } else {
-                flags |= FitFlags::ANCHOR_REJECTED;
-                solve_channel(&moments, &prepared.irradiance[ch])
-            };
-            if sol.unsupported {
-                flags |= FitFlags::NO_DIRECTIONAL_SUPPORT;
-            }
-            if sol.bound != Bound::Free {
-                flags |= FitFlags::BOUND_ACTIVE;
-            }
-            report.bounds[ch] = sol.bound;
-            ambient[ch] = to_output(sol.a, &mut flags);
-            directional[ch] = to_output(sol.b, &mut flags);
+        if usable.contains(&false) {
+            flags |= FitFlags::ANCHOR_REJECTED;
         }
-        report.value = AmbientDirectional {
-            ambient,
-            directional,
-            direction: prepared.direction.as_vec3(),
-        };
-        report.flags = flags;
-        report
+        assemble(&prepared, flags, |ch| {
+            let irr = &prepared.irradiance[ch];
+            if usable[ch] {
+                solve_anchored(&moments, irr, c, f64::from(anchor[ch]))
+            } else {
+                solve_channel(&moments, irr)
+            }
+        })
     }
 
     /// The luminance-weighted objective the refinement minimizes at `direction`: sum over RGB of
@@ -725,6 +689,37 @@ fn solve_channel(m: &Moments, e: &[f64; COEFFS]) -> ChannelFit {
         unsupported,
         objective,
     }
+}
+
+/// The report of a fit whose channel `c` is solved by `solve(c)`: bounds and flags collected,
+/// outputs made finite f32.
+fn assemble(
+    prepared: &Prepared,
+    mut flags: FitFlags,
+    solve: impl Fn(usize) -> ChannelFit,
+) -> FitReport {
+    let mut report = FitReport::default();
+    let mut ambient = [0.0; 3];
+    let mut directional = [0.0; 3];
+    for c in 0..3 {
+        let sol = solve(c);
+        if sol.unsupported {
+            flags |= FitFlags::NO_DIRECTIONAL_SUPPORT;
+        }
+        if sol.bound != Bound::Free {
+            flags |= FitFlags::BOUND_ACTIVE;
+        }
+        report.bounds[c] = sol.bound;
+        ambient[c] = to_output(sol.a, &mut flags);
+        directional[c] = to_output(sol.b, &mut flags);
+    }
+    report.value = AmbientDirectional {
+        ambient,
+        directional,
+        direction: prepared.direction.as_vec3(),
+    };
+    report.flags = flags;
+    report
 }
 
 /// One channel of the anchored fit: a + b c = e exactly, b in [0, e / c] (see the module docs).

@@ -208,6 +208,18 @@ fn save_fetch_and_incremental_rebakes() {
     assert!(m2.get("bake") > m.get("bake"), "{m:?} -> {m2:?}");
 }
 
+/// `kiln cache verify` of the project's cache exits 0 and reports it clean.
+fn assert_cache_clean(project: &Path) {
+    let verify = Command::new(env!("CARGO_BIN_EXE_kiln"))
+        .args(["cache", "verify", "--cache"])
+        .arg(project.join(".kiln").join("cache"))
+        .output()
+        .unwrap();
+    let report: Value = serde_json::from_slice(&verify.stdout).unwrap();
+    assert!(verify.status.success(), "{report}");
+    assert_eq!(report["clean"], true, "{report}");
+}
+
 /// SIGKILL in the middle of a bake, restart: the cache verifies clean and the level completes.
 #[test]
 fn sigkill_during_a_bake_leaves_a_clean_cache() {
@@ -217,19 +229,7 @@ fn sigkill_during_a_bake_leaves_a_clean_cache() {
     wait_bake_running(&d);
     drop(d); // SIGKILL: `Child::kill` on Unix.
 
-    let cache = dir.path().join(".kiln").join("cache");
-    let verify = Command::new(env!("CARGO_BIN_EXE_kiln"))
-        .args(["cache", "verify", "--cache"])
-        .arg(&cache)
-        .output()
-        .unwrap();
-    assert!(
-        verify.status.success(),
-        "{}",
-        String::from_utf8_lossy(&verify.stdout)
-    );
-    let report: Value = serde_json::from_slice(&verify.stdout).unwrap();
-    assert_eq!(report["clean"], true);
+    assert_cache_clean(dir.path());
 
     // Lower the cost so the restarted bake finishes quickly.
     write_level(dir.path(), [0.7, 0.7, 0.7], 8);
@@ -353,14 +353,7 @@ fn issue_17_sigterm_during_a_bake_exits_promptly_with_a_clean_cache() {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    let cache = dir.path().join(".kiln").join("cache");
-    let verify = Command::new(env!("CARGO_BIN_EXE_kiln"))
-        .args(["cache", "verify", "--cache"])
-        .arg(&cache)
-        .output()
-        .unwrap();
-    let report: Value = serde_json::from_slice(&verify.stdout).unwrap();
-    assert_eq!(report["clean"], true, "{report}");
+    assert_cache_clean(dir.path());
 }
 
 /// Issue 17: `--allow-host` adds a name the `Host` header may carry (a studio's DNS name for
