@@ -1,5 +1,6 @@
 //! `kiln`: the command-line front of the Kiln lightmap pipeline. See `kiln --help`.
 
+use std::io::IsTerminal as _;
 use std::process::ExitCode;
 
 use clap::Parser;
@@ -10,9 +11,11 @@ fn main() -> ExitCode {
     // daemon's info lines).
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,daemon=info,kiln=info"));
+    // Colour only on a terminal: a log file or a CI capture gets plain text.
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .init();
     match kiln::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
