@@ -60,6 +60,11 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 }
 
 fn main() {
+    // `bcn_quality sun`: only the sun-lit cylinder table (issue 12 step 6), for quick checks.
+    if std::env::args().nth(1).as_deref() == Some("sun") {
+        sun_lit_table();
+        return;
+    }
     let src = lightmap(W, H);
     let rgba16: Vec<f16> = src
         .iter()
@@ -225,6 +230,56 @@ fn main() {
         );
     }
     restitch_tables();
+    sun_lit_table();
+}
+
+/// Issue 12 step 6: plain BC6H against re-stitched on the sun-lit cut cylinder
+/// (`common::sun_lit_seam_scene` and its full-sky variant), without the RMSLE bound
+/// (`max_rmsle_rise = inf`: the objective alone, the re-stitcher before the bound) and with its
+/// default.
+fn sun_lit_table() {
+    println!("\n## Re-stitching the sun-lit cut cylinder (issue 12, step 6)\n");
+    println!(
+        "`tests/common::sun_lit_cylinder(sky_share, noise)` on a 64x64 page, `cut_cylinder(16, 4)`: \
+         in closed form, a sun travelling along (0, -0.4, -1) (illuminance 3, `3 max(N . L, 0)`) \
+         plus `sky_share` of the sky irradiance `pi L_sky` (L_sky = 0.2, 0.25, 0.3), with a \
+         hashed relative noise of standard deviation `noise / sqrt(128)` for 128 samples; the \
+         terminator lies on the cut. `sun layer` = `sun_lit_seam_scene` (sky_share 0.02, noise \
+         1: the layer that carries the sun, dark on the shadowed side), `full sky` = \
+         `sun_lit_full_sky_seam_scene` (1.0, 0.25). Stitched, compressed with `basic`, \
+         re-stitched with default `RestitchSettings` but `max_rmsle_rise`: `inf` = no bound (the \
+         objective alone, the re-stitcher before this step), `0.05` = the default. Times are the \
+         mean of repeated calls (at least 0.3 s), current rayon pool.\n"
+    );
+    println!(
+        "| scene | max_rmsle_rise | re-stitch ms | seam source | seam plain | seam restitched | seam restitched / plain | RMSLE plain | RMSLE restitched | RMSLE rise | changed | reverted |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for (name, scene) in [
+        ("sun layer", common::sun_lit_seam_scene()),
+        ("full sky", common::sun_lit_full_sky_seam_scene()),
+    ] {
+        for rise in [f64::INFINITY, RestitchSettings::default().max_rmsle_rise] {
+            let settings = RestitchSettings {
+                max_rmsle_rise: rise,
+                ..RestitchSettings::default()
+            };
+            let (s, t) = time(|| scene.restitch(&settings).1);
+            println!(
+                "| {name} | {rise} | {:.2} | {:.5} | {:.5} | {:.5} | {:.3} | {:.5} | {:.5} | {:+.1}% | {} | {} |",
+                t * 1e3,
+                s.seam_error_source,
+                s.seam_error_plain,
+                s.seam_error_restitched,
+                s.seam_error_restitched / s.seam_error_plain,
+                s.rmsle_plain,
+                s.rmsle_restitched,
+                100.0 * (s.rmsle_restitched / s.rmsle_plain - 1.0),
+                s.blocks_changed,
+                s.blocks_reverted
+            );
+        }
+    }
 }
 
 /// The re-stitch tables: time and seam error against the number of seam blocks, and against
@@ -288,7 +343,10 @@ fn restitch_tables() {
          solve (0 = quantize the encoder's endpoints back and search only), sweeps of the \
          exact block-local refinement (index and endpoint-integer descent), whether each \
          sweep also starts from ISPC re-encodings of a seam-closing target, and the source \
-         weight `lambda_s` (default 0.2). Plain: seam 0.03455, RMSLE 0.00533.\n"
+         weight `lambda_s` (default 0.2). Plain: seam 0.03455, RMSLE 0.00533. All rows keep the \
+         default RMSLE bound (`max_rmsle_rise` 0.05): without sweeps the continuous solve alone \
+         raises RMSLE past it (+7%) and the backstop's reverts end at plain; a low source weight \
+         no longer buys seam error with RMSLE.\n"
     );
     println!(
         "| iterations | search sweeps | ISPC re-encode starts | source weight | re-stitch ms | seam restitched | RMSLE restitched | objective / plain | new indices |"

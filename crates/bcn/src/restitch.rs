@@ -53,9 +53,45 @@
 //! coordinate descent: every texel takes the index that minimizes the terms of `J` it touches,
 //! then every endpoint integer is tried at `+-1`, repeated until nothing improves. The best
 //! start is kept only when it lowers the block's local objective (the terms of `J` it touches,
-//! neighbours as they currently are), so `J` never rises during the sweeps; both sides of every
-//! seam are unknowns, and later sweeps see the other side's new decode. Finally, if the whole
-//! map scores worse than plain compression, the plain blocks are restored.
+//! neighbours as they currently are), so `J` never rises during the sweeps while the RMSLE
+//! budget below holds; both sides of every seam are unknowns, and later sweeps see the other
+//! side's new decode. Finally, if the whole map scores worse than plain compression, the plain
+//! blocks are restored.
+//!
+//! # The RMSLE bound
+//!
+//! `J` weighs a texel's log error against seam error at a fixed rate `lambda_s`, so nothing in it
+//! stops the trade where log errors are cheap: on a dark texel `ln(1 + v) ~ v`, and moving it by
+//! `dv` costs `lambda_s^2 dv^2` while it can close a seam difference worth `(dv / m)^2`. On the
+//! sun-lit cut cylinder of issue 12 (the layer that carries the sun, dark on the shadowed side,
+//! the terminator on the cut; `tests/common::sun_lit_seam_scene`) that raised the page's RMSLE
+//! 15.2% over plain BC6H, past the 10% bound, while the objective fell. So the refinement runs
+//! under a budget ([`RestitchSettings::max_rmsle_rise`], default 5%): the pages' summed log
+//! error `S = 3N RMSLE^2` may reach `B = (1 + max_rmsle_rise)^2 S_plain`, that is RMSLE at most
+//! `1 + max_rmsle_rise` times plain. When block `i` is refined, the others as they are leave it
+//! `S_i^max = B - (S - S_i)`, and every comparison of the refinement (index pass, endpoint
+//! steps, choice among starts) scores a candidate by
+//!
+//! ```text
+//! score = J_local + P max(0, S_i - S_i^max),   P = 1e6 (any step back under the budget wins)
+//! ```
+//!
+//! which is exactly `J_local` while within budget: where the budget never binds, the bytes are
+//! those of the objective alone. The continuous solve is not bounded (it is linearized and then
+//! quantized anyway); the sweeps pull a page it left over budget back under, and a backstop
+//! after them puts back to the encoder's block, largest rise of log error first, any changed
+//! blocks until `S <= B`. The final check against plain `J` comes after, so re-stitching still
+//! never scores worse than plain compression, and only seam blocks change.
+//!
+//! Why a budget and not a different objective? Raising `lambda_s` everywhere gives back seam
+//! error on every page to protect the few where the trade goes wrong (`QUALITY.md`: RMSLE and
+//! seam error against `lambda_s`); a relative (`1 / v^2`) weight toward the source measures
+//! something other than RMSLE and over-protects near-black texels whose absolute error is
+//! invisible; a revert-only pass (the backstop alone) undoes work that neighbours were fitted
+//! against: on the sun-lit cylinder it left the seam at 0.41x plain, and with no sky at all in
+//! the map it restored every block (the reverts raised `J` above plain). Under the budget the refinement finds other
+//! blocks to close the seam with: seam error 0.18x plain with the bound against 0.24x without
+//! it, RMSLE +1.9% against +15.2% (`QUALITY.md`, the sun-lit table).
 //!
 //! # Why this representation?
 //!
@@ -64,8 +100,8 @@
 //! and iterating handles blocks that straddle a binade. Measured on the 64x64 cylinder seam
 //! scene (`tests/restitch.rs`, dev build): seam error 0.0042 (stitched source), 0.0393 (plain
 //! `basic`), 0.0048 (re-stitched), RMSLE 0.00971 -> 0.00982 (+1.1%), all 18 seam blocks
-//! changed with new indices; the endpoint-only version this replaces reached 0.0267. Time and error against block count and settings are in
-//! `QUALITY.md` (the `bcn_quality` example).
+//! changed with new indices; the endpoint-only version this replaces reached 0.0267. Time and
+//! error against block count and settings are in `QUALITY.md` (the `bcn_quality` example).
 //!
 //! Indices are discrete and, given the endpoints, each texel's index touches only its own source
 //! term and its points' seam terms, so the exact per-texel minimum over the 8 or 16 levels is
@@ -161,9 +197,10 @@ pub struct RestitchSettings {
     /// `lambda_s`: weight of keeping each seam-block texel near the source, in log value
     /// (default `0.2`, near `stitch`'s `lambda = 0.1` on deviations over the mean, since a log
     /// deviation is about half the relative one at values near 1); keeps the RMSLE from
-    /// growing. Measured (`QUALITY.md`): at `0.04` the Gauss-Newton step trades RMSLE for seam
-    /// and RMSLE rose 33% to 76% over plain on 128x128 to 512x512 pages, at `0.2` it rises
-    /// about 1.5% with every seam within the issue's bound.
+    /// growing. Measured (`QUALITY.md`, before [`Self::max_rmsle_rise`] existed): at `0.04` the
+    /// Gauss-Newton step trades RMSLE for seam and RMSLE rose 33% to 76% over plain on 128x128
+    /// to 512x512 pages, at `0.2` it rises about 1.5% with every seam within the issue's bound;
+    /// the bound now caps the rise whatever this weight.
     pub source_weight: f64,
     /// Gauss-Newton iterations of the continuous solve (default `4`).
     pub iterations: u32,
@@ -175,6 +212,11 @@ pub struct RestitchSettings {
     pub reencode: bool,
     /// The ISPC preset of those re-encodings (default [`Quality::very_slow`]).
     pub reencode_quality: Quality,
+    /// The most the page set's RMSLE may rise over plain compression, as a fraction (default
+    /// `0.05`: at most 5% above plain, half the issue's 10%; `f64::INFINITY` turns the bound
+    /// off). Enforced after the sweeps by reverting the changed blocks whose log error rose
+    /// most (module docs, "The RMSLE bound").
+    pub max_rmsle_rise: f64,
 }
 
 impl Default for RestitchSettings {
@@ -186,6 +228,7 @@ impl Default for RestitchSettings {
             search_sweeps: 2,
             reencode: true,
             reencode_quality: Quality::very_slow(),
+            max_rmsle_rise: 0.05,
         }
     }
 }
@@ -203,6 +246,16 @@ impl RestitchSettings {
                     format!("re-stitch {name} must be finite and > 0, got {v}"),
                 ));
             }
+        }
+        if self.max_rmsle_rise.is_nan() || self.max_rmsle_rise < 0.0 {
+            return Err(Error::new(
+                ErrorKind::Settings,
+                format!(
+                    "re-stitch max_rmsle_rise must be >= 0 (a fraction of the plain RMSLE; \
+                     infinity turns the bound off), got {}",
+                    self.max_rmsle_rise
+                ),
+            ));
         }
         if self.iterations > 64 || self.search_sweeps > 64 {
             return Err(Error::new(
@@ -250,6 +303,10 @@ pub struct RestitchStats {
     pub blocks_reencoded: usize,
     /// Seam blocks whose solved endpoints had to be clamped to the mode's range or delta bits.
     pub blocks_clamped: usize,
+    /// Re-stitched blocks put back to the encoder's block to hold
+    /// [`RestitchSettings::max_rmsle_rise`] (counted in neither `blocks_changed` nor
+    /// `blocks_reencoded`).
+    pub blocks_reverted: usize,
     /// Wall time of the whole call, seconds.
     pub seconds: f64,
 }
@@ -312,6 +369,9 @@ struct State<'a> {
     norm: f64,
     le2: f64,
     ls2: f64,
+    /// The most the block being refined may hold of summed log error before the page set's
+    /// RMSLE passes its bound (infinite when unbounded); see [`State::score`].
+    sle_limit: f64,
 }
 
 struct PageState {
@@ -349,6 +409,19 @@ impl State<'_> {
             if x < p.width && y < p.height {
                 p.dec[y * p.width + x] = texel.map(half_to_f32);
             }
+        }
+    }
+
+    /// What the refinement of block `sb` minimizes when it holds `block` (already written): its
+    /// local objective plus [`SLE_PENALTY`] times how far its summed log error is over
+    /// `sle_limit` (exactly the local objective while within the limit).
+    fn score(&self, sb: &SeamBlock, block: &Bc6hBlock) -> f64 {
+        let over = block_log_error(self, sb) - self.sle_limit;
+        let j = self.local(sb, block);
+        if over > 0.0 {
+            j + SLE_PENALTY * over
+        } else {
+            j
         }
     }
 
@@ -491,6 +564,7 @@ pub fn restitch_bc6h(
         (sum / n.max(1) as f64).sqrt()
     };
     stats.rmsle_plain = rmsle_all(&states);
+    let plain_sle = log_error_all(&states);
     // Normalization: mean absolute source value over footprint texels.
     let mut abs_sum = 0.0f64;
     let mut abs_n = 0usize;
@@ -512,6 +586,7 @@ pub fn restitch_bc6h(
         norm,
         le2: settings.endpoint_weight.powi(2),
         ls2: settings.source_weight.powi(2),
+        sle_limit: f64::INFINITY,
     };
     let seam_rms = |st: &State, use_src: bool| -> f64 {
         if points.is_empty() {
@@ -664,9 +739,17 @@ pub fn restitch_bc6h(
     // `reencode`) ISPC re-encodings of a seam-closing target, and each start is polished by
     // coordinate descent over texel indices and endpoint integers. A block changes only when
     // its local objective drops, so `J` never rises.
+    // With the RMSLE bound, each block is refined under the log error the others leave it
+    // (`State::score`): `total` is the pages' summed log error as they are now.
+    let budget = plain_sle * (1.0 + settings.max_rmsle_rise).powi(2);
+    let mut total = log_error_all(&state.pages);
     for _ in 0..settings.search_sweeps {
         for i in 0..blocks.len() {
             let sb = &blocks[i];
+            let before = block_log_error(&state, sb);
+            if budget.is_finite() {
+                state.sle_limit = budget - (total - before);
+            }
             let mut starts: Vec<Bc6hBlock> = vec![sb.original, sb.current];
             if settings.reencode {
                 for share in [0.5, 1.0] {
@@ -696,9 +779,12 @@ pub fn restitch_bc6h(
             sb.current_bytes = best.2;
             sb.reencoded = new_indices;
             state.write_block(sb.page, sb.bx, sb.by, &best.2);
+            total += block_log_error(&state, &blocks[i]) - before;
         }
     }
+    state.sle_limit = f64::INFINITY;
 
+    stats.blocks_reverted = hold_rmsle(&mut state, &mut blocks, budget);
     stats.objective_restitched = objective(&state, &blocks);
     if stats.objective_restitched > stats.objective_plain {
         // Never worse than plain compression as a whole.
@@ -726,6 +812,80 @@ pub fn restitch_bc6h(
     stats.rmsle_restitched = rmsle_all(&state.pages);
     stats.seconds = start.elapsed().as_secs_f64();
     Ok(stats)
+}
+
+/// `sum (ln(1 + dec) - ln(1 + src))^2` over the block's texels and channels, as decoded now.
+fn block_log_error(state: &State, sb: &SeamBlock) -> f64 {
+    let p = &state.pages[sb.page];
+    let mut e = 0.0f64;
+    for t in 0..16 {
+        let (x, y) = (sb.bx * 4 + t % 4, sb.by * 4 + t / 4);
+        if x < p.width && y < p.height {
+            let i = y * p.width + x;
+            for c in 0..3 {
+                let d = f64::from(p.dec[i][c]).ln_1p() - f64::from(p.src[i][c]).ln_1p();
+                e += d * d;
+            }
+        }
+    }
+    e
+}
+
+/// Weight of the summed log error above [`State::sle_limit`] in [`State::score`]: large, so
+/// that a step back under the limit wins over the objective's gains (a log-error excess of
+/// `1e-8` weighs `1e-2`, about a seam block's seam terms under plain compression on the
+/// cylinder scenes).
+const SLE_PENALTY: f64 = 1e6;
+
+/// `sum (ln(1 + dec) - ln(1 + src))^2` over all texels and channels of `pages` (in f64, texel
+/// order).
+fn log_error_all(pages: &[PageState]) -> f64 {
+    pages
+        .iter()
+        .map(|p| crate::stats::rmsle(&p.dec, &p.src).powi(2) * 3.0 * p.src.len() as f64)
+        .sum()
+}
+
+/// The backstop of the RMSLE bound (module docs): while the pages' summed log error exceeds
+/// `budget` (`(1 + max_rmsle_rise)^2` times plain compression's), the changed block
+/// whose log error rose most (ties to the first) is put back to the encoder's block. Returns how
+/// many were reverted.
+fn hold_rmsle(state: &mut State, blocks: &mut [SeamBlock], budget: f64) -> usize {
+    if !budget.is_finite() {
+        return 0;
+    }
+    let mut total = log_error_all(&state.pages);
+    if total <= budget {
+        return 0;
+    }
+    // Rise of each changed block's log error over the encoder's block.
+    let mut rise: Vec<(usize, f64)> = Vec::new();
+    for (i, sb) in blocks.iter().enumerate() {
+        if sb.current_bytes == sb.original_bytes {
+            continue;
+        }
+        let now = block_log_error(state, sb);
+        state.write_block(sb.page, sb.bx, sb.by, &sb.original_bytes);
+        let plain = block_log_error(state, sb);
+        state.write_block(sb.page, sb.bx, sb.by, &sb.current_bytes);
+        rise.push((i, now - plain));
+    }
+    // Largest rise first; the sort is stable, so ties keep block order.
+    rise.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let mut reverted = 0;
+    for (i, r) in rise {
+        if total <= budget || r <= 0.0 {
+            break;
+        }
+        let sb = &mut blocks[i];
+        sb.current = sb.original;
+        sb.current_bytes = sb.original_bytes;
+        sb.reencoded = false;
+        state.write_block(sb.page, sb.bx, sb.by, &sb.original_bytes);
+        total -= r;
+        reverted += 1;
+    }
+    reverted
 }
 
 /// The re-encode target of a seam block: the source texels, with every footprint texel moved
@@ -841,7 +1001,7 @@ fn index_pass(
         .and_then(|nb| nb.pack().ok().map(|bytes| (nb, bytes)));
     if let Some((nb, bytes)) = rebuilt {
         state.write_block(sb.page, sb.bx, sb.by, &bytes);
-        let j = state.local(sb, &nb);
+        let j = state.score(sb, &nb);
         if j < best.0 {
             *best = (j, nb, bytes);
             return true;
@@ -866,7 +1026,7 @@ fn polish(
 ) -> Option<(f64, Bc6hBlock, [u8; 16])> {
     let bytes = start.pack().ok()?;
     state.write_block(sb.page, sb.bx, sb.by, &bytes);
-    let mut best = (state.local(sb, &start), start, bytes);
+    let mut best = (state.score(sb, &start), start, bytes);
     let u = Signedness::Unsigned;
     // Per block texel, the points whose footprints hold it.
     let mut texel_points: [Vec<usize>; 16] = std::array::from_fn(|_| Vec::new());
@@ -890,7 +1050,7 @@ fn polish(
     let try_block = |state: &mut State, b: Bc6hBlock, best: &mut (f64, Bc6hBlock, [u8; 16])| {
         let Ok(bytes) = b.pack() else { return false };
         state.write_block(sb.page, sb.bx, sb.by, &bytes);
-        let j = state.local(sb, &b);
+        let j = state.score(sb, &b);
         if j < best.0 {
             *best = (j, b, bytes);
             true

@@ -6,7 +6,9 @@ mod common;
 use bcn::ErrorKind;
 use bcn::encode::{Quality, encode_bc6h};
 use bcn::restitch::{CompressedPage, RestitchSettings, restitch_bc6h};
-use common::{radiance, seam_scene, seam_scene_with};
+use common::{
+    radiance, seam_scene, seam_scene_with, sun_lit_full_sky_seam_scene, sun_lit_seam_scene,
+};
 
 /// The issue's acceptance test. Expected: stitching leaves the source nearly continuous
 /// (`seam_error_source` small), plain compression reopens the seam, and re-stitching brings it
@@ -225,4 +227,99 @@ fn mismatched_inputs_are_errors() {
     .unwrap_err();
     assert_eq!(e.kind(), ErrorKind::Settings);
     assert_eq!(pages, scene.plain);
+}
+
+/// Issue 12 step 6: on the sun-lit cut cylinder (`common::sun_lit_seam_scene`: sun along
+/// (0, -0.4, -1), sky 0.2 to 0.3, 64-texel node, 128-sample noise; the layer that carries the
+/// sun, dark on the shadowed side), the objective alone trades the dark texels' log error for
+/// seam error: RMSLE +15.2% over plain BC6H (0.02389 -> 0.02752; the issue measured +14% on a
+/// bake). With the default bound (`max_rmsle_rise = 0.05`) RMSLE stays within 10% of plain
+/// (measured +1.9%, 0.02434) and the seam error is still cut to under a quarter of plain
+/// (measured 0.05164 -> 0.00910, 0.18x; 0.01219 without the bound, because the budget steers
+/// the refinement rather than undoing it). Deterministic: two runs give the same bytes.
+#[test]
+fn issue_12_restitch_holds_rmsle_on_a_sun_lit_cylinder() {
+    let scene = sun_lit_seam_scene();
+    let (_, unbounded) = scene.restitch(&RestitchSettings {
+        max_rmsle_rise: f64::INFINITY,
+        ..RestitchSettings::default()
+    });
+    // The issue's rise, reproduced: past the 10% bound without the RMSLE budget.
+    assert!(
+        unbounded.rmsle_restitched > 1.1 * unbounded.rmsle_plain,
+        "{unbounded:?}"
+    );
+    let (pages, stats) = scene.restitch(&RestitchSettings::default());
+    assert!(
+        stats.rmsle_restitched <= 1.1 * stats.rmsle_plain,
+        "{stats:?}"
+    );
+    // The budget itself: 5% (to the rounding of the sums).
+    assert!(
+        stats.rmsle_restitched <= 1.05 * stats.rmsle_plain * (1.0 + 1e-9),
+        "{stats:?}"
+    );
+    assert!(
+        stats.seam_error_restitched < 0.25 * stats.seam_error_plain,
+        "{stats:?}"
+    );
+    assert!(
+        stats.objective_restitched <= stats.objective_plain,
+        "{stats:?}"
+    );
+    let changed = pages[0]
+        .blocks
+        .chunks_exact(16)
+        .zip(scene.plain[0].blocks.chunks_exact(16))
+        .filter(|(a, b)| a != b)
+        .count();
+    assert_eq!(changed, stats.blocks_changed);
+    assert!(stats.blocks_changed <= stats.seam_blocks);
+    let (again, _) = scene.restitch(&RestitchSettings::default());
+    assert_eq!(pages, again);
+}
+
+/// Where the budget never binds it changes nothing: on the full-sky variant of the sun-lit
+/// cylinder (an ambient-like map, 0.6 to 3.7) the objective alone raises RMSLE about 1.2%, under
+/// the 5% budget, and the bounded re-stitch writes the same bytes as the unbounded one.
+#[test]
+fn rmsle_budget_that_does_not_bind_changes_nothing() {
+    let scene = sun_lit_full_sky_seam_scene();
+    let (bounded, stats) = scene.restitch(&RestitchSettings::default());
+    let (unbounded, _) = scene.restitch(&RestitchSettings {
+        max_rmsle_rise: f64::INFINITY,
+        ..RestitchSettings::default()
+    });
+    assert!(
+        stats.rmsle_restitched <= 1.05 * stats.rmsle_plain,
+        "{stats:?}"
+    );
+    assert_eq!(stats.blocks_reverted, 0);
+    assert_eq!(bounded, unbounded);
+}
+
+/// The bound holds whatever the objective asks: with a source weight of 0.04 (which let RMSLE
+/// rise 33% to 76% before the bound, QUALITY.md) and with the refinement sweeps off (only the
+/// backstop that reverts the blocks whose log error rose most), RMSLE ends at most
+/// `max_rmsle_rise` above plain, and the objective never above plain.
+#[test]
+fn rmsle_bound_holds_for_a_weak_source_weight() {
+    let scene = seam_scene(64, 16, 4);
+    for (search_sweeps, max_rmsle_rise) in [(2, 0.05), (0, 0.05), (2, 0.0)] {
+        let settings = RestitchSettings {
+            source_weight: 0.04,
+            search_sweeps,
+            max_rmsle_rise,
+            ..RestitchSettings::default()
+        };
+        let (_, stats) = scene.restitch(&settings);
+        assert!(
+            stats.rmsle_restitched <= (1.0 + max_rmsle_rise) * stats.rmsle_plain * (1.0 + 1e-9),
+            "{settings:?}: {stats:?}"
+        );
+        assert!(
+            stats.objective_restitched <= stats.objective_plain,
+            "{stats:?}"
+        );
+    }
 }

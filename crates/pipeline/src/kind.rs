@@ -35,7 +35,9 @@ pub const STITCH_VERSION: u32 = 1;
 /// Version of the [`JobKind::Compress`] stage (BCn encoding of one page).
 pub const COMPRESS_VERSION: u32 = 1;
 /// Version of the [`JobKind::Restitch`] stage (seam fix-up after compression, all pages).
-pub const RESTITCH_VERSION: u32 = 1;
+/// 2: the refinement holds the pages' RMSLE within `max_rmsle_rise` (5%) of plain compression
+/// (issue 12, step 6).
+pub const RESTITCH_VERSION: u32 = 2;
 /// Version of the [`JobKind::Package`] stage (the level manifest and its layers).
 pub const PACKAGE_VERSION: u32 = 1;
 /// Version of the [`JobKind::OcclusionTable`] stage (the shared occluder table).

@@ -156,6 +156,7 @@ fn restitch_params(level: &Level, base: Params) -> Params {
         .with_u64("search_sweeps", r.search_sweeps.into())
         .with_bool("reencode", r.reencode)
         .with_str("reencode_quality", r.reencode_quality.name)
+        .with_f64("max_rmsle_rise", r.max_rmsle_rise)
 }
 
 /// The graph of `level`. `files` are the level's input files with their digests (the import

@@ -117,3 +117,56 @@ pub fn seam_scene_with(
 pub fn seam_scene(resolution: u32, segments: u32, rings: u32) -> SeamScene {
     seam_scene_with(resolution, segments, rings, Quality::basic(), &radiance)
 }
+
+/// The sun of [`sun_lit_cylinder`]: the direction its light travels (normalized in use).
+pub const SUN_DIRECTION: [f32; 3] = [0.0, -0.4, -1.0];
+
+/// Issue 12 step 6's sun-lit cut cylinder (sun travelling along [`SUN_DIRECTION`], sky radiance
+/// 0.2, 0.25, 0.3 per channel, 128 samples) in closed form instead of a bake, as a map of atlas
+/// `(u, v)`: the texel at atlas `u` has the outward normal `(cos 2 pi u, 0, sin 2 pi u)`
+/// (`cut_cylinder`'s parametrization, the chart filling the page's width), so the sun (illuminance
+/// 3 per channel) gives `3 max(N . L, 0)`, and a convex open tube sees the whole sky hemisphere,
+/// irradiance `pi L_sky`, of which `sky_share` lands in this map (1 for the full irradiance, a
+/// few percent for the layer that carries the sun, whose dark side is then dark). The noise of a
+/// 128-sample bake is a deterministic hashed relative perturbation, uniform with standard
+/// deviation `noise / sqrt(128)` (independent for the sky and sun parts and per channel). The
+/// terminator `N . L = 0` lies on the cut (`u = 0`, the kink of `max`) and at `u = 1/2`.
+pub fn sun_lit_cylinder(sky_share: f32, noise: f32) -> impl Fn(f32, f32) -> [f32; 3] {
+    move |u, v| {
+        let d = SUN_DIRECTION;
+        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let l = [-d[0] / n, -d[2] / n];
+        let a = std::f32::consts::TAU * u;
+        let ndl = (a.cos() * l[0] + a.sin() * l[1]).max(0.0);
+        // A splitmix64 hash of the texel position and stream: uniform in [-sqrt 3, sqrt 3).
+        let hash = |stream: u32| -> f32 {
+            let mut x = (u64::from((u * 65536.0) as u32) << 32) | u64::from((v * 65536.0) as u32);
+            x = x.wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(u64::from(stream) + 1));
+            x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            x ^= x >> 31;
+            ((x >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0) * 3f32.sqrt()
+        };
+        let rel = noise / 128f32.sqrt();
+        let sky = [0.2f32, 0.25, 0.3];
+        std::array::from_fn(|c| {
+            let e_sky = sky_share * std::f32::consts::PI * sky[c] * (1.0 + rel * hash(c as u32));
+            e_sky + 3.0 * ndl * (1.0 + rel * hash(c as u32 + 7))
+        })
+    }
+}
+
+/// The sun-lit cut cylinder of issue 12 step 6 as re-stitching sees it at its worst: a 64-texel
+/// node (`cut_cylinder(16, 4)`) filled with the layer that carries the sun,
+/// `sun_lit_cylinder(0.02, 1.0)` (2% of the sky, full 128-sample noise), stitched, compressed
+/// with `basic`. Before the RMSLE bound re-stitching raised its RMSLE 15.2% over plain BC6H.
+pub fn sun_lit_seam_scene() -> SeamScene {
+    seam_scene_with(64, 16, 4, Quality::basic(), &sun_lit_cylinder(0.02, 1.0))
+}
+
+/// The same cylinder with the full sky irradiance and a quarter of the noise
+/// (`sun_lit_cylinder(1.0, 0.25)`: an ambient-like map, 0.6 to 3.7): re-stitching raises its
+/// RMSLE about 1% with or without the bound.
+pub fn sun_lit_full_sky_seam_scene() -> SeamScene {
+    seam_scene_with(64, 16, 4, Quality::basic(), &sun_lit_cylinder(1.0, 0.25))
+}
