@@ -15,79 +15,22 @@
 //!
 //! Error: DESIGN.md section 7, `sqrt(sum (a - b)^2 / sum b^2)` over valid texels, RGB.
 
-use std::f32::consts::PI;
-use std::time::Instant;
+mod common;
 
-use bake::{BakeScene, BakeSettings, PageBake, Sky, bake_page};
+use std::f32::consts::PI;
+
+use bake::{BakeScene, Sky};
+use common::{e_n, error, normals, settings, sh_irradiance};
 use glam::Vec3;
 
 const REFERENCE: u32 = 2048;
 
-fn normals(raster: &texel::PageRaster) -> Vec<Option<Vec3>> {
-    (0..raster.chart.len())
-        .map(|t| {
-            let (x, y) = (t as u32 % raster.width, t as u32 / raster.width);
-            let s = raster.samples_of(x, y);
-            (!s.is_empty()).then(|| {
-                s.iter()
-                    .fold(Vec3::ZERO, |a, p| a + p.normal * p.weight)
-                    .normalize_or(Vec3::Y)
-            })
-        })
-        .collect()
-}
-
-fn sh_irradiance(page: &PageBake, t: usize, n: Vec3) -> [f32; 3] {
-    sh::ShRgb::from_slice(&page.sh[t * 27..(t + 1) * 27])
-        .unwrap()
-        .eval_irradiance(n)
-}
-
-fn e_n(page: &PageBake, t: usize) -> [f32; 3] {
-    [0, 1, 2].map(|c| page.irradiance[t * 3 + c])
-}
-
-/// Relative RMS error over valid texels of `value(t)` against `truth(t)`.
-fn error(
-    page: &PageBake,
-    normals: &[Option<Vec3>],
-    value: impl Fn(usize, Vec3) -> [f32; 3],
-    truth: impl Fn(usize) -> Option<[f32; 3]>,
-) -> f64 {
-    let (mut num, mut den) = (0.0f64, 0.0f64);
-    for (t, n) in normals.iter().enumerate() {
-        let (Some(n), true) = (n, page.valid[t]) else {
-            continue;
-        };
-        let Some(b) = truth(t) else { continue };
-        let a = value(t, *n);
-        for c in 0..3 {
-            num += ((a[c] - b[c]) as f64).powi(2);
-            den += (b[c] as f64).powi(2);
-        }
-    }
-    (num / den.max(1e-30)).sqrt()
-}
-
-fn settings(samples: u32, seed: u64) -> BakeSettings {
-    BakeSettings {
-        min_samples: samples,
-        max_samples: samples,
-        bounces: 3,
-        russian_roulette_after: 2,
-        seed,
-        error_target: 0.0,
-    }
-}
-
-fn bake_timed(scene: &BakeScene, raster: &texel::PageRaster, s: &BakeSettings) -> (PageBake, f64) {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap();
-    let start = Instant::now();
-    let page = pool.install(|| bake_page(scene, raster, 0, s, &|_, _| {}));
-    (page, start.elapsed().as_secs_f64())
+fn bake_timed(
+    scene: &BakeScene,
+    raster: &texel::PageRaster,
+    s: &bake::BakeSettings,
+) -> (bake::PageBake, f64) {
+    common::bake_timed(scene, raster, s, 2)
 }
 
 fn table(scene: &BakeScene, raster: &texel::PageRaster, truth: &dyn Fn(usize) -> Option<[f32; 3]>) {
