@@ -83,17 +83,40 @@
 //!
 //! # Adaptive sampling
 //!
-//! Samples come in rounds of [`ROUND`]. After each round the texel has round means `m_r` of its
-//! per-sample irradiance estimate (luminance of the L2 irradiance at the texel normal of that
-//! sample's SH contribution). The relative standard error is estimated by batch means,
+//! Samples come in rounds of [`ROUND`] (an aligned block of the gather's (0, 2)-sequence, so
+//! each round is stratified on its own). After round `R` the texel has round means `m_r` of
+//! its per-sample `E_N` luminance `x_i` (Rec. 709 of the sample's `E_N` deposits: exact
+//! cosine, never negative), their mean `m` and the batch-means variance
+//! `s^2 = sum_r (m_r - m)^2 / (R - 1)`, which, unlike the per-sample variance, sees the
+//! benefit of the stratified gather directions. It stops once `R ROUND >= min_samples` and
 //!
 //! ```text
-//! se = sqrt( sum_r (m_r - m)^2 / (R (R - 1)) ) / m
+//! sqrt( s^2 / (R q_{R-1}/(R-1)) ) <= error_target * m,      m > 0,
 //! ```
 //!
-//! which, unlike the per-sample variance, sees the benefit of the stratified R2 gather
-//! directions. A texel stops once it has `min_samples` and `se <= error_target`, and never
-//! takes more than `max_samples`.
+//! and never takes more than `max_samples`. `q_k` is the 1% quantile of a chi-square of `k`
+//! degrees of freedom (Wilson-Hilferty's approximation, accuracy at `chi2_quantile_ratio`),
+//! so the left side is the 99% upper confidence bound of the standard error rather than its
+//! point estimate.
+//!
+//! Why: with a few rounds, `s^2` has few degrees of freedom and is often far below the true
+//! variance, above all where light arrives through rare bounce paths (a round of 16 that
+//! finds no such path looks like its neighbour): texels stopped whenever their first rounds
+//! happened to agree, and those were the texels whose estimate was still low. The bound asks
+//! for 32x the agreement after 2 rounds, 6.3x after 4, 1.7x after 16. (A 90% bound, tried
+//! first, still let the rare-bounce scene of `tests/adaptive.rs` stop texels too early: 1.4%
+//! more error than fixed there.) A texel whose mean is 0 has seen no light yet; it cannot
+//! tell "black" from "lit by a path not found yet", so it takes `max_samples` like fixed
+//! sampling. The decision reads only the texel's own samples (same bytes on any thread
+//! count). `E_N` rather than the SH's band-limited irradiance: it is the value the bake
+//! promises at the normal, and its samples are never negative.
+//!
+//! QUALITY.md ("Adaptive against fixed at equal mean samples") has the curve: on the
+//! courtyard adaptive is now 3 to 10% below fixed at equal mean samples, at the default preset
+//! 4% below on the Cornell box too; on the Cornell box at loose targets it is level with fixed
+//! (within 0.7%) except at `128..512`, target 0.05, where it is 5.7% above (before: 13 to 15%
+//! above at three of four budgets): a relative target spends samples on dim texels, which the
+//! page's error (absolute, dominated by bright texels) does not reward.
 //!
 //! References: E. Veach, *Robust Monte Carlo Methods for Light Transport Simulation*, 1997,
 //! ch. 9 (MIS); Pharr, Jakob, Humphreys, *PBR* 4th ed., 13.4 (path tracing with NEE);
@@ -106,8 +129,7 @@ use std::time::Instant;
 use glam::Vec3;
 use rayon::prelude::*;
 use scene::{LightKind, LightMode, Material};
-use sh::basis::{BAND, COEFFS, basis_f64};
-use sh::irradiance::CONVOLUTION;
+use sh::basis::{COEFFS, basis_f64};
 use texel::{PageRaster, SamplePoint, UNCOVERED};
 use trace::{Hit, Ray};
 
@@ -332,19 +354,6 @@ fn fill_invalid(values: &mut [f32], channels: usize, valid: &[bool], raster: &Pa
     );
 }
 
-/// Luminance of the L2 irradiance at `n` of SH sums `s` (`y_n` = basis at `n`).
-fn irradiance_luminance(s: &ShSums, y_n: &[f64; COEFFS]) -> f64 {
-    let mut e = [0.0f64; 3];
-    for k in 0..COEFFS {
-        let a = CONVOLUTION[BAND[k]] * y_n[k];
-        for c in 0..3 {
-            e[c] += a * s[k][c];
-        }
-    }
-    let w = sh::REC709_LUMINANCE;
-    w[0] as f64 * e[0] + w[1] as f64 * e[1] + w[2] as f64 * e[2]
-}
-
 fn deposit(s: &mut ShSums, dir: Vec3, rgb: [f64; 3]) {
     let y = basis_f64(dir.as_dvec3());
     for k in 0..COEFFS {
@@ -386,7 +395,6 @@ fn bake_texel(
         .iter()
         .fold(Vec3::ZERO, |a, p| a + p.normal * p.weight)
         .normalize_or(usable[0].normal.normalize());
-    let y_n = basis_f64(normal.as_dvec3());
 
     let mut tracer = Tracer {
         scene,
@@ -402,8 +410,8 @@ fn bake_texel(
     let min = settings.min_samples.max(2 * ROUND).min(max);
     loop {
         let end = (n + ROUND).min(max);
-        let mut round_sum = 0.0f64;
         let mut back_faces = 0u32;
+        let mut round_sum = 0.0f64;
         for i in n..end {
             // Pick the sample point by weight.
             let mut u = tracer.seq.get(i, DIM_PICK) as f64 * weight_sum;
@@ -417,7 +425,7 @@ fn bake_texel(
             }
             let mut s = Sums::new(sums.normal);
             back_faces += u32::from(tracer.texel_sample(point, i, &mut s));
-            round_sum += irradiance_luminance(&s.sh, &y_n);
+            round_sum += luminance(s.irradiance);
             for k in 0..COEFFS {
                 for c in 0..3 {
                     sums.sh[k][c] += s.sh[k][c];
@@ -466,7 +474,10 @@ fn bake_texel(
     }
 }
 
-/// Batch-means test: relative standard error of the mean of `means` at most `target`.
+/// The stopping test of the module doc: over the round means `means` of a texel's `E_N`
+/// luminance, the batch-means standard error with its variance raised to the 99% upper
+/// confidence bound, relative to the mean, at most `target`. A texel whose mean is not
+/// positive has seen no light yet and never passes.
 fn converged(means: &[f64], target: f32) -> bool {
     let r = means.len();
     if r < 2 {
@@ -474,14 +485,29 @@ fn converged(means: &[f64], target: f32) -> bool {
     }
     let m = means.iter().sum::<f64>() / r as f64;
     let var = means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (r - 1) as f64;
-    if !(m.is_finite() && var.is_finite()) {
+    if !(m.is_finite() && var.is_finite() && m > 0.0) {
+        // No light seen yet: a black texel, or one whose light comes by a path not found yet;
+        // only `max_samples` tells them apart.
         return false;
     }
-    if m <= 0.0 {
-        // Black (or all-cancelling) texel: converged only when nothing varies.
-        return var == 0.0;
-    }
-    (var / r as f64).sqrt() <= target as f64 * m
+    (var / (r as f64 * chi2_quantile_ratio(r - 1))).sqrt() <= target as f64 * m
+}
+
+/// `q_k / k` with `q_k` the 1% quantile of a chi-square of `k` degrees of freedom, by
+/// Wilson and Hilferty's cube: `q_k / k ~ (1 - a - 2.3263 sqrt(a))^3`, `a = 2 / (9 k)`
+/// (2.3263: the standard normal's 99% quantile), the base clamped to at least 0.1. Below the
+/// true quantile at `k = 2` to 6 (0.0015 at `k = 2`, true 0.010; 0.025 at `k = 3`, true
+/// 0.038: more agreement asked, not less), within 4% from `k = 7` and 1% from `k = 15`; at
+/// `k = 1` the clamp gives 0.001 (true 0.00016: a 32x rather than 80x bound after 2 rounds).
+fn chi2_quantile_ratio(k: usize) -> f64 {
+    let a = 2.0 / (9.0 * k as f64);
+    (1.0 - a - 2.3263 * a.sqrt()).max(0.1).powi(3)
+}
+
+/// Rec. 709 luminance of an RGB sum.
+fn luminance(rgb: [f64; 3]) -> f64 {
+    let w = sh::REC709_LUMINANCE;
+    w[0] as f64 * rgb[0] + w[1] as f64 * rgb[1] + w[2] as f64 * rgb[2]
 }
 
 /// Dimension keys (hashed, see `sampling`): the point pick, texel light samples, and per bounce
@@ -886,16 +912,43 @@ impl<'a> Tracer<'a> {
 mod tests {
     use super::*;
 
-    /// Batch means: identical rounds converge at once; rounds spread by 10% around 1 need
-    /// enough of them for sqrt(var / R) <= target.
+    /// The stopping rule: identical rounds converge at once; rounds spread by 10% around 1
+    /// need enough of them for the 99% bound of the standard error to reach the target; a
+    /// texel that has seen no light (all rounds 0, or a cancelling mean) never converges.
     #[test]
-    fn batch_means_rule() {
+    fn stopping_rule() {
         assert!(converged(&[2.0, 2.0], 0.01));
         assert!(!converged(&[2.0], 0.5));
-        assert!(!converged(&[0.9, 1.1], 0.05)); // se = 0.1
-        assert!(converged(&[0.9, 1.1, 0.9, 1.1, 0.9, 1.1, 0.9, 1.1], 0.05)); // se ~ 0.038
-        assert!(converged(&[0.0, 0.0], 0.01));
+        // se = 0.1 / sqrt(2) = 0.071, bound 0.071 / sqrt(0.001) = 2.2.
+        assert!(!converged(&[0.9, 1.1], 0.5));
+        // 8 rounds: se = 0.1069 / sqrt(8) = 0.0378; q_7 / 7 = 0.170: bound 0.0917.
+        let eight = [0.9, 1.1, 0.9, 1.1, 0.9, 1.1, 0.9, 1.1];
+        assert!(!converged(&eight, 0.09));
+        assert!(converged(&eight, 0.1));
+        assert!(!converged(&[0.0, 0.0], 0.01));
         assert!(!converged(&[0.0, 1.0, -1.0], 0.01));
+        // Against tabulated chi-square 1% quantiles: close from k = 7 on, low (safe) at 2 and
+        // 3; at k = 1 the clamp's 0.001 is above the true 0.00016.
+        for (k, q) in [(7, 1.239), (15, 5.229), (63, 39.86)] {
+            let r = chi2_quantile_ratio(k);
+            assert!((r * k as f64 / q - 1.0).abs() < 0.045, "k {k}: {r}");
+        }
+        for (k, q) in [(2, 0.0201), (3, 0.115)] {
+            assert!(chi2_quantile_ratio(k) * k as f64 <= q, "k {k}");
+        }
+    }
+
+    /// Luminance of the L2 irradiance at `n` of SH sums `s` (`y_n` = basis at `n`).
+    fn irradiance_luminance(s: &ShSums, y_n: &[f64; COEFFS]) -> f64 {
+        let mut e = [0.0f64; 3];
+        for k in 0..COEFFS {
+            let a = sh::irradiance::CONVOLUTION[sh::basis::BAND[k]] * y_n[k];
+            for c in 0..3 {
+                e[c] += a * s[k][c];
+            }
+        }
+        let w = sh::REC709_LUMINANCE;
+        w[0] as f64 * e[0] + w[1] as f64 * e[1] + w[2] as f64 * e[2]
     }
 
     /// The irradiance of a delta projection at its own direction is the L2 irradiance kernel

@@ -59,5 +59,7 @@ pub use settings::{BakeSettings, ROUND};
 pub use sky::{Sky, SkySampler};
 
 /// Version of the bake's output for given inputs. Bump it whenever a change to the integrator
-/// changes the baked values, so that cached bakes keyed on it are not reused.
-pub const VERSION: u32 = 1;
+/// changes the baked values, so that cached bakes keyed on it are not reused. 2: adaptive
+/// sampling stops on `E_N`'s batch-means standard error at its 99% bound, and a texel that has
+/// seen no light never stops early (issue 12, step 5).
+pub const VERSION: u32 = 2;

@@ -18,7 +18,8 @@ pub struct BakeSettings {
     pub bounces: u32,
     /// Seed of every texel's random sequence.
     pub seed: u64,
-    /// Relative standard error of a texel's irradiance (luminance, at its normal) under which it
+    /// Relative standard error of a texel's `E_N` (luminance, at its normal; the 99% upper
+    /// confidence bound of the batch-means estimate, see [`crate::integrator`]) under which it
     /// stops sampling. 0 disables adaptive sampling (every texel takes `max_samples`).
     pub error_target: f32,
     /// Paths are continued by Russian roulette after this many bounces.

@@ -118,8 +118,9 @@ fn texel_inside_box_is_invalid_and_dilated() {
 }
 
 /// Adaptive sampling: on a uniform-sky quad, each round of 16 stratified gather points already
-/// estimates pi to a few percent, so every texel stops within 128 samples of a 1024 budget
-/// (observed: 32 to 64); with bounces under Russian roulette and partial occlusion (a closed
+/// estimates pi to a few percent, so every texel stops within 256 samples of a 1024 budget
+/// (observed: 224 at most, mean 210; it was 32 to 64 before issue 12 step 5, whose rule asks
+/// the round means for the agreement of a 99% confidence bound, see `integrator`); with bounces under Russian roulette and partial occlusion (a closed
 /// box on the quad), round means vary and texels keep sampling, some to 512 or more.
 #[test]
 fn adaptive_sampling_stops_early_only_where_converged() {
@@ -133,7 +134,7 @@ fn adaptive_sampling_stops_early_only_where_converged() {
     };
     let lv = level(&open_quad(8), "quad");
     let calm = lv.bake(Sky::Constant([1.0; 3]), &settings);
-    assert!(calm.stats.samples_max <= 128, "{:?}", calm.stats);
+    assert!(calm.stats.samples_max <= 256, "{:?}", calm.stats);
     // Stopped texels are still right: within 2.5 times the 2% target of pi.
     for t in 0..64 {
         let e = texel_sh(&calm, t).eval_irradiance(Vec3::Y)[0];
