@@ -13,6 +13,8 @@ use std::time::Instant;
 use bake::{BakeScene, BakeSettings, PageBake, Sky, bake_page};
 use glam::Vec3;
 
+mod common;
+
 const REFERENCE: u32 = 2048;
 
 struct Case {
@@ -22,40 +24,18 @@ struct Case {
     page: usize,
 }
 
-fn normals(raster: &texel::PageRaster) -> Vec<Option<Vec3>> {
-    (0..raster.chart.len())
-        .map(|t| {
-            let (x, y) = (t as u32 % raster.width, t as u32 / raster.width);
-            let s = raster.samples_of(x, y);
-            (!s.is_empty()).then(|| {
-                s.iter()
-                    .fold(Vec3::ZERO, |a, p| a + p.normal * p.weight)
-                    .normalize_or(Vec3::Y)
-            })
-        })
-        .collect()
-}
-
-fn irradiance(page: &PageBake, t: usize, n: Vec3) -> [f32; 3] {
-    sh::ShRgb::from_slice(&page.sh[t * 27..(t + 1) * 27])
-        .unwrap()
-        .eval_irradiance(n)
-}
-
+/// The irradiance error of DESIGN.md section 7 of `a` against `reference` at each texel's
+/// normal, over texels valid in both.
 fn error(a: &PageBake, reference: &PageBake, normals: &[Option<Vec3>]) -> f64 {
-    let (mut num, mut den) = (0.0f64, 0.0f64);
-    for (t, n) in normals.iter().enumerate() {
-        let Some(n) = n else { continue };
-        if !(a.valid[t] && reference.valid[t]) {
-            continue;
-        }
-        let (x, y) = (irradiance(a, t, *n), irradiance(reference, t, *n));
-        for c in 0..3 {
-            num += ((x[c] - y[c]) as f64).powi(2);
-            den += (y[c] as f64).powi(2);
-        }
-    }
-    (num / den.max(1e-30)).sqrt()
+    common::error(
+        a,
+        normals,
+        |t, n| common::sh_irradiance(a, t, n),
+        |t| {
+            let n = normals[t]?;
+            reference.valid[t].then(|| common::sh_irradiance(reference, t, n))
+        },
+    )
 }
 
 fn run(
@@ -103,7 +83,7 @@ fn main() {
         let layout = scene::layout(&case.level);
         let raster = texel::rasterize_page(&case.level, &layout, case.page);
         let scene = BakeScene::new(&case.level, case.sky.clone()).unwrap();
-        let normals = normals(&raster);
+        let normals = common::normals(&raster);
         let base = BakeSettings {
             bounces: 3,
             russian_roulette_after: 2,

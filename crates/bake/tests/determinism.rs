@@ -6,7 +6,7 @@
 mod common;
 
 use bake::{BakeScene, BakeSettings, Sky, bake_page};
-use common::{fixed, level, texel_sh};
+use common::{add_sun, fixed, level, on_threads, texel_sh};
 use glam::Vec3;
 use scene::procedural::{GltfBuilder, NodeSpec, hard_box, material, open_quad, quad};
 use serde_json::json;
@@ -42,27 +42,14 @@ fn bits(page: &bake::PageBake) -> Vec<u32> {
 #[test]
 fn same_bytes_on_any_thread_count() {
     let mut b = quad_with_box();
-    b.lights
-        .push(json!({"type": "directional", "intensity": 2.0, "color": [1.0, 0.9, 0.8]}));
-    b.nodes.push(bake::scenes::light_node(
-        "sun",
-        0,
-        Vec3::Y,
-        Vec3::new(-0.3, -1.0, -0.2),
-    ));
+    add_sun(&mut b);
     let lv = level(&b, "quad");
     let scene = BakeScene::new(&lv.scene, Sky::Constant([0.2, 0.3, 0.5])).unwrap();
     let settings = BakeSettings {
         error_target: 0.05,
         ..BakeSettings::preview()
     };
-    let run = |threads: usize, settings: &BakeSettings| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| bake_page(&scene, &lv.raster, 0, settings, &|_, _| {}))
-    };
+    let run = |threads: usize, settings: &BakeSettings| on_threads(threads, &scene, &lv, settings);
     let one = run(1, &settings);
     let two = run(2, &settings);
     assert_eq!(bits(&one), bits(&two));

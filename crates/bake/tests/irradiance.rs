@@ -6,7 +6,7 @@ mod common;
 use std::f32::consts::PI;
 
 use bake::{BakeScene, BakeSettings, PageBake, Sky, bake_page};
-use common::{fixed, level, texel_normal, texel_sh};
+use common::{add_sun, fixed, level, on_threads, texel_normal, texel_sh};
 use glam::Vec3;
 use scene::procedural::open_quad;
 use serde_json::json;
@@ -150,27 +150,14 @@ fn irradiance_bits_do_not_depend_on_threads() {
         extras: Some(json!({"kiln": {"receive": false}})),
         ..scene::procedural::NodeSpec::mesh("box", cm)
     });
-    b.lights
-        .push(json!({"type": "directional", "intensity": 2.0, "color": [1.0, 0.9, 0.8]}));
-    b.nodes.push(bake::scenes::light_node(
-        "sun",
-        0,
-        Vec3::Y,
-        Vec3::new(-0.3, -1.0, -0.2),
-    ));
+    add_sun(&mut b);
     let lv = level(&b, "quad");
     let scene = BakeScene::new(&lv.scene, Sky::Constant([0.2, 0.3, 0.5])).unwrap();
     let settings = BakeSettings {
         error_target: 0.05,
         ..BakeSettings::preview()
     };
-    let run = |threads: usize, settings: &BakeSettings| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| bake_page(&scene, &lv.raster, 0, settings, &|_, _| {}))
-    };
+    let run = |threads: usize, settings: &BakeSettings| on_threads(threads, &scene, &lv, settings);
     let bits = |p: &PageBake| p.irradiance.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     let one = run(1, &settings);
     let two = run(2, &settings);

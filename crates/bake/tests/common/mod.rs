@@ -44,6 +44,41 @@ impl Level {
     }
 }
 
+/// Adds a directional sun (intensity 2, warm, towards (-0.3, -1, -0.2)) to `b` as light 0.
+pub fn add_sun(b: &mut GltfBuilder) {
+    b.lights.push(
+        serde_json::json!({"type": "directional", "intensity": 2.0, "color": [1.0, 0.9, 0.8]}),
+    );
+    b.nodes.push(bake::scenes::light_node(
+        "sun",
+        0,
+        glam::Vec3::Y,
+        glam::Vec3::new(-0.3, -1.0, -0.2),
+    ));
+}
+
+/// Bakes `level`'s page on a pool of `threads` rayon threads.
+pub fn on_threads(
+    threads: usize,
+    scene: &BakeScene,
+    level: &Level,
+    settings: &BakeSettings,
+) -> PageBake {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| {
+            bake_page(
+                scene,
+                &level.raster,
+                level.page as u32,
+                settings,
+                &|_, _| {},
+            )
+        })
+}
+
 /// The SH of texel `t`.
 pub fn texel_sh(page: &PageBake, t: usize) -> sh::ShRgb {
     sh::ShRgb::from_slice(&page.sh[t * 27..(t + 1) * 27]).unwrap()
