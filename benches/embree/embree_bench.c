@@ -1,7 +1,7 @@
 /*
  * Side-by-side tracer benchmark, Embree side (issue 13).
  *
- * Reads the triangles and rays that `cargo run --release -p trace --example throughput -- dump
+ * Reads the triangles and rays that `cargo run --release -p trace --example side_by_side -- dump
  * FILE` writes, builds an Embree 3 scene (RTC_BUILD_QUALITY_HIGH, one triangle geometry, the
  * triangles in input order so that Embree's primID is Kiln's triangle index), and times
  * rtcIntersect1 on the GI rays and rtcOccluded1 on the shadow rays, on 1..N threads of its own

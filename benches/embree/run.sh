@@ -5,14 +5,14 @@
 #   benches/embree/run.sh [BEFORE_REV]
 #
 # Installs Debian's libembree-dev with apt-get if it is missing, builds the C harness next to
-# this script's work folder and the `throughput` example of crates/trace, writes the benchmark
-# input (`throughput dump`), then runs, alternately, three rounds of: Kiln at BEFORE_REV (when
+# this script's work folder and the `side_by_side` example of crates/trace, writes the benchmark
+# input (`side_by_side dump`), then runs, alternately, three rounds of: Kiln at BEFORE_REV (when
 # given), Kiln at the working tree, Embree; each on 1 and 2 threads, each run the least-CPU of 3.
 # Prints a Markdown table of Mrays per CPU-second and per wall-second with the ratio to Embree
 # per round, and the hits that differ between the builds.
 #
 # BEFORE_REV is built from `git archive` of that revision with the working tree's
-# examples/throughput.rs copied in (the example uses only trace's public API), in a target
+# examples/side_by_side.rs copied in (the example uses only trace's public API), in a target
 # folder of its own under the work folder ($KILN_BENCH_DIR, default /tmp/kiln-embree-bench);
 # the working tree builds in CARGO_TARGET_DIR (default target/).
 set -eu
@@ -35,12 +35,12 @@ if [ -n "$before" ]; then
     rm -rf "$work/before-src"
     mkdir -p "$work/before-src"
     git -C "$root" archive "$before" | tar -x -C "$work/before-src"
-    cp "$root/crates/trace/examples/throughput.rs" "$work/before-src/crates/trace/examples/"
-    (cd "$work/before-src" && CARGO_TARGET_DIR="$work/target-before" cargo build -q --release -p trace --example throughput)
-    cp "$work/target-before/release/examples/throughput" "$work/kiln-before"
+    cp "$root/crates/trace/examples/side_by_side.rs" "$work/before-src/crates/trace/examples/"
+    (cd "$work/before-src" && CARGO_TARGET_DIR="$work/target-before" cargo build -q --release -p trace --example side_by_side)
+    cp "$work/target-before/release/examples/side_by_side" "$work/kiln-before"
 fi
-(cd "$root" && CARGO_TARGET_DIR="$target" cargo build -q --release -p trace --example throughput)
-cp "$target/release/examples/throughput" "$work/kiln-after"
+(cd "$root" && CARGO_TARGET_DIR="$target" cargo build -q --release -p trace --example side_by_side)
+cp "$target/release/examples/side_by_side" "$work/kiln-after"
 "$work/kiln-after" dump "$work/rays.bin"
 
 : >"$work/lines"

@@ -4,18 +4,7 @@
 //!
 //! `cargo run --release -p trace --example throughput > crates/trace/QUALITY.md`
 //!
-//! The side-by-side benchmark against Embree (`benches/embree/run.sh`) uses three more modes:
-//!
-//! ```text
-//!   throughput dump FILE                              triangles and rays to FILE (KILNRAYS v1)
-//!   throughput bench FILE THREADS REPEATS RESULTS     trace FILE's rays, print one line per query
-//!   throughput compare RESULTS_A RESULTS_B FILE       count the hits that differ
-//! ```
-//!
-//! The file layout is documented in `benches/embree/embree_bench.c` (and asserted by
-//! [`read_rays`]); `bench` prints `kiln closest|occluded THREADS WALL_MRAYS_PER_S
-//! CPU_MRAYS_PER_CPU_S HITS` like the Embree harness, each the least-CPU of REPEATS runs, with
-//! each of THREADS threads tracing one contiguous share of the rays.
+//! `examples/side_by_side.rs` is the Kiln half of the benchmark against Embree.
 //!
 //! Each time is the best of `REPEATS` runs. Because the development machine is shared, the
 //! tables report CPU time (from `/proc/thread-self/schedstat`, summed over the worker threads)
@@ -28,7 +17,7 @@ use glam::{Vec3, Vec3A};
 use obvhs::{cwbvh::builder::build_cwbvh_from_tris, ray::RayHit, triangle::Triangle};
 use rayon::prelude::*;
 use trace::{
-    BatchOrder, BuildQuality, Hit, Ray, Scene, accept_all,
+    BatchOrder, BuildQuality, Ray, Scene, accept_all,
     procedural::{RoomScene, shadow_rays, surface_rays},
 };
 
@@ -148,247 +137,7 @@ fn occluded(
     (wall, cpu, hits)
 }
 
-/// The benchmark's input: the triangles and the two ray sets.
-struct RayFile {
-    triangles: Vec<[Vec3; 3]>,
-    gi: Vec<Ray>,
-    shadow: Vec<Ray>,
-    shadow_t_max: f32,
-}
-
-/// The benchmark input of this example's tables: `RoomScene::benchmark()` and its rays.
-fn benchmark_input() -> RayFile {
-    let triangles = RoomScene::benchmark().triangles();
-    let gi = surface_rays(&triangles, RAYS, 1);
-    let shadow = shadow_rays(
-        &triangles,
-        RAYS,
-        Vec3::new(-3.0, 7.5, -3.0),
-        Vec3::new(3.0, 7.9, 3.0),
-        2,
-    );
-    RayFile {
-        triangles,
-        gi,
-        shadow,
-        shadow_t_max: SHADOW_T_MAX,
-    }
-}
-
-/// KILNRAYS version 1: a 32-byte header (magic, version, counts, shadow `t_max`), then the
-/// triangles as 9 `f32` and the rays as 7 `f32` (origin, direction, `t_min`), little-endian.
-const MAGIC: &[u8; 8] = b"KILNRAYS";
-
-fn write_rays(path: &str, input: &RayFile) -> std::io::Result<()> {
-    let mut bytes = Vec::with_capacity(32 + 36 * input.triangles.len() + 56 * RAYS);
-    bytes.extend_from_slice(MAGIC);
-    for n in [1, input.triangles.len(), input.gi.len(), input.shadow.len()] {
-        bytes.extend_from_slice(&u32::try_from(n).expect("fits").to_le_bytes());
-    }
-    bytes.extend_from_slice(&input.shadow_t_max.to_le_bytes());
-    bytes.extend_from_slice(&0u32.to_le_bytes());
-    assert_eq!(bytes.len(), 32, "the header is 32 bytes");
-    for t in &input.triangles {
-        for v in t {
-            for c in v.to_array() {
-                bytes.extend_from_slice(&c.to_le_bytes());
-            }
-        }
-    }
-    for r in input.gi.iter().chain(&input.shadow) {
-        for c in r
-            .origin
-            .to_array()
-            .into_iter()
-            .chain(r.direction.to_array())
-        {
-            bytes.extend_from_slice(&c.to_le_bytes());
-        }
-        bytes.extend_from_slice(&r.t_min.to_le_bytes());
-    }
-    std::fs::write(path, bytes)
-}
-
-/// Reads a KILNRAYS file written by [`write_rays`], checking the magic, version and length.
-fn read_rays(path: &str) -> RayFile {
-    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    assert!(
-        bytes.len() >= 32 && &bytes[..8] == MAGIC,
-        "{path}: not a KILNRAYS file"
-    );
-    let word = |i: usize| u32::from_le_bytes(bytes[i..i + 4].try_into().expect("4 bytes"));
-    assert_eq!(word(8), 1, "{path}: KILNRAYS version");
-    let (tris, gi, shadow) = (word(12) as usize, word(16) as usize, word(20) as usize);
-    assert_eq!(
-        bytes.len(),
-        32 + 36 * tris + 28 * (gi + shadow),
-        "{path}: length"
-    );
-    let f = |k: usize| f32::from_le_bytes(bytes[32 + 4 * k..36 + 4 * k].try_into().expect("4"));
-    let v = |k: usize| Vec3::new(f(k), f(k + 1), f(k + 2));
-    let triangles = (0..tris)
-        .map(|t| [v(9 * t), v(9 * t + 3), v(9 * t + 6)])
-        .collect();
-    let ray = |i: usize| {
-        let k = 9 * tris + 7 * i;
-        Ray::new(v(k), v(k + 3)).with_t_min(f(k + 6))
-    };
-    RayFile {
-        triangles,
-        gi: (0..gi).map(ray).collect(),
-        shadow: (gi..gi + shadow).map(ray).collect(),
-        shadow_t_max: f32::from_le_bytes(bytes[24..28].try_into().expect("4")),
-    }
-}
-
-/// Runs `work(begin, end)` over `0..n` split into `threads` contiguous shares on scoped
-/// threads: (wall, summed thread CPU) of the least-CPU of `repeats` runs.
-fn split_run(
-    n: usize,
-    threads: usize,
-    repeats: usize,
-    work: impl Fn(usize, usize) + Sync,
-) -> (Duration, Duration) {
-    let mut best = (Duration::MAX, Duration::MAX);
-    for _ in 0..repeats {
-        let cpu = AtomicU64::new(0);
-        let start = Instant::now();
-        std::thread::scope(|s| {
-            for k in 0..threads {
-                let (work, cpu) = (&work, &cpu);
-                s.spawn(move || timed(cpu, || work(n * k / threads, n * (k + 1) / threads)));
-            }
-        });
-        let wall = start.elapsed();
-        let cpu = Duration::from_nanos(cpu.load(Ordering::Relaxed));
-        if cpu < best.1 {
-            best = (wall, cpu);
-        }
-    }
-    best
-}
-
-/// The `bench` mode: see the module doc.
-fn bench(path: &str, threads: usize, repeats: usize, results: &str) {
-    let input = read_rays(path);
-    let scene = Scene::build(&input.triangles, BuildQuality::default()).expect("builds");
-    let hits: Vec<std::sync::Mutex<Option<Hit>>> = input
-        .gi
-        .iter()
-        .map(|_| std::sync::Mutex::new(None))
-        .collect();
-    let (wall, cpu) = split_run(input.gi.len(), threads, repeats, |begin, end| {
-        let mut out = vec![None; end - begin];
-        scene
-            .closest_hit_batch(
-                &input.gi[begin..end],
-                f32::INFINITY,
-                accept_all,
-                BatchOrder::Input,
-                &mut out,
-            )
-            .expect("lengths");
-        for (slot, hit) in hits[begin..end].iter().zip(out) {
-            *slot.lock().expect("lock") = hit;
-        }
-    });
-    let hits: Vec<Option<Hit>> = hits
-        .into_iter()
-        .map(|h| h.into_inner().expect("lock"))
-        .collect();
-    let n = input.gi.len();
-    println!(
-        "kiln closest {threads} {:.4} {:.4} {}",
-        mrays(n, wall),
-        mrays(n, cpu),
-        hits.iter().flatten().count()
-    );
-    let occluded: Vec<std::sync::atomic::AtomicBool> = input
-        .shadow
-        .iter()
-        .map(|_| std::sync::atomic::AtomicBool::new(false))
-        .collect();
-    let (wall, cpu) = split_run(input.shadow.len(), threads, repeats, |begin, end| {
-        let mut out = vec![false; end - begin];
-        scene
-            .occluded_batch(
-                &input.shadow[begin..end],
-                input.shadow_t_max,
-                accept_all,
-                BatchOrder::Input,
-                &mut out,
-            )
-            .expect("lengths");
-        for (slot, o) in occluded[begin..end].iter().zip(out) {
-            slot.store(o, Ordering::Relaxed);
-        }
-    });
-    let n = input.shadow.len();
-    let occluded: Vec<bool> = occluded.iter().map(|o| o.load(Ordering::Relaxed)).collect();
-    println!(
-        "kiln occluded {threads} {:.4} {:.4} {}",
-        mrays(n, wall),
-        mrays(n, cpu),
-        occluded.iter().filter(|&&o| o).count()
-    );
-    let mut bytes = Vec::with_capacity(8 * hits.len() + occluded.len());
-    for h in &hits {
-        let (t, tri) = h.map_or((f32::INFINITY, u32::MAX), |h| (h.t, h.triangle));
-        bytes.extend_from_slice(&t.to_le_bytes());
-        bytes.extend_from_slice(&tri.to_le_bytes());
-    }
-    bytes.extend(occluded.iter().map(|&o| u8::from(o)));
-    std::fs::write(results, bytes).unwrap_or_else(|e| panic!("{results}: {e}"));
-}
-
-/// The `compare` mode: prints how many closest hits differ in triangle, in distance (bits,
-/// and beyond 1e-4 relative), and how many occlusion answers differ.
-fn compare(a: &str, b: &str, input: &str) {
-    let input = read_rays(input);
-    let (a, b) = (
-        std::fs::read(a).expect("results a"),
-        std::fs::read(b).expect("results b"),
-    );
-    let (gi, shadow) = (input.gi.len(), input.shadow.len());
-    assert!(
-        a.len() == 8 * gi + shadow && b.len() == a.len(),
-        "result lengths"
-    );
-    let word = |x: &[u8], i: usize| u32::from_le_bytes(x[i..i + 4].try_into().expect("4"));
-    let (mut triangle, mut bits, mut far, mut occluded) = (0, 0, 0, 0);
-    for i in 0..gi {
-        let (ta, tb) = (
-            f32::from_bits(word(&a, 8 * i)),
-            f32::from_bits(word(&b, 8 * i)),
-        );
-        triangle += usize::from(word(&a, 8 * i + 4) != word(&b, 8 * i + 4));
-        bits += usize::from(ta.to_bits() != tb.to_bits());
-        far += usize::from(!(ta == tb || (ta - tb).abs() <= 1e-4 * ta.abs().max(1.0)));
-    }
-    for i in 0..shadow {
-        occluded += usize::from(a[8 * gi + i] != b[8 * gi + i]);
-    }
-    println!(
-        "closest: {triangle} of {gi} differ in triangle, {bits} in t (bits), {far} by more than 1e-4 relative; occluded: {occluded} of {shadow} differ"
-    );
-}
-
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    match args.iter().map(String::as_str).collect::<Vec<_>>()[..] {
-        ["dump", path] => {
-            return write_rays(path, &benchmark_input()).unwrap_or_else(|e| panic!("{path}: {e}"));
-        }
-        ["bench", path, threads, repeats, results] => {
-            let parse = |s: &str| s.parse::<usize>().expect("a count");
-            return bench(path, parse(threads).max(1), parse(repeats).max(1), results);
-        }
-        ["compare", a, b, input] => return compare(a, b, input),
-        [] => {}
-        _ => panic!(
-            "usage: throughput [dump FILE | bench FILE THREADS REPEATS RESULTS | compare A B FILE]"
-        ),
-    }
     let (gen_time, tris) = best_of(|| RoomScene::benchmark().triangles());
     let gi = surface_rays(&tris, RAYS, 1);
     let shadow = shadow_rays(
@@ -415,9 +164,14 @@ fn main() {
 
     println!("## Build presets (1 thread)\n");
     println!(
-        "| preset | build CPU (s) | kept | dropped | nodes | leaf refs | depth | closest hit Mrays/CPU-s | shadow Mrays/CPU-s |"
+        "SAH: the wide tree's expected node visits and triangle tests of a random line through the \
+         root box (`Scene::sah_cost`). Visits and tests per ray: counted on these rays \
+         (`Scene::traversal_cost`), independent of the machine's load.\n"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!(
+        "| preset | build CPU (s) | kept | dropped | nodes | leaf refs | depth | SAH nodes | SAH triangles | closest: nodes/ray | triangles/ray | occluded: nodes/ray | triangles/ray | closest hit Mrays/CPU-s | shadow Mrays/CPU-s |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (name, quality) in BuildQuality::all() {
         let build_cpu = AtomicU64::new(0);
         let (_, scene) =
@@ -425,16 +179,27 @@ fn main() {
         let build = Duration::from_nanos(build_cpu.load(Ordering::Relaxed) / REPEATS as u64);
         scene.validate().expect("valid");
         let s = scene.stats();
+        let sah = scene.sah_cost();
+        let per_ray = |c: trace::TraversalCost| {
+            (
+                c.node_visits as f64 / c.rays as f64,
+                c.triangle_tests as f64 / c.rays as f64,
+            )
+        };
+        let (cn, ct) = per_ray(scene.traversal_cost(&gi, f32::INFINITY, false));
+        let (on, ot) = per_ray(scene.traversal_cost(&shadow, SHADOW_T_MAX, true));
         let (_, tc, _) = closest(&scene, &gi, 1, BatchOrder::Input);
         let (_, ts, _) = occluded(&scene, &shadow, 1, BatchOrder::Input);
         println!(
-            "| {name} | {:.2} | {} | {} | {} | {} | {} | {:.3} | {:.3} |",
+            "| {name} | {:.2} | {} | {} | {} | {} | {} | {:.1} | {:.1} | {cn:.1} | {ct:.1} | {on:.1} | {ot:.1} | {:.3} | {:.3} |",
             build.as_secs_f64(),
             s.kept_triangles,
             s.dropped_degenerate + s.dropped_non_finite,
             s.nodes,
             s.references,
             s.max_depth,
+            sah.nodes,
+            sah.triangles,
             mrays(gi.len(), tc),
             mrays(shadow.len(), ts)
         );
@@ -531,7 +296,7 @@ fn main() {
         "\n## Baseline: obvhs `ray_traverse` / `ray_traverse_miss` with `Triangle::intersect` (1 thread, input order)\n"
     );
     println!(
-        "Not watertight, and clips boxes at `t >= 1e-4`; shown to price this crate's robust node and triangle tests.\n"
+        "obvhs as it is called out of the box: `build_cwbvh_from_tris` (whose Morton codes wrap to 0 on the scene's upper faces: `scene::morton_bounds`) and its CWBVH traversal, not watertight, clipping boxes at `t >= 1e-4`.\n"
     );
     println!("| query | Mrays per CPU-s | hits |");
     println!("|---|---|---|");

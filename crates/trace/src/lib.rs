@@ -1,5 +1,6 @@
 //! Ray queries over a triangle soup: closest hit and occlusion, with a per-hit filter for
-//! alpha-masked geometry, on obvhs's compressed wide BVH (CWBVH).
+//! alpha-masked geometry, on an 8-wide BVH with `f32` boxes (AVX node tests where the CPU has
+//! AVX) collapsed from obvhs's PLOC tree.
 //!
 //! The crate knows nothing of glTF, materials or threads: a [`Scene`] is built from plain
 //! world-space triangles and answers single-threaded queries; it is `Send + Sync`, so callers
@@ -12,6 +13,16 @@
 //!
 //! Triangle tests are watertight ([`intersect`] module docs): a ray through an edge shared by two
 //! triangles cannot slip between them. Degenerate and non-finite triangles are dropped at build.
+//! Of hits at exactly the same distance the lowest input index is reported, so answers do not
+//! depend on the tree.
+//!
+//! The tree: obvhs (a prescribed dependency) builds the binary tree by PLOC, called with padded
+//! Morton bounds (obvhs's own call wraps the codes of triangles on the scene's upper faces to 0,
+//! which made the benchmark room's tree 8x worse: `scene::morton_bounds`); this crate collapses
+//! it into 8-wide nodes with `f32` boxes (`wide`) and traverses those with AVX where the CPU has
+//! it (`simd`, the only module with `unsafe`), since obvhs's CWBVH traversal spends most of its
+//! time decompressing 8-bit child boxes. [`Scene::sah_cost`] and [`Scene::traversal_cost`]
+//! measure the tree; `QUALITY.md` has the numbers and the side-by-side table against Embree.
 //!
 //! ```
 //! use glam::Vec3;
@@ -44,6 +55,8 @@ pub mod intersect;
 pub mod procedural;
 mod ray;
 mod scene;
+mod simd;
+mod wide;
 
 #[cfg(test)]
 mod tests;
@@ -51,4 +64,4 @@ mod tests;
 pub use batch::BatchOrder;
 pub use error::{Error, ErrorKind};
 pub use ray::{Hit, Ray};
-pub use scene::{BuildQuality, BuildStats, Scene, accept_all};
+pub use scene::{BuildQuality, BuildStats, SahCost, Scene, TraversalCost, accept_all};

@@ -1,65 +1,74 @@
-//! The scene: triangles in BVH order plus obvhs's compressed wide BVH (CWBVH) over them.
+//! The scene: triangles in leaf order plus an 8-wide BVH with `f32` child boxes over them
+//! ([`crate::wide`]), built from obvhs's PLOC binary tree.
 //!
 //! # Data layout
 //!
 //! ```text
-//!   nodes:      [CwBvhNode]       80 bytes each: 8 children, boxes quantized to 8 bits per plane
-//!   triangles:  [[Vec3A; 3]]      48 bytes each, in BVH leaf order (leaf i reads triangles[i])
+//!   nodes:      [Node8]           256 bytes each: 8 child boxes in planes of 8 f32, children, counts
+//!   triangles:  [[Vec3A; 3]]      48 bytes each, in leaf order (a leaf is a run of 1..=4)
 //!   original:   [u32]             original[i] = index of triangles[i] in the input slice
 //! ```
 //!
-//! Traversal uses obvhs's `traverse!` macro (the CWBVH child ordering of Ylitie et al.) with two
-//! replacements: the node test below and the watertight triangle test of [`crate::intersect`].
+//! # Traversal
 //!
-//! # Node test
+//! One loop over a fixed-size stack (a heap one for trees too deep for it) whose entries carry
+//! their child's entry distance, so a subtree popped after a closer hit is skipped; the node test
+//! of [`crate::simd`] over all eight children at once (AVX where the CPU has it, its scalar twin
+//! elsewhere); the children hit pushed far to near, so the nearest is visited first; leaves
+//! tested with the watertight test of [`crate::intersect`]. Occlusion queries push without
+//! sorting and stop at the first accepted hit.
 //!
-//! Each child box is `p + e * q` with `q` in `0..=255` per plane (rounded outwards at build). The
-//! slab distances are `t = q * (e / d) + (p - o) / d`, four children at a time with `glam::Vec4`.
-//! Unlike obvhs's own test, this one
+//! Between hits at exactly the same distance the lowest input triangle index wins, so a query's
+//! answer is a function of the triangles and the ray alone, not of the tree or the order of
+//! traversal.
 //!
-//! - clips to the ray's `[t_min, t_max]` instead of a fixed `t >= 1e-4` (obvhs culls boxes that
-//!   end before `t = 1e-4`, which loses close hits and depends on the direction's length);
-//! - replaces `1 / d` of tiny direction components by `+-1e30` rather than `+-1 / f32::EPSILON`
-//!   (obvhs's value is too small: for an axis-aligned ray it shrinks the slab interval and can
-//!   cull a box the ray passes through);
-//! - widens the far distance by `1 + 2 gamma(3)`, where `gamma(n) = n eps / (1 - n eps)`, so the
-//!   rounding of the three operations above cannot cull a box the ray touches (Ize 2013).
+//! Measured on `RoomScene::benchmark()` (576,664 triangles kept, the 100k incoherent GI rays and
+//! 100k shadow rays of the throughput example, `best` preset; `QUALITY.md`): 14.3 node visits and
+//! 6.2 triangle tests per closest-hit ray, 11.2 and 3.7 per shadow ray, with SAH costs of 26.7
+//! (nodes) and 14.2 (triangles). The time goes mostly to waiting for memory: a profile puts
+//! about 30% of the traversal on the first use of a node's planes and 25% on the first use of a
+//! leaf's vertices (96k nodes of 256 bytes and 28 MB of triangles do not fit a 32 MB L3 together).
 //!
 //! # Why this representation?
 //!
-//! Copying triangles into leaf order makes the leaf loop read memory sequentially (obvhs's own
-//! advice) at the cost of one `u32` per triangle to map back. Keeping `[Vec3A; 3]` rather than
-//! precomputed edge data is what the watertight test needs: it shears the vertices per ray.
+//! Copying triangles into leaf order makes the leaf loop read memory sequentially at the cost of
+//! one `u32` per triangle to map back. Keeping `[Vec3A; 3]` rather than precomputed edge data is
+//! what the watertight test needs: it shears the vertices per ray. Why obvhs's CWBVH nodes are
+//! not traversed any more: [`crate::wide`].
 //!
 //! # References
 //!
-//! - H. Ylitie, T. Karras, S. Laine, "Efficient Incoherent Ray Traversal on GPUs Through
-//!   Compressed Wide BVHs", HPG 2017.
 //! - D. Meister, J. Bittner, "Parallel Locally-Ordered Clustering for Bounding Volume Hierarchy
 //!   Construction", IEEE TVCG 2018 (obvhs's builder).
 //! - T. Ize, "Robust BVH Ray Traversal", JCGT 2(2), 2013.
 
-use glam::{UVec2, Vec3, Vec3A, Vec4};
+use glam::{Vec3, Vec3A};
 use obvhs::{
     BvhBuildParams,
     aabb::Aabb,
     bvh2::{Bvh2, node::Bvh2Node, reinsertion::ReinsertionOptimizer},
-    cwbvh::{CwBvh, bvh2_to_cwbvh::bvh2_to_cwbvh, node::CwBvhNode, node::extract_byte64},
-    faststack::{FastStack, StackStack},
     ploc::{PlocBuilder, PlocSearchDistance},
     splits::split_aabbs_preset,
     triangle::Triangle,
 };
 
-use crate::{Error, ErrorKind, Hit, Ray, intersect::PreparedRay};
+use crate::{
+    Error, ErrorKind, Hit, Ray,
+    intersect::PreparedRay,
+    simd::{self, Kernel, NodeRay, test_node},
+    wide::{EMPTY, MAX_LEAF, Node8, WIDTH, collapse},
+};
 
-/// Depth of obvhs's fixed traversal stack. A tree at least this deep is traversed with a heap
-/// stack instead (obvhs's fixed stack would silently overwrite its last entry).
-const FIXED_STACK: usize = 32;
+/// Entries of the fixed traversal stack: a tree of depth `D` needs at most `7 (D + 1) + 1` (each
+/// node visited pushes at most 7 more children than it pops), so this serves trees up to depth 17
+/// (the benchmark room's is 9).
+/// Deeper trees are traversed with a heap stack of the size they need.
+const FIXED_STACK: usize = 128;
 
-/// `1 + 2 gamma(3)` with `gamma(n) = n eps / (1 - n eps)`, `eps = 2^-24`: the widening of a slab's
-/// far distance that covers the rounding of the node test (Ize 2013, section 3.3).
-const FAR_WIDENING: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+/// Stack entries a tree of `max_depth` needs.
+const fn stack_len(max_depth: usize) -> usize {
+    (WIDTH - 1) * (max_depth + 1) + 1
+}
 
 /// How much effort the BVH build spends, as obvhs build parameters.
 ///
@@ -151,104 +160,76 @@ pub struct BuildStats {
 /// traversal never sees NaN; an empty scene is valid and every ray misses it.
 #[derive(Clone, Debug)]
 pub struct Scene {
-    /// CWBVH nodes; empty for an empty scene. (Named `nodes` for obvhs's `traverse!` macro.)
-    nodes: Vec<CwBvhNode>,
+    /// Wide BVH nodes, root first; empty for an empty scene.
+    nodes: Vec<Node8>,
     /// Triangles in leaf order.
     triangles: Vec<[Vec3A; 3]>,
     /// Input index of each entry of `triangles`.
     original: Vec<u32>,
     /// Bounds of the kept triangles (`min > max` when empty).
     bounds: (Vec3, Vec3),
+    /// Whether the binary tree used spatial splits (a leaf box may then cut its triangles).
+    splits: bool,
+    /// Which node test this CPU runs.
+    kernel: Kernel,
     /// Whether the tree is too deep for the fixed traversal stack.
     deep: bool,
     stats: BuildStats,
 }
 
-/// Traversal state in the shape obvhs's `traverse!` macro expects, generic over the stack.
-struct State<S> {
-    stack: S,
-    current_group: UVec2,
-    primitive_group: UVec2,
-    oct_inv4: u32,
-    primitive_id: u32,
-    hitmask: u32,
+/// The SAH cost of a scene's wide tree: expected node visits and triangle tests of a random
+/// line through the root box (surface-area heuristic, each node's and leaf's box area over the
+/// root's).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SahCost {
+    /// Sum over the wide nodes of their box's area relative to the root's.
+    pub nodes: f64,
+    /// Sum over the leaves of their area relative to the root's, times their triangles.
+    pub triangles: f64,
 }
 
-impl<S> State<S> {
-    fn new(stack: S, ray: &PreparedRay) -> Self {
-        // Octant of the direction, one bit per axis, replicated in 4 bytes, inverted (obvhs's
-        // `ray_get_octant_inv4`, private there): children are visited near to far.
-        let [nx, ny, nz] = ray.negative;
-        let oct_inv4 = (if nx { 0 } else { 0x0404_0404 })
-            | (if ny { 0 } else { 0x0202_0202 })
-            | (if nz { 0 } else { 0x0101_0101 });
-        Self {
-            stack,
-            current_group: UVec2::new(0, 0x8000_0000),
-            primitive_group: UVec2::ZERO,
-            oct_inv4,
-            primitive_id: 0,
-            hitmask: 0,
-        }
-    }
+/// Work done by queries, counted by [`Scene::traversal_cost`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TraversalCost {
+    /// Rays traced.
+    pub rays: u64,
+    /// Wide nodes whose eight children were tested.
+    pub node_visits: u64,
+    /// Ray/triangle tests.
+    pub triangle_tests: u64,
 }
 
-/// Hit mask of the children of `node` that the ray's `[t_min, t_max]` segment touches, in the
-/// bit layout obvhs's traversal expects (see the module doc for the differences to obvhs).
-#[inline(always)]
-fn intersect_node(node: &CwBvhNode, ray: &PreparedRay, oct_inv4: u32, t_max: f32) -> u32 {
-    let adj_inv = node.compute_extent() * ray.inv_direction;
-    let adj_origin = (Vec3A::from(node.p) - ray.origin) * ray.inv_direction;
-    let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
-    let quads = |planes: &[u8; 8], i: usize| {
-        Vec4::new(
-            f32::from(planes[i * 4]),
-            f32::from(planes[i * 4 + 1]),
-            f32::from(planes[i * 4 + 2]),
-            f32::from(planes[i * 4 + 3]),
-        )
-    };
-    let [nx, ny, nz] = ray.negative;
-    let t_min4 = Vec4::splat(ray.t_min);
-    let t_max4 = Vec4::splat(t_max);
-    let mut hit_mask = 0u32;
-    for i in 0..2 {
-        let (near_x, far_x) = if nx {
-            (&node.child_max_x, &node.child_min_x)
-        } else {
-            (&node.child_min_x, &node.child_max_x)
-        };
-        let (near_y, far_y) = if ny {
-            (&node.child_max_y, &node.child_min_y)
-        } else {
-            (&node.child_min_y, &node.child_max_y)
-        };
-        let (near_z, far_z) = if nz {
-            (&node.child_max_z, &node.child_min_z)
-        } else {
-            (&node.child_min_z, &node.child_max_z)
-        };
-        let slab = |planes: &[u8; 8], inv: f32, origin: f32| {
-            quads(planes, i) * Vec4::splat(inv) + Vec4::splat(origin)
-        };
-        let t_near = slab(near_x, adj_inv.x, adj_origin.x)
-            .max(slab(near_y, adj_inv.y, adj_origin.y))
-            .max(slab(near_z, adj_inv.z, adj_origin.z))
-            .max(t_min4);
-        let t_far = (slab(far_x, adj_inv.x, adj_origin.x)
-            .min(slab(far_y, adj_inv.y, adj_origin.y))
-            .min(slab(far_z, adj_inv.z, adj_origin.z))
-            * FAR_WIDENING)
-            .min(t_max4);
-        let mask = t_near.cmple(t_far).bitmask();
-        for j in 0..4 {
-            if mask & (1 << j) != 0 {
-                let child = i * 4 + j;
-                hit_mask |= extract_byte64(child_bits8, child) << extract_byte64(bit_index8, child);
-            }
+/// A child waiting on the traversal stack: its entry distance, and what it is.
+#[derive(Clone, Copy, Debug, Default)]
+struct Entry {
+    t: f32,
+    /// Node index (inner child) or first triangle (leaf).
+    child: u32,
+    /// 0 for an inner child, else the leaf's triangle count.
+    count: u32,
+}
+
+/// The counters of a query; `COUNT = false` compiles them away.
+#[derive(Default)]
+struct Counters<const COUNT: bool> {
+    nodes: u64,
+    triangles: u64,
+}
+
+impl<const COUNT: bool> Counters<COUNT> {
+    #[inline(always)]
+    fn node(&mut self) {
+        if COUNT {
+            self.nodes += 1;
         }
     }
-    hit_mask
+
+    #[inline(always)]
+    fn triangle(&mut self) {
+        if COUNT {
+            self.triangles += 1;
+        }
+    }
 }
 
 /// The box PLOC's Morton codes are scaled to: the primitives' bounds with each maximum moved up
@@ -338,27 +319,10 @@ fn build_bvh2(tris: &[Triangle], params: &BvhBuildParams) -> Bvh2 {
     bvh2
 }
 
-/// The CWBVH over [`build_bvh2`]'s tree.
-fn build_cwbvh(tris: &[Triangle], params: BvhBuildParams) -> CwBvh {
-    let bvh2 = build_bvh2(tris, &params);
-    bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false)
-}
-
-/// Depth of the deepest node below the root (iterative: a deep tree must not overflow the
-/// thread's stack).
-fn max_depth(nodes: &[CwBvhNode]) -> usize {
-    let mut deepest = 0;
-    let mut pending = vec![(0usize, 0usize)];
-    while let Some((index, depth)) = pending.pop() {
-        deepest = deepest.max(depth);
-        let node = &nodes[index];
-        for child in 0..8 {
-            if node.imask & (1 << child) != 0 {
-                pending.push((node.child_node_index(child) as usize, depth + 1));
-            }
-        }
-    }
-    deepest
+/// The binary tree of [`build_bvh2`] collapsed into the 8-wide layout.
+fn build_wide(tris: &[Triangle], params: &BvhBuildParams) -> crate::wide::Wide {
+    let bvh2 = build_bvh2(tris, params);
+    collapse(&bvh2, params.max_prims_per_leaf as usize)
 }
 
 impl Scene {
@@ -407,39 +371,44 @@ impl Scene {
             kept_index.push(index as u32);
         }
         stats.kept_triangles = kept.len();
+        let kernel = Kernel::detect();
         if kept.is_empty() {
             return Ok(Self {
                 nodes: Vec::new(),
                 triangles: Vec::new(),
                 original: Vec::new(),
                 bounds,
+                splits: false,
+                kernel,
                 deep: false,
                 stats,
             });
         }
-        let bvh = build_cwbvh(&kept, quality.params);
-        let ordered: Vec<[Vec3A; 3]> = bvh
-            .primitive_indices
+        let wide = build_wide(&kept, &quality.params);
+        let ordered: Vec<[Vec3A; 3]> = wide
+            .primitives
             .iter()
             .map(|&i| {
                 let t = &kept[i as usize];
                 [t.v0, t.v1, t.v2]
             })
             .collect();
-        let original: Vec<u32> = bvh
-            .primitive_indices
+        let original: Vec<u32> = wide
+            .primitives
             .iter()
             .map(|&i| kept_index[i as usize])
             .collect();
-        stats.nodes = bvh.nodes.len();
+        stats.nodes = wide.nodes.len();
         stats.references = ordered.len();
-        stats.max_depth = max_depth(&bvh.nodes);
+        stats.max_depth = wide.max_depth;
         Ok(Self {
-            deep: stats.max_depth + 1 >= FIXED_STACK,
-            nodes: bvh.nodes,
+            deep: stack_len(stats.max_depth) > FIXED_STACK,
+            nodes: wide.nodes,
             triangles: ordered,
             original,
             bounds,
+            splits: quality.params.pre_split,
+            kernel,
             stats,
         })
     }
@@ -466,10 +435,11 @@ impl Scene {
 
     /// The closest hit with `t` in `[ray.t_min, t_max]` that `filter` accepts.
     ///
-    /// `filter(triangle, u, v)` is called for candidate hits nearer than the best so far, with
-    /// the input triangle index and the barycentrics of vertices 1 and 2; returning `false` makes
-    /// the triangle invisible at that point (alpha masks). Invalid rays (see [`Ray::validate`])
-    /// and a `t_max` below `t_min` or NaN give `None`.
+    /// `filter(triangle, u, v)` is called for candidate hits nearer than the best so far (or as
+    /// near, with a lower triangle index), with the input triangle index and the barycentrics of
+    /// vertices 1 and 2; returning `false` makes the triangle invisible at that point (alpha
+    /// masks). Of several hits at the same distance the lowest triangle index is reported.
+    /// Invalid rays (see [`Ray::validate`]) and a `t_max` below `t_min` or NaN give `None`.
     pub fn closest_hit(
         &self,
         ray: &Ray,
@@ -480,21 +450,8 @@ impl Scene {
         if self.nodes.is_empty() || t_max.is_nan() || t_max < prepared.t_min {
             return None;
         }
-        let (index, t, u, v) = if self.deep {
-            self.closest_impl(
-                Vec::with_capacity(self.stats.max_depth + 1),
-                &prepared,
-                t_max,
-                &filter,
-            )
-        } else {
-            self.closest_impl(
-                StackStack::<UVec2, FIXED_STACK>::default(),
-                &prepared,
-                t_max,
-                &filter,
-            )
-        }?;
+        let mut counters = Counters::<false>::default();
+        let (index, t, u, v) = self.closest_dispatch(&prepared, t_max, &filter, &mut counters)?;
         let [v0, v1, v2] = self.triangles[index];
         let normal = (v1 - v0).cross(v2 - v0);
         Some(Hit {
@@ -521,21 +478,8 @@ impl Scene {
         if self.nodes.is_empty() || t_max.is_nan() || t_max < prepared.t_min {
             return false;
         }
-        if self.deep {
-            self.occluded_impl(
-                Vec::with_capacity(self.stats.max_depth + 1),
-                &prepared,
-                t_max,
-                &filter,
-            )
-        } else {
-            self.occluded_impl(
-                StackStack::<UVec2, FIXED_STACK>::default(),
-                &prepared,
-                t_max,
-                &filter,
-            )
-        }
+        let mut counters = Counters::<false>::default();
+        self.occluded_dispatch(&prepared, t_max, &filter, &mut counters)
     }
 
     /// [`Scene::occluded`] with every triangle opaque.
@@ -543,69 +487,252 @@ impl Scene {
         self.occluded(ray, t_max, accept_all)
     }
 
-    /// Closest-hit traversal; returns `(leaf-order index, t, u, v)`.
-    fn closest_impl<S: FastStack<UVec2>>(
-        &self,
-        stack: S,
-        ray: &PreparedRay,
-        t_max: f32,
-        filter: &impl Fn(u32, f32, f32) -> bool,
-    ) -> Option<(usize, f32, f32, f32)> {
-        let mut t_max = t_max;
-        let mut best = None;
-        let mut state = State::new(stack, ray);
-        let mut node;
-        obvhs::traverse!(
-            self,
-            node,
-            state,
-            intersect_node(node, ray, state.oct_inv4, t_max),
-            {
-                let i = state.primitive_id as usize;
-                if let Some((t, u, v)) = ray.intersect(&self.triangles[i], t_max)
-                    && filter(self.original[i], u, v)
-                {
-                    t_max = t;
-                    best = Some((i, t, u, v));
-                }
+    /// Counts the node visits and triangle tests of opaque closest-hit queries (`occluded =
+    /// false`) or occlusion queries of `rays` up to `t_max`: the load-independent measure of the
+    /// tree and the traversal that `QUALITY.md` reports.
+    pub fn traversal_cost(&self, rays: &[Ray], t_max: f32, occluded: bool) -> TraversalCost {
+        let mut counters = Counters::<true>::default();
+        let mut traced = 0;
+        for ray in rays {
+            let Some(prepared) = ray.prepare() else {
+                continue;
+            };
+            if self.nodes.is_empty() || t_max.is_nan() || t_max < prepared.t_min {
+                continue;
             }
-        );
-        best
+            traced += 1;
+            if occluded {
+                self.occluded_dispatch(&prepared, t_max, &accept_all, &mut counters);
+            } else {
+                self.closest_dispatch(&prepared, t_max, &accept_all, &mut counters);
+            }
+        }
+        TraversalCost {
+            rays: traced,
+            node_visits: counters.nodes,
+            triangle_tests: counters.triangles,
+        }
     }
 
-    /// Any-hit traversal that stops at the first accepted hit.
-    fn occluded_impl<S: FastStack<UVec2>>(
+    /// The SAH cost of the wide tree ([`SahCost`]); zero for an empty scene.
+    pub fn sah_cost(&self) -> SahCost {
+        let mut cost = SahCost::default();
+        let Some((lo, hi)) = self.bounds() else {
+            return cost;
+        };
+        let half_area = |lo: [f32; 3], hi: [f32; 3]| {
+            let d = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]].map(f64::from);
+            d[0] * d[1] + d[1] * d[2] + d[2] * d[0]
+        };
+        let root = half_area(lo.to_array(), hi.to_array());
+        if root <= 0.0 {
+            return cost;
+        }
+        cost.nodes = 1.0;
+        for node in &self.nodes {
+            for lane in 0..WIDTH {
+                let (lo, hi) = node.lane_box(lane);
+                match node.count[lane] {
+                    EMPTY => {}
+                    0 => cost.nodes += half_area(lo, hi) / root,
+                    n => cost.triangles += f64::from(n) * half_area(lo, hi) / root,
+                }
+            }
+        }
+        cost
+    }
+
+    /// Runs the closest-hit traversal with the node test of this CPU, on a fixed or heap stack.
+    #[inline(always)]
+    fn closest_dispatch<const COUNT: bool>(
         &self,
-        stack: S,
         ray: &PreparedRay,
         t_max: f32,
         filter: &impl Fn(u32, f32, f32) -> bool,
+        counters: &mut Counters<COUNT>,
+    ) -> Option<(usize, f32, f32, f32)> {
+        let node_ray = NodeRay::new(ray);
+        let mut fixed = [Entry::default(); FIXED_STACK];
+        let mut heap = Vec::new();
+        let stack = if self.deep {
+            heap.resize(stack_len(self.stats.max_depth), Entry::default());
+            &mut heap[..]
+        } else {
+            &mut fixed[..]
+        };
+        simd::dispatch(
+            self.kernel,
+            #[inline(always)]
+            |kernel| self.closest_impl(kernel, stack, ray, &node_ray, t_max, filter, counters),
+        )
+    }
+
+    /// Closest-hit traversal (module doc); returns `(leaf-order index, t, u, v)`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn closest_impl<const COUNT: bool>(
+        &self,
+        kernel: Kernel,
+        stack: &mut [Entry],
+        ray: &PreparedRay,
+        node_ray: &NodeRay,
+        mut t_max: f32,
+        filter: &impl Fn(u32, f32, f32) -> bool,
+        counters: &mut Counters<COUNT>,
+    ) -> Option<(usize, f32, f32, f32)> {
+        let mut best: Option<(usize, f32, f32, f32)> = None;
+        let mut best_original = u32::MAX;
+        let mut t_near = [0.0f32; WIDTH];
+        let mut top = 0usize;
+        let mut current = Entry::default();
+        loop {
+            if current.count == 0 {
+                let node = &self.nodes[current.child as usize];
+                counters.node();
+                let mut mask = test_node(kernel, node, node_ray, t_max, &mut t_near);
+                if mask != 0 {
+                    let entry = |i: usize| Entry {
+                        t: t_near[i],
+                        child: node.child[i],
+                        count: u32::from(node.count[i]),
+                    };
+                    if mask & (mask - 1) == 0 {
+                        current = entry(mask.trailing_zeros() as usize);
+                        continue;
+                    }
+                    // Push in decreasing distance (insertion into the run pushed here), then
+                    // continue with the nearest, which is on top.
+                    let base = top;
+                    while mask != 0 {
+                        let e = entry(mask.trailing_zeros() as usize);
+                        mask &= mask - 1;
+                        if e.count == 0 {
+                            simd::prefetch_node(&self.nodes[e.child as usize]);
+                        }
+                        let mut j = top;
+                        while j > base && stack[j - 1].t < e.t {
+                            stack[j] = stack[j - 1];
+                            j -= 1;
+                        }
+                        stack[j] = e;
+                        top += 1;
+                    }
+                    top -= 1;
+                    current = stack[top];
+                    continue;
+                }
+            } else {
+                let first = current.child as usize;
+                for i in first..first + current.count as usize {
+                    counters.triangle();
+                    if let Some((t, u, v)) = ray.intersect(&self.triangles[i], t_max) {
+                        let original = self.original[i];
+                        if (best.is_none() || t < t_max || original < best_original)
+                            && filter(original, u, v)
+                        {
+                            t_max = t;
+                            best = Some((i, t, u, v));
+                            best_original = original;
+                        }
+                    }
+                }
+            }
+            // Pop the nearest pending child that can still hold a hit within t_max.
+            loop {
+                if top == 0 {
+                    return best;
+                }
+                top -= 1;
+                if stack[top].t <= t_max {
+                    current = stack[top];
+                    break;
+                }
+            }
+        }
+    }
+
+    /// Runs the occlusion traversal with the node test of this CPU, on a fixed or heap stack.
+    #[inline(always)]
+    fn occluded_dispatch<const COUNT: bool>(
+        &self,
+        ray: &PreparedRay,
+        t_max: f32,
+        filter: &impl Fn(u32, f32, f32) -> bool,
+        counters: &mut Counters<COUNT>,
     ) -> bool {
-        let mut state = State::new(stack, ray);
-        let mut node;
-        let mut hit = false;
-        'search: {
-            obvhs::traverse!(
-                self,
-                node,
-                state,
-                intersect_node(node, ray, state.oct_inv4, t_max),
-                {
-                    let i = state.primitive_id as usize;
+        let node_ray = NodeRay::new(ray);
+        let mut fixed = [Entry::default(); FIXED_STACK];
+        let mut heap = Vec::new();
+        let stack = if self.deep {
+            heap.resize(stack_len(self.stats.max_depth), Entry::default());
+            &mut heap[..]
+        } else {
+            &mut fixed[..]
+        };
+        simd::dispatch(
+            self.kernel,
+            #[inline(always)]
+            |kernel| self.occluded_impl(kernel, stack, ray, &node_ray, t_max, filter, counters),
+        )
+    }
+
+    /// Any-hit traversal that stops at the first accepted hit; children are pushed in lane
+    /// order, unsorted (any hit will do).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn occluded_impl<const COUNT: bool>(
+        &self,
+        kernel: Kernel,
+        stack: &mut [Entry],
+        ray: &PreparedRay,
+        node_ray: &NodeRay,
+        t_max: f32,
+        filter: &impl Fn(u32, f32, f32) -> bool,
+        counters: &mut Counters<COUNT>,
+    ) -> bool {
+        let mut t_near = [0.0f32; WIDTH];
+        let mut top = 0usize;
+        let mut current = Entry::default();
+        loop {
+            if current.count == 0 {
+                let node = &self.nodes[current.child as usize];
+                counters.node();
+                let mut mask = test_node(kernel, node, node_ray, t_max, &mut t_near);
+                while mask != 0 {
+                    let i = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    let e = Entry {
+                        t: t_near[i],
+                        child: node.child[i],
+                        count: u32::from(node.count[i]),
+                    };
+                    if e.count == 0 {
+                        simd::prefetch_node(&self.nodes[e.child as usize]);
+                    }
+                    stack[top] = e;
+                    top += 1;
+                }
+            } else {
+                let first = current.child as usize;
+                for i in first..first + current.count as usize {
+                    counters.triangle();
                     if let Some((_, u, v)) = ray.intersect(&self.triangles[i], t_max)
                         && filter(self.original[i], u, v)
                     {
-                        hit = true;
-                        break 'search;
+                        return true;
                     }
                 }
-            );
+            }
+            if top == 0 {
+                return false;
+            }
+            top -= 1;
+            current = stack[top];
         }
-        hit
     }
 
     /// Reference closest hit by testing every triangle (no BVH), with the same intersection
-    /// routine; for tests.
+    /// routine and the same rule for ties (lowest input index); for tests.
     #[cfg(test)]
     pub(crate) fn brute_force_closest(
         &self,
@@ -617,11 +744,13 @@ impl Scene {
         let mut best: Option<(u32, f32)> = None;
         let mut t_max = t_max;
         for (i, tri) in self.triangles.iter().enumerate() {
+            let original = self.original[i];
             if let Some((t, u, v)) = prepared.intersect(tri, t_max)
-                && filter(self.original[i], u, v)
+                && best.is_none_or(|(b, bt)| t < bt || original < b)
+                && filter(original, u, v)
             {
                 t_max = t;
-                best = Some((self.original[i], t));
+                best = Some((original, t));
             }
         }
         best
@@ -633,9 +762,16 @@ impl Scene {
         self.deep = true;
     }
 
+    /// Forces the scalar node test; for tests.
+    #[cfg(test)]
+    pub(crate) fn force_scalar(&mut self) {
+        self.kernel = Kernel::scalar();
+    }
+
     /// Checks the invariants the queries rely on: every node reachable once, child and leaf
-    /// indices in range, every kept triangle referenced, leaf triangles inside their boxes
-    /// (without spatial splits), triangles finite with a non-zero normal, depth recorded.
+    /// indices in range, leaves of 1 to 4 triangles that together cover the triangle array once,
+    /// unused lanes empty, child boxes inside their parent's lane box and leaf triangles inside
+    /// theirs (without spatial splits), triangles finite with a non-zero normal, depth recorded.
     ///
     /// # Errors
     ///
@@ -668,43 +804,58 @@ impl Scene {
         if self.nodes.is_empty() {
             return Ok(());
         }
-        let splits = self.triangles.len() != s.kept_triangles;
+        let inside = |lo: [f32; 3], hi: [f32; 3], outer: &([f32; 3], [f32; 3])| {
+            (0..3).all(|a| lo[a] >= outer.0[a] && hi[a] <= outer.1[a])
+        };
         let mut node_seen = vec![false; self.nodes.len()];
         let mut reference_seen = vec![false; self.triangles.len()];
-        let mut pending = vec![(0usize, 0usize)];
+        let everything = ([f32::NEG_INFINITY; 3], [f32::INFINITY; 3]);
+        let mut pending = vec![(0usize, 0usize, everything)];
         let mut deepest = 0;
-        while let Some((index, depth)) = pending.pop() {
+        while let Some((index, depth, outer)) = pending.pop() {
             if std::mem::replace(&mut node_seen[index], true) {
                 return broken(format!("node {index} is reached twice"));
             }
             deepest = deepest.max(depth);
             let node = &self.nodes[index];
-            for child in 0..8 {
-                if node.imask & (1 << child) != 0 {
-                    let c = node.child_node_index(child) as usize;
-                    if c >= self.nodes.len() {
-                        return broken(format!("node {index} child {child} is out of range"));
+            for lane in 0..WIDTH {
+                let (lo, hi) = node.lane_box(lane);
+                let count = node.count[lane];
+                if count == EMPTY {
+                    if lo != [f32::INFINITY; 3] || hi != [f32::NEG_INFINITY; 3] {
+                        return broken(format!("node {index} lane {lane} is unused but has a box"));
                     }
-                    pending.push((c, depth + 1));
-                } else if !node.is_child_empty(child) {
-                    let (start, count) = node.child_primitives(child);
-                    let aabb = node.child_aabb(child);
-                    for p in start..start + count {
-                        let p = p as usize;
-                        if p >= self.triangles.len() {
-                            return broken(format!("node {index} leaf {child} is out of range"));
-                        }
-                        reference_seen[p] = true;
-                        let tolerance = 1e-4 * (aabb.max - aabb.min).max_element().max(1.0);
-                        let inside = self.triangles[p].iter().all(|&v| {
-                            v.cmpge(aabb.min - tolerance).all()
-                                && v.cmple(aabb.max + tolerance).all()
-                        });
-                        if !splits && !inside {
-                            return broken(format!(
-                                "leaf triangle {p} lies outside its box in node {index}"
-                            ));
-                        }
+                    continue;
+                }
+                if !(0..3).all(|a| lo[a] <= hi[a] && lo[a].is_finite() && hi[a].is_finite()) {
+                    return broken(format!("node {index} lane {lane} has no finite box"));
+                }
+                if !inside(lo, hi, &outer) {
+                    return broken(format!("node {index} lane {lane} sticks out of its parent"));
+                }
+                let child = node.child[lane] as usize;
+                if count == 0 {
+                    if child >= self.nodes.len() {
+                        return broken(format!("node {index} lane {lane} is out of range"));
+                    }
+                    pending.push((child, depth + 1, (lo, hi)));
+                    continue;
+                }
+                if count as usize > MAX_LEAF || child + count as usize > self.triangles.len() {
+                    return broken(format!("node {index} lane {lane}: bad leaf of {count}"));
+                }
+                let range = child..child + count as usize;
+                for (p, t) in range.clone().zip(&self.triangles[range]) {
+                    if std::mem::replace(&mut reference_seen[p], true) {
+                        return broken(format!("leaf triangle {p} is in two leaves"));
+                    }
+                    let within = t
+                        .iter()
+                        .all(|v| inside(v.to_array(), v.to_array(), &(lo, hi)));
+                    if !self.splits && !within {
+                        return broken(format!(
+                            "leaf triangle {p} lies outside its box in node {index}"
+                        ));
                     }
                 }
             }
@@ -722,7 +873,7 @@ impl Scene {
         if covered.iter().filter(|&&c| c).count() != s.kept_triangles {
             return broken("some kept triangle is missing from the tree".into());
         }
-        if deepest != s.max_depth || self.deep != (deepest + 1 >= FIXED_STACK) {
+        if deepest != s.max_depth || self.deep != (stack_len(deepest) > FIXED_STACK) {
             return broken(format!(
                 "recorded depth {} (deep = {}) but the tree is {deepest} deep",
                 s.max_depth, self.deep

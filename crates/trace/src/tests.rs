@@ -73,35 +73,30 @@ fn holes(triangle: u32, u: f32, v: f32) -> bool {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
-    /// The BVH finds exactly what testing every triangle finds (same intersection routine):
-    /// bit-identical t, and the same triangle unless another one is hit at exactly the same t.
-    /// Holds for every preset, with and without a filter, and on the heap-stack path.
+    /// The BVH finds exactly what testing every triangle finds (same intersection routine, same
+    /// rule for ties): bit-identical t and the same triangle. Holds for every preset, with and
+    /// without a filter, on the heap-stack path and with the scalar node test.
     #[test]
     fn bvh_matches_brute_force(tris in triangles(160), rays in rays(48)) {
         for (name, quality) in BuildQuality::all() {
             let mut scene = build(&tris, quality);
-            for pass in 0..2 {
-                if pass == 1 {
-                    scene.force_heap_stack();
+            for pass in 0..3 {
+                match pass {
+                    1 => scene.force_heap_stack(),
+                    2 => scene.force_scalar(),
+                    _ => {}
                 }
                 for ray in &rays {
                     for filtered in [false, true] {
                         let filter = |t, u, v| !filtered || holes(t, u, v);
                         let got = scene.closest_hit(ray, f32::INFINITY, filter);
                         let want = scene.brute_force_closest(ray, f32::INFINITY, filter);
-                        match (got, want) {
-                            (None, None) => {}
-                            (Some(h), Some((tri, t))) => {
-                                prop_assert_eq!(h.t.to_bits(), t.to_bits(), "{} {:?}", name, ray);
-                                if h.triangle != tri {
-                                    // An exact tie: both triangles are hit at this very t.
-                                    let other = scene.brute_force_closest(
-                                        ray, f32::INFINITY, |i, u, v| i == h.triangle && filter(i, u, v));
-                                    prop_assert_eq!(other.map(|o| o.1.to_bits()), Some(t.to_bits()));
-                                }
-                            }
-                            (got, want) => prop_assert!(false, "{name} {ray:?}: {got:?} vs {want:?}"),
-                        }
+                        prop_assert_eq!(
+                            got.map(|h| (h.triangle, h.t.to_bits())),
+                            want.map(|(tri, t)| (tri, t.to_bits())),
+                            "{} pass {} {:?}", name, pass, ray
+                        );
+                        prop_assert_eq!(scene.occluded(ray, f32::INFINITY, filter), want.is_some());
                     }
                 }
             }
@@ -466,17 +461,21 @@ fn shared_edges_are_watertight() {
 
 /// On the small room scene with GI-like rays from its surfaces, the BVH agrees with brute force
 /// for every ray (the room is closed, so nearly every ray hits: this checks real hits, not misses),
-/// and the build is deterministic: twice the same input gives the same hits.
+/// the build is deterministic (twice the same input gives the same hits), and the scalar node
+/// test gives the same hits as the SIMD one.
 #[test]
 fn room_scene_matches_brute_force() {
     let tris = RoomScene::small().triangles();
     let scene = build(&tris, BuildQuality::balanced());
     let again = build(&tris, BuildQuality::balanced());
+    let mut scalar = again.clone();
+    scalar.force_scalar();
     let rays = surface_rays(&tris, 600, 21);
     let mut hits = 0;
     for ray in &rays {
         let got = scene.closest_hit_opaque(ray, f32::INFINITY);
         assert_eq!(got, again.closest_hit_opaque(ray, f32::INFINITY));
+        assert_eq!(got, scalar.closest_hit_opaque(ray, f32::INFINITY));
         let want = scene.brute_force_closest(ray, f32::INFINITY, crate::accept_all);
         assert_eq!(got.map(|h| h.t.to_bits()), want.map(|w| w.1.to_bits()));
         hits += usize::from(got.is_some());
@@ -498,4 +497,48 @@ fn reference_is_right() {
     let (t, b1, b2) =
         reference_intersect(&Ray::new(Vec3::new(0.25, 0.5, 2.0), Vec3::NEG_Z), &tri).unwrap();
     assert_eq!(DVec3::new(t, b1, b2), DVec3::new(2.0, 0.25, 0.5));
+}
+
+/// Of hits at exactly the same distance the lowest input index wins, whatever the tree: three
+/// copies of one quad (input triangles 1, 2 / 4, 5 / 7, 8, between unrelated triangles) and rays
+/// straight down onto it from random points above report triangle 1 or 2 (the first copy), for
+/// every preset and both node tests.
+#[test]
+fn issue_13_ties_go_to_the_lowest_index() {
+    let far = |z: f32| {
+        [
+            Vec3::new(5.0, 5.0, z),
+            Vec3::new(6.0, 5.0, z),
+            Vec3::new(5.0, 6.0, z),
+        ]
+    };
+    let q = quad_at(0.0, true);
+    let tris = vec![
+        far(1.0),
+        q[0],
+        q[1],
+        far(2.0),
+        q[0],
+        q[1],
+        far(3.0),
+        q[0],
+        q[1],
+    ];
+    let mut rng = SplitMix64::new(13);
+    for (name, quality) in BuildQuality::all() {
+        let mut scene = build(&tris, quality);
+        for pass in 0..2 {
+            if pass == 1 {
+                scene.force_scalar();
+            }
+            for _ in 0..200 {
+                let o = Vec3::new(rng.range(-0.9, 0.9), rng.range(-0.9, 0.9), 2.0);
+                let hit = scene
+                    .closest_hit_opaque(&Ray::new(o, Vec3::NEG_Z), f32::INFINITY)
+                    .unwrap();
+                assert!(hit.triangle == 1 || hit.triangle == 2, "{name}: {hit:?}");
+                assert_eq!(hit.t, 2.0);
+            }
+        }
+    }
 }
