@@ -77,6 +77,27 @@
 //! = `1/4 + cos(theta)/2 + 5/32 (3 cos^2(theta) - 1)`: 0.461 at 60 degrees, 7.8% under the
 //! cosine law's 0.5; `E_N` gets 0.5. Sums are f64, in sample order, per texel.
 //!
+//! # The dominant baked light (exact in the final pair)
+//!
+//! A sun's or a small lamp's direct light is what L2 SH carries worst (see above), and the
+//! projection can keep it exact if it knows it. So every texel also sums, per `baked`
+//! directional or punctual light `j`, the deposits that light made (visible samples only: the
+//! shadow ray got through and the direction is above the sample point's surface):
+//!
+//! ```text
+//! s_j = 1/S sum_i v_ij                       (RGB: the light's visible strength)
+//! D_j = sum_i lum(v_ij) l_ij,                d_j = D_j / |D_j|   (its mean visible direction)
+//! e_j = 1/S sum_i lum(v_ij) max(N . l_ij, 0) (its share of E_N's luminance)
+//! ```
+//!
+//! and reports the light with the largest `e_j` (the first on ties) as the texel's `light`
+//! ([`LIGHT_FLOATS`]: `s`, then `d`; zero when no baked light reached the texel). `s` is the
+//! illuminance on a surface facing the light, scaled by how much of it the texel's samples
+//! see: 1/2 of the sun's `E` half-way through a penumbra. The light's part of the SH is then
+//! `s Y_k(d)` up to the spread of `l_ij` over the disc and the texel's points (the sun's
+//! 0.27 degrees: relative 1e-5), and its part of `E_N` is `s max(N . d, 0)` to the same order;
+//! `lightmap::project_with_lights` uses both. Other baked lights stay in the SH only.
+//!
 //! A ray that hits the back face of a single-sided material is absorbed ("back-face hit"); if
 //! more than half of a texel's first round of gather rays do, the texel is inside geometry and
 //! marked invalid (its value then comes from dilation).
@@ -147,6 +168,10 @@ pub const SH_FLOATS: usize = 27;
 /// Floats per texel in [`PageBake::irradiance`]: RGB.
 pub const IRRADIANCE_FLOATS: usize = 3;
 
+/// Floats per texel in [`PageBake::light`]: the dominant baked light's visible strength (RGB),
+/// then its unit direction (x, y, z, towards the light, glTF world space).
+pub const LIGHT_FLOATS: usize = 6;
+
 /// One baked page.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PageBake {
@@ -162,6 +187,11 @@ pub struct PageBake {
     /// exact cosine (see the module doc), from the same samples as [`PageBake::sh`].
     /// Uncovered texels are 0; invalid covered texels are dilated like `sh`.
     pub irradiance: Vec<f32>,
+    /// [`LIGHT_FLOATS`] floats per texel, row-major: the texel's dominant `baked` directional
+    /// or punctual light, its visible strength `s` (RGB) and direction `d` (see "The dominant
+    /// baked light" in the module doc); all 0 where no baked light reached the texel, and for
+    /// uncovered and invalid texels (not dilated: their light stays in the dilated SH).
+    pub light: Vec<f32>,
     /// Per texel: covered and not inside geometry. Dilated texels stay `false`, so the coverage
     /// layer says 0 for them.
     pub valid: Vec<bool>,
@@ -191,9 +221,43 @@ pub struct PageStats {
 struct TexelResult {
     sh: [f32; SH_FLOATS],
     irradiance: [f32; IRRADIANCE_FLOATS],
+    light: [f32; LIGHT_FLOATS],
     valid: bool,
     samples: u32,
     rays: u64,
+}
+
+/// One baked light's sums over a texel's samples (see "The dominant baked light").
+#[derive(Debug, Clone, Copy, Default)]
+struct LightSums {
+    /// sum_i v_ij, RGB.
+    strength: [f64; 3],
+    /// sum_i lum(v_ij) l_ij.
+    direction: glam::DVec3,
+    /// sum_i lum(v_ij) max(N . l_ij, 0).
+    at_normal: f64,
+}
+
+/// The light of `sums` with the largest part of `E_N` (the first on ties) as
+/// [`PageBake::light`]'s floats for `n` samples; zeros when none reached the texel.
+fn dominant_light(sums: &[LightSums], n: u32) -> [f32; LIGHT_FLOATS] {
+    let mut best: Option<&LightSums> = None;
+    for l in sums {
+        if l.at_normal > best.map_or(0.0, |b| b.at_normal) {
+            best = Some(l);
+        }
+    }
+    let Some(l) = best else {
+        return [0.0; LIGHT_FLOATS];
+    };
+    let inv = 1.0 / n.max(1) as f64;
+    let s = l.strength.map(|v| (v * inv) as f32);
+    match l.direction.try_normalize() {
+        Some(d) if s.iter().all(|v| v.is_finite()) => {
+            [s[0], s[1], s[2], d.x as f32, d.y as f32, d.z as f32]
+        }
+        _ => [0.0; LIGHT_FLOATS],
+    }
 }
 
 type ShSums = [[f64; 3]; COEFFS];
@@ -281,6 +345,7 @@ pub fn bake_page_cancellable(
 
     let mut sh = vec![0.0f32; n * SH_FLOATS];
     let mut irradiance = vec![0.0f32; n * IRRADIANCE_FLOATS];
+    let mut light = vec![0.0f32; n * LIGHT_FLOATS];
     let mut valid = vec![false; n];
     let mut stats = PageStats {
         covered_texels: total,
@@ -292,6 +357,7 @@ pub fn bake_page_cancellable(
         sh[t * SH_FLOATS..(t + 1) * SH_FLOATS].copy_from_slice(&r.sh);
         irradiance[t * IRRADIANCE_FLOATS..(t + 1) * IRRADIANCE_FLOATS]
             .copy_from_slice(&r.irradiance);
+        light[t * LIGHT_FLOATS..(t + 1) * LIGHT_FLOATS].copy_from_slice(&r.light);
         valid[t] = r.valid;
         stats.invalid_texels += u64::from(!r.valid);
         stats.samples_max = stats.samples_max.max(r.samples);
@@ -311,6 +377,7 @@ pub fn bake_page_cancellable(
         height: raster.height,
         sh,
         irradiance,
+        light,
         valid,
         stats,
     })
@@ -383,6 +450,7 @@ fn bake_texel(
     let invalid = TexelResult {
         sh: [0.0; SH_FLOATS],
         irradiance: [0.0; IRRADIANCE_FLOATS],
+        light: [0.0; LIGHT_FLOATS],
         valid: false,
         samples: 0,
         rays: 0,
@@ -403,6 +471,7 @@ fn bake_texel(
         rays: 0,
     };
     let mut sums = Sums::new(normal.as_dvec3());
+    let mut lights = vec![LightSums::default(); scene.lights.len()];
     let mut round_means: Vec<f64> = Vec::new();
     let mut n = 0u32;
     let max = settings.max_samples;
@@ -424,7 +493,7 @@ fn bake_texel(
                 u -= p.weight as f64;
             }
             let mut s = Sums::new(sums.normal);
-            back_faces += u32::from(tracer.texel_sample(point, i, &mut s));
+            back_faces += u32::from(tracer.texel_sample(point, i, &mut s, &mut lights));
             round_sum += luminance(s.irradiance);
             for k in 0..COEFFS {
                 for c in 0..3 {
@@ -468,6 +537,7 @@ fn bake_texel(
     TexelResult {
         sh: out,
         irradiance,
+        light: dominant_light(&lights, n),
         valid: true,
         samples: n,
         rays: tracer.rays,
@@ -732,9 +802,16 @@ impl<'a> Tracer<'a> {
         Some((wi, sky.radiance(wi), ps))
     }
 
-    /// One sample of the texel at `point`: adds its SH and `E_N` contributions to `s`; returns
-    /// whether the gather ray hit a back face of single-sided geometry.
-    fn texel_sample(&mut self, point: &SamplePoint, n: u32, s: &mut Sums) -> bool {
+    /// One sample of the texel at `point`: adds its SH and `E_N` contributions to `s` and each
+    /// baked light's visible deposit to `lights` (one entry per scene light); returns whether
+    /// the gather ray hit a back face of single-sided geometry.
+    fn texel_sample(
+        &mut self,
+        point: &SamplePoint,
+        n: u32,
+        s: &mut Sums,
+        lights: &mut [LightSums],
+    ) -> bool {
         let ns = point.normal.normalize();
         let ng = if point.geometric_normal.dot(ns) < 0.0 {
             -point.geometric_normal
@@ -783,7 +860,15 @@ impl<'a> Tracer<'a> {
             if wi.dot(ns) <= 0.0 || wi.dot(ng) <= 0.0 || self.occluded(origin, ray_dir, t_max) {
                 continue;
             }
-            s.deposit(wi, value.map(f64::from));
+            let value = value.map(f64::from);
+            s.deposit(wi, value);
+            let (lum, dir) = (luminance(value), wi.as_dvec3());
+            let l = &mut lights[j];
+            for c in 0..3 {
+                l.strength[c] += value[c];
+            }
+            l.direction += lum * dir;
+            l.at_normal += lum * s.normal.dot(dir).max(0.0);
         }
         back_face
     }

@@ -53,7 +53,8 @@ pub mod sky;
 pub use bake_scene::BakeScene;
 pub use error::{Error, ErrorKind};
 pub use integrator::{
-    IRRADIANCE_FLOATS, PageBake, PageStats, SH_FLOATS, bake_page, bake_page_cancellable,
+    IRRADIANCE_FLOATS, LIGHT_FLOATS, PageBake, PageStats, SH_FLOATS, bake_page,
+    bake_page_cancellable,
 };
 pub use settings::{BakeSettings, ROUND};
 pub use sky::{Sky, SkySampler};
@@ -61,5 +62,6 @@ pub use sky::{Sky, SkySampler};
 /// Version of the bake's output for given inputs. Bump it whenever a change to the integrator
 /// changes the baked values, so that cached bakes keyed on it are not reused. 2: adaptive
 /// sampling stops on `E_N`'s batch-means standard error at its 99% bound, and a texel that has
-/// seen no light never stops early (issue 12, step 5).
-pub const VERSION: u32 = 2;
+/// seen no light never stops early (issue 12, step 5). 3: the dominant baked light per texel
+/// ([`PageBake::light`], issue 12, step 2).
+pub const VERSION: u32 = 3;

@@ -9,10 +9,11 @@
 //!
 //! Main types:
 //! - [`TexelFrame`]: per-texel normal, chart and validity, from a [`texel::PageRaster`].
-//! - [`ProjectSettings`]: domain, filter radius, refinement, anchor; from the sidecar's
+//! - [`ProjectSettings`]: domain, filter radius, refinement, anchor, lights; from the sidecar's
 //!   `[project]` table.
 //! - [`project`] → [`Projected`] (the layers and [`ProjectStats`]); [`project_with_irradiance`]
-//!   with the bake's irradiance at the normal as the fit's anchor; [`filter_directions`] alone.
+//!   with the bake's irradiance at the normal as the fit's anchor; [`project_with_lights`] also
+//!   with the bake's dominant baked light per texel, kept exact; [`filter_directions`] alone.
 //!
 //! Architecture invariant: `lightmap` does no IO and knows nothing about file formats; every
 //! output but the timing is a deterministic function of its inputs, on any thread count
@@ -46,7 +47,8 @@ pub use error::{Error, ErrorKind};
 pub use filter::filter_directions;
 pub use frame::TexelFrame;
 pub use project::{
-    AnchorStats, DILATION_RINGS, FitErrors, IRRADIANCE_FLOATS, NORMAL_ERROR_FLOOR, ProjectStats,
-    Projected, SH_FLOATS, direction_and_strength, project, project_with_irradiance,
+    AnchorStats, DILATION_RINGS, FitErrors, IRRADIANCE_FLOATS, LIGHT_FLOATS, LIGHT_SHARE_HIGH,
+    LIGHT_SHARE_LOW, LightStats, NORMAL_ERROR_FLOOR, ProjectStats, Projected, SH_FLOATS,
+    direction_and_strength, project, project_with_irradiance, project_with_lights,
 };
-pub use settings::{Anchor, MAX_FILTER_RADIUS, ProjectSettings};
+pub use settings::{Anchor, Lights, MAX_FILTER_RADIUS, ProjectSettings};

@@ -60,6 +60,48 @@
 //! SH evaluations per texel, about one more fit. The anchored fit trades some err_H (it departs
 //! from the band-limited SH to meet E_N) for err_N = 0 up to f32 rounding.
 //!
+//! # Baked lights kept exact
+//!
+//! [`project_with_lights`] also takes the bake's `light` layer: per texel its dominant `baked`
+//! directional or punctual light, visible strength s (RGB) and direction l (`bake`'s
+//! "The dominant baked light"; zero where none reached the texel). With `lights = "exact"` such
+//! a texel is split into the light and the rest,
+//!
+//! ```text
+//!   R_t     = S_t - s Y(l)                        (the rest's SH: sky, emitters, bounces,
+//!                                                  other lights)
+//!   share_t = lum(s) max(N_t . l, 0) / lum(E_N,t)  in [0, 1]   (E_N: the SH's, if not given)
+//!   w_t     = smoothstep(LIGHT_SHARE_LOW, LIGHT_SHARE_HIGH, share_t)
+//!   L_t     = l                                                  where w_t = 1,
+//!           = normalize(|l1(s Y(l))| l + (1 - w_t) s_R,t d'_R,t)  elsewhere,
+//! ```
+//!
+//! with d'_R the rest's directions filtered as above (strength s_R = |l1(R)|): filtering
+//! applies to the rest only, never to the light, whose direction is known exactly. The pair is
+//! then fitted to the rest's SH irradiance plus the light's exact clamped cosine
+//! `s max(n . l, 0)` (`sh::Fitter::fit_with_lobe`), anchored at E_N as above. Where the light
+//! carries at least [`LIGHT_SHARE_HIGH`] of the value at the normal (a sunlit floor) the
+//! direction is the sun's and C_dir holds its visible strength exactly, the rest going to the
+//! ambient term (with what of the rest's directional part the model can hold along l).
+//!
+//! Penumbra edges. Across a shadow's edge, s falls continuously from the sun's E to 0 as the
+//! texels' samples see less of the disc; share and w fall with it, and L turns continuously from
+//! the sun to the rest's filtered direction (in the shadow the rest is all there is: w = 0 and
+//! s = 0 give the plain filtered direction of the SH, as with `lights = "sh"`). Nothing switches:
+//! w is a smooth function of s, L a continuous function of w and s, and the value at the normal
+//! is E_N everywhere (the anchor), so no seam appears at the normal; L stays in the arc between
+//! the sun and the rest's direction (a convex combination), so it turns by at most the angle
+//! between them. Below `LIGHT_SHARE_LOW` = 1/2 the light is weighed like the rest's L1, so two
+//! lights that trade dominance between neighbouring texels (each at most half) give the same
+//! direction from either side. Texels with a light skip the direction refinement (the light's
+//! direction is not a guess).
+//!
+//! [`ProjectStats::lights`] counts the texels with a recorded light, those whose pair lies on it
+//! (w = 1), and those blended (0 < w < 1). `err_H` of the anchor statistics stays measured
+//! against the total SH, the band-limited record: where the light is exact the pair departs
+//! from that band limit on purpose, so `err_H` rises there while the error against the true
+//! irradiance falls (crates/lightmap/QUALITY.md).
+//!
 //! # Texels without a fit (a documented contract)
 //!
 //! - Not valid in the frame (uncovered, or rejected by the bake): ambient = directional = 0 and
@@ -97,8 +139,7 @@
 use crate::error::{Error, ErrorKind};
 use crate::filter::filter_directions;
 use crate::frame::TexelFrame;
-use crate::settings::Anchor;
-use crate::settings::ProjectSettings;
+use crate::settings::{Anchor, Lights, ProjectSettings};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use sh::direction::{L1_THRESHOLD, luminance_l1};
@@ -118,6 +159,16 @@ pub const NORMAL_ERROR_FLOOR: f64 = 1e-3;
 
 /// Rings of texels the output layers are dilated into (see the module docs).
 pub const DILATION_RINGS: u32 = 4;
+
+/// Floats of the bake's `light` layer per texel: visible strength RGB, then direction xyz.
+pub const LIGHT_FLOATS: usize = 6;
+
+/// Below this share of the value at the normal, a baked light is blended like the rest's L1
+/// (see "Baked lights kept exact"); 1/2, so at most one light per texel is above it.
+pub const LIGHT_SHARE_LOW: f32 = 0.5;
+
+/// From this share of the value at the normal on, the pair's direction is the light's.
+pub const LIGHT_SHARE_HIGH: f32 = 0.75;
 
 /// The projected page: three layers, row-major, one entry per texel.
 #[derive(Debug, Clone, PartialEq)]
@@ -148,6 +199,21 @@ pub struct ProjectStats {
     /// Errors at the normal and over the hemisphere, before and after the anchor; `None` when no
     /// E_N was given ([`project`]).
     pub anchor: Option<AnchorStats>,
+    /// What happened to the baked lights; `None` when no light layer was given or
+    /// `lights = "sh"`.
+    pub lights: Option<LightStats>,
+}
+
+/// Counts of texels by how their pair holds the dominant baked light (see "Baked lights kept
+/// exact").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LightStats {
+    /// Valid texels with a recorded light (some baked light reached them).
+    pub lit_texels: u64,
+    /// Of those, texels whose direction is the light's (w = 1).
+    pub exact_texels: u64,
+    /// Texels blended between the light and the rest (0 < w < 1).
+    pub blended_texels: u64,
 }
 
 /// The fit's errors against E_N and the SH (see the module docs, "Anchored at the normal").
@@ -245,6 +311,43 @@ struct TexelOut {
     degenerate: bool,
     /// Diagnostics against E_N, when it was given and the texel was fitted.
     anchor: Option<TexelAnchor>,
+    /// The light's weight w, when the texel had a recorded light (exact mode).
+    light_weight: Option<f32>,
+}
+
+/// A texel's dominant baked light as the bake recorded it, with its part of the SH.
+#[derive(Debug, Clone, Copy)]
+struct TexelLight {
+    strength: [f32; 3],
+    direction: Vec3,
+    /// s Y(l): the light's part of the SH.
+    sh: ShRgb,
+}
+
+impl TexelLight {
+    /// The light of texel `t` in `lights` ([`LIGHT_FLOATS`] per texel); `None` when no light
+    /// reached it, or the record is not usable (strengths negative or not finite, a direction
+    /// that cannot be normalized: read as no light).
+    fn of(lights: &[f32], t: usize) -> Option<Self> {
+        let v = lights.get(t * LIGHT_FLOATS..(t + 1) * LIGHT_FLOATS)?;
+        let strength = [v[0], v[1], v[2]];
+        if !strength.iter().all(|s| s.is_finite() && *s >= 0.0) || sh::luminance(strength) <= 0.0 {
+            return None;
+        }
+        let direction = Vec3::new(v[3], v[4], v[5]).try_normalize()?;
+        let sh = ShRgb::project_direction(direction, strength).ok()?;
+        Some(Self {
+            strength,
+            direction,
+            sh,
+        })
+    }
+}
+
+/// t^2 (3 - 2 t) for t = (x - lo) / (hi - lo) clamped to [0, 1].
+fn smoothstep(lo: f32, hi: f32, x: f32) -> f32 {
+    let t = ((x - lo) / (hi - lo)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
 }
 
 /// One texel's part of [`AnchorStats`].
@@ -421,6 +524,21 @@ pub fn project_with_irradiance(
     frame: &TexelFrame,
     settings: &ProjectSettings,
 ) -> Result<Projected, Error> {
+    project_with_lights(sh, irradiance, None, frame, settings)
+}
+
+/// [`project_with_irradiance`], with `lights` (the bake's `light` layer: [`LIGHT_FLOATS`]
+/// floats per texel, row-major: the dominant baked light's visible strength RGB and direction)
+/// kept exact in the pair when `settings.lights` is [`Lights::Exact`] (see "Baked lights kept
+/// exact"). `None`, or [`Lights::Sh`], gives [`project_with_irradiance`]'s layers bit for bit.
+/// Errors: those of [`project_with_irradiance`], and `lights` not holding 6 floats per texel.
+pub fn project_with_lights(
+    sh: &[f32],
+    irradiance: Option<&[f32]>,
+    lights: Option<&[f32]>,
+    frame: &TexelFrame,
+    settings: &ProjectSettings,
+) -> Result<Projected, Error> {
     let start = Instant::now();
     frame.validate().map_err(|e| {
         Error::new(
@@ -458,6 +576,23 @@ pub fn project_with_irradiance(
             ),
         ));
     }
+    if let Some(l) = lights
+        && n.checked_mul(LIGHT_FLOATS) != Some(l.len())
+    {
+        return Err(Error::new(
+            ErrorKind::WrongLength,
+            format!(
+                "the light buffer has {} floats but the {}x{} page needs {n} x {LIGHT_FLOATS} = \
+                 {} (strength RGB and direction xyz per texel, row-major)",
+                l.len(),
+                frame.width,
+                frame.height,
+                n.saturating_mul(LIGHT_FLOATS)
+            ),
+        ));
+    }
+    let lights = lights.filter(|_| settings.lights == Lights::Exact);
+    let texel_light = |t: usize| lights.and_then(|l| TexelLight::of(l, t));
     let texel_sh = |t: usize| -> (ShRgb, bool) {
         let s = &sh[t * SH_FLOATS..(t + 1) * SH_FLOATS];
         let finite = s.iter().all(|v| v.is_finite());
@@ -466,15 +601,17 @@ pub fn project_with_irradiance(
     };
     let usable = |t: usize, finite: bool| frame.valid[t] && finite;
 
-    // 1. Unfiltered directions and strengths.
+    // 1. Unfiltered directions and strengths (of the rest, where a light is kept exact).
     let (directions, strength): (Vec<Vec3>, Vec<f32>) = (0..n)
         .into_par_iter()
         .map(|t| {
             let (s, finite) = texel_sh(t);
-            if usable(t, finite) {
-                direction_and_strength(&s, frame.normals[t])
-            } else {
-                (frame.normals[t], 0.0)
+            if !usable(t, finite) {
+                return (frame.normals[t], 0.0);
+            }
+            match texel_light(t) {
+                Some(l) => direction_and_strength(&s.add(&l.sh.scaled(-1.0)), frame.normals[t]),
+                None => direction_and_strength(&s, frame.normals[t]),
             }
         })
         .unzip();
@@ -503,21 +640,66 @@ pub fn project_with_irradiance(
                     bounded: 0,
                     degenerate: frame.valid[t],
                     anchor: None,
+                    light_weight: None,
                 };
             }
-            let l = match refinement {
-                Some(r) => fitter.refine_direction(&s, normal, filtered[t], settings.domain, r),
-                None => filtered[t],
-            };
-            let unanchored = fitter.fit_report(&s, normal, l, settings.domain);
             let e_n = irradiance.map(|e| {
                 let e = &e[t * IRRADIANCE_FLOATS..(t + 1) * IRRADIANCE_FLOATS];
                 [e[0], e[1], e[2]]
             });
             let anchored = settings.anchor == Anchor::Normal;
-            let report = match e_n {
-                Some(e) if anchored => fitter.fit_anchored(&s, normal, l, settings.domain, e),
-                _ => unanchored,
+            let anchor_value = e_n.filter(|_| anchored);
+            let light = texel_light(t);
+            let (unanchored, report, light_weight) = match light {
+                None => {
+                    let l = match refinement {
+                        Some(r) => {
+                            fitter.refine_direction(&s, normal, filtered[t], settings.domain, r)
+                        }
+                        None => filtered[t],
+                    };
+                    let unanchored = fitter.fit_report(&s, normal, l, settings.domain);
+                    let report = match anchor_value {
+                        Some(e) => fitter.fit_anchored(&s, normal, l, settings.domain, e),
+                        None => unanchored,
+                    };
+                    (unanchored, report, None)
+                }
+                Some(light) => {
+                    let rest = s.add(&light.sh.scaled(-1.0));
+                    // The light's share of the value at the normal (E_N, or the SH's own).
+                    let total = e_n
+                        .filter(|e| e.iter().all(|v| v.is_finite()))
+                        .unwrap_or_else(|| s.eval_irradiance(normal));
+                    let part = sh::luminance(light.strength) * normal.dot(light.direction).max(0.0);
+                    let total = sh::luminance(total);
+                    let share = if total > 0.0 {
+                        (part / total).min(1.0)
+                    } else {
+                        0.0
+                    };
+                    let w = smoothstep(LIGHT_SHARE_LOW, LIGHT_SHARE_HIGH, share);
+                    let l = if w >= 1.0 {
+                        light.direction
+                    } else {
+                        let v = luminance_l1(&light.sh).length() * light.direction
+                            + (1.0 - w) * strength[t] * filtered[t];
+                        v.try_normalize().unwrap_or(light.direction)
+                    };
+                    let lobe = sh::Lobe {
+                        direction: light.direction,
+                        strength: light.strength,
+                    };
+                    let fit = |anchor| {
+                        fitter.fit_with_lobe(&rest, lobe, normal, l, settings.domain, anchor)
+                    };
+                    let unanchored = fit(None);
+                    let report = match anchor_value {
+                        Some(e) => fit(Some(e)),
+                        None => unanchored,
+                    };
+                    (unanchored, report, Some(w))
+                }
             };
             let anchor = e_n
                 .map(|e| TexelAnchor::new(&fitter, &s, normal, e, &unanchored, &report, anchored));
@@ -533,6 +715,7 @@ pub fn project_with_irradiance(
                     || none_positive
                     || report.flags.contains(FitFlags::OUTPUT_CLAMPED),
                 anchor,
+                light_weight,
             }
         })
         .collect();
@@ -553,6 +736,15 @@ pub fn project_with_irradiance(
     if irradiance.is_some() {
         let texels: Vec<TexelAnchor> = outs.iter().filter_map(|o| o.anchor).collect();
         stats.anchor = Some(anchor_stats(settings.anchor, &texels));
+    }
+    if lights.is_some() {
+        let mut l = LightStats::default();
+        for w in outs.iter().filter_map(|o| o.light_weight) {
+            l.lit_texels += 1;
+            l.exact_texels += u64::from(w >= 1.0);
+            l.blended_texels += u64::from(w > 0.0 && w < 1.0);
+        }
+        stats.lights = Some(l);
     }
     drop(outs);
 

@@ -6,6 +6,7 @@
 //! filter_radius = 2.0       # texels; 0 = no direction filtering
 //! refine_direction = false  # pattern-search the direction after filtering
 //! anchor = "normal"         # or "none": hold the baked irradiance at the normal exactly
+//! lights = "exact"          # or "sh": keep the dominant baked light exact in the pair
 //! ```
 //!
 //! Every key is optional (missing keys keep [`ProjectSettings::default_settings`]); unknown keys
@@ -41,6 +42,30 @@ impl Anchor {
     }
 }
 
+/// How the pair treats a texel's dominant `baked` directional or punctual light (see `project`,
+/// "Baked lights kept exact").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Lights {
+    /// Where one baked light carries most of the texel's irradiance at the normal, the
+    /// directional term lies on it (its direction, its visible strength, not band-limited) and
+    /// the ambient term carries the rest; blended into the filtered direction below that (the
+    /// default).
+    #[default]
+    Exact,
+    /// The lights are part of the SH like every other source, as before issue 12, step 2.
+    Sh,
+}
+
+impl Lights {
+    /// The sidecar spelling: `"exact"` or `"sh"`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Lights::Exact => "exact",
+            Lights::Sh => "sh",
+        }
+    }
+}
+
 /// Settings of [`crate::project`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProjectSettings {
@@ -55,6 +80,9 @@ pub struct ProjectSettings {
     /// Hold the value at the normal ([`Anchor::Normal`]) where the caller gives the bake's
     /// irradiance at the normal ([`crate::project_with_irradiance`]).
     pub anchor: Anchor,
+    /// Keep the dominant baked light exact ([`Lights::Exact`]) where the caller gives the bake's
+    /// `light` layer ([`crate::project_with_lights`]).
+    pub lights: Lights,
 }
 
 impl Default for ProjectSettings {
@@ -72,12 +100,15 @@ impl ProjectSettings {
     /// direction back towards each texel's own noisy optimum, undoing the filter (QUALITY.md).
     /// The anchor is on: the value a flat surface shows is then the bake's unbiased E_N, not the
     /// L2 band limit's (7 to 8% low on a sun at 60 degrees) spread over the hemisphere by the fit.
+    /// Baked lights are exact: a sun's direction and strength are known, so the pair need not
+    /// guess them from the band-limited, filtered SH.
     pub const fn default_settings() -> Self {
         Self {
             domain: FitDomain::Hemisphere,
             filter_radius: 2.0,
             refine_direction: false,
             anchor: Anchor::Normal,
+            lights: Lights::Exact,
         }
     }
 
@@ -150,12 +181,24 @@ impl ProjectSettings {
                         }
                     }
                 }
+                "lights" => {
+                    s.lights = match v.as_str() {
+                        Some("exact") => Lights::Exact,
+                        Some("sh") => Lights::Sh,
+                        _ => {
+                            return Err(Error::new(
+                                ErrorKind::InvalidSetting,
+                                format!("[project] lights = {v}: use \"exact\" or \"sh\""),
+                            ));
+                        }
+                    }
+                }
                 other => {
                     return Err(Error::new(
                         ErrorKind::UnknownSetting,
                         format!(
                             "[project] has an unknown key `{other}`: the known keys are domain, \
-                             filter_radius, refine_direction and anchor"
+                             filter_radius, refine_direction, anchor and lights"
                         ),
                     ));
                 }
@@ -201,7 +244,7 @@ mod tests {
         );
         let s = parse(
             "[project]\ndomain = \"sphere\"\nfilter_radius = 3\nrefine_direction = true\n\
-             anchor = \"none\"",
+             anchor = \"none\"\nlights = \"sh\"",
         )
         .unwrap();
         assert_eq!(
@@ -211,8 +254,10 @@ mod tests {
                 filter_radius: 3.0,
                 refine_direction: true,
                 anchor: Anchor::None,
+                lights: Lights::Sh,
             }
         );
+        assert_eq!(ProjectSettings::default_settings().lights, Lights::Exact);
         assert_eq!(
             parse("[project]\nanchor = \"normal\"").unwrap().anchor,
             Anchor::Normal
@@ -242,6 +287,8 @@ mod tests {
             ("[project]\nrefine_direction = 1", "refine_direction"),
             ("[project]\nanchor = \"Normal\"", "anchor"),
             ("[project]\nanchor = true", "anchor"),
+            ("[project]\nlights = \"Exact\"", "lights"),
+            ("[project]\nlights = 1", "lights"),
             ("project = 3", "[project]"),
         ] {
             let e = parse(src).unwrap_err();

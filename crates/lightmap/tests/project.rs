@@ -1,7 +1,11 @@
 //! Analytic and property tests of `project` and `filter_directions`.
 
+#[path = "../examples/baked/mod.rs"]
+mod baked;
 #[path = "../examples/fields/mod.rs"]
 mod fields;
+
+use baked::{add_sun, baked_page, shadow_edge_page};
 
 use glam::Vec3;
 use lightmap::{Anchor, ProjectSettings, TexelFrame, filter_directions, project};
@@ -402,28 +406,6 @@ fn deterministic_across_thread_counts() {
     assert_eq!(a.stats, b.stats);
 }
 
-/// A level baked with fixed samples: its page 0's frame, SH and E_N (the `irradiance` layer).
-fn baked_page(
-    builder: &scene::procedural::GltfBuilder,
-    sky: bake::Sky,
-    samples: u32,
-) -> (TexelFrame, bake::PageBake) {
-    let level = bake::scenes::import(builder).unwrap();
-    let layout = scene::layout(&level);
-    let raster = texel::rasterize_page(&level, &layout, 0);
-    let scene = bake::BakeScene::new(&level, sky).unwrap();
-    let settings = bake::BakeSettings {
-        min_samples: samples,
-        max_samples: samples,
-        bounces: 0,
-        seed: 1,
-        error_target: 0.0,
-        russian_roulette_after: 0,
-    };
-    let page = bake::bake_page(&scene, &raster, 0, &settings, &|_, _| {});
-    (TexelFrame::from_raster(&raster, &page.valid), page)
-}
-
 fn anchored(anchor: Anchor) -> ProjectSettings {
     ProjectSettings {
         anchor,
@@ -720,6 +702,171 @@ fn issue_12_hemisphere_error_matches_the_metric() {
                 (got / grid - 1.0).abs() < 1e-3,
                 "texel {t}: {got} vs the grid's {grid}"
             );
+        }
+    }
+}
+
+fn with_lights(lights: lightmap::Lights) -> ProjectSettings {
+    ProjectSettings {
+        lights,
+        ..ProjectSettings::default_settings()
+    }
+}
+
+/// Issue 12, step 2: the quad under a sun at 60 degrees with a dim sky (E_sun = 2, L_sky =
+/// 0.05; the scene of `issue_12_anchor_holds_the_sun_at_60_degrees`). With the bake's light
+/// layer and `lights = "exact"`, the sun carries 86% of the value at the normal, so every
+/// texel's pair lies on it: the direction is the sun's within 0.5 degrees (without it, the
+/// filtered L1 direction is 3.75 degrees off), and the pair at the normal is within 0.5% of the
+/// analytic E_sun cos 60 + pi L_sky. C_dir holds the sun's E_sun (0.5% noise allowed) plus what
+/// of the sky's directional part the model carries along the sun (measured 0.043 of the sky's
+/// 0.157; bounded by half of it). `lights = "sh"` gives `project_with_irradiance`'s bytes.
+#[test]
+fn issue_12_exact_light_holds_the_sun_at_60_degrees() {
+    let (e_sun, l_sky) = (2.0f32, 0.05f32);
+    let mut b = scene::procedural::open_quad(4);
+    let a = 60f32.to_radians();
+    let towards = Vec3::new(a.sin(), a.cos(), 0.0);
+    add_sun(&mut b, e_sun, towards);
+    let (frame, page) = baked_page(&b, bake::Sky::Constant([l_sky; 3]), 256);
+    let exact = e_sun * a.cos() + PI * l_sky;
+    let run = |lights| {
+        lightmap::project_with_lights(
+            &page.sh,
+            Some(&page.irradiance),
+            Some(&page.light),
+            &frame,
+            &with_lights(lights),
+        )
+        .unwrap()
+    };
+    let out = run(lightmap::Lights::Exact);
+    out.validate(frame.texels()).unwrap();
+    let mut checked = 0;
+    for t in (0..frame.texels()).filter(|&t| frame.valid[t]) {
+        let n = frame.normals[t];
+        let at_normal = out.texel(t).unwrap().eval(n);
+        for c in 0..3 {
+            assert!(
+                (at_normal[c] / exact - 1.0).abs() < 0.005,
+                "texel {t}: pair {at_normal:?} at the normal vs E = {exact}"
+            );
+            let extra = out.directional[t][c] - e_sun;
+            assert!(
+                (-0.005 * e_sun..=0.5 * PI * l_sky).contains(&extra),
+                "texel {t}: C_dir {:?} vs the sun's {e_sun}",
+                out.directional[t]
+            );
+        }
+        let d = out.direction[t];
+        assert!(
+            d.angle_between(towards).to_degrees() < 0.5,
+            "texel {t}: direction {d} is {} deg from the sun",
+            d.angle_between(towards).to_degrees()
+        );
+        checked += 1;
+    }
+    assert!(checked >= 16, "{checked} texels");
+    let l = out.stats.lights.unwrap();
+    assert_eq!((l.lit_texels, l.exact_texels), (checked, checked), "{l:?}");
+    let sh_mode = run(lightmap::Lights::Sh);
+    let plain = lightmap::project_with_irradiance(
+        &page.sh,
+        Some(&page.irradiance),
+        &frame,
+        &with_lights(lightmap::Lights::Exact),
+    )
+    .unwrap();
+    assert_eq!(layer_hash(&sh_mode), layer_hash(&plain));
+    assert_eq!(sh_mode.stats.lights, None);
+    assert!(sh_mode.direction[5].angle_between(towards).to_degrees() > 3.0);
+}
+
+/// Issue 12, step 2: across the wall's shadow edge (`shadow_edge_page`), with exact lights:
+/// - the pair at the normal is within 1% of E_N at every floor texel (the anchor);
+/// - in full sun (x > 0.25) the direction is the sun's within 0.5 degrees;
+/// - along every row, from the lit side into the shadow, the angle between the direction and
+///   the sun never falls back by more than 1 degree (no flip: it turns once, from the sun to
+///   the rest's direction), and no texel's direction is further from the sun than the furthest
+///   of the shadow side (the rest: the sky the wall leaves) plus 2 degrees, nor below the floor.
+#[test]
+fn issue_12_exact_light_turns_smoothly_across_a_shadow_edge() {
+    let baked::ShadowEdge {
+        frame,
+        page,
+        floor_xz: xz,
+        sun,
+    } = shadow_edge_page(128);
+    let out = lightmap::project_with_lights(
+        &page.sh,
+        Some(&page.irradiance),
+        Some(&page.light),
+        &frame,
+        &ProjectSettings::default_settings(),
+    )
+    .unwrap();
+    out.validate(frame.texels()).unwrap();
+    let floor: Vec<usize> = (0..frame.texels())
+        .filter(|&t| frame.valid[t] && xz[t].is_some())
+        .collect();
+    assert!(floor.len() >= 900, "{} floor texels", floor.len());
+    // How far the rest alone turns the direction from the sun: the most over the shadow side
+    // (x < -0.5, no sun: its direction is the rest's, which the wall tilts away from itself).
+    let turn = floor
+        .iter()
+        .filter(|&&t| xz[t].unwrap().0 < -0.5)
+        .map(|&t| out.direction[t].angle_between(sun).to_degrees())
+        .fold(0.0f32, f32::max);
+    assert!(
+        turn > 20.0,
+        "the shadow side's direction is {turn} deg from the sun"
+    );
+    for &t in &floor {
+        let n = frame.normals[t];
+        let at_normal = out.texel(t).unwrap().eval(n);
+        for c in 0..3 {
+            let e = page.irradiance[3 * t + c];
+            assert!(
+                (at_normal[c] / e - 1.0).abs() < 0.01,
+                "texel {t}: {at_normal:?} vs {e}"
+            );
+        }
+        let d = out.direction[t];
+        let (x, _) = xz[t].unwrap();
+        assert!(
+            d.dot(n) > 0.0,
+            "texel {t} at x = {x}: {d} is below the floor"
+        );
+        let a = d.angle_between(sun).to_degrees();
+        assert!(
+            a <= turn + 2.0,
+            "texel {t} at x = {x}: {a} deg from the sun (shadow side {turn})"
+        );
+        if x > 0.25 {
+            assert!(
+                a < 0.5,
+                "texel {t} at x = {x}: {a} deg from the sun in full sun"
+            );
+        }
+    }
+    // Rows: texels of equal z, ordered from the lit side (+x) into the shadow.
+    let mut rows: std::collections::BTreeMap<i32, Vec<(f32, f32)>> = Default::default();
+    for &t in &floor {
+        let (x, z) = xz[t].unwrap();
+        let a = out.direction[t].angle_between(sun).to_degrees();
+        rows.entry((z * 1000.0).round() as i32)
+            .or_default()
+            .push((x, a));
+    }
+    for (z, mut row) in rows {
+        row.sort_by(|p, q| q.0.total_cmp(&p.0));
+        let mut most = 0.0f32;
+        for &(x, a) in &row {
+            assert!(
+                a >= most - 1.0,
+                "row z = {z}: at x = {x} the direction turns back to the sun ({a} after {most} deg)"
+            );
+            most = most.max(a);
         }
     }
 }

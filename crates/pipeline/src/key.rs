@@ -257,7 +257,7 @@ mod tests {
         let key = job.key(&[Digest::of(b"scene"), Digest::of(b"{}")]).unwrap();
         assert_eq!(
             key.to_hex(),
-            "35bc7b22e96abcd221a5743a50055cdc3cdea6e293b5a4f20f934bae5830ab40"
+            "23d8e07bf2972234dce0a389fa0522ceaac5816be98df03da3defcc55ce56b2a"
         );
     }
 

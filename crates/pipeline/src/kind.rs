@@ -25,11 +25,13 @@ use crate::error::{Error, ErrorKind};
 /// Version of the [`JobKind::Import`] stage (glTF to the internal scene).
 pub const IMPORT_VERSION: u32 = 1;
 /// Version of the [`JobKind::Bake`] stage (path tracing one lightmap page). 2: the job also
-/// writes `irradiance` (the exact-cosine irradiance at each texel's normal, issue 12).
-pub const BAKE_VERSION: u32 = 2;
+/// writes `irradiance` (the exact-cosine irradiance at each texel's normal, issue 12). 3: and
+/// `light`, each texel's dominant baked light (issue 12, step 2).
+pub const BAKE_VERSION: u32 = 3;
 /// Version of the [`JobKind::Project`] stage (filter and project one page to the stored basis).
-/// 2: the fit holds the bake's irradiance at the normal (`[project] anchor`, issue 12).
-pub const PROJECT_VERSION: u32 = 2;
+/// 2: the fit holds the bake's irradiance at the normal (`[project] anchor`, issue 12). 3: the
+/// dominant baked light is kept exact in the pair (`[project] lights`, issue 12, step 2).
+pub const PROJECT_VERSION: u32 = 3;
 /// Version of the [`JobKind::Stitch`] stage (seam least squares over all pages of a level).
 pub const STITCH_VERSION: u32 = 1;
 /// Version of the [`JobKind::Compress`] stage (BCn encoding of one page).

@@ -72,6 +72,27 @@
 //! conflict for E_N < 0 or not finite, which no estimate of non-negative radiance produces: such
 //! a channel drops the anchor and is fitted unanchored ([`FitFlags::ANCHOR_REJECTED`]).
 //!
+//! # An exact lobe beside the SH
+//!
+//! A sun or a small lamp is what L2 SH carries worst (its band-limited irradiance at 60 degrees
+//! is 7.8% under the cosine law). Where the bake recorded such a light apart from the rest,
+//! [`Fitter::fit_with_lobe`] fits the pair to `E(n) + s max(n . l, 0)`: the SH irradiance of the
+//! rest plus the light's exact clamped cosine (strength `s` per channel, direction `l`), not its
+//! band limit. The target is linear, so only r0 and r1 change:
+//!
+//! ```text
+//!   r0 += s integral_D max(n . l, 0)                (m1 of the moments of (N, l): exact)
+//!   r1 += s J,   J = integral_D max(n . l, 0) max(n . L, 0)
+//! ```
+//!
+//! With L = l (the pair's direction on the light), J is m2: the lobe is then held exactly
+//! (`C_dir` gains `s`, nothing leaks into the ambient term). For L != l, J on the sphere is the
+//! closed form `2/3 ((pi - g) cos(g) + sin(g))` (g the angle between l and L); on the
+//! hemisphere it is integrated on the lune of (N, L): exactly along each meridian (the kink of
+//! max(n . l, 0) is where p cos(beta) + q sin(beta) changes sign, and the antiderivatives are
+//! closed), by Gauss-Legendre of order [`LOBE_ORDER`] across the meridians (a test bounds the
+//! error at 1e-4 of m2).
+//!
 //! # Degenerate input
 //!
 //! - NaN or infinite SH coefficients are replaced by 0 ([`FitFlags::NON_FINITE_INPUT`]).
@@ -106,7 +127,7 @@ use crate::irradiance;
 use crate::lobes::{cap_zonal, clamped_cosine_zonal};
 use crate::quadrature::GaussLegendre;
 use glam::{DVec3, Vec3};
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 /// Where the fit measures its error.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -222,6 +243,20 @@ pub struct Moments {
     pub b1: [f64; COEFFS],
 }
 
+/// The order of the lune rule for the lobe product J when the pair's direction is not the
+/// lobe's (see "An exact lobe beside the SH").
+pub const LOBE_ORDER: usize = 32;
+
+/// An exact clamped-cosine lobe for [`Fitter::fit_with_lobe`]: irradiance
+/// `strength max(n . direction, 0)` per channel (a delta light of that visible strength).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lobe {
+    /// Unit direction towards the light.
+    pub direction: Vec3,
+    /// Irradiance on a surface facing the light, per RGB channel (>= 0).
+    pub strength: [f32; 3],
+}
+
 /// Settings of the direction refinement ([`Fitter::refine_direction`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Refinement {
@@ -284,6 +319,8 @@ pub struct Fitter {
     beta_sums: BetaSums,
     /// (x, weight) for x in [0, 1]; phi = g - pi/2 + (pi - g) x.
     phi: Vec<(f64, f64)>,
+    /// The [`LOBE_ORDER`] rule in phi for J: (x, weight) as `phi`.
+    lobe_phi: Vec<(f64, f64)>,
 }
 
 impl Default for Fitter {
@@ -339,10 +376,12 @@ impl Fitter {
             beta_sums.s03 += w * s * s * s;
         }
         let phi = gl.on_interval(0.0, 1.0).collect();
+        let lobe = GaussLegendre::new(LOBE_ORDER)?;
         Ok(Self {
             order,
             beta_sums,
             phi,
+            lobe_phi: lobe.on_interval(0.0, 1.0).collect(),
         })
     }
 
@@ -469,7 +508,7 @@ impl Fitter {
         let prepared = Prepared::new(sh, normal, direction, domain);
         let moments = self.moments_f64(prepared.normal, prepared.direction, prepared.domain);
         assemble(&prepared, prepared.flags, |c| {
-            solve_channel(&moments, &prepared.irradiance[c])
+            solve_channel(&moments, target_moments(&moments, &prepared.irradiance[c]))
         })
     }
 
@@ -485,21 +524,104 @@ impl Fitter {
         anchor: [f32; 3],
     ) -> FitReport {
         let prepared = Prepared::new(sh, normal, direction, domain);
-        let moments = self.moments_f64(prepared.normal, prepared.direction, prepared.domain);
-        let c = prepared.normal.dot(prepared.direction).max(0.0);
-        let usable = anchor.map(|e| e.is_finite() && e >= 0.0);
+        self.fit_prepared(&prepared, None, Some(anchor))
+    }
+
+    /// Fit one texel to the SH irradiance of `sh` plus the exact lobe `lobe` (see "An exact lobe
+    /// beside the SH"), held at the normal to `anchor` when it is given (as
+    /// [`Self::fit_anchored`]). A lobe whose direction cannot be normalized or whose strength is
+    /// not finite and >= 0 is left out ([`FitFlags::NON_FINITE_INPUT`]).
+    pub fn fit_with_lobe(
+        &self,
+        sh: &ShRgb,
+        lobe: Lobe,
+        normal: Vec3,
+        direction: Vec3,
+        domain: FitDomain,
+        anchor: Option<[f32; 3]>,
+    ) -> FitReport {
+        let mut prepared = Prepared::new(sh, normal, direction, domain);
+        let l = unit_or_zero(lobe.direction);
+        let usable = l != DVec3::ZERO && lobe.strength.iter().all(|s| s.is_finite() && *s >= 0.0);
+        if !usable {
+            prepared.flags |= FitFlags::NON_FINITE_INPUT;
+        }
+        let lobe = usable.then(|| (l, lobe.strength.map(f64::from)));
+        self.fit_prepared(&prepared, lobe, anchor)
+    }
+
+    /// The fit of `prepared` with an optional lobe (unit direction, strengths) and anchor.
+    fn fit_prepared(
+        &self,
+        prepared: &Prepared,
+        lobe: Option<(DVec3, [f64; 3])>,
+        anchor: Option<[f32; 3]>,
+    ) -> FitReport {
+        let (n, dir, domain) = (prepared.normal, prepared.direction, prepared.domain);
+        let moments = self.moments_f64(n, dir, domain);
+        // The lobe's part of r0 and r1 per unit strength.
+        let lobe = lobe.map(|(l, s)| {
+            let r0 = self.moments_f64(n, l, domain).m1;
+            let j = if l == dir {
+                moments.m2
+            } else {
+                self.lobe_product(n, l, dir, domain)
+            };
+            (r0, j, s)
+        });
+        let c = n.dot(dir).max(0.0);
+        let usable = anchor.map(|a| a.map(|e| e.is_finite() && e >= 0.0));
         let mut flags = prepared.flags;
-        if usable.contains(&false) {
+        if usable.is_some_and(|u| u.contains(&false)) {
             flags |= FitFlags::ANCHOR_REJECTED;
         }
-        assemble(&prepared, flags, |ch| {
-            let irr = &prepared.irradiance[ch];
-            if usable[ch] {
-                solve_anchored(&moments, irr, c, f64::from(anchor[ch]))
-            } else {
-                solve_channel(&moments, irr)
+        assemble(prepared, flags, |ch| {
+            let (mut r0, mut r1) = target_moments(&moments, &prepared.irradiance[ch]);
+            if let Some((l0, j, s)) = lobe {
+                r0 += s[ch] * l0;
+                r1 += s[ch] * j;
+            }
+            match (anchor, usable) {
+                (Some(a), Some(u)) if u[ch] => {
+                    solve_anchored(&moments, (r0, r1), c, f64::from(a[ch]))
+                }
+                _ => solve_channel(&moments, (r0, r1)),
             }
         })
+    }
+
+    /// J = integral_D max(n . l, 0) max(n . L, 0) for unit `n` (normal), `l` (lobe), `dir` (L):
+    /// the sphere's closed form, or the hemisphere's lune rule of (N, L) at [`LOBE_ORDER`].
+    pub fn lobe_product(&self, n: DVec3, l: DVec3, dir: DVec3, domain: FitDomain) -> f64 {
+        if domain == FitDomain::Sphere {
+            let g = l.dot(dir).clamp(-1.0, 1.0).acos();
+            return 2.0 / 3.0 * ((PI - g) * g.cos() + g.sin());
+        }
+        // The lune H(N) ∩ H(L) in the frame of `hemisphere_moments`.
+        let cos_g = n.dot(dir).clamp(-1.0, 1.0);
+        let perp = dir - cos_g * n;
+        let sin_g = perp.length();
+        let v = if sin_g > 1e-12 {
+            perp / sin_g
+        } else {
+            n.any_orthonormal_vector()
+        };
+        let g = sin_g.atan2(cos_g);
+        let a = n.cross(v);
+        let width = PI - g;
+        if width <= 0.0 {
+            return 0.0;
+        }
+        let al = a.dot(l);
+        let mut j = 0.0;
+        for &(x, wx) in &self.lobe_phi {
+            let phi = g - FRAC_PI_2 + width * x;
+            let (s_phi, c_phi) = phi.sin_cos();
+            let h_phi = c_phi * cos_g + s_phi * sin_g;
+            let ul = (c_phi * n + s_phi * v).dot(l);
+            j += wx * width * h_phi * clamped_sin2_integral(al, ul);
+        }
+        j
     }
 
     /// The luminance-weighted objective the refinement minimizes at `direction`: sum over RGB of
@@ -515,7 +637,7 @@ impl Fitter {
         let m = self.moments_f64(p.normal, l, p.domain);
         let mut j = 0.0;
         for c in 0..3 {
-            let s = solve_channel(&m, &p.irradiance[c]);
+            let s = solve_channel(&m, target_moments(&m, &p.irradiance[c]));
             j += REC709_LUMINANCE[c] as f64 * s.objective;
         }
         j
@@ -636,9 +758,12 @@ struct ChannelFit {
     objective: f64,
 }
 
-fn solve_channel(m: &Moments, e: &[f64; COEFFS]) -> ChannelFit {
-    let r0 = dot9(e, &m.b0);
-    let r1 = dot9(e, &m.b1);
+/// r0 and r1 of irradiance coefficients `e` (see the module docs).
+fn target_moments(m: &Moments, e: &[f64; COEFFS]) -> (f64, f64) {
+    (dot9(e, &m.b0), dot9(e, &m.b1))
+}
+
+fn solve_channel(m: &Moments, (r0, r1): (f64, f64)) -> ChannelFit {
     let f =
         |a: f64, b: f64| a * a * m.m0 + 2.0 * a * b * m.m1 + b * b * m.m2 - 2.0 * (a * r0 + b * r1);
     let det = m.m0 * m.m2 - m.m1 * m.m1;
@@ -722,10 +847,30 @@ fn assemble(
     report
 }
 
+/// integral over beta in [0, pi] of sin(beta)^2 max(p cos(beta) + q sin(beta), 0), exactly: the
+/// inner integral of J along a meridian of the lune (n = cos(beta) A + sin(beta) u, n . l =
+/// p cos(beta) + q sin(beta), and sin(beta)^2 = the area element times h's sin(beta)). The
+/// positive part is where |beta - beta0| < pi/2 with beta0 = atan2(q, p) (mod 2 pi); on it the
+/// antiderivatives are sin^3 / 3 (of sin^2 cos) and cos^3 / 3 - cos (of sin^3).
+fn clamped_sin2_integral(p: f64, q: f64) -> f64 {
+    let beta0 = q.atan2(p);
+    let f = |b: f64| {
+        let (s, c) = b.sin_cos();
+        p * s * s * s / 3.0 + q * (c * c * c / 3.0 - c)
+    };
+    let mut total = 0.0;
+    for shift in [-TAU, 0.0, TAU] {
+        let lo = (beta0 - FRAC_PI_2 + shift).max(0.0);
+        let hi = (beta0 + FRAC_PI_2 + shift).min(PI);
+        if hi > lo {
+            total += f(hi) - f(lo);
+        }
+    }
+    total.max(0.0)
+}
+
 /// One channel of the anchored fit: a + b c = e exactly, b in [0, e / c] (see the module docs).
-fn solve_anchored(m: &Moments, irr: &[f64; COEFFS], c: f64, e: f64) -> ChannelFit {
-    let r0 = dot9(irr, &m.b0);
-    let r1 = dot9(irr, &m.b1);
+fn solve_anchored(m: &Moments, (r0, r1): (f64, f64), c: f64, e: f64) -> ChannelFit {
     let f =
         |a: f64, b: f64| a * a * m.m0 + 2.0 * a * b * m.m1 + b * b * m.m2 - 2.0 * (a * r0 + b * r1);
     let d = m.m2 - 2.0 * c * m.m1 + c * c * m.m0;

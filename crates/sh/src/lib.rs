@@ -63,7 +63,7 @@ pub use coeffs::{REC709_LUMINANCE, Sh9, ShAccumulator, ShRgb, luminance};
 pub use direction::dominant_direction;
 pub use error::{Error, ErrorKind};
 pub use fit::{
-    AmbientDirectional, Bound, FitDomain, FitFlags, FitReport, Fitter, Moments, Refinement, fit,
-    sphere_closed_form,
+    AmbientDirectional, Bound, FitDomain, FitFlags, FitReport, Fitter, LOBE_ORDER, Lobe, Moments,
+    Refinement, fit, sphere_closed_form,
 };
 pub use irradiance::IrradianceBands;

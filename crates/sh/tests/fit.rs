@@ -538,3 +538,144 @@ fn anchored_fit_matches_the_free_fit_where_they_agree() {
     assert!(rejected.flags.contains(FitFlags::ANCHOR_REJECTED));
     assert_eq!(rejected.value.ambient[0], free.value.ambient[0]);
 }
+
+/// J = integral of max(n . l, 0) max(n . L, 0) over a domain, by a fine product rule about the
+/// domain's pole (t = n . pole in [lo, 1], phi): the kinks cost it its exponential convergence,
+/// so it is only a reference at high order (order 256: error ~1e-5 of J).
+fn lobe_product_reference(pole: glam::DVec3, l: glam::DVec3, dir: glam::DVec3, lo: f64) -> f64 {
+    let gl = GaussLegendre::new(sh::quadrature::MAX_ORDER).unwrap();
+    let (u, v) = pole.any_orthonormal_pair();
+    const PHI: usize = 720;
+    let w_phi = std::f64::consts::TAU / PHI as f64;
+    let mut j = 0.0;
+    for (t, wt) in gl.on_interval(lo, 1.0) {
+        let s = (1.0 - t * t).max(0.0).sqrt();
+        for k in 0..PHI {
+            let phi = (k as f64 + 0.5) * w_phi;
+            let n = t * pole + s * (phi.cos() * u + phi.sin() * v);
+            j += wt * w_phi * n.dot(l).max(0.0) * n.dot(dir).max(0.0);
+        }
+    }
+    j
+}
+
+/// Issue 12, step 2: the lobe product J of the fit with an exact lobe agrees with a brute-force
+/// integral, on the hemisphere (the lune rule at `LOBE_ORDER`, within 1e-4 of m2 = the value at
+/// l = L) and on the sphere (closed form), for random normals, lobes and directions.
+#[test]
+fn lobe_product_matches_brute_force() {
+    let fitter = Fitter::new();
+    let mut rng = Rng::new(21);
+    for _ in 0..12 {
+        let n = rng.dir().as_dvec3().normalize();
+        let l = rng.dir().as_dvec3().normalize();
+        let dir = rng.dir().as_dvec3().normalize();
+        let scale = fitter
+            .moments(n.as_vec3(), dir.as_vec3(), FitDomain::Hemisphere)
+            .m2
+            .max(1e-3);
+        let hemi = fitter.lobe_product(n, l, dir, FitDomain::Hemisphere);
+        let reference = lobe_product_reference(n, l, dir, 0.0);
+        assert!(
+            (hemi - reference).abs() < 1e-4 * scale,
+            "hemisphere: {hemi} vs {reference}"
+        );
+        let sphere = fitter.lobe_product(n, l, dir, FitDomain::Sphere);
+        let reference = lobe_product_reference(n, l, dir, -1.0);
+        assert!(
+            (sphere - reference).abs() < 1e-4,
+            "sphere: {sphere} vs {reference}"
+        );
+    }
+}
+
+/// Issue 12, step 2: a lobe on the pair's own direction is held exactly. Rest = a uniform sky
+/// of radiance L (E = pi L for every normal), lobe s along a sun 60 degrees from the normal: the
+/// free fit along the sun is C_amb = pi L, C_dir = s (both exact in the model), on the
+/// hemisphere and on the sphere; anchored at the true E_N = pi L + s / 2 the pair is the same.
+#[test]
+fn lobe_on_the_pairs_direction_is_exact() {
+    let fitter = Fitter::new();
+    let n = Vec3::Y;
+    let sun = Vec3::new(3f32.sqrt(), 1.0, 0.0).normalize();
+    let (sky, s) = (0.1f32, [3.0f32, 2.0, 1.0]);
+    let mut rest = ShRgb::ZERO;
+    rest.coeffs[0] = [sky * (4.0 * std::f32::consts::PI).sqrt(); 3];
+    let lobe = sh::Lobe {
+        direction: sun,
+        strength: s,
+    };
+    let pi = std::f32::consts::PI;
+    for anchor in [None, Some(s.map(|v| pi * sky + v * 0.5))] {
+        for domain in [FitDomain::Hemisphere, FitDomain::Sphere] {
+            let r = fitter.fit_with_lobe(&rest, lobe, n, sun, domain, anchor);
+            for c in 0..3 {
+                assert!(
+                    (r.value.ambient[c] - pi * sky).abs() < 1e-5,
+                    "{domain:?} {r:?}"
+                );
+                assert!(
+                    (r.value.directional[c] - s[c]).abs() < 1e-5,
+                    "{domain:?} {r:?}"
+                );
+            }
+            assert_eq!(r.value.direction, sun);
+        }
+    }
+}
+
+/// With the pair's direction away from the lobe's (the blend at a penumbra), the fit with a
+/// lobe is the least-squares optimum of the target rest + exact lobe: it matches a brute-force
+/// least squares on the hemisphere grid, and anchored it holds the value at the normal.
+#[test]
+fn lobe_fit_off_its_direction_is_the_least_squares_optimum() {
+    let fitter = Fitter::new();
+    let mut rng = Rng::new(22);
+    for _ in 0..20 {
+        let rest = rng.radiance();
+        let n = rng.dir();
+        let l = (n + rng.dir()).normalize_or(n);
+        let dir = (n + 0.7 * rng.dir()).normalize_or(n);
+        let lobe = sh::Lobe {
+            direction: l,
+            strength: rng.rgb(0.5, 4.0),
+        };
+        let free = fitter.fit_with_lobe(&rest, lobe, n, dir, FitDomain::Hemisphere, None);
+        let grid = sh::metrics::hemisphere_grid(n, 256);
+        for c in 0..3 {
+            let (mut s0, mut s1, mut s2, mut r0, mut r1) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for &m in &grid {
+                let h = m.dot(dir).max(0.0) as f64;
+                let e = rest.eval_irradiance(m)[c] as f64
+                    + lobe.strength[c] as f64 * m.dot(l).max(0.0) as f64;
+                s0 += 1.0;
+                s1 += h;
+                s2 += h * h;
+                r0 += e;
+                r1 += e * h;
+            }
+            let det = s0 * s2 - s1 * s1;
+            let (a, b) = ((s2 * r0 - s1 * r1) / det, (s0 * r1 - s1 * r0) / det);
+            if a < 0.0 || b < 0.0 || free.bounds[c] != Bound::Free {
+                continue;
+            }
+            let tol = 2e-3 * (a.abs() + b.abs()).max(1e-2);
+            assert!(
+                (free.value.ambient[c] as f64 - a).abs() < tol,
+                "{free:?} vs {a} {b}"
+            );
+            assert!(
+                (free.value.directional[c] as f64 - b).abs() < tol,
+                "{free:?} vs {a} {b}"
+            );
+        }
+        let e_n = [0, 1, 2]
+            .map(|c| rest.eval_irradiance(n)[c].max(0.0) + lobe.strength[c] * n.dot(l).max(0.0));
+        let held = fitter.fit_with_lobe(&rest, lobe, n, dir, FitDomain::Hemisphere, Some(e_n));
+        let cos = n.dot(dir).max(0.0);
+        for c in 0..3 {
+            let v = held.value.ambient[c] + held.value.directional[c] * cos;
+            assert!((v - e_n[c]).abs() <= 1e-5 * e_n[c].max(1e-3), "{held:?}");
+        }
+    }
+}

@@ -36,6 +36,17 @@ use serde_json::{Map, Value, json};
 
 use crate::level::Level;
 
+/// The channels of a bake's `light` blob, in order: the dominant baked light's visible strength
+/// and its direction (`bake::PageBake::light`).
+pub const LIGHT_CHANNELS: [&str; 6] = [
+    "strength.R",
+    "strength.G",
+    "strength.B",
+    "direction.X",
+    "direction.Y",
+    "direction.Z",
+];
+
 /// The channels of a `projected` blob, in order.
 pub const PROJECTED_CHANNELS: [&str; 9] = [
     "ambient.R",
@@ -193,7 +204,8 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
                 .with_params(params)
                 .with_input("scene", import, "scene")
                 .with_output("coverage")
-                .with_output("irradiance"),
+                .with_output("irradiance")
+                .with_output("light"),
         );
         bake.push(job);
         project.push(
@@ -203,12 +215,14 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
                         Params::new()
                             .with_u64("page", p as u64)
                             .with_str("project", section(level, "project"))
-                            .with_str("anchor", level.project.anchor.as_str()),
+                            .with_str("anchor", level.project.anchor.as_str())
+                            .with_str("lights", level.project.lights.as_str()),
                     )
                     .with_input("scene", import, "scene")
                     .with_input("radiance", job, "radiance")
                     .with_input("coverage", job, "coverage")
-                    .with_input("irradiance", job, "irradiance"),
+                    .with_input("irradiance", job, "irradiance")
+                    .with_input("light", job, "light"),
             ),
         );
     }
@@ -451,8 +465,14 @@ impl LevelRunner<'_> {
                 .collect(),
         )
         .map_err(fail)?;
+        // The dominant baked light: visible strength R G B, direction X Y Z (bake's doc).
+        let light = formats::Image::from_data(w, h, &LIGHT_CHANNELS, baked.light).map_err(fail)?;
         let f32 = formats::ExrOptions::f32();
         let mut r = JobResult::default();
+        r.outputs.insert(
+            "light".into(),
+            self.put(&formats::exr_to_bytes(&light, &f32).map_err(fail)?)?,
+        );
         r.outputs.insert(
             "irradiance".into(),
             self.put(&formats::exr_to_bytes(&irradiance, &f32).map_err(fail)?)?,
@@ -505,13 +525,15 @@ impl LevelRunner<'_> {
             .chunks_exact(4)
             .flat_map(|px| [px[0], px[1], px[2]])
             .collect();
+        let light = self.planes(inputs, "light", &LIGHT_CHANNELS)?;
         let frame = lightmap::TexelFrame::from_raster(level.raster(p), &valid);
         let projected = level
             .pool
             .install(|| {
-                lightmap::project_with_irradiance(
+                lightmap::project_with_lights(
                     &sh.data,
                     Some(&irradiance),
+                    Some(&light.data),
                     &frame,
                     &level.project,
                 )
@@ -527,6 +549,12 @@ impl LevelRunner<'_> {
             "project_bounded_channels": projected.stats.bounded_channels,
             "project_degenerate_texels": projected.stats.degenerate_texels,
             "project_anchor": projected.stats.anchor.map(|a| anchor_stats_json(&a)),
+            "project_lights": projected.stats.lights.map(|l| json!({
+                "mode": level.project.lights.as_str(),
+                "lit_texels": l.lit_texels,
+                "exact_texels": l.exact_texels,
+                "blended_texels": l.blended_texels,
+            })),
         }));
         Ok(r)
     }

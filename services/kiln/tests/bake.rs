@@ -336,6 +336,50 @@ fn issue_12_manifest_stats_carry_the_anchor_errors() {
     );
 }
 
+/// Issue 12, step 2: the same sun-lit quad, `[project] lights` through the CLI. By default the
+/// manifest's `project_lights` says every covered texel had the sun recorded and its pair lies on
+/// it (`exact_texels` = covered: the sun carries 86% of the value at the normal); `lights = "sh"`
+/// re-projects from the same bake (the light layer is a bake output, so the bake is reused)
+/// with no light statistics and other direction bytes.
+#[test]
+fn issue_12_manifest_stats_carry_the_exact_lights() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("sun.gltf");
+    let mut b = scene::procedural::open_quad(16);
+    b.lights.push(
+        serde_json::json!({"type": "directional", "intensity": 2.0, "color": [1.0, 1.0, 1.0]}),
+    );
+    let a = 60f32.to_radians();
+    let towards = glam::Vec3::new(a.sin(), a.cos(), 0.0);
+    b.nodes
+        .push(bake::scenes::light_node("sun", 0, glam::Vec3::Y, -towards));
+    b.write(&scene).unwrap();
+    let sidecar = dir.path().join("sun.kiln.toml");
+    let base = "[sky]\nradiance = [0.05, 0.05, 0.05]\n[bake]\nsamples = 64\n";
+    std::fs::write(&sidecar, base).unwrap();
+    let out = dir.path().join("out");
+    let bake = || {
+        let stdout = bake_json(&scene, &out, &["--preset", "preview"]);
+        serde_json::from_slice::<serde_json::Value>(&stdout).unwrap()["lightmaps"][0].clone()
+    };
+    let first = bake();
+    let l = &first["stats"]["project_lights"];
+    let covered = first["stats"]["covered_texels"].as_u64().unwrap();
+    assert_eq!(l["mode"], "exact", "{l}");
+    assert_eq!(l["lit_texels"].as_u64(), Some(covered), "{l}");
+    assert_eq!(l["exact_texels"].as_u64(), Some(covered), "{l}");
+    assert_eq!(l["blended_texels"], 0, "{l}");
+
+    std::fs::write(&sidecar, format!("{base}[project]\nlights = \"sh\"\n")).unwrap();
+    let second = bake();
+    assert_eq!(second["stats"]["bake_reused"], true);
+    assert!(second["stats"]["project_lights"].is_null(), "{}", second["stats"]);
+    assert_ne!(
+        second["layers"]["direction"]["blake3"],
+        first["layers"]["direction"]["blake3"]
+    );
+}
+
 /// Issue 17: `[sky] exr` with an absolute path (or `../`) outside the level's folder is refused
 /// with an error naming the setting as written, and nothing is read; `--allow-outside` reads
 /// it, and the same file copied beside the level bakes without the flag.
