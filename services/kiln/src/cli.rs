@@ -124,6 +124,12 @@ pub enum Command {
         #[arg(long, global = true)]
         cache: Option<PathBuf>,
     },
+    /// Colour grading LUTs: identity strip, straight extraction, least-squares fit.
+    Grade {
+        /// What to do.
+        #[command(subcommand)]
+        action: crate::grade::GradeAction,
+    },
     /// Write the bundled example project (a Cornell box level and its settings) into DIR.
     Example {
         /// Where to write it.
@@ -332,6 +338,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             println!("{}", serde_json::to_string_pretty(&report)?);
             Ok(())
         }
+        Command::Grade { action } => crate::grade::run(action),
         Command::Example { dir } => {
             crate::example::write_project(&dir)?;
             eprintln!("wrote {}", dir.join("cornell.gltf").display());

@@ -1,7 +1,8 @@
 //! The `kiln` command-line tool, as a library so that tests can call it directly.
 //!
 //! Subcommands: `inspect` (import a level, lay out its lightmaps, report), `bake` (the whole
-//! pipeline run once, writing `OUT/manifest.json` and the layers), `example` (write the bundled
+//! pipeline run once, writing `OUT/manifest.json` and the layers), `grade` (colour grading LUTs:
+//! identity strip, extraction, least-squares fit; [`grade`]), `example` (write the bundled
 //! example project). The binary in
 //! `main.rs` only parses flags and calls [`cli::run`]. Exit status: 0 on success, 1 when the
 //! input is bad (the message names the file and object), 2 for a command-line mistake (clap).
@@ -10,6 +11,7 @@ pub mod bake;
 pub mod cache;
 pub mod cli;
 pub mod example;
+pub mod grade;
 pub mod inspect;
 pub mod jobs;
 pub mod level;
