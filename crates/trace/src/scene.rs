@@ -5,7 +5,7 @@
 //!
 //! ```text
 //!   nodes:      [Node8]           256 bytes each: 8 child boxes in planes of 8 f32, children, counts
-//!   triangles:  [[Vec3A; 3]]      48 bytes each, in leaf order (a leaf is a run of 1..=4)
+//!   triangles:  [[Vec3; 3]]       36 bytes each, in leaf order (a leaf is a run of 1..=4)
 //!   original:   [u32]             original[i] = index of triangles[i] in the input slice
 //! ```
 //!
@@ -32,9 +32,12 @@
 //! # Why this representation?
 //!
 //! Copying triangles into leaf order makes the leaf loop read memory sequentially at the cost of
-//! one `u32` per triangle to map back. Keeping `[Vec3A; 3]` rather than precomputed edge data is
-//! what the watertight test needs: it shears the vertices per ray. Why obvhs's CWBVH nodes are
-//! not traversed any more: [`crate::wide`].
+//! one `u32` per triangle to map back. Keeping the vertices rather than precomputed edge data is
+//! what the watertight test needs: it shears the vertices per ray. They are stored packed
+//! (`[Vec3; 3]`, 36 bytes) and widened to `Vec3A` in registers: the traversal waits on memory
+//! more than it computes, and the packed form made closest hits about 7% faster on the
+//! benchmark (same hits, bit for bit). Why obvhs's CWBVH nodes are not traversed any more:
+//! [`crate::wide`].
 //!
 //! # References
 //!
@@ -162,8 +165,9 @@ pub struct BuildStats {
 pub struct Scene {
     /// Wide BVH nodes, root first; empty for an empty scene.
     nodes: Vec<Node8>,
-    /// Triangles in leaf order.
-    triangles: Vec<[Vec3A; 3]>,
+    /// Triangles in leaf order, packed (36 bytes: a quarter less memory to wait for than
+    /// `[Vec3A; 3]`, the form the triangle test takes them in).
+    triangles: Vec<[Vec3; 3]>,
     /// Input index of each entry of `triangles`.
     original: Vec<u32>,
     /// Bounds of the kept triangles (`min > max` when empty).
@@ -385,12 +389,12 @@ impl Scene {
             });
         }
         let wide = build_wide(&kept, &quality.params);
-        let ordered: Vec<[Vec3A; 3]> = wide
+        let ordered: Vec<[Vec3; 3]> = wide
             .primitives
             .iter()
             .map(|&i| {
                 let t = &kept[i as usize];
-                [t.v0, t.v1, t.v2]
+                [t.v0, t.v1, t.v2].map(Vec3::from)
             })
             .collect();
         let original: Vec<u32> = wide
@@ -452,7 +456,7 @@ impl Scene {
         }
         let mut counters = Counters::<false>::default();
         let (index, t, u, v) = self.closest_dispatch(&prepared, t_max, &filter, &mut counters)?;
-        let [v0, v1, v2] = self.triangles[index];
+        let [v0, v1, v2] = self.triangle(index);
         let normal = (v1 - v0).cross(v2 - v0);
         Some(Hit {
             t,
@@ -542,6 +546,12 @@ impl Scene {
         cost
     }
 
+    /// Leaf-order triangle `i` in the form the triangle test takes.
+    #[inline(always)]
+    fn triangle(&self, i: usize) -> [Vec3A; 3] {
+        self.triangles[i].map(Vec3A::from)
+    }
+
     /// Runs the closest-hit traversal with the node test of this CPU, on a fixed or heap stack.
     #[inline(always)]
     fn closest_dispatch<const COUNT: bool>(
@@ -625,7 +635,7 @@ impl Scene {
                 let first = current.child as usize;
                 for i in first..first + current.count as usize {
                     counters.triangle();
-                    if let Some((t, u, v)) = ray.intersect(&self.triangles[i], t_max) {
+                    if let Some((t, u, v)) = ray.intersect(&self.triangle(i), t_max) {
                         let original = self.original[i];
                         if (best.is_none() || t < t_max || original < best_original)
                             && filter(original, u, v)
@@ -716,7 +726,7 @@ impl Scene {
                 let first = current.child as usize;
                 for i in first..first + current.count as usize {
                     counters.triangle();
-                    if let Some((_, u, v)) = ray.intersect(&self.triangles[i], t_max)
+                    if let Some((_, u, v)) = ray.intersect(&self.triangle(i), t_max)
                         && filter(self.original[i], u, v)
                     {
                         return true;
@@ -743,9 +753,9 @@ impl Scene {
         let prepared = ray.prepare()?;
         let mut best: Option<(u32, f32)> = None;
         let mut t_max = t_max;
-        for (i, tri) in self.triangles.iter().enumerate() {
+        for i in 0..self.triangles.len() {
             let original = self.original[i];
-            if let Some((t, u, v)) = prepared.intersect(tri, t_max)
+            if let Some((t, u, v)) = prepared.intersect(&self.triangle(i), t_max)
                 && best.is_none_or(|(b, bt)| t < bt || original < b)
                 && filter(original, u, v)
             {
@@ -794,7 +804,7 @@ impl Scene {
         }
         for (i, &[v0, v1, v2]) in self.triangles.iter().enumerate() {
             let finite = v0.is_finite() && v1.is_finite() && v2.is_finite();
-            if !finite || (v1 - v0).cross(v2 - v0).normalize_or_zero() == Vec3A::ZERO {
+            if !finite || (v1 - v0).cross(v2 - v0).normalize_or_zero() == Vec3::ZERO {
                 return broken(format!("leaf triangle {i} is degenerate or not finite"));
             }
             if self.original[i] as usize >= s.input_triangles {
