@@ -22,7 +22,11 @@
 //! leaves (the usual greedy collapse; Embree's BVH8 builder opens its binary SAH splits the same
 //! way). A binary subtree of at most `max_leaf` triangles becomes one leaf when its SAH cost as
 //! a leaf, `C_tri n`, is no more than its cost as a tree,
-//! `C_node + (A_l cost_l + A_r cost_r) / A` (with `C_node = C_tri = 1`).
+//! `C_node + (A_l cost_l + A_r cost_r) / A`, with `C_node = 2`, `C_tri = 1`: a node visit costs
+//! more than a triangle test because it is mostly a wait for four cache lines. On the benchmark
+//! room (best preset) that gives 66k nodes instead of 96k with `C_node = 1`, and 5 to 12% more
+//! rays per second in four alternating rounds, closest and occluded, for a few more triangle
+//! tests; `C_node = 4` (every subtree of at most 4 triangles a leaf, 54k nodes) was no better.
 //!
 //! # Why this representation?
 //!
@@ -105,7 +109,7 @@ pub(crate) struct Wide {
 }
 
 /// `C_node` and `C_tri` of the collapse's leaf decision.
-const NODE_COST: f32 = 1.0;
+const NODE_COST: f32 = 2.0;
 const TRIANGLE_COST: f32 = 1.0;
 
 struct Collapser<'a> {
