@@ -76,9 +76,10 @@ const fn stack_len(max_depth: usize) -> usize {
 /// How much effort the BVH build spends, as obvhs build parameters.
 ///
 /// Measured on the 584k-triangle benchmark room (`QUALITY.md`, CPU time on a loaded machine):
-/// `fastest` builds in 0.48 s and traces 0.05 Mrays/s, `balanced` 0.72-0.76 s and 0.08-0.10,
-/// `best` 1.74-1.86 s and 0.10-0.12. A bake traces hundreds of millions of rays per build, so
-/// `best` is the default: its extra second of build is repaid after about 10^6 rays.
+/// `fastest` builds in 0.33 s and traces 0.46 Mrays/s closest hit (0.82 occluded), `balanced`
+/// 0.43 s and 0.58 (1.14), `best` 0.82 s and 0.76 (1.55). A bake traces hundreds of millions of
+/// rays per build, so `best` is the default: its extra half second of build is repaid after
+/// about 10^6 rays.
 #[derive(Clone, Copy, Debug)]
 pub struct BuildQuality {
     params: BvhBuildParams,
