@@ -18,10 +18,11 @@
 //!
 //! The tree: obvhs (a prescribed dependency) builds the binary tree by PLOC, called with padded
 //! Morton bounds (obvhs's own call wraps the codes of triangles on the scene's upper faces to 0,
-//! which made the benchmark room's tree 8x worse: `scene::morton_bounds`); this crate collapses
-//! it into 8-wide nodes with `f32` boxes (`wide`) and traverses those with AVX where the CPU has
-//! it (`simd`, the only module with `unsafe`), since obvhs's CWBVH traversal spends most of its
-//! time decompressing 8-bit child boxes. [`Scene::sah_cost`] and [`Scene::traversal_cost`]
+//! which made the benchmark room's tree 8x worse: `scene::morton_bounds`) and collapses it into
+//! 8-wide nodes (its CWBVH conversion); this crate stores those nodes with exact `f32` boxes
+//! instead of 8-bit ones (`wide`) and traverses them with AVX where the CPU has it (`simd`, the
+//! only module with `unsafe`), since obvhs's CWBVH traversal spends most of its time
+//! decompressing child boxes. [`Scene::sah_cost`] and [`Scene::traversal_cost`]
 //! measure the tree; `QUALITY.md` has the numbers and the side-by-side table against Embree.
 //!
 //! ```

@@ -1,11 +1,11 @@
 //! The scene: triangles in leaf order plus an 8-wide BVH with `f32` child boxes over them
-//! ([`crate::wide`]), built from obvhs's PLOC binary tree.
+//! ([`crate::wide`]), obvhs's PLOC binary tree collapsed by obvhs's CWBVH conversion.
 //!
 //! # Data layout
 //!
 //! ```text
 //!   nodes:      [Node8]           256 bytes each: 8 child boxes in planes of 8 f32, children, counts
-//!   triangles:  [[Vec3; 3]]       36 bytes each, in leaf order (a leaf is a run of 1..=4)
+//!   triangles:  [[Vec3; 3]]       36 bytes each, in leaf order (a leaf is a run of 1..=3)
 //!   original:   [u32]             original[i] = index of triangles[i] in the input slice
 //! ```
 //!
@@ -23,11 +23,12 @@
 //! traversal.
 //!
 //! Measured on `RoomScene::benchmark()` (576,664 triangles kept, the 100k incoherent GI rays and
-//! 100k shadow rays of the throughput example, `best` preset; `QUALITY.md`): 14.3 node visits and
-//! 6.2 triangle tests per closest-hit ray, 11.2 and 3.7 per shadow ray, with SAH costs of 26.7
-//! (nodes) and 14.2 (triangles). The time goes mostly to waiting for memory: a profile puts
-//! about 30% of the traversal on the first use of a node's planes and 25% on the first use of a
-//! leaf's vertices (96k nodes of 256 bytes and 28 MB of triangles do not fit a 32 MB L3 together).
+//! 100k shadow rays of the throughput example, `best` preset; `QUALITY.md`): 13.7 node visits and
+//! 6.0 triangle tests per closest-hit ray, 10.5 and 3.3 per shadow ray, about 2000 instructions
+//! per ray (callgrind, both kinds together), with SAH costs of 25.0 (nodes) and 14.2 (triangles).
+//! The time goes mostly to waiting for memory: a profile puts about 30% of the traversal on the
+//! first use of a node's planes and 25% on the first use of a leaf's vertices (58k nodes of 256
+//! bytes and 21 MB of triangles, against a 32 MB L3 shared with everything else).
 //!
 //! # Why this representation?
 //!
@@ -50,6 +51,7 @@ use obvhs::{
     BvhBuildParams,
     aabb::Aabb,
     bvh2::{Bvh2, node::Bvh2Node, reinsertion::ReinsertionOptimizer},
+    cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh,
     ploc::{PlocBuilder, PlocSearchDistance},
     splits::split_aabbs_preset,
     triangle::Triangle,
@@ -59,7 +61,7 @@ use crate::{
     Error, ErrorKind, Hit, Ray,
     intersect::PreparedRay,
     simd::{self, Kernel, NodeRay, test_node},
-    wide::{EMPTY, MAX_LEAF, Node8, WIDTH, collapse},
+    wide::{EMPTY, MAX_LEAF, Node8, WIDTH, from_cwbvh},
 };
 
 /// Entries of the fixed traversal stack: a tree of depth `D` needs at most `7 (D + 1) + 1` (each
@@ -324,10 +326,12 @@ fn build_bvh2(tris: &[Triangle], params: &BvhBuildParams) -> Bvh2 {
     bvh2
 }
 
-/// The binary tree of [`build_bvh2`] collapsed into the 8-wide layout.
+/// The binary tree of [`build_bvh2`] collapsed into the 8-wide layout by obvhs's CWBVH
+/// conversion (with exact node boxes, [`crate::wide`]).
 fn build_wide(tris: &[Triangle], params: &BvhBuildParams) -> crate::wide::Wide {
     let bvh2 = build_bvh2(tris, params);
-    collapse(&bvh2, params.max_prims_per_leaf as usize)
+    let cw = bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, true);
+    from_cwbvh(&cw, tris)
 }
 
 impl Scene {
@@ -780,7 +784,7 @@ impl Scene {
     }
 
     /// Checks the invariants the queries rely on: every node reachable once, child and leaf
-    /// indices in range, leaves of 1 to 4 triangles that together cover the triangle array once,
+    /// indices in range, leaves of 1 to 3 triangles that together cover the triangle array once,
     /// unused lanes empty, child boxes inside their parent's lane box and leaf triangles inside
     /// theirs (without spatial splits), triangles finite with a non-zero normal, depth recorded.
     ///

@@ -1,5 +1,5 @@
-//! The 8-wide BVH with uncompressed `f32` child boxes that the queries traverse, collapsed from
-//! obvhs's binary tree.
+//! The 8-wide BVH with uncompressed `f32` child boxes that the queries traverse: obvhs's CWBVH
+//! over its binary tree, with the 8-bit child boxes replaced by exact `f32` ones.
 //!
 //! # Data layout
 //!
@@ -7,7 +7,7 @@
 //!   Node8 (256 bytes, 64-byte aligned, four cache lines):
 //!     bounds[6][8]  f32   per plane, per child lane: min x, max x, min y, max y, min z, max z
 //!     child[8]      u32   inner child: index of its Node8; leaf: index of its first triangle
-//!     count[8]      u8    0: inner child; 1..=MAX_LEAF: leaf of that many triangles;
+//!     count[8]      u8    0: inner child; 1..=3: leaf of that many triangles;
 //!                         EMPTY: unused lane (bounds min = +inf, max = -inf)
 //!     (24 bytes of padding)
 //! ```
@@ -17,16 +17,16 @@
 //!
 //! # Collapse
 //!
-//! Each wide node starts from one binary node and opens, while it has fewer than 8 lanes, the
-//! lane whose box has the largest surface area among those that are inner nodes not kept as
-//! leaves (the usual greedy collapse; Embree's BVH8 builder opens its binary SAH splits the same
-//! way). A binary subtree of at most `max_leaf` triangles becomes one leaf when its SAH cost as
-//! a leaf, `C_tri n`, is no more than its cost as a tree,
-//! `C_node + (A_l cost_l + A_r cost_r) / A`, with `C_node = 2`, `C_tri = 1`: a node visit costs
-//! more than a triangle test because it is mostly a wait for four cache lines. On the benchmark
-//! room (best preset) that gives 66k nodes instead of 96k with `C_node = 1`, and 5 to 12% more
-//! rays per second in four alternating rounds, closest and occluded, for a few more triangle
-//! tests; `C_node = 4` (every subtree of at most 4 triangles a leaf, 54k nodes) was no better.
+//! obvhs's `bvh2_to_cwbvh` chooses the wide nodes: the SAH-optimal collapse of the binary tree
+//! into nodes of up to 8 children and leaves of up to 3 triangles (Ylitie et al.'s dynamic
+//! program), with each node's exact box kept (`include_exact_node_aabbs`). [`from_cwbvh`] then
+//! replaces the CWBVH's 8-bit child boxes by those exact boxes (a leaf's box is the union of its
+//! triangles' boxes) in the layout above; the nodes, their order and the leaves stay obvhs's.
+//! On the benchmark room (best preset) against a greedy collapse of the same tree (open the
+//! largest child until 8, leaves by SAH): 58k nodes instead of 66k, 13.7 node visits and 6.0
+//! triangle tests per closest-hit ray instead of 13.8 and 8.8, 10.5 and 3.3 per shadow ray
+//! instead of 10.9 and 5.0, and 10 to 20% more shadow rays per second in 7 of 8 alternating
+//! rounds (closest hits even).
 //!
 //! # Why this representation?
 //!
@@ -38,15 +38,17 @@
 //!
 //! # References
 //!
+//! - H. Ylitie, T. Karras, S. Laine, "Efficient Incoherent Ray Traversal on GPUs Through
+//!   Compressed Wide BVHs", HPG 2017 (the collapse).
 //! - I. Wald, C. Benthin, S. Boulos, "Getting rid of packets: efficient SIMD single-ray
 //!   traversal using multi-branching BVHs", IEEE RT 2008.
 //! - I. Wald et al., "Embree: A Kernel Framework for Efficient CPU Ray Tracing", ACM TOG 33(4),
 //!   2014.
 
-use obvhs::{aabb::Aabb, bvh2::Bvh2};
+use obvhs::{aabb::Aabb, cwbvh::CwBvh, triangle::Triangle};
 
-/// Most triangles in one leaf.
-pub(crate) const MAX_LEAF: usize = 4;
+/// Most triangles in one leaf (obvhs's CWBVH limit).
+pub(crate) const MAX_LEAF: usize = 3;
 /// `count` of an unused lane.
 pub(crate) const EMPTY: u8 = u8::MAX;
 /// Lanes per node.
@@ -108,141 +110,47 @@ pub(crate) struct Wide {
     pub max_depth: usize,
 }
 
-/// `C_node` and `C_tri` of the collapse's leaf decision.
-const NODE_COST: f32 = 2.0;
-const TRIANGLE_COST: f32 = 1.0;
-
-struct Collapser<'a> {
-    bvh2: &'a Bvh2,
-    /// Per binary node: triangles below it.
-    count: Vec<u32>,
-    /// Per binary node: whether it becomes one leaf.
-    leaf: Vec<bool>,
-    out: Wide,
-}
-
-impl Collapser<'_> {
-    /// Fills `count` and `leaf` bottom up (children are stored after their parents in PLOC's
-    /// output, but reinsertion breaks that order, so this walks an explicit post-order).
-    fn decide(&mut self, max_leaf: usize) {
-        let nodes = &self.bvh2.nodes;
-        let mut cost = vec![0.0f32; nodes.len()];
-        let mut order = Vec::with_capacity(nodes.len());
-        let mut pending = vec![0usize];
-        while let Some(i) = pending.pop() {
-            order.push(i);
-            if !nodes[i].is_leaf() {
-                let first = nodes[i].first_index as usize;
-                pending.extend([first, first + 1]);
-            }
-        }
-        for &i in order.iter().rev() {
-            let node = &nodes[i];
-            if node.is_leaf() {
-                self.count[i] = node.prim_count;
-                cost[i] = TRIANGLE_COST * node.prim_count as f32;
-                self.leaf[i] = true;
-                continue;
-            }
-            let (l, r) = (node.first_index as usize, node.first_index as usize + 1);
-            self.count[i] = self.count[l] + self.count[r];
-            let area = node.aabb().half_area();
-            let tree = if area > 0.0 {
-                NODE_COST
-                    + (nodes[l].aabb().half_area() * cost[l]
-                        + nodes[r].aabb().half_area() * cost[r])
-                        / area
-            } else {
-                NODE_COST + cost[l] + cost[r]
-            };
-            let as_leaf = TRIANGLE_COST * self.count[i] as f32;
-            self.leaf[i] = self.count[i] as usize <= max_leaf && as_leaf <= tree;
-            cost[i] = if self.leaf[i] { as_leaf } else { tree };
-        }
-    }
-
-    /// Appends the primitives below binary node `i` to the output, depth first.
-    fn gather(&mut self, i: usize) {
-        let mut pending = vec![i];
-        while let Some(i) = pending.pop() {
-            let node = &self.bvh2.nodes[i];
-            if node.is_leaf() {
-                let first = node.first_index as usize;
-                self.out
-                    .primitives
-                    .extend(&self.bvh2.primitive_indices[first..first + node.prim_count as usize]);
-            } else {
-                let first = node.first_index as usize;
-                pending.extend([first + 1, first]);
-            }
-        }
-    }
-
-    /// Builds the wide node for binary node `root` (opened as described in the module doc) at
-    /// index `at` of the output, and its subtrees, iteratively.
-    fn collapse(&mut self) {
-        self.out.nodes.push(Node8::empty());
-        // (binary node, wide node index to fill, depth)
-        let mut pending = vec![(0usize, 0usize, 0usize)];
-        while let Some((binary, at, depth)) = pending.pop() {
-            self.out.max_depth = self.out.max_depth.max(depth);
-            let nodes = &self.bvh2.nodes;
-            let mut lanes = vec![binary];
-            loop {
-                if lanes.len() == WIDTH {
-                    break;
+/// The wide tree of obvhs's CWBVH `cw` over `tris`, which must have been converted with
+/// `include_exact_node_aabbs` (see the module doc).
+pub(crate) fn from_cwbvh(cw: &CwBvh, tris: &[Triangle]) -> Wide {
+    let exact = cw
+        .exact_node_aabbs
+        .as_ref()
+        .expect("the CWBVH is converted with exact node boxes");
+    let mut nodes = Vec::with_capacity(cw.nodes.len());
+    for node in &cw.nodes {
+        let mut out = Node8::empty();
+        for c in 0..8 {
+            if node.imask & (1 << c) != 0 {
+                let child = node.child_node_index(c);
+                out.set_lane(c, &exact[child as usize], child, 0);
+            } else if !node.is_child_empty(c) {
+                let (start, count) = node.child_primitives(c);
+                let mut aabb = Aabb::empty();
+                for p in start..start + count {
+                    let t = &tris[cw.primitive_indices[p as usize] as usize];
+                    aabb.extend(t.v0);
+                    aabb.extend(t.v1);
+                    aabb.extend(t.v2);
                 }
-                let widest = lanes
-                    .iter()
-                    .enumerate()
-                    .filter(|&(_, &n)| !self.leaf[n])
-                    .max_by(|a, b| {
-                        let area = |n: usize| nodes[n].aabb().half_area();
-                        area(*a.1).total_cmp(&area(*b.1)).then(b.0.cmp(&a.0))
-                    })
-                    .map(|(k, _)| k);
-                let Some(k) = widest else { break };
-                let first = nodes[lanes[k]].first_index as usize;
-                lanes[k] = first;
-                lanes.insert(k + 1, first + 1);
+                out.set_lane(c, &aabb, start, count as u8);
             }
-            let mut node = Node8::empty();
-            let mut children = Vec::new();
-            for (lane, &n) in lanes.iter().enumerate() {
-                let aabb = *nodes[n].aabb();
-                if self.leaf[n] {
-                    let start = self.out.primitives.len() as u32;
-                    self.gather(n);
-                    let count = self.out.primitives.len() as u32 - start;
-                    node.set_lane(lane, &aabb, start, count as u8);
-                } else {
-                    let index = self.out.nodes.len();
-                    self.out.nodes.push(Node8::empty());
-                    node.set_lane(lane, &aabb, index as u32, 0);
-                    children.push((n, index, depth + 1));
-                }
+        }
+        nodes.push(out);
+    }
+    let mut max_depth = 0;
+    let mut pending = vec![(0usize, 0usize)];
+    while let Some((i, d)) = pending.pop() {
+        max_depth = max_depth.max(d);
+        for c in 0..8 {
+            if nodes[i].count[c] == 0 {
+                pending.push((nodes[i].child[c] as usize, d + 1));
             }
-            self.out.nodes[at] = node;
-            // Depth first, first lane first: push in reverse.
-            pending.extend(children.into_iter().rev());
         }
     }
-}
-
-/// Collapses a non-empty binary tree into the 8-wide layout, with at most
-/// `max_leaf.clamp(1, MAX_LEAF)` triangles per leaf.
-pub(crate) fn collapse(bvh2: &Bvh2, max_leaf: usize) -> Wide {
-    let mut c = Collapser {
-        bvh2,
-        count: vec![0; bvh2.nodes.len()],
-        leaf: vec![false; bvh2.nodes.len()],
-        out: Wide {
-            nodes: Vec::new(),
-            primitives: Vec::with_capacity(bvh2.primitive_indices.len()),
-            max_depth: 0,
-        },
-    };
-    c.decide(max_leaf.clamp(1, MAX_LEAF));
-    c.collapse();
-    c.out
+    Wide {
+        nodes,
+        primitives: cw.primitive_indices.clone(),
+        max_depth,
+    }
 }
