@@ -542,3 +542,59 @@ fn issue_13_ties_go_to_the_lowest_index() {
         }
     }
 }
+
+/// Spatial pre-splits (`best`): a few long slanted triangles across the whole scene among many
+/// small ones are split into pieces in several leaves (more leaf references than triangles). The tree stays
+/// valid and every ray finds what brute force finds, including hits on the big triangles far
+/// from the piece a leaf box was built around.
+#[test]
+fn split_triangles_are_found_from_every_leaf() {
+    let mut tris = Vec::new();
+    let mut rng = SplitMix64::new(23);
+    for _ in 0..400 {
+        let c = Vec3::new(
+            rng.range(-8.0, 8.0),
+            rng.range(-8.0, 8.0),
+            rng.range(-8.0, 8.0),
+        );
+        tris.push([
+            c,
+            c + Vec3::new(0.3, 0.0, 0.1),
+            c + Vec3::new(0.0, 0.3, -0.1),
+        ]);
+    }
+    // Long slanted slivers along the box diagonals: their boxes are the whole scene, so the
+    // pre-split cuts them into pieces with much smaller boxes.
+    for k in 0..4 {
+        let s = [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)][k];
+        let a = Vec3::new(-10.0 * s.0, -10.0 * s.1, -10.0);
+        let b = -a;
+        tris.push([a, b, b + Vec3::new(0.0, 0.0, -3.0)]);
+    }
+    let scene = build(&tris, BuildQuality::best());
+    assert!(
+        scene.stats().references > scene.stats().kept_triangles,
+        "the big triangles are split: {:?}",
+        scene.stats()
+    );
+    let mut big_hits = 0;
+    for _ in 0..3000 {
+        let o = Vec3::new(
+            rng.range(-9.0, 9.0),
+            rng.range(-9.0, 9.0),
+            rng.range(-9.0, 9.0),
+        );
+        let d = Vec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        );
+        let ray = Ray::new(o, d);
+        let got = scene.closest_hit_opaque(&ray, f32::INFINITY);
+        let want = scene.brute_force_closest(&ray, f32::INFINITY, crate::accept_all);
+        assert_eq!(got.map(|h| (h.triangle, h.t)), want, "{ray:?}");
+        assert_eq!(scene.occluded_opaque(&ray, f32::INFINITY), want.is_some());
+        big_hits += usize::from(got.is_some_and(|h| h.triangle >= 400));
+    }
+    assert!(big_hits > 100, "{big_hits} hits on the big triangles");
+}

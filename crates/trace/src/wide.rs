@@ -21,7 +21,8 @@
 //! into nodes of up to 8 children and leaves of up to 3 triangles (Ylitie et al.'s dynamic
 //! program), with each node's exact box kept (`include_exact_node_aabbs`). [`from_cwbvh`] then
 //! replaces the CWBVH's 8-bit child boxes by those exact boxes (a leaf's box is the union of its
-//! triangles' boxes) in the layout above; the nodes, their order and the leaves stay obvhs's.
+//! triangles' boxes, clipped to its node's box: with spatial splits a leaf holds pieces of
+//! triangles) in the layout above; the nodes, their order and the leaves stay obvhs's.
 //! On the benchmark room (best preset) against a greedy collapse of the same tree (open the
 //! largest child until 8, leaves by SAH): 58k nodes instead of 66k, 13.7 node visits and 6.0
 //! triangle tests per closest-hit ray instead of 13.8 and 8.8, 10.5 and 3.3 per shadow ray
@@ -34,7 +35,7 @@
 //! GPUs, where bandwidth is scarce. On a CPU the 48 `u8 -> f32` conversions of each node cost
 //! more than the 3.2x larger node's memory traffic (issue 13: 276 instructions per visited
 //! CWBVH node against Embree's 110). Uncompressed boxes in planes of eight make the test of all
-//! children a dozen AVX instructions.
+//! children about twenty AVX instructions.
 //!
 //! # References
 //!
@@ -118,7 +119,7 @@ pub(crate) fn from_cwbvh(cw: &CwBvh, tris: &[Triangle]) -> Wide {
         .as_ref()
         .expect("the CWBVH is converted with exact node boxes");
     let mut nodes = Vec::with_capacity(cw.nodes.len());
-    for node in &cw.nodes {
+    for (index, node) in cw.nodes.iter().enumerate() {
         let mut out = Node8::empty();
         for c in 0..8 {
             if node.imask & (1 << c) != 0 {
@@ -133,6 +134,9 @@ pub(crate) fn from_cwbvh(cw: &CwBvh, tris: &[Triangle]) -> Wide {
                     aabb.extend(t.v1);
                     aabb.extend(t.v2);
                 }
+                // With spatial splits a leaf holds pieces of its triangles, all inside the
+                // node's box: clipping to it keeps the leaf box around its pieces.
+                let aabb = aabb.intersection(&exact[index]);
                 out.set_lane(c, &aabb, start, count as u8);
             }
         }
