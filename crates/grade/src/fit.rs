@@ -78,6 +78,7 @@ use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{SymmetricOrdering, factorize_symbolic_cholesky};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, Mat, Par, Side};
+use rayon::prelude::*;
 
 use crate::error::{Error, ErrorKind, Result};
 use crate::image::Rgb8Image;
@@ -599,27 +600,36 @@ impl Samples {
     }
 }
 
+/// What the polish of one channel did.
+struct Polished {
+    /// The objective after rounding and after polishing.
+    before: f64,
+    after: f64,
+    moves: u64,
+    sweeps: u32,
+}
+
 /// The polish of one channel (module docs): coordinate descent over the storage codes on the
 /// game's own error, `sum_p (round(255 v_p) - t_p)^2` in codes squared, plus `255^2` times the
-/// regularization `q^T R q - 2 B_R^T q`. Returns (objective before, after, moves, sweeps).
+/// regularization `q^T R q - 2 B_R^T q`.
 // Samples are parallel arrays (source, target, count, out) indexed together.
 #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 fn polish_channel(
     sys: &System,
     samples: &Samples,
     storage: Storage,
-    codes: &mut [[i32; 3]],
+    codes: &mut [i32],
     c: usize,
     neighbours: &[Vec<(usize, usize)>],
     max_sweeps: u32,
-) -> (f64, f64, u64, u32) {
+) -> Polished {
     let n = sys.n;
     let n3 = n * n * n;
     let cn = n - 1;
     let scale = 255.0f64 * 255.0;
-    let mut q: Vec<f32> = codes.iter().map(|k| storage.value(k[c])).collect();
+    let mut q: Vec<f32> = codes.iter().map(|&k| storage.value(k)).collect();
     // Each entry stays within one code of its rounding.
-    let start: Vec<i32> = codes.iter().map(|k| k[c]).collect();
+    let start: Vec<i32> = codes.to_vec();
     // Gradient of the regularization: g = R q - B_R.
     let mut g: Vec<f64> = (0..n3)
         .map(|e| {
@@ -684,7 +694,7 @@ fn polish_channel(
             }
             let cells = cells_of(e);
             for step in [1, -1] {
-                let k = codes[e][c] + step;
+                let k = codes[e] + step;
                 if !storage.is_valid_code(k) || (k - start[e]).abs() > 1 {
                     continue;
                 }
@@ -707,7 +717,7 @@ fn polish_channel(
                 }
                 // Keep strict improvements only (the data part is an exact integer).
                 if (d_data as f64) + d_reg < -1e-9 {
-                    codes[e][c] = k;
+                    codes[e] = k;
                     q[e] = v;
                     for &(s, f) in &neighbours[e] {
                         g[f] += stencil_get(&sys.reg, e, s, f) * d;
@@ -740,7 +750,12 @@ fn polish_channel(
         data_after += samples.count[s] * d * d;
     }
     let after = data_after as f64 + reg_objective(&q, &g);
-    (before, after, moves, sweeps)
+    Polished {
+        before,
+        after,
+        moves,
+        sweeps,
+    }
 }
 
 /// Sizes up to this are solved directly (sparse Cholesky); larger ones by conjugate gradient
@@ -923,20 +938,31 @@ pub fn fit(pairs: &Pairs, settings: &FitSettings) -> Result<Fit> {
         })
         .collect();
     let samples = Samples::new(&distinct, n);
-    for c in 0..3 {
-        let (before, after, moves, sweeps) = polish_channel(
-            &sys,
-            &samples,
-            storage,
-            &mut codes,
-            c,
-            &neighbours,
-            settings.max_polish_sweeps,
-        );
-        stats.objective_rounded += before;
-        stats.objective_polished += after;
-        stats.polish_moves += moves;
-        stats.polish_sweeps = stats.polish_sweeps.max(sweeps);
+    // The channels are independent: polish them in parallel (each deterministic on its own).
+    let polished: Vec<(Vec<i32>, Polished)> = (0..3)
+        .into_par_iter()
+        .map(|c| {
+            let mut column: Vec<i32> = codes.iter().map(|k| k[c]).collect();
+            let result = polish_channel(
+                &sys,
+                &samples,
+                storage,
+                &mut column,
+                c,
+                &neighbours,
+                settings.max_polish_sweeps,
+            );
+            (column, result)
+        })
+        .collect();
+    for (c, (column, p)) in polished.into_iter().enumerate() {
+        for (k, v) in codes.iter_mut().zip(column) {
+            k[c] = v;
+        }
+        stats.objective_rounded += p.before;
+        stats.objective_polished += p.after;
+        stats.polish_moves += p.moves;
+        stats.polish_sweeps = stats.polish_sweeps.max(p.sweeps);
     }
     let lut = Lut::from_entries(
         n,

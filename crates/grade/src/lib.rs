@@ -36,8 +36,9 @@
 //! ```
 //!
 //! Dependencies: `faer` (the sparse Cholesky), `formats` (atomic writes, the RGBA16F DDS/KTX2
-//! writers), `png` (the workspace's PNG codec), `half` (RGBA16F values), `serde`/`serde_json`
-//! (the report).
+//! writers), `png` (the workspace's PNG codec), `half` (RGBA16F values), `rayon` (the three
+//! channels are polished in parallel; each is deterministic alone, so the bytes do not depend
+//! on the thread count), `serde`/`serde_json` (the report).
 //!
 //! References: Adobe, "Cube LUT Specification" 1.0 (2013); the D3D11 functional specification,
 //! section 7.18 (texture filtering, texel centres at `(i + 0.5) / N`).

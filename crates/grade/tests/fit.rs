@@ -140,16 +140,28 @@ fn issue_19_partial_coverage_stays_smooth() {
     );
 }
 
-/// The same input fitted twice gives the same LUT bit for bit.
+/// The same input fitted on 1 and on 3 threads gives the same LUT bit for bit (the channels
+/// are polished in parallel, each deterministic alone).
 #[test]
-fn fit_is_deterministic() {
+fn fit_is_deterministic_across_thread_counts() {
     let n = 9;
     let source = screenshot(n, 24, 255);
     let target = source.graded(&known_lut(n));
-    let a = fit_pair(&source, &target, &FitSettings::new(n, Storage::Rgb10a2));
-    let b = fit_pair(&source, &target, &FitSettings::new(n, Storage::Rgb10a2));
+    let on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| fit_pair(&source, &target, &FitSettings::new(n, Storage::Rgb10a2)))
+    };
+    let (a, b) = (on(1), on(3));
     assert_eq!(a.codes, b.codes);
     assert_eq!(a.continuous, b.continuous);
+    assert!(
+        a.stats.polish_moves > 0,
+        "the polish did nothing: {:?}",
+        a.stats
+    );
 }
 
 /// The largest `|L[i-1] - 2 L[i] + L[i+1]|` along any axis and channel over middle entries `i`
