@@ -290,6 +290,12 @@ paths:
       - { name: y, in: query, required: true, schema: { type: integer, minimum: 0, maximum: 4294967295 } }
     get:
       summary: What one texel holds in the published manifest (values per stage, samples, seams).
+      description: >-
+        Read from the published layers alone (the level is not imported): `stages` has the
+        texel's value in every EXR layer, `seam` comes from the page's `seam_texels` layer
+        (`{stitching_points, member}`, null for a manifest published without one). Decoded
+        layers stay in a bounded memory cache by digest, so repeated queries on a page answer
+        in microseconds.
       responses:
         "200": { description: "A JSON object defined by the pipeline.", content: { application/json: { schema: { type: object } } } }
         "400": { $ref: "#/components/responses/Error" }

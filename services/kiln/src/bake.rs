@@ -112,6 +112,9 @@ pub fn run_level(
     let unscheduled = crate::jobs::stitch_skipped(level)
         .map(|why| crate::stitching::not_scheduled(&level.seams, why));
     let restitch = plan.restitch.map(|id| outcome(id).stats.clone());
+    // The texels each page's stitching reads (the `seam_texels` layer: the texel query's seam
+    // membership, without importing the level again).
+    let seam_texels = crate::stitching::seam_texels(&level.seams, &level.stitch);
     let mut lightmaps = Vec::new();
     for (p, page) in level.layout.pages.iter().enumerate() {
         let bake = outcome(plan.bake[p]);
@@ -154,6 +157,15 @@ pub fn run_level(
         add("sh", &bake.outputs["radiance"])?;
         add("coverage", &bake.outputs["coverage"])?;
         add("irradiance", &bake.outputs["irradiance"])?;
+        let texels = seam_texels.get(p).map_or(&[][..], Vec::as_slice);
+        add(
+            "seam_texels",
+            &store.put(&crate::stitching::seam_texels_json(
+                page.width,
+                page.height,
+                texels,
+            ))?,
+        )?;
         for (name, d) in &outcome(plan.package[p]).outputs {
             if name != "manifest" {
                 add(name, d)?;

@@ -71,6 +71,7 @@ pub fn sh_channels() -> Vec<String> {
 pub fn layer_file(layer: &str) -> String {
     match layer {
         "preview" => "preview.png".to_owned(),
+        "seam_texels" => "seam_texels.json".to_owned(),
         l if l.ends_with("_ktx2") => format!("{}.ktx2", l.trim_end_matches("_ktx2")),
         l if l.ends_with("_bc6h") || l == "direction_bc" => format!("{l}.dds"),
         l if l.ends_with("_exr") => format!("{}.exr", l.trim_end_matches("_exr")),

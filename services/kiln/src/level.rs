@@ -128,9 +128,19 @@ fn sidecar_context(path: &Path, section: &str) -> String {
     )
 }
 
+/// Levels loaded by [`Level::load`] in this process (for tests and benchmarks that check what
+/// imports: the texel query must not).
+static LOADS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// How many times [`Level::load`] ran in this process.
+pub fn loads() -> u64 {
+    LOADS.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 impl Level {
     /// Imports `path` and reads every stage's settings; nothing is baked yet.
     pub fn load(path: &Path, options: &BakeOptions) -> anyhow::Result<Self> {
+        LOADS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let access = options.confine.access(path)?;
         let scene = scene::import_with(path, &access)?;
         let layout = scene::layout(&scene);

@@ -19,6 +19,8 @@ pub struct KilnBaker {
     pub threads: Option<usize>,
     /// Where levels may read files: the project folder (see `scene::files`).
     pub confine: crate::level::Confine,
+    /// Decoded published layers, shared by the texel queries.
+    pub decoded: Arc<DecodedLayers>,
 }
 
 fn invalid(e: impl std::fmt::Display) -> BakeError {
@@ -35,6 +37,7 @@ impl KilnBaker {
                 root: project.to_path_buf(),
                 follow_links,
             },
+            decoded: Arc::default(),
         }
     }
 
@@ -176,14 +179,14 @@ impl daemon::Baker for KilnBaker {
 
     fn texel(
         &self,
-        level: &Path,
+        _level: &Path,
         manifest: &proto::Manifest,
         store: &cas::Store,
         lightmap: &str,
         x: u32,
         y: u32,
     ) -> Result<Value, BakeError> {
-        texel_report(level, &self.confine, manifest, store, lightmap, x, y)
+        texel_report(manifest, store, &self.decoded, lightmap, x, y)
     }
 
     fn cache_salt(&self) -> String {
@@ -201,12 +204,80 @@ impl daemon::Baker for KilnBaker {
     }
 }
 
-/// What texel `(x, y)` of page `lightmap` holds at each stage of the published `manifest`.
+/// Decoded layers of published levels, by digest, for the texel query: a page's EXR layers
+/// decode once (a 1024-squared `sh.exr` is 113 MB of floats and takes a few hundred
+/// milliseconds), and later queries read texels from memory. Bounded by [`Self::CAP_BYTES`]
+/// of decoded data, least recently used out first; a digest names immutable bytes, so an entry
+/// is never stale.
+#[derive(Debug, Default)]
+pub struct DecodedLayers {
+    entries: std::sync::Mutex<std::collections::VecDeque<(cas::Digest, Arc<Decoded>)>>,
+}
+
+/// One decoded layer.
+#[derive(Debug)]
+pub enum Decoded {
+    /// An EXR layer.
+    Image(formats::Image),
+    /// A `seam_texels` layer.
+    Seams(crate::stitching::SeamTexels),
+}
+
+impl Decoded {
+    fn bytes(&self) -> usize {
+        match self {
+            Decoded::Image(i) => i.data.len() * 4,
+            Decoded::Seams(s) => s.texels.len() * 8,
+        }
+    }
+}
+
+impl DecodedLayers {
+    /// Most decoded bytes kept.
+    pub const CAP_BYTES: usize = 512 << 20;
+
+    /// The layer `digest` decoded by `decode` from the store's bytes, from memory when it was
+    /// decoded before.
+    fn get(
+        &self,
+        store: &cas::Store,
+        digest: &cas::Digest,
+        decode: impl FnOnce(&[u8]) -> Result<Decoded, BakeError>,
+    ) -> Result<Arc<Decoded>, BakeError> {
+        let lock = || self.entries.lock().unwrap_or_else(|e| e.into_inner());
+        {
+            let mut entries = lock();
+            if let Some(k) = entries.iter().position(|(d, _)| d == digest) {
+                let hit = entries.remove(k).expect("the position is in range");
+                let value = hit.1.clone();
+                entries.push_back(hit);
+                return Ok(value);
+            }
+        }
+        let bytes = store
+            .get(digest)
+            .map_err(|e| BakeError::new(BakeErrorKind::Io, e.to_string()))?;
+        let value = Arc::new(decode(&bytes)?);
+        let mut entries = lock();
+        entries.push_back((*digest, value.clone()));
+        let mut total: usize = entries.iter().map(|(_, v)| v.bytes()).sum();
+        while total > Self::CAP_BYTES && entries.len() > 1 {
+            if let Some((_, v)) = entries.pop_front() {
+                total -= v.bytes();
+            }
+        }
+        Ok(value)
+    }
+}
+
+/// What texel `(x, y)` of page `lightmap` holds at each stage of the published `manifest`: the
+/// page's EXR layers at that texel, the page's sample statistics, and its seam membership from
+/// the `seam_texels` layer (`null` for a manifest without one). Reads only the published
+/// layers from `store`, through `decoded`: the level is not imported.
 pub fn texel_report(
-    level: &Path,
-    confine: &crate::level::Confine,
     manifest: &proto::Manifest,
     store: &cas::Store,
+    decoded: &DecodedLayers,
     lightmap: &str,
     x: u32,
     y: u32,
@@ -224,20 +295,32 @@ pub fn texel_report(
         )));
     }
     let mut stages = Map::new();
+    let mut seam = Value::Null;
     for (name, layer) in &entry.layers {
+        let digest: cas::Digest = layer.blake3.parse().map_err(invalid)?;
+        if name == "seam_texels" {
+            let d = decoded.get(store, &digest, |b| {
+                crate::stitching::SeamTexels::parse(b)
+                    .map(Decoded::Seams)
+                    .map_err(|e| invalid(format!("{e:#}")))
+            })?;
+            if let Decoded::Seams(s) = &*d {
+                let hits = s.points(x, y);
+                seam = json!({"stitching_points": hits, "member": hits > 0});
+            }
+            continue;
+        }
         if !layer.file.ends_with(".exr") {
             continue;
         }
-        let digest: cas::Digest = layer.blake3.parse().map_err(invalid)?;
-        let bytes = store
-            .get(&digest)
-            .map_err(|e| BakeError::new(BakeErrorKind::Io, e.to_string()))?;
-        let image = formats::exr_from_bytes(
-            &bytes,
-            formats::Channels::All,
-            &formats::ReadLimits::default(),
-        )
-        .map_err(invalid)?;
+        let d = decoded.get(store, &digest, |b| {
+            formats::exr_from_bytes(b, formats::Channels::All, &formats::ReadLimits::default())
+                .map(Decoded::Image)
+                .map_err(invalid)
+        })?;
+        let Decoded::Image(image) = &*d else {
+            continue;
+        };
         let px = image
             .pixel(x as usize, y as usize)
             .ok_or_else(|| not_found(format!("texel ({x}, {y}) outside layer {name}")))?;
@@ -249,31 +332,6 @@ pub fn texel_report(
             .collect();
         stages.insert(name.clone(), Value::Object(values));
     }
-    // Seam membership: the seam edges whose stitching footprints read this texel.
-    let seam = crate::level::Level::load(
-        level,
-        &BakeOptions {
-            preset: Preset::Preview,
-            samples: None,
-            bounces: None,
-            threads: Some(1),
-            confine: confine.clone(),
-        },
-    )
-    .ok()
-    .and_then(|l| {
-        let page = l.layout.pages.iter().position(|p| p.id == lightmap)?;
-        let t = y * entry.width + x;
-        let points = stitch::stitching_points(&l.seams, &l.stitch);
-        let hits = points
-            .iter()
-            .filter(|p| {
-                (p.page_a == page && p.a.iter().any(|&(i, w)| i == t && w > 0.0))
-                    || (p.page_b == page && p.b.iter().any(|&(i, w)| i == t && w > 0.0))
-            })
-            .count();
-        Some(json!({"stitching_points": hits, "member": hits > 0}))
-    });
     let stats = &entry.stats;
     Ok(json!({
         "lightmap": lightmap,

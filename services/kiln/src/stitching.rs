@@ -44,6 +44,118 @@ pub fn edges_per_page(seams: &stitch::Seams) -> Vec<usize> {
     counts
 }
 
+/// The format name of a `seam_texels` layer.
+pub const SEAM_TEXELS_FORMAT: &str = "kiln.seam-texels/1";
+
+/// Per page, the texels that stitching points read (bilinear footprint weight > 0, either
+/// side) with how many points read each, sorted by texel index (`y * width + x`). A point
+/// whose two sides both read a texel counts once.
+pub fn seam_texels(
+    seams: &stitch::Seams,
+    settings: &stitch::StitchSettings,
+) -> Vec<Vec<(u32, u32)>> {
+    let mut counts: Vec<std::collections::BTreeMap<u32, u32>> =
+        vec![Default::default(); seams.page_sizes.len()];
+    for p in stitch::stitching_points(seams, settings) {
+        let mut read: Vec<(usize, u32)> =
+            p.a.iter()
+                .filter(|&&(_, w)| w > 0.0)
+                .map(|&(t, _)| (p.page_a, t))
+                .chain(
+                    p.b.iter()
+                        .filter(|&&(_, w)| w > 0.0)
+                        .map(|&(t, _)| (p.page_b, t)),
+                )
+                .collect();
+        read.sort_unstable();
+        read.dedup();
+        for (page, t) in read {
+            if let Some(c) = counts.get_mut(page) {
+                *c.entry(t).or_insert(0) += 1;
+            }
+        }
+    }
+    counts
+        .into_iter()
+        .map(|c| c.into_iter().collect())
+        .collect()
+}
+
+/// The `seam_texels` layer of one page (`OUT/<id>/seam_texels.json`): which texels stitching
+/// reads, for the texel query and for tools that draw seams:
+///
+/// ```json
+/// {"format": "kiln.seam-texels/1", "width": 64, "height": 64,
+///  "texels": [[130, 2], [131, 4]]}
+/// ```
+///
+/// `texels`: `[index, points]` pairs sorted by `index = y * width + x`, `points` >= 1 the
+/// stitching points whose footprints read that texel; texels not listed are read by none.
+pub fn seam_texels_json(width: u32, height: u32, texels: &[(u32, u32)]) -> Vec<u8> {
+    let doc = json!({
+        "format": SEAM_TEXELS_FORMAT,
+        "width": width,
+        "height": height,
+        "texels": texels.iter().map(|&(t, n)| [t, n]).collect::<Vec<_>>(),
+    });
+    serde_json::to_vec(&doc).expect("JSON values serialize")
+}
+
+/// A decoded `seam_texels` layer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeamTexels {
+    /// Page width in texels.
+    pub width: u32,
+    /// `(index, points)` sorted by index.
+    pub texels: Vec<(u32, u32)>,
+}
+
+impl SeamTexels {
+    /// Parses a `seam_texels` layer; errors name what is wrong.
+    pub fn parse(bytes: &[u8]) -> anyhow::Result<Self> {
+        let doc: Value = serde_json::from_slice(bytes).context("seam_texels layer")?;
+        let format = doc.get("format").and_then(Value::as_str);
+        anyhow::ensure!(
+            format == Some(SEAM_TEXELS_FORMAT),
+            "seam_texels layer: format {format:?}, expected {SEAM_TEXELS_FORMAT:?}"
+        );
+        let width = doc
+            .get("width")
+            .and_then(Value::as_u64)
+            .and_then(|w| u32::try_from(w).ok())
+            .context("seam_texels layer: /width is not a texel count")?;
+        let list = doc
+            .get("texels")
+            .and_then(Value::as_array)
+            .context("seam_texels layer: /texels is not an array")?;
+        let mut texels = Vec::with_capacity(list.len());
+        for (k, pair) in list.iter().enumerate() {
+            let field = |i: usize| {
+                pair.get(i)
+                    .and_then(Value::as_u64)
+                    .and_then(|v| u32::try_from(v).ok())
+            };
+            match (field(0), field(1)) {
+                (Some(t), Some(n)) => texels.push((t, n)),
+                _ => anyhow::bail!("seam_texels layer: /texels/{k} is not [index, points]"),
+            }
+        }
+        anyhow::ensure!(
+            texels.windows(2).all(|w| w[0].0 < w[1].0),
+            "seam_texels layer: texels are not sorted by index"
+        );
+        Ok(Self { width, texels })
+    }
+
+    /// How many stitching points read texel `(x, y)` (0: none).
+    pub fn points(&self, x: u32, y: u32) -> u32 {
+        let t = y as u64 * self.width as u64 + x as u64;
+        self.texels
+            .binary_search_by(|&(i, _)| (i as u64).cmp(&t))
+            .map_or(0, |k| self.texels[k].1)
+    }
+}
+
 /// The per-page `stitch` stats of a level whose stitch step is not scheduled, and why.
 pub fn not_scheduled(seams: &stitch::Seams, reason: &str) -> Vec<Map<String, Value>> {
     edges_per_page(seams)

@@ -373,7 +373,11 @@ fn issue_12_manifest_stats_carry_the_exact_lights() {
     std::fs::write(&sidecar, format!("{base}[project]\nlights = \"sh\"\n")).unwrap();
     let second = bake();
     assert_eq!(second["stats"]["bake_reused"], true);
-    assert!(second["stats"]["project_lights"].is_null(), "{}", second["stats"]);
+    assert!(
+        second["stats"]["project_lights"].is_null(),
+        "{}",
+        second["stats"]
+    );
     assert_ne!(
         second["layers"]["direction"]["blake3"],
         first["layers"]["direction"]["blake3"]

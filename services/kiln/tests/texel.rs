@@ -1,0 +1,131 @@
+//! The texel query (`GET /v1/levels/{id}/texel`) answered from a published manifest's layers
+//! alone (issue 14, step 2): no import, seam membership from the `seam_texels` layer.
+
+use std::path::Path;
+
+use kiln::level::{BakeOptions, Confine, Level, Preset};
+use kiln::serve::{DecodedLayers, texel_report};
+use scene::procedural::{GltfBuilder, NodeSpec, material};
+
+/// A cut cylinder (one seam, its cut along the chart's u = 0 and u = 1 edges) under a sky.
+fn write_level(dir: &Path) -> std::path::PathBuf {
+    let mut b = GltfBuilder::default();
+    b.materials
+        .push(material("paint", [0.7, 0.7, 0.7], [0.0; 3], true));
+    let mut prim = scene::procedural::cut_cylinder(32, 8);
+    prim.material = Some(0);
+    let m = b.add_mesh("cylinder", prim);
+    b.nodes.push(NodeSpec::mesh("cylinder", m).resolution(32));
+    let path = dir.join("level.gltf");
+    std::fs::write(&path, b.to_gltf_embedded()).unwrap();
+    std::fs::write(
+        dir.join("level.kiln.toml"),
+        "[sky]\nradiance = [0.8, 0.9, 1.0]\n[bake]\nsamples = 4\nbounces = 0\n\
+         [compress]\nquality = \"very_fast\"\n",
+    )
+    .unwrap();
+    path
+}
+
+/// Every texel's seam membership from the published `seam_texels` layer equals a brute-force
+/// count over the level's stitching points (`stitch::stitching_points`: points whose either
+/// footprint reads the texel with weight > 0), the report has every EXR stage, and answering
+/// every texel of the page imports nothing (`kiln::level::loads` unchanged).
+#[test]
+fn issue_14_texel_query_reads_the_published_layers_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_level(dir.path());
+    let options = BakeOptions {
+        preset: Preset::Preview,
+        samples: None,
+        bounces: None,
+        threads: Some(1),
+        confine: Confine::LevelFolder,
+    };
+    let level = Level::load(&path, &options).unwrap();
+    let store = cas::Store::open(dir.path().join("cas")).unwrap();
+    let (manifest, _) = kiln::bake::run_level(
+        &level,
+        &store,
+        &pipeline::RunControl::new(),
+        &pipeline::NoEvents,
+        &|_, _, _| {},
+    )
+    .unwrap();
+    let page = &manifest.lightmaps[0];
+    assert!(
+        page.layers.contains_key("seam_texels"),
+        "{:?}",
+        page.layers.keys()
+    );
+
+    // Brute force: per texel, the stitching points reading it.
+    let (w, h) = (page.width, page.height);
+    let mut expected = vec![0u32; (w * h) as usize];
+    for p in stitch::stitching_points(&level.seams, &level.stitch) {
+        let mut read: Vec<u32> = Vec::new();
+        for (side_page, side) in [(p.page_a, &p.a), (p.page_b, &p.b)] {
+            if side_page == 0 {
+                read.extend(side.iter().filter(|&&(_, wt)| wt > 0.0).map(|&(t, _)| t));
+            }
+        }
+        read.sort_unstable();
+        read.dedup();
+        for t in read {
+            expected[t as usize] += 1;
+        }
+    }
+    assert!(
+        expected.iter().filter(|&&n| n > 0).count() > 16,
+        "the seam reads texels"
+    );
+
+    let decoded = DecodedLayers::default();
+    let loads = kiln::level::loads();
+    for y in 0..h {
+        for x in 0..w {
+            let r = texel_report(&manifest, &store, &decoded, &page.id, x, y).unwrap();
+            let n = expected[(y * w + x) as usize];
+            assert_eq!(r["seam"]["stitching_points"], n, "texel ({x}, {y}): {r}");
+            assert_eq!(r["seam"]["member"], n > 0, "texel ({x}, {y})");
+            for stage in ["sh", "coverage", "irradiance", "ambient", "direction"] {
+                assert!(r["stages"][stage].is_object(), "{stage}: {r}");
+            }
+        }
+    }
+    assert_eq!(
+        kiln::level::loads(),
+        loads,
+        "the texel query imported the level"
+    );
+    // Outside the page: a clear not-found, not a panic.
+    assert!(texel_report(&manifest, &store, &decoded, &page.id, w, 0).is_err());
+    assert!(texel_report(&manifest, &store, &decoded, "nope", 0, 0).is_err());
+}
+
+/// The layer's parser refuses what is not a `kiln.seam-texels/1` document, naming the field.
+#[test]
+fn seam_texels_layer_parse_errors_name_the_field() {
+    use kiln::stitching::{SeamTexels, seam_texels_json};
+    let ok = SeamTexels::parse(&seam_texels_json(8, 4, &[(3, 1), (9, 2)])).unwrap();
+    assert_eq!(
+        (ok.points(3, 0), ok.points(1, 1), ok.points(2, 1)),
+        (1, 2, 0)
+    );
+    for (doc, what) in [
+        (r#"{"format":"x","width":8,"texels":[]}"#, "format"),
+        (r#"{"format":"kiln.seam-texels/1","texels":[]}"#, "/width"),
+        (
+            r#"{"format":"kiln.seam-texels/1","width":8,"texels":[[1]]}"#,
+            "/texels/0",
+        ),
+        (
+            r#"{"format":"kiln.seam-texels/1","width":8,"texels":[[2,1],[1,1]]}"#,
+            "sorted",
+        ),
+        ("not json", "seam_texels"),
+    ] {
+        let e = format!("{:#}", SeamTexels::parse(doc.as_bytes()).unwrap_err());
+        assert!(e.contains(what), "{doc}: {e}");
+    }
+}
