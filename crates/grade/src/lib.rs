@@ -43,6 +43,10 @@
 //! References: Adobe, "Cube LUT Specification" 1.0 (2013); the D3D11 functional specification,
 //! section 7.18 (texture filtering, texel centres at `(i + 0.5) / N`).
 
+/// Version of what the fit computes, for cache keys: raise it when the same pixels and
+/// settings would give other bytes.
+pub const VERSION: u32 = 1;
+
 mod error;
 pub mod fit;
 pub mod image;

@@ -46,6 +46,8 @@ pub const PACKAGE_VERSION: u32 = 1;
 pub const OCCLUSION_TABLE_VERSION: u32 = 1;
 /// Version of the [`JobKind::OcclusionVolume`] stage (one flagged node's occlusion volume).
 pub const OCCLUSION_VOLUME_VERSION: u32 = 1;
+/// Version of the [`JobKind::Grade`] stage (a colour grading LUT fitted to image pairs).
+pub const GRADE_VERSION: u32 = 1;
 
 /// One stage of the pipeline. The granularity of a job of each kind is in its doc line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -69,11 +71,13 @@ pub enum JobKind {
     OcclusionTable,
     /// Build the occlusion volume of one flagged node.
     OcclusionVolume,
+    /// Fit one colour grading LUT to its source and graded image pairs.
+    Grade,
 }
 
 impl JobKind {
     /// Every kind, in pipeline order.
-    pub const ALL: [JobKind; 9] = [
+    pub const ALL: [JobKind; 10] = [
         JobKind::Import,
         JobKind::Bake,
         JobKind::Project,
@@ -83,6 +87,7 @@ impl JobKind {
         JobKind::Package,
         JobKind::OcclusionTable,
         JobKind::OcclusionVolume,
+        JobKind::Grade,
     ];
 
     /// Stable name, used in job keys, metrics labels and JSON. Never change one: it is hashed
@@ -98,6 +103,7 @@ impl JobKind {
             JobKind::Package => "package",
             JobKind::OcclusionTable => "occlusion_table",
             JobKind::OcclusionVolume => "occlusion_volume",
+            JobKind::Grade => "grade",
         }
     }
 
@@ -113,6 +119,7 @@ impl JobKind {
             JobKind::Package => PACKAGE_VERSION,
             JobKind::OcclusionTable => OCCLUSION_TABLE_VERSION,
             JobKind::OcclusionVolume => OCCLUSION_VOLUME_VERSION,
+            JobKind::Grade => GRADE_VERSION,
         }
     }
 
@@ -129,6 +136,7 @@ impl JobKind {
             JobKind::Package => &["manifest"],
             JobKind::OcclusionTable => &["table"],
             JobKind::OcclusionVolume => &["volume"],
+            JobKind::Grade => &["lut"],
         }
     }
 }

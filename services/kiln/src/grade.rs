@@ -9,13 +9,21 @@
 //!   least-squares fit over every pixel of every pair; writes `LUT.cube`, the strip `LUT.png`,
 //!   the volumes `LUT.dds` and `LUT.ktx2` in the storage format, and the report `LUT.json`
 //!   (per pair: the fit's error in 8-bit codes and, with `--strip`, the straight extraction's).
+//!   The fit is a [`JobKind::Grade`] job in the content-addressed cache (`--cache`), keyed by
+//!   the decoded pixels of every pair and the settings: an unchanged fit is a cache hit.
 
 use std::path::{Path, PathBuf};
 
+use std::collections::BTreeMap;
+
 use anyhow::{Context as _, bail};
+use cas::Digest;
 use clap::Subcommand;
-use grade::{FitSettings, Pairs, Storage};
+use grade::{FitSettings, Pairs, Rgb8Image, Storage};
+use pipeline::{Executor as _, Graph, JobContext, JobError, JobKind, JobResult, JobSpec, Params};
 use serde_json::{Value, json};
+
+use crate::jobs::{fail, obj};
 
 /// `kiln grade` subcommands.
 #[derive(Debug, Subcommand)]
@@ -73,6 +81,10 @@ pub enum GradeAction {
         /// Print the report on stdout.
         #[arg(long)]
         json: bool,
+        /// The cache folder (default: `./.kiln/cache`): the fit is a job keyed by the pairs'
+        /// decoded pixels and the settings, so an unchanged fit is a cache hit.
+        #[arg(long)]
+        cache: Option<PathBuf>,
     },
 }
 
@@ -149,6 +161,7 @@ pub fn run(action: GradeAction) -> anyhow::Result<()> {
             smoothness,
             out,
             json,
+            cache,
         } => {
             let mut pairs: Vec<(PathBuf, PathBuf)> = Vec::new();
             if let (Some(s), Some(t)) = (source, target) {
@@ -164,6 +177,7 @@ pub fn run(action: GradeAction) -> anyhow::Result<()> {
                 storage,
                 smoothness,
                 out,
+                cache: cache.unwrap_or_else(|| crate::cache::default_dir(Path::new("."))),
             })?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
@@ -212,82 +226,231 @@ pub struct FitRequest {
     pub smoothness: f64,
     /// The `.cube` output; the other files share its stem.
     pub out: PathBuf,
+    /// The cache folder.
+    pub cache: PathBuf,
 }
 
-/// Fits, writes the files and the report (`STEM.json`), and returns the report.
+/// The outputs of a grade job besides the kind's own `lut` (the `.cube` text), with the
+/// extension each is written under.
+const OUTPUTS: [(&str, &str); 4] = [
+    ("strip", "png"),
+    ("dds", "dds"),
+    ("ktx2", "ktx2"),
+    ("report", "json"),
+];
+
+/// A decoded image as a job input: `RGB8`, width and height (u32 LE), then the pixels. The key
+/// hashes decoded pixels, so re-encoding a PNG (other compression, metadata) is a cache hit.
+fn image_blob(img: &Rgb8Image) -> Vec<u8> {
+    let mut out = Vec::with_capacity(12 + img.data().len());
+    out.extend_from_slice(b"RGB8");
+    out.extend_from_slice(&img.width().to_le_bytes());
+    out.extend_from_slice(&img.height().to_le_bytes());
+    out.extend_from_slice(img.data());
+    out
+}
+
+fn image_from_blob(bytes: &[u8]) -> Result<Rgb8Image, String> {
+    if bytes.len() < 12 || &bytes[..4] != b"RGB8" {
+        return Err("not an RGB8 image blob".into());
+    }
+    let w = u32::from_le_bytes(bytes[4..8].try_into().unwrap_or_default());
+    let h = u32::from_le_bytes(bytes[8..12].try_into().unwrap_or_default());
+    Rgb8Image::new(w, h, bytes[12..].to_vec()).map_err(|e| e.to_string())
+}
+
+/// The grade job's work: decode the pairs, fit, compare with extraction, encode the files.
+fn fit_runner(
+    store: &cas::Store,
+) -> impl Fn(&JobSpec, &BTreeMap<String, Digest>, &JobContext<'_>) -> Result<JobResult, JobError>
++ Sync
++ '_ {
+    move |job, inputs, _ctx| {
+        let p = &job.params;
+        let count = p.get_u64("pairs").unwrap_or(0) as usize;
+        let size = p.get_u64("size").unwrap_or(0) as usize;
+        let storage = p
+            .get_str("storage")
+            .and_then(Storage::from_name)
+            .ok_or_else(|| fail("internal: grade job without a storage"))?;
+        let image = |name: String| -> Result<Rgb8Image, JobError> {
+            let digest = inputs
+                .get(&name)
+                .ok_or_else(|| fail(format!("internal: input {name} missing")))?;
+            image_from_blob(&store.get(digest).map_err(fail)?).map_err(fail)
+        };
+        let mut images = Vec::with_capacity(count);
+        let mut pairs = Pairs::new();
+        for i in 0..count {
+            let (s, t) = (image(format!("source{i}"))?, image(format!("target{i}"))?);
+            pairs.add_pair(&s, &t).map_err(fail)?;
+            images.push((s, t));
+        }
+        let mut settings = FitSettings::new(size, storage);
+        settings.smoothness = p.get_f64("smoothness").unwrap_or(settings.smoothness);
+        let fitted = grade::fit(&pairs, &settings).map_err(fail)?;
+        let extracted = match (p.get_u64("strip_x"), p.get_u64("strip_y")) {
+            (Some(x), Some(y)) => Some(
+                grade::extract(&images[0].1, size, x as u32, y as u32)
+                    .map_err(fail)?
+                    .quantized(storage),
+            ),
+            _ => None,
+        };
+        let per_pair: Vec<Value> = images
+            .iter()
+            .map(|(s, t)| {
+                json!({
+                    "fit": grade::code_error(&fitted.lut, s, t),
+                    "extraction": extracted.as_ref().map(|e| grade::code_error(e, s, t)),
+                })
+            })
+            .collect();
+        let comments = vec![
+            format!(
+                "kiln grade fit: {} pixels in {count} pairs, storage {}, smoothness {}",
+                fitted.stats.pixels,
+                storage.name(),
+                settings.smoothness
+            ),
+            format!(
+                "values are what {} holds; input: sRGB code / 255",
+                storage.name()
+            ),
+        ];
+        let report = json!({
+            "size": size,
+            "storage": storage,
+            "smoothness": settings.smoothness,
+            "pairs": per_pair,
+            "stats": fitted.stats,
+        });
+        let files: [(&str, Vec<u8>); 5] = [
+            (
+                "lut",
+                grade::cube_to_string(&fitted.lut, &comments).into_bytes(),
+            ),
+            (
+                "strip",
+                grade::image::strip_png_bytes(&fitted.lut, storage).map_err(fail)?,
+            ),
+            (
+                "dds",
+                grade::write::dds_to_bytes(&fitted.lut, storage).map_err(fail)?,
+            ),
+            (
+                "ktx2",
+                grade::write::ktx2_to_bytes(&fitted.lut, storage).map_err(fail)?,
+            ),
+            ("report", serde_json::to_vec_pretty(&report).map_err(fail)?),
+        ];
+        let mut r = JobResult::default();
+        for (name, bytes) in files {
+            r.outputs
+                .insert(name.to_owned(), store.put(&bytes).map_err(fail)?);
+        }
+        r.stats = obj(json!({
+            "pixels": fitted.stats.pixels,
+            "distinct_pixels": fitted.stats.distinct_pixels,
+        }));
+        Ok(r)
+    }
+}
+
+/// Fits as a cached [`JobKind::Grade`] job (keyed by the decoded pixels of every pair and the
+/// settings), writes `STEM.cube`, `STEM.png`, `STEM.dds`, `STEM.ktx2` and the report
+/// `STEM.json`, and returns the report (with the files, the key and whether it was a cache hit).
 pub fn fit_command(req: &FitRequest) -> anyhow::Result<Value> {
     check_size(req.size)?;
     if req.pairs.is_empty() {
         bail!("nothing to fit: give --source SRC --target GRADED, or --pair SRC GRADED");
     }
-    let mut images = Vec::with_capacity(req.pairs.len());
-    let mut all = Pairs::new();
-    for (s, t) in &req.pairs {
+    if !(req.smoothness.is_finite() && req.smoothness >= 0.0) {
+        bail!("--smoothness {}: must be finite and >= 0", req.smoothness);
+    }
+    let store = cas::Store::open(&req.cache)
+        .with_context(|| format!("cannot open the cache at {}", req.cache.display()))?;
+    let mut params = Params::new()
+        .with_u64("pairs", req.pairs.len() as u64)
+        .with_u64("size", req.size as u64)
+        .with_str("storage", req.storage.name())
+        .with_f64("smoothness", req.smoothness)
+        .with_u64("grade_version", u64::from(grade::VERSION));
+    if let Some([x, y]) = req.strip {
+        params = params
+            .with_u64("strip_x", x.into())
+            .with_u64("strip_y", y.into());
+    }
+    let mut spec =
+        JobSpec::new(JobKind::Grade, format!("grade {}", req.out.display())).with_params(params);
+    for (name, _) in OUTPUTS {
+        spec = spec.with_output(name);
+    }
+    let mut first_target = None;
+    for (i, (s, t)) in req.pairs.iter().enumerate() {
         let source = grade::read_png(s)?;
         let target = grade::read_png(t)?;
-        all.add_pair(&source, &target)
+        Pairs::new()
+            .add_pair(&source, &target)
             .with_context(|| format!("{} and {}", s.display(), t.display()))?;
-        images.push((source, target));
+        if i == 0 {
+            first_target = Some(target.clone());
+        }
+        spec = spec
+            .with_blob(format!("source{i}"), store.put(&image_blob(&source))?)
+            .with_blob(format!("target{i}"), store.put(&image_blob(&target))?);
     }
-    let mut settings = FitSettings::new(req.size, req.storage);
-    settings.smoothness = req.smoothness;
-    let fitted = grade::fit(&all, &settings)?;
-    let extracted = match req.strip {
-        Some([x, y]) => Some(
-            grade::extract(&images[0].1, req.size, x, y)
-                .map_err(|e| e.at(&req.pairs[0].1))?
-                .quantized(req.storage),
-        ),
-        None => None,
+    // A strip out of bounds is the user's mistake: say so with the file before the job runs.
+    if let (Some([x, y]), Some(t)) = (req.strip, &first_target) {
+        grade::extract(t, req.size, x, y).map_err(|e| e.at(&req.pairs[0].1))?;
+    }
+    let mut g = Graph::new();
+    let id = g.add(spec);
+    let report = pipeline::LocalExecutor::new(1)
+        .execute(
+            &g,
+            &fit_runner(&store),
+            &crate::cache::StoreCache { store: &store },
+            &pipeline::RunControl::new(),
+            &pipeline::NoEvents,
+        )
+        .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
+    if let Some(f) = report.failures().first() {
+        bail!("{f}");
+    }
+    let outcome = &report.jobs[id.index()];
+    let mut files = serde_json::Map::new();
+    let mut write = |name: &str, path: PathBuf| -> anyhow::Result<()> {
+        formats::write_atomic(&path, &store.get(&outcome.outputs[name])?)?;
+        files.insert(name.to_owned(), Value::String(path_string(&path)));
+        Ok(())
     };
-    let pairs: Vec<Value> = req
-        .pairs
-        .iter()
-        .zip(&images)
-        .map(|((sp, tp), (s, t))| {
-            json!({
-                "source": sp.display().to_string(),
-                "target": tp.display().to_string(),
-                "fit": grade::code_error(&fitted.lut, s, t),
-                "extraction": extracted.as_ref().map(|e| grade::code_error(e, s, t)),
-            })
-        })
-        .collect();
-    let comments = vec![
-        format!(
-            "kiln grade fit: {} pixels in {} pairs, storage {}, smoothness {}",
-            fitted.stats.pixels,
-            req.pairs.len(),
-            req.storage.name(),
-            req.smoothness
-        ),
-        format!(
-            "values are what {} holds; input: sRGB code / 255",
-            req.storage.name()
-        ),
-    ];
-    let written = grade::write_all(&req.out, &fitted.lut, req.storage, &comments)?;
+    write("lut", req.out.clone())?;
+    for (name, ext) in OUTPUTS.iter().filter(|(name, _)| *name != "report") {
+        write(name, req.out.with_extension(ext))?;
+    }
     let report_path = req.out.with_extension("json");
-    let report = json!({
-        "size": req.size,
-        "storage": req.storage,
-        "smoothness": req.smoothness,
-        "strip": req.strip,
-        "pairs": pairs,
-        "stats": fitted.stats,
-        "files": {
-            "cube": path_string(&written.cube),
-            "png": path_string(&written.png),
-            "dds": path_string(&written.dds),
-            "ktx2": path_string(&written.ktx2),
-            "report": path_string(&report_path),
-        },
-    });
+    files.insert("report".into(), Value::String(path_string(&report_path)));
+    let mut result: Value = serde_json::from_slice(&store.get(&outcome.outputs["report"])?)?;
+    for (p, (s, t)) in result["pairs"]
+        .as_array_mut()
+        .into_iter()
+        .flatten()
+        .zip(&req.pairs)
+    {
+        p["source"] = Value::String(path_string(s));
+        p["target"] = Value::String(path_string(t));
+    }
+    result["strip"] = json!(req.strip);
+    result["files"] = Value::Object(files);
+    result["cache_hit"] = json!(outcome.status == pipeline::JobStatus::CacheHit);
+    result["key"] = json!(outcome.key.map(|k| k.to_hex()));
+    // The report on disk is the job's, with the paths and the cache outcome added.
     formats::write_atomic(
         &report_path,
-        serde_json::to_string_pretty(&report)?.as_bytes(),
+        serde_json::to_string_pretty(&result)?.as_bytes(),
     )?;
-    Ok(report)
+    Ok(result)
 }
 
 fn path_string(p: &Path) -> String {

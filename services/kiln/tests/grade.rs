@@ -78,8 +78,10 @@ fn grade_identity_extract_fit() {
 
     let out = dir.path().join("out").join("fit.cube");
     std::fs::create_dir_all(out.parent().unwrap()).unwrap();
-    let run = kiln()
-        .args([
+    let cache = dir.path().join("cache");
+    let fit_args = |out: &Path| {
+        let mut c = kiln();
+        c.args([
             "grade",
             "fit",
             "--size",
@@ -88,9 +90,10 @@ fn grade_identity_extract_fit() {
             "0,0",
             "--storage",
             "rgba8",
-            "--json",
-            "--source",
         ])
+        .args(["--json", "--cache"])
+        .arg(&cache)
+        .arg("--source")
         .arg(&sp)
         .arg("--target")
         .arg(&tp)
@@ -98,9 +101,10 @@ fn grade_identity_extract_fit() {
         .arg(&sp)
         .arg(&tp)
         .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
+        .arg(out);
+        c
+    };
+    let run = fit_args(&out).output().unwrap();
     assert!(
         run.status.success(),
         "{}",
@@ -131,6 +135,40 @@ fn grade_identity_extract_fit() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert!(names.iter().all(|n| !n.ends_with(".tmp")), "{names:?}");
+    assert_eq!(report["cache_hit"], false);
+
+    // The fit is a cached job: the same pixels and settings are a cache hit with the same
+    // bytes, even from a re-encoded PNG; another smoothness is a new key.
+    grade::write_png(&sp, &source).unwrap();
+    let again = dir.path().join("again.cube");
+    let run = fit_args(&again).output().unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let second: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(second["cache_hit"], true);
+    assert_eq!(second["key"], report["key"]);
+    for ext in ["cube", "png", "dds", "ktx2"] {
+        assert_eq!(
+            std::fs::read(again.with_extension(ext)).unwrap(),
+            std::fs::read(out.with_extension(ext)).unwrap(),
+            "{ext}"
+        );
+    }
+    let run = fit_args(&again)
+        .args(["--smoothness", "0.01"])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let third: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(third["cache_hit"], false);
+    assert_ne!(third["key"], report["key"]);
 }
 
 /// Bad input exits with status 1 and a message naming the file and the problem.
