@@ -35,6 +35,10 @@ if [ -n "$before" ]; then
     rm -rf "$work/before-src"
     mkdir -p "$work/before-src"
     git -C "$root" archive "$before" | tar -x -C "$work/before-src"
+    # git archive gives the files the commit's time: older than the fingerprints a previous
+    # build left in target-before, which cargo (hashing paths relative to the workspace) would
+    # then take as fresh. Touching them forces the rebuild of the revision's own sources.
+    find "$work/before-src" -type f -exec touch {} +
     cp "$root/crates/trace/examples/side_by_side.rs" "$work/before-src/crates/trace/examples/"
     (cd "$work/before-src" && CARGO_TARGET_DIR="$work/target-before" cargo build -q --release -p trace --example side_by_side)
     cp "$work/target-before/release/examples/side_by_side" "$work/kiln-before"

@@ -78,10 +78,10 @@ const fn stack_len(max_depth: usize) -> usize {
 /// How much effort the BVH build spends, as obvhs build parameters.
 ///
 /// Measured on the 584k-triangle benchmark room (`QUALITY.md`, CPU time on a loaded machine):
-/// `fastest` builds in 0.33 s and traces 0.46 Mrays/s closest hit (0.82 occluded), `balanced`
-/// 0.43 s and 0.58 (1.14), `best` 0.82 s and 0.76 (1.55). A bake traces hundreds of millions of
-/// rays per build, so `best` is the default: its extra half second of build is repaid after
-/// about 10^6 rays.
+/// `fastest` builds in 0.47 s and traces 0.59 Mrays/s closest hit (1.35 occluded), `balanced`
+/// 0.53 s and 0.68 (1.51), `best` 0.93 s and 0.71 (1.38). There `balanced` and `best` give
+/// nearly the same tree (13.6 and 13.7 node visits per closest-hit ray); `best` stays the
+/// default because only it pre-splits large triangles, which a room without them does not show.
 #[derive(Clone, Copy, Debug)]
 pub struct BuildQuality {
     params: BvhBuildParams,
