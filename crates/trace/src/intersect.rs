@@ -47,8 +47,8 @@
 //!
 //! - S. Woop, C. Benthin, I. Wald, "Watertight Ray/Triangle Intersection", JCGT 2(1), 2013.
 //!   <https://jcgt.org/published/0002/01/05/>
-//! - T. Ize, "Robust BVH Ray Traversal", JCGT 2(2), 2013 (the conservative box test in
-//!   [`crate::scene`]). <https://jcgt.org/published/0002/02/02/>
+//! - T. Ize, "Robust BVH Ray Traversal", JCGT 2(2), 2013 (the conservative box test of the
+//!   `simd` module). <https://jcgt.org/published/0002/02/02/>
 
 use glam::{Vec3, Vec3A};
 
