@@ -307,6 +307,11 @@ pub struct RestitchStats {
     /// [`RestitchSettings::max_rmsle_rise`] (counted in neither `blocks_changed` nor
     /// `blocks_reencoded`).
     pub blocks_reverted: usize,
+    /// Why the continuous solve was skipped, when it failed (a factorization that found the
+    /// system not positive definite, or a non-finite step): the refinement then starts from
+    /// the encoder's blocks, and the result is still never worse than plain compression.
+    /// `None` when the solve ran.
+    pub continuous_fallback: Option<String>,
     /// Wall time of the whole call, seconds.
     pub seconds: f64,
 }
@@ -686,51 +691,60 @@ pub fn restitch_bc6h(
         return Ok(stats);
     }
 
-    // Continuous Gauss-Newton solve, per channel (independent), channels in parallel.
-    let u = solve_continuous(&state, &blocks, &ids, unknowns, settings)?;
+    // Continuous Gauss-Newton solve, per channel (independent), channels in parallel. A
+    // numerical failure there degrades to the refinement alone, from the encoder's blocks.
+    let u = match solve_continuous(&state, &blocks, &ids, unknowns, settings) {
+        Ok(u) => Some(u),
+        Err(e) => {
+            stats.continuous_fallback = Some(e.to_string());
+            None
+        }
+    };
 
     // Quantize every block to its solution.
-    for sb in &mut blocks {
-        let p = sb.original.mode.precision();
-        let mut e: Endpoints = [[[0; 3]; 2]; 2];
-        for r in 0..sb.regions {
-            for end in 0..2 {
-                for c in 0..3 {
-                    let k = sb.first + 2 * r + end;
-                    e[r][end][c] = quantize(u[c][k].round() as i32, p, Signedness::Unsigned);
+    if let Some(u) = &u {
+        for sb in &mut blocks {
+            let p = sb.original.mode.precision();
+            let mut e: Endpoints = [[[0; 3]; 2]; 2];
+            for r in 0..sb.regions {
+                for end in 0..2 {
+                    for c in 0..3 {
+                        let k = sb.first + 2 * r + end;
+                        e[r][end][c] = quantize(u[c][k].round() as i32, p, Signedness::Unsigned);
+                    }
                 }
             }
-        }
-        let exact = Bc6hBlock::from_endpoints(
-            sb.original.mode,
-            sb.original.partition,
-            &e,
-            &sb.original.indices,
-            Signedness::Unsigned,
-            FitPolicy::Error,
-        );
-        let block = match exact {
-            Ok(b) => b,
-            Err(_) => {
-                stats.blocks_clamped += 1;
-                sb.clamped = true;
-                match Bc6hBlock::from_endpoints(
-                    sb.original.mode,
-                    sb.original.partition,
-                    &e,
-                    &sb.original.indices,
-                    Signedness::Unsigned,
-                    FitPolicy::Nearest,
-                ) {
-                    Ok(b) => b,
-                    Err(_) => continue,
+            let exact = Bc6hBlock::from_endpoints(
+                sb.original.mode,
+                sb.original.partition,
+                &e,
+                &sb.original.indices,
+                Signedness::Unsigned,
+                FitPolicy::Error,
+            );
+            let block = match exact {
+                Ok(b) => b,
+                Err(_) => {
+                    stats.blocks_clamped += 1;
+                    sb.clamped = true;
+                    match Bc6hBlock::from_endpoints(
+                        sb.original.mode,
+                        sb.original.partition,
+                        &e,
+                        &sb.original.indices,
+                        Signedness::Unsigned,
+                        FitPolicy::Nearest,
+                    ) {
+                        Ok(b) => b,
+                        Err(_) => continue,
+                    }
                 }
+            };
+            if let Ok(bytes) = block.pack() {
+                sb.current = block;
+                sb.current_bytes = bytes;
+                state.write_block(sb.page, sb.bx, sb.by, &bytes);
             }
-        };
-        if let Ok(bytes) = block.pack() {
-            sb.current = block;
-            sb.current_bytes = bytes;
-            state.write_block(sb.page, sb.bx, sb.by, &bytes);
         }
     }
 

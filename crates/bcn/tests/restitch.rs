@@ -323,3 +323,33 @@ fn rmsle_bound_holds_for_a_weak_source_weight() {
         );
     }
 }
+
+/// Issue 16: a continuous solve that fails numerically (here a source weight of 1e200, whose
+/// squares overflow the normal equations to infinity: the factorization or its step is not
+/// finite) degrades to the refinement from the encoder's blocks, with the reason in the stats,
+/// instead of failing the level; the result still never scores worse than plain compression
+/// and the RMSLE bound holds. With the default weight the solve runs (no fallback).
+#[test]
+fn issue_16_a_failed_continuous_solve_falls_back() {
+    let scene = seam_scene(64, 16, 4);
+    let (_, fine) = scene.restitch(&RestitchSettings::default());
+    assert_eq!(fine.continuous_fallback, None, "{fine:?}");
+    let settings = RestitchSettings {
+        source_weight: 1e200,
+        ..RestitchSettings::default()
+    };
+    let (_, stats) = scene.restitch(&settings);
+    let why = stats.continuous_fallback.as_deref().unwrap_or("");
+    assert!(
+        why.contains("Cholesky") || why.contains("non-finite"),
+        "{stats:?}"
+    );
+    assert!(
+        stats.rmsle_restitched <= 1.05 * stats.rmsle_plain * (1.0 + 1e-9),
+        "{stats:?}"
+    );
+    assert!(
+        stats.seam_error_restitched <= stats.seam_error_plain * (1.0 + 1e-9),
+        "{stats:?}"
+    );
+}

@@ -697,6 +697,7 @@ impl LevelRunner<'_> {
                     "seam_blocks": s.seam_blocks,
                     "blocks_changed": s.blocks_changed,
                     "blocks_reencoded": s.blocks_reencoded,
+                    "continuous_fallback": s.continuous_fallback,
                     "restitch_seconds": s.seconds,
                 }),
             );
