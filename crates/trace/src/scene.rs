@@ -66,7 +66,7 @@ use crate::{
 
 /// Entries of the fixed traversal stack: a tree of depth `D` needs at most `7 (D + 1) + 1` (each
 /// node visited pushes at most 7 more children than it pops), so this serves trees up to depth 17
-/// (the benchmark room's is 9).
+/// (the benchmark room's is 9 or 10, by preset).
 /// Deeper trees are traversed with a heap stack of the size they need.
 const FIXED_STACK: usize = 128;
 
