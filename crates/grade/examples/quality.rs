@@ -127,7 +127,8 @@ fn main() {
     );
     println!("\n## Straight extraction against the fit, per storage format\n");
     println!(
-        "A 4096 x 512 screenshot (2 Mpx) with the identity strip of N at (0, 0), graded by\n\
+        "A 2 Mpx screenshot (4096 x 512; 4225 x 496 for N = 65) with the identity strip of N at\n\
+         (0, 0), graded by\n\
          `editor_grade` (exact per pixel, as an editor does). Extraction: the graded strip read\n\
          back (code / 255), stored in the format. Fit: every pixel, stored and polished in the\n\
          format. Errors of the runtime model's 8-bit output against the graded image over all\n\
@@ -138,7 +139,9 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for n in [17usize, 33, 65] {
-        let (w, h) = (4096, 512);
+        // 2 Mpx, at least as wide as the strip (N^2: 4225 for 65).
+        let w = (n * n).max(4096) as u32;
+        let h = (1 << 21) / w;
         let source = screenshot(w, h, n);
         let target = Rgb8Image::from_fn(w, h, |x, y| editor_grade(source.pixel(x, y)));
         let mut pairs = Pairs::new();
