@@ -216,6 +216,9 @@ pub fn run_level(
 /// Writes every layer of `manifest` from `store` into `out` (each by temp file and rename). Write
 /// the manifest itself after, so an interrupted write never leaves one naming missing files.
 pub fn write_layers(manifest: &Manifest, store: &cas::Store, out: &Path) -> anyhow::Result<()> {
+    // `out` itself, even when no layer lands in it (a level with no lightmap UVs bakes no page
+    // but still gets its manifest).
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let files = manifest
         .lightmaps
         .iter()

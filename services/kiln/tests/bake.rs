@@ -424,3 +424,30 @@ fn issue_17_a_sky_outside_the_level_folder_is_refused() {
     settings("sky.exr");
     bake_json(&scene, &dir.path().join("out2"), &["--preset", "preview"]);
 }
+
+/// Issue 16: a level with no lightmap UVs (Khronos' Box: no `TEXCOORD_1`) bakes no page, and
+/// `kiln bake` still writes its manifest into an OUT folder that did not exist yet (it failed
+/// with a temporary-file error before), with no lightmaps and the warning on stderr.
+#[test]
+fn issue_16_a_level_without_lightmap_uvs_writes_its_manifest_into_a_new_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/gltf/khronos/Box/glTF-Embedded/Box.gltf");
+    let scene = dir.path().join("Box.gltf");
+    std::fs::copy(&src, &scene).unwrap();
+    let out = dir.path().join("new/deeper/out");
+    let run = kiln()
+        .arg("bake")
+        .arg(&scene)
+        .arg("-o")
+        .arg(&out)
+        .args(["--preset", "preview"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(stderr.contains("TEXCOORD_1"), "{stderr}");
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["lightmaps"], serde_json::json!([]), "{manifest}");
+}
