@@ -8,8 +8,9 @@ mesh object is baked into its own float image of exactly that size, in one bake 
 its "Lightmap" UV layer (the glTF's TEXCOORD_1), so Blender's texels are Kiln's texels. DIFFUSE
 (direct + indirect, no colour) stores E / pi; POSITION stores the world position (Blender axes),
 for the mapping check. Writes DIR/<object>.f32 (RGB f32, row 0 = glTF v = 0) and DIR/bake.json
-with the settings and the seconds of the bake call alone (`bpy.ops.object.bake`: scene sync,
-BVH build and sampling; not Blender's start nor loading the file).
+with the settings, the wall seconds of the bake call alone (`bpy.ops.object.bake`: scene sync,
+BVH build and sampling; not Blender's start nor loading the file) and the CPU seconds of
+Blender's process over that call (all threads; less sensitive to a busy machine).
 """
 
 import argparse
@@ -41,7 +42,7 @@ def main():
     objects = [o for o in scene.objects if o.type == "MESH" and o.name in sizes]
     missing = set(sizes) - {o.name for o in objects}
     assert not missing, f"nodes of the layout not in the .blend: {missing}"
-    images, seconds = kc.bake_images(scene, objects, sizes, kind=a.kind)
+    images, seconds, cpu = kc.bake_images(scene, objects, sizes, kind=a.kind)
     with open("/proc/loadavg") as f:
         load = f.read().split()[:3]
     meta = {
@@ -51,13 +52,17 @@ def main():
         "threads": a.threads,
         "bounces": kc.BOUNCES,
         "seconds": seconds,
+        "cpu_seconds": cpu,
         "loadavg_after": load,
         "blender": bpy.app.version_string,
         "cpu": platform.processor() or platform.machine(),
         "value": "E/pi" if a.kind == "DIFFUSE" else "world position, Blender axes",
     }
     kc.write_bake(a.out, images, meta)
-    print(f"BAKE {a.kind} samples {a.samples} seed {a.seed}: {seconds:.2f} s, load {load}")
+    print(
+        f"BAKE {a.kind} samples {a.samples} seed {a.seed}: {seconds:.2f} s ({cpu:.2f} s CPU),"
+        f" load {load}"
+    )
 
 
 main()

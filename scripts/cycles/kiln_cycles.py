@@ -113,7 +113,7 @@ def material(name, albedo, emission=0.0):
 def bake_images(scene, objects, sizes, kind="DIFFUSE", uv_layer="Lightmap"):
     """Bakes every object of `objects` into its own float image of `sizes[name]` texels
     square, in one bake call; returns ({name: array [size, size, 3] in Kiln's row order},
-    seconds of the bake call alone)."""
+    wall seconds of the bake call alone, CPU seconds of Blender's process over it)."""
     images = {}
     for obj in objects:
         size = sizes[obj.name]
@@ -138,14 +138,14 @@ def bake_images(scene, objects, sizes, kind="DIFFUSE", uv_layer="Lightmap"):
     bake.margin = 0
     bake.use_clear = True
     bake.target = "IMAGE_TEXTURES"
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if kind == "DIFFUSE":
         bpy.ops.object.bake(
             type="DIFFUSE", pass_filter={"DIRECT", "INDIRECT"}, use_clear=True, margin=0
         )
     else:
         bpy.ops.object.bake(type=kind, use_clear=True, margin=0)
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     out = {}
     for name, img in images.items():
         w, h = img.size
@@ -153,7 +153,7 @@ def bake_images(scene, objects, sizes, kind="DIFFUSE", uv_layer="Lightmap"):
         img.pixels.foreach_get(buf)
         # Blender rows are bottom-up (row 0 = Blender v = 0 = glTF v = 1): flip to Kiln's order.
         out[name] = buf.reshape(h, w, 4)[::-1, :, :3].copy()
-    return out, seconds
+    return out, seconds, cpu
 
 
 def write_bake(path, arrays, meta):

@@ -9,6 +9,7 @@
 #            (`cycles_compare layout`) into ref/NAME/layout.json
 #   refs     the Cycles bakes of every scene into ref/NAME/<bake>/: position (the mapping check),
 #            seed1 and seed2 (the reference, REF_SAMPLES each), s16 s64 s256 s1024 (seed 3)
+#   timing   only s16 s64 s256 s1024 again (their times, on a quieter machine)
 #   compare  Kiln's preview and final bakes of every scene against them: out/table.md
 # Blender is Debian's 3.4, installed with apt-get by install_blender.sh when missing.
 #
@@ -70,6 +71,12 @@ step_refs() {
     done
 }
 
+step_timing() {
+    for s in $scenes; do
+        for n in 16 64 256 1024; do bake "$s" DIFFUSE "$n" 3 "s$n"; done
+    done
+}
+
 step_compare() {
     echo "compare: $(uptime)"
     "$compare_bin" compare "$ref" $scenes --threads "$threads" | tee "$out/table.md"
@@ -80,7 +87,8 @@ case "${1:-all}" in
     verify) step_verify ;;
     scenes) step_scenes ;;
     refs) step_refs ;;
+    timing) step_timing ;;
     compare) step_compare ;;
     all) step_verify; step_scenes; step_refs; step_compare ;;
-    *) echo "usage: $0 [verify|scenes|refs|compare]" >&2; exit 2 ;;
+    *) echo "usage: $0 [verify|scenes|refs|timing|compare]" >&2; exit 2 ;;
 esac

@@ -56,7 +56,7 @@ def case(name, expected, build):
     kc.set_cycles(scene, SAMPLES, seed=1)
     build(scene)
     obj = bpy.data.objects["receiver"]
-    images, seconds = kc.bake_images(scene, [obj], {"receiver": 16})
+    images, seconds, _ = kc.bake_images(scene, [obj], {"receiver": 16})
     values = images["receiver"][:, :, 0].ravel() * math.pi
     mean = float(values.mean())
     row = {
