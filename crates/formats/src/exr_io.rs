@@ -365,8 +365,10 @@ pub fn read_exr(
 
 /// Reads a lat-long sky (or any RGB(A) EXR) as an image with channels `R, G, B`.
 ///
-/// Samples are made usable as radiance: negative values and NaN become 0 (lossy codecs such as
-/// DWAB ring to large negative values around the sun), +infinity becomes `f32::MAX`.
+/// Negative samples become 0 (lossy codecs such as DWAB ring to large negative values around
+/// the sun; that is an artefact of the codec, not radiance). NaN and infinite samples are kept
+/// as they are, for the sky's validation to refuse with the texel's position: no value stands
+/// in for a broken pixel (an infinity read as `f32::MAX` once drove baked SH to 3e34).
 pub fn read_sky_rgb(path: impl AsRef<Path>, limits: &ReadLimits) -> Result<Image> {
     Ok(clamp_sky(read_exr(
         path,
@@ -386,7 +388,9 @@ pub fn sky_rgb_from_bytes(bytes: &[u8], limits: &ReadLimits) -> Result<Image> {
 
 fn clamp_sky(mut image: Image) -> Image {
     for v in &mut image.data {
-        *v = if *v > 0.0 { v.min(f32::MAX) } else { 0.0 };
+        if v.is_finite() && *v <= 0.0 {
+            *v = 0.0;
+        }
     }
     image
 }

@@ -451,3 +451,39 @@ fn issue_16_a_level_without_lightmap_uvs_writes_its_manifest_into_a_new_out() {
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["lightmaps"], serde_json::json!([]), "{manifest}");
 }
+
+/// Issue 16: a sky map holding NaN or infinite texels (like `BrightRingsNanInf.exr`) is refused
+/// before anything is baked, naming the setting and the first bad texel; nothing is written.
+#[test]
+fn issue_16_a_sky_map_with_nan_or_inf_is_refused_naming_the_texel() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_quad_level(dir.path());
+    for (bad, what) in [(f32::NAN, "NaN"), (f32::INFINITY, "inf")] {
+        let (w, h) = (8usize, 4usize);
+        let mut data = vec![0.5f32; w * h * 3];
+        data[(2 * w + 5) * 3 + 1] = bad;
+        let img = formats::Image::from_data(w, h, &["R", "G", "B"], data).unwrap();
+        let bytes = formats::exr_to_bytes(&img, &formats::ExrOptions::f32()).unwrap();
+        std::fs::write(dir.path().join("sky.exr"), bytes).unwrap();
+        std::fs::write(
+            dir.path().join("quad.kiln.toml"),
+            "[sky]\nexr = \"sky.exr\"\n[bake]\nsamples = 4\n",
+        )
+        .unwrap();
+        let out = dir.path().join(format!("out-{what}"));
+        let run = kiln()
+            .arg("bake")
+            .arg(&scene)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{what}: {stderr}");
+        assert!(
+            stderr.contains("[sky]") && stderr.contains("(5, 2)") && stderr.contains(what),
+            "{what}: {stderr}"
+        );
+        assert!(!out.join("manifest.json").exists());
+    }
+}
