@@ -51,6 +51,9 @@ use serde_json::{Value, json};
 const USAGE: &str = "usage: cycles_compare layout LEVEL.gltf\n       \
                      cycles_compare compare REF_DIR SCENE... [--threads N]";
 
+/// The second seed of Kiln's final bake (the first is the default, 0).
+const KILN_SEED: u64 = 7;
+
 /// Cycles' sample counts compared against Kiln, with the folder each is in.
 const CYCLES_RUNS: [(u32, &str); 4] = [(16, "s16"), (64, "s64"), (256, "s256"), (1024, "s1024")];
 
@@ -352,11 +355,42 @@ fn loadavg() -> String {
 }
 
 /// `kiln bake LEVEL -o TMP --preset P --threads N` with a fresh cache, its layers read back.
-fn kiln_run(level_path: &Path, preset: Preset, threads: usize) -> anyhow::Result<KilnRun> {
+///
+/// With `seed`, the level is baked from a copy whose sidecar ends with `[bake] seed = SEED`
+/// (the levels here have no `[bake]` section): Kiln's own noise, from two seeds.
+fn kiln_run(
+    level_path: &Path,
+    preset: Preset,
+    threads: usize,
+    seed: Option<u64>,
+) -> anyhow::Result<KilnRun> {
     let dir = tempfile::tempdir()?;
     let out = dir.path().join("out");
+    let mut scene = level_path.to_path_buf();
+    if let Some(seed) = seed {
+        let copy = dir.path().join("level");
+        std::fs::create_dir(&copy)?;
+        let stem = level_path
+            .file_stem()
+            .context("level file name")?
+            .to_string_lossy();
+        let from = level_path.parent().context("level folder")?;
+        for f in [format!("{stem}.gltf"), format!("{stem}.bin")] {
+            std::fs::copy(from.join(&f), copy.join(&f))?;
+        }
+        let sidecar = std::fs::read_to_string(from.join(format!("{stem}.kiln.toml")))?;
+        ensure!(
+            !sidecar.contains("[bake]"),
+            "{stem}.kiln.toml has a [bake] section"
+        );
+        std::fs::write(
+            copy.join(format!("{stem}.kiln.toml")),
+            format!("{sidecar}\n[bake]\nseed = {seed}\n"),
+        )?;
+        scene = copy.join(format!("{stem}.gltf"));
+    }
     let req = BakeRequest {
-        scene: level_path.to_path_buf(),
+        scene,
         out: out.clone(),
         preset,
         samples: None,
@@ -508,9 +542,10 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
         let level = load(&level_path, Preset::Final, threads)?;
         let info: Value = serde_json::from_slice(&std::fs::read(dir.join("scene.json"))?)?;
         // Kiln's final bake decides the compared texels (its valid flags); preview must agree.
-        let final_run = kiln_run(&level_path, Preset::Final, threads)?;
+        let final_run = kiln_run(&level_path, Preset::Final, threads, None)?;
         let texels = compared_texels(&level, &final_run.valid);
-        let preview_run = kiln_run(&level_path, Preset::Preview, threads)?;
+        let preview_run = kiln_run(&level_path, Preset::Preview, threads, None)?;
+        let final_seed = kiln_run(&level_path, Preset::Final, threads, Some(KILN_SEED))?;
 
         let seed1 = CyclesBake::read(&dir.join("seed1"))?;
         let seed2 = CyclesBake::read(&dir.join("seed2"))?;
@@ -585,11 +620,29 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
             };
             format!("{:.1} s | {cpu} | {}", b.seconds(), b.load())
         };
+        let (f0, f7) = (
+            final_run.at_normal(&texels)?,
+            final_seed.at_normal(&texels)?,
+        );
+        let kiln_diff = |a: &[[f32; 3]], b: &[[f32; 3]]| {
+            // Against the mean of the two, doubled: the difference relative to the mean.
+            let mean: Vec<[f32; 3]> = a
+                .iter()
+                .zip(b)
+                .map(|(x, y)| std::array::from_fn(|c| 0.5 * (x[c] + y[c])))
+                .collect();
+            2.0 * rel_rms(a.iter().copied().zip(mean.iter().copied()))
+        };
         noise_rows.push(vec![
             name.clone(),
             texels.len().to_string(),
             pct(seed_diff),
             pct(seeds),
+            format!(
+                "{} / {}",
+                pct(kiln_diff(&f0.e_n, &f7.e_n)),
+                pct(kiln_diff(&f0.pair, &f7.pair))
+            ),
             format!("{}; {}", time(&seed1), time(&seed2)).replace(" | ", ", "),
         ]);
         for (n, sub) in CYCLES_RUNS {
@@ -622,9 +675,9 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
     }
     println!("### The references\n");
     println!(
-        "| scene | compared texels | seed 1 against seed 2 | noise of their mean (the reference) | bake wall, CPU, load: seed 1; seed 2 |"
+        "| scene | compared texels | Cycles 4096 spp, seed 1 against seed 2 | noise of their mean (the reference) | Kiln final, seed 0 against seed {KILN_SEED}: E_N / pair | reference bakes: wall, CPU, load (seed 1; seed 2) |"
     );
-    println!("|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|");
     for r in &noise_rows {
         println!("| {} |", r.join(" | "));
     }
