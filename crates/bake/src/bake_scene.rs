@@ -260,7 +260,7 @@ impl BakeScene {
         let mut alpha = m.base_color[3];
         if let Some(tr) = m.base_color_texture {
             let uv = interpolate2(info.uvs, [1.0 - u - v, u, v]);
-            alpha *= self.textures[tr.texture as usize].sample(uv)[3];
+            alpha *= self.textures[tr.texture as usize].sample(tr.apply(uv))[3];
         }
         alpha >= cutoff
     }

@@ -651,7 +651,7 @@ impl<'a> Tracer<'a> {
     fn emission(&self, m: &Material, uv: glam::Vec2) -> [f32; 3] {
         let mut e = m.emissive;
         if let Some(t) = m.emissive_texture {
-            let s = self.scene.textures[t.texture as usize].sample(uv);
+            let s = self.scene.textures[t.texture as usize].sample(t.apply(uv));
             for c in 0..3 {
                 e[c] *= s[c];
             }
@@ -662,7 +662,7 @@ impl<'a> Tracer<'a> {
     fn albedo(&self, m: &Material, uv: glam::Vec2) -> [f32; 3] {
         let mut a = [m.base_color[0], m.base_color[1], m.base_color[2]];
         if let Some(t) = m.base_color_texture {
-            let s = self.scene.textures[t.texture as usize].sample(uv);
+            let s = self.scene.textures[t.texture as usize].sample(t.apply(uv));
             for c in 0..3 {
                 a[c] *= s[c];
             }

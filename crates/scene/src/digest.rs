@@ -86,11 +86,12 @@ pub fn texture_digest(t: &Texture) -> DigestHex {
 
 /// The digest of a material, including the texels of its textures.
 pub fn material_digest(m: &Material, textures: &[Texture]) -> DigestHex {
-    let mut c = Canon::new("kiln.material.v1");
+    let mut c = Canon::new("kiln.material.v2");
     c.f32s(&m.base_color);
     let tex = |c: &mut Canon, r: Option<TextureRef>| {
         c.opt(r, |c, r| {
             c.u32(r.tex_coord);
+            c.f32s(&r.transform);
             c.str(&texture_digest(&textures[r.texture as usize]));
         })
     };

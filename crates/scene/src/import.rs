@@ -18,6 +18,7 @@ pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_emissive_strength",
     "KHR_mesh_quantization",
     "KHR_materials_unlit",
+    "KHR_texture_transform",
 ];
 
 /// How deep a node hierarchy may nest before it is taken for a cycle.
@@ -202,15 +203,25 @@ impl Context<'_> {
             });
             self.textures.insert(index, slot);
         }
-        if info.texture_transform().is_some() {
-            self.warnings.push(
-                pointer,
-                "KHR_texture_transform is not applied; the texture is sampled untransformed",
-            );
-        }
+        let (transform, tex_coord) = match info.texture_transform() {
+            Some(t) => {
+                let m = TextureRef::transform_matrix(t.offset(), t.rotation(), t.scale());
+                if m.iter().all(|v| v.is_finite()) {
+                    (m, t.tex_coord().unwrap_or(info.tex_coord()))
+                } else {
+                    self.warnings.push(
+                        pointer,
+                        "KHR_texture_transform is not finite: the texture is sampled untransformed",
+                    );
+                    (TextureRef::IDENTITY, info.tex_coord())
+                }
+            }
+            None => (TextureRef::IDENTITY, info.tex_coord()),
+        };
         Ok(self.textures[&index].map(|t| TextureRef {
             texture: t,
-            tex_coord: info.tex_coord(),
+            tex_coord,
+            transform,
         }))
     }
 }

@@ -101,12 +101,43 @@ pub enum AlphaMode {
 }
 
 /// A reference to a texture with the UV set it is sampled with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TextureRef {
     /// Index into `Scene::textures`.
     pub texture: u32,
-    /// Which `TEXCOORD_n` set samples it.
+    /// Which `TEXCOORD_n` set samples it (`KHR_texture_transform`'s `texCoord` when it sets one).
     pub tex_coord: u32,
+    /// `KHR_texture_transform` as the 2x3 matrix `[a, b, c, d, e, f]` applied to the UV:
+    /// `u' = a u + b v + c`, `v' = d u + e v + f`; the identity without the extension.
+    pub transform: [f32; 6],
+}
+
+impl TextureRef {
+    /// No transform.
+    pub const IDENTITY: [f32; 6] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+
+    /// The matrix of `KHR_texture_transform` (translation * rotation * scale, the spec's order):
+    /// `u' = sx cos(r) u + sy sin(r) v + ox`, `v' = -sx sin(r) u + sy cos(r) v + oy`.
+    pub fn transform_matrix(offset: [f32; 2], rotation: f32, scale: [f32; 2]) -> [f32; 6] {
+        let (s, c) = rotation.sin_cos();
+        [
+            scale[0] * c,
+            scale[1] * s,
+            offset[0],
+            -scale[0] * s,
+            scale[1] * c,
+            offset[1],
+        ]
+    }
+
+    /// `uv` through [`Self::transform`]: where the texture is sampled.
+    pub fn apply(&self, uv: glam::Vec2) -> glam::Vec2 {
+        let m = &self.transform;
+        glam::Vec2::new(
+            m[0] * uv.x + m[1] * uv.y + m[2],
+            m[3] * uv.x + m[4] * uv.y + m[5],
+        )
+    }
 }
 
 /// The parts of a glTF material that affect baked lighting.

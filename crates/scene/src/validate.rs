@@ -17,9 +17,6 @@ use crate::accessor::{accessor_known, component_size, element_layout};
 use crate::image::{check_encoded, image_bytes};
 use crate::import::{Context, SUPPORTED_EXTENSIONS};
 
-/// Extensions Kiln reads, beyond those that cannot change the bake.
-const READ_EXTENSIONS: &[&str] = &["KHR_texture_transform"];
-
 /// Runs every check, appending warnings to `cx.warnings`.
 pub(crate) fn check(cx: &mut Context<'_>, value: &Value) {
     let used: Vec<&str> = value
@@ -39,9 +36,7 @@ pub(crate) fn check(cx: &mut Context<'_>, value: &Value) {
     let mut ext_seen = BTreeMap::<String, (usize, String)>::new();
     walk(value, &mut Vec::new(), &used, &mut ext_seen, cx);
     for (name, (n, first)) in &ext_seen {
-        if !SUPPORTED_EXTENSIONS.contains(&name.as_str())
-            && !READ_EXTENSIONS.contains(&name.as_str())
-        {
+        if !SUPPORTED_EXTENSIONS.contains(&name.as_str()) {
             cx.warnings.push(
                 first,
                 format!("extension {name} ({n} object(s)) is ignored by Kiln: the bake uses the core glTF data"),

@@ -444,3 +444,53 @@ fn texel_density_sets_region_size() {
     let level = import(&write(dir.path(), "d.gltf", &b.to_gltf_embedded())).unwrap();
     assert_eq!(scene::layout(&level).regions[0].as_ref().unwrap().size, 32);
 }
+
+/// Issue 16: `KHR_texture_transform`, even as a required extension, is read and applied: on
+/// Khronos' BoxTextured with a transform (offset (0.5, 0.25), rotation pi/2, scale (2, 3),
+/// texCoord 0) on its base colour texture, the import succeeds, the material's texture holds
+/// the spec's matrix (translation * rotation * scale) and maps (1, 0) to (0.5, -1.75) and (0, 1)
+/// to (3.5, 0.25); the level's digest differs from the untransformed box's.
+#[test]
+fn issue_16_required_texture_transform_is_applied() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/gltf/khronos/BoxTextured/glTF-Embedded/BoxTextured.gltf");
+    let plain: Value = serde_json::from_slice(&std::fs::read(&src).unwrap()).unwrap();
+    let mut doc = plain.clone();
+    doc["extensionsUsed"] = json!(["KHR_texture_transform"]);
+    doc["extensionsRequired"] = json!(["KHR_texture_transform"]);
+    doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"] = json!({
+        "KHR_texture_transform": {
+            "offset": [0.5, 0.25],
+            "rotation": std::f32::consts::FRAC_PI_2,
+            "scale": [2.0, 3.0],
+            "texCoord": 0
+        }
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let level = |v: &Value, name: &str| {
+        import(&write(dir.path(), name, &serde_json::to_vec(v).unwrap())).unwrap()
+    };
+    let scene = level(&doc, "transformed.gltf");
+    let tex = scene.materials[0]
+        .base_color_texture
+        .expect("a base colour texture");
+    assert_eq!(tex.tex_coord, 0);
+    for (uv, want) in [
+        ((1.0, 0.0), (0.5, -1.75)),
+        ((0.0, 1.0), (3.5, 0.25)),
+        ((0.0, 0.0), (0.5, 0.25)),
+    ] {
+        let got = tex.apply(glam::Vec2::new(uv.0, uv.1));
+        assert!(
+            (got - glam::Vec2::new(want.0, want.1)).length() < 1e-6,
+            "{uv:?} -> {got}, want {want:?}"
+        );
+    }
+    let untransformed = level(&plain, "plain.gltf");
+    let plain_tex = untransformed.materials[0].base_color_texture.unwrap();
+    assert_eq!(plain_tex.transform, scene::TextureRef::IDENTITY);
+    assert_ne!(
+        scene::digest(&scene).level,
+        scene::digest(&untransformed).level
+    );
+}
