@@ -132,12 +132,13 @@ fn main() {
          `editor_grade` (exact per pixel, as an editor does). Extraction: the graded strip read\n\
          back (code / 255), stored in the format. Fit: every pixel, stored and polished in the\n\
          format. Errors of the runtime model's 8-bit output against the graded image over all\n\
-         pixels, in codes: mean, max, share of pixels off by more than one code, share exact.\n"
+         pixels, in codes: mean, max, share of pixels off by more than one code, share exact;\n\
+         and CIEDE2000 (dE00) of the colours read as sRGB.\n"
     );
     println!(
-        "| N | storage | extraction mean | max | > 1 code | exact | fit mean | max | > 1 code | exact |"
+        "| N | storage | extraction mean | max | > 1 code | exact | mean dE00 | max dE00 | fit mean | max | > 1 code | exact | mean dE00 | max dE00 |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for n in [17usize, 33, 65] {
         // 2 Mpx, at least as wide as the strip (N^2: 4225 for 65).
         let w = (n * n).max(4096) as u32;
@@ -152,16 +153,20 @@ fn main() {
             let fitted = fit(&pairs, &FitSettings::new(n, storage)).unwrap();
             let f = code_error(&fitted.lut, &source, &target);
             println!(
-                "| {n} | {} | {:.3} | {} | {:.2}% | {:.1}% | {:.3} | {} | {:.2}% | {:.1}% |",
+                "| {n} | {} | {:.3} | {} | {:.2}% | {:.1}% | {:.3} | {:.2} | {:.3} | {} | {:.2}% | {:.1}% | {:.3} | {:.2} |",
                 storage.name(),
                 e.mean_codes,
                 e.max_codes,
                 100.0 * e.off_by_more_than_one,
                 100.0 * e.exact,
+                e.mean_de2000,
+                e.max_de2000,
                 f.mean_codes,
                 f.max_codes,
                 100.0 * f.off_by_more_than_one,
-                100.0 * f.exact
+                100.0 * f.exact,
+                f.mean_de2000,
+                f.max_de2000
             );
         }
     }

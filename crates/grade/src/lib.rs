@@ -44,8 +44,8 @@
 //! section 7.18 (texture filtering, texel centres at `(i + 0.5) / N`).
 
 /// Version of what the fit computes, for cache keys: raise it when the same pixels and
-/// settings would give other bytes.
-pub const VERSION: u32 = 1;
+/// settings would give other bytes. 2: the report has CIEDE2000.
+pub const VERSION: u32 = 2;
 
 mod error;
 pub mod fit;

@@ -8,7 +8,8 @@
 //!   [--size 33] [--storage rgba8|rgb10a2|rgba16f] [--smoothness S] -o LUT.cube`: the
 //!   least-squares fit over every pixel of every pair; writes `LUT.cube`, the strip `LUT.png`,
 //!   the volumes `LUT.dds` and `LUT.ktx2` in the storage format, and the report `LUT.json`
-//!   (per pair: the fit's error in 8-bit codes and, with `--strip`, the straight extraction's).
+//!   (per pair: the fit's error in 8-bit codes and CIEDE2000 and, with `--strip`, the straight
+//!   extraction's).
 //!   The fit is a [`JobKind::Grade`] job in the content-addressed cache (`--cache`), keyed by
 //!   the decoded pixels of every pair and the settings: an unchanged fit is a cache hit.
 
@@ -185,19 +186,22 @@ pub fn run(action: GradeAction) -> anyhow::Result<()> {
                 for p in report["pairs"].as_array().into_iter().flatten() {
                     let f = &p["fit"];
                     eprint!(
-                        "{}: fit mean {:.3} codes, max {}, {:.4}% off by more than one",
+                        "{}: fit mean {:.3} codes, max {}, {:.4}% off by more than one, \
+                         mean dE00 {:.3}",
                         p["target"].as_str().unwrap_or_default(),
                         f["mean_codes"].as_f64().unwrap_or(0.0),
                         f["max_codes"],
-                        100.0 * f["off_by_more_than_one"].as_f64().unwrap_or(0.0)
+                        100.0 * f["off_by_more_than_one"].as_f64().unwrap_or(0.0),
+                        f["mean_de2000"].as_f64().unwrap_or(0.0)
                     );
                     let e = &p["extraction"];
                     if e.is_object() {
                         eprint!(
-                            "; extraction mean {:.3}, max {}, {:.4}%",
+                            "; extraction mean {:.3}, max {}, {:.4}%, mean dE00 {:.3}",
                             e["mean_codes"].as_f64().unwrap_or(0.0),
                             e["max_codes"],
-                            100.0 * e["off_by_more_than_one"].as_f64().unwrap_or(0.0)
+                            100.0 * e["off_by_more_than_one"].as_f64().unwrap_or(0.0),
+                            e["mean_de2000"].as_f64().unwrap_or(0.0)
                         );
                     }
                     eprintln!();

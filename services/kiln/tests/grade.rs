@@ -124,6 +124,14 @@ fn grade_identity_extract_fit() {
         .as_f64()
         .unwrap();
     assert!(fit < ext, "fit {fit} is not better than extraction {ext}");
+    let fit_de = report["pairs"][0]["fit"]["mean_de2000"].as_f64().unwrap();
+    let ext_de = report["pairs"][0]["extraction"]["mean_de2000"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        fit_de < ext_de,
+        "CIEDE2000: fit {fit_de}, extraction {ext_de}"
+    );
     for ext in ["cube", "png", "dds", "ktx2"] {
         assert!(out.with_extension(ext).is_file(), "{ext} not written");
     }
