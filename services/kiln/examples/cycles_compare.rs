@@ -513,6 +513,17 @@ fn position_check(
     Ok((sum / texels.len().max(1) as f64, max))
 }
 
+/// The region side of the node named `name`.
+fn texel_size(level: &Level, name: &str) -> usize {
+    let n = level
+        .scene
+        .nodes
+        .iter()
+        .position(|n| n.name == name)
+        .unwrap();
+    level.layout.regions[n].as_ref().unwrap().size as usize
+}
+
 /// World length of one texel of `node` at `size` texels per side: sqrt(world area / UV area) /
 /// size.
 fn texel_pitch(node: &scene::Node, size: usize) -> f64 {
@@ -527,12 +538,17 @@ fn texel_pitch(node: &scene::Node, size: usize) -> f64 {
     (world_area / uv_area).sqrt() / size as f64
 }
 
+fn signed_pct(x: f64) -> String {
+    format!("{:+.2}%", 100.0 * x)
+}
+
 fn pct(x: f64) -> String {
     format!("{:.2}%", 100.0 * x)
 }
 
 fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()> {
     let mut noise_rows = Vec::new();
+    let mut bias_rows = Vec::new();
     let mut cycles_rows = Vec::new();
     let mut kiln_rows = Vec::new();
     let mut checks = Vec::new();
@@ -658,6 +674,82 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
                 time(&b),
             ]);
         }
+        // Bias against noise: what of the final E_N's error the two noises do not explain, and
+        // the mean level per node (Kiln and Cycles 1024 against the reference).
+        let e_final = err(&f0.e_n);
+        let (kiln_noise, ref_noise) = (kiln_diff(&f0.e_n, &f7.e_n) / 2f64.sqrt(), seeds);
+        let unexplained = (e_final.powi(2) - kiln_noise.powi(2) - ref_noise.powi(2))
+            .max(0.0)
+            .sqrt();
+        let c1024 = cycles_values(&CyclesBake::read(&dir.join("s1024"))?, &texels)?;
+        let mut nodes: BTreeMap<&str, [f64; 4]> = BTreeMap::new();
+        for (i, t) in texels.iter().enumerate() {
+            let e = nodes.entry(t.node.as_str()).or_default();
+            let sum = |v: [f32; 3]| v.iter().map(|x| *x as f64).sum::<f64>();
+            e[0] += 1.0;
+            e[1] += sum(f0.e_n[i]);
+            e[2] += sum(c1024[i]);
+            e[3] += sum(reference[i]);
+        }
+        let level_ratio = |k: usize| {
+            let (a, r) = nodes
+                .values()
+                .fold((0.0, 0.0), |(a, r), e| (a + e[k], r + e[3]));
+            a / r - 1.0
+        };
+        // Texels where the reference is smooth: each of the 4 neighbours is compared too and
+        // within 5% of it. Elsewhere (a sun's shadow edge inside a chart) Kiln's texel is the
+        // mean over its area and Cycles' the value at its centre, which differ without either
+        // being wrong.
+        let index: BTreeMap<(&str, usize), usize> = texels
+            .iter()
+            .enumerate()
+            .map(|(i, t)| ((t.node.as_str(), t.region_texel), i))
+            .collect();
+        let lum = |v: [f32; 3]| v.iter().map(|x| *x as f64).sum::<f64>();
+        let smooth: Vec<usize> = (0..texels.len())
+            .filter(|&i| {
+                let t = &texels[i];
+                let size = texel_size(&level, &t.node);
+                let (a, b) = (t.region_texel % size, t.region_texel / size);
+                let r = lum(reference[i]);
+                [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)]
+                    .iter()
+                    .all(|(dx, dy)| {
+                        let (u, v) = (a as i64 + dx, b as i64 + dy);
+                        (0..size as i64).contains(&u)
+                            && (0..size as i64).contains(&v)
+                            && index
+                                .get(&(t.node.as_str(), v as usize * size + u as usize))
+                                .is_some_and(|&j| (lum(reference[j]) - r).abs() <= 0.05 * r)
+                    })
+            })
+            .collect();
+        let err_on =
+            |v: &[[f32; 3]], set: &[usize]| rel_rms(set.iter().map(|&i| (v[i], reference[i])));
+        bias_rows.push(format!(
+            "| {name} | all | {} | {} | {} | {} / {} / {} | {} texels: {} (Kiln's noise there {}) |",
+            texels.len(),
+            signed_pct(level_ratio(1)),
+            signed_pct(level_ratio(2)),
+            pct(e_final),
+            pct(kiln_noise),
+            pct(unexplained),
+            smooth.len(),
+            pct(err_on(&f0.e_n, &smooth)),
+            pct(kiln_diff(
+                &smooth.iter().map(|&i| f0.e_n[i]).collect::<Vec<_>>(),
+                &smooth.iter().map(|&i| f7.e_n[i]).collect::<Vec<_>>()
+            ) / 2f64.sqrt()),
+        ));
+        for (node, e) in &nodes {
+            bias_rows.push(format!(
+                "| {name} | {node} | {} | {} | {} | | |",
+                e[0],
+                signed_pct(e[1] / e[3] - 1.0),
+                signed_pct(e[2] / e[3] - 1.0)
+            ));
+        }
         for run in [&preview_run, &final_run] {
             let v = run.at_normal(&texels)?;
             kiln_rows.push(vec![
@@ -697,6 +789,14 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
         for r in kiln_rows.iter().filter(|r| &r[0] == name) {
             println!("| {} |", r.join(" | "));
         }
+    }
+    println!("\n### Mean level and unexplained error (Kiln final, E_N)\n");
+    println!(
+        "| scene | node | texels | Kiln final E_N / reference - 1 | Cycles 1024 / reference - 1 | E_N error / Kiln's own noise / unexplained by both noises | E_N error where the reference is smooth |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for r in &bias_rows {
+        println!("{r}");
     }
     println!("\n### Checks\n");
     for c in &checks {
