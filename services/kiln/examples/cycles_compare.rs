@@ -28,9 +28,12 @@
 //! ```
 //!
 //! Compared texels: Kiln-valid texels whose 8 neighbours are valid texels of the same chart.
-//! That skips chart borders, where Kiln averages the part of the texel a triangle covers and
-//! Cycles evaluates the point at the texel centre, and every texel of a chart narrower than 3
-//! texels.
+//! That skips chart borders, where the two footprints differ: Kiln traces a texel's samples
+//! from the centroid of each triangle's overlap with it (`texel::rasterize`), Cycles 3.4 from a
+//! point jittered over the texel and folded back into the texel's one triangle
+//! (`bake_clamp_mirror_repeat` in `kernel/integrator/init_from_bake.h`); and every texel of a
+//! chart narrower than 3 texels. Inside a chart Kiln's point is the texel centre and Cycles'
+//! jitter covers the texel: the same mean wherever the light is smooth across a texel.
 //!
 //! The texel mapping is checked, not assumed: the `position` bake (Cycles' POSITION, Blender
 //! axes, converted to glTF's `(x, z, -y)`) must land on the mean position of Kiln's sample
@@ -490,21 +493,13 @@ fn position_check(
 ) -> anyhow::Result<(f64, f64)> {
     let (mut sum, mut max) = (0.0f64, 0.0f64);
     for t in texels {
-        let r = level.layout.regions[level
-            .scene
-            .nodes
-            .iter()
-            .position(|n| n.name == t.node)
-            .unwrap()]
-        .as_ref()
-        .unwrap();
-        let size = r.size as usize;
+        let size = texel_size(level, &t.node);
         let (a, b) = (t.region_texel % size, t.region_texel / size);
         let b = if flip { size - 1 - b } else { b };
         let p = bake.images[&t.node][b * size + a];
         let gltf = Vec3::new(p[0], p[2], -p[1]);
         // One texel's world size: the node's world extent per texel along its UV square.
-        let node = &level.scene.nodes.iter().find(|n| n.name == t.node).unwrap();
+        let node = level.scene.nodes.iter().find(|n| n.name == t.node).unwrap();
         let pitch = texel_pitch(node, size);
         let d = (gltf - t.position).length() as f64 / pitch;
         sum += d;
@@ -699,8 +694,8 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
         };
         // Texels where the reference is smooth: each of the 4 neighbours is compared too and
         // within 5% of it. Elsewhere (a sun's shadow edge inside a chart) Kiln's texel is the
-        // mean over its area and Cycles' the value at its centre, which differ without either
-        // being wrong.
+        // light at its centre and Cycles' the mean over its area (its samples jitter over the
+        // texel), which differ without either being wrong.
         let index: BTreeMap<(&str, usize), usize> = texels
             .iter()
             .enumerate()
