@@ -414,17 +414,14 @@ impl Fitter {
     }
 
     fn hemisphere_moments(&self, n: DVec3, l: DVec3) -> Moments {
-        let cos_g = n.dot(l).clamp(-1.0, 1.0);
-        let perp = l - cos_g * n;
-        let sin_g = perp.length();
-        let v = if sin_g > 1e-12 {
-            perp / sin_g
-        } else {
-            n.any_orthonormal_vector()
-        };
-        let g = sin_g.atan2(cos_g);
-        let a = n.cross(v);
-        let width = PI - g;
+        let Lune {
+            cos_g,
+            sin_g,
+            g,
+            v,
+            a,
+            width,
+        } = Lune::new(n, l);
         // phi sums of the product rule: P0 = sum w h, P2 = sum w h^2, V = sum w h u,
         // M = sum w h u u^T, with u = cos(phi) N + sin(phi) V the in-plane part of the node.
         let (mut p0, mut p2) = (0.0, 0.0);
@@ -597,18 +594,14 @@ impl Fitter {
             let g = l.dot(dir).clamp(-1.0, 1.0).acos();
             return 2.0 / 3.0 * ((PI - g) * g.cos() + g.sin());
         }
-        // The lune H(N) ∩ H(L) in the frame of `hemisphere_moments`.
-        let cos_g = n.dot(dir).clamp(-1.0, 1.0);
-        let perp = dir - cos_g * n;
-        let sin_g = perp.length();
-        let v = if sin_g > 1e-12 {
-            perp / sin_g
-        } else {
-            n.any_orthonormal_vector()
-        };
-        let g = sin_g.atan2(cos_g);
-        let a = n.cross(v);
-        let width = PI - g;
+        let Lune {
+            cos_g,
+            sin_g,
+            g,
+            v,
+            a,
+            width,
+        } = Lune::new(n, dir);
         if width <= 0.0 {
             return 0.0;
         }
@@ -845,6 +838,40 @@ fn assemble(
     };
     report.flags = flags;
     report
+}
+
+/// The frame of the lune H(N) ∩ H(L) (module docs, "Hemisphere"): the angle g from N to L
+/// (its cosine and sine), V the unit direction of L's part perpendicular to N (any, when L is
+/// along N), the pole A = N x V, and the lune's width pi - g in phi.
+struct Lune {
+    cos_g: f64,
+    sin_g: f64,
+    g: f64,
+    v: DVec3,
+    a: DVec3,
+    width: f64,
+}
+
+impl Lune {
+    fn new(n: DVec3, l: DVec3) -> Self {
+        let cos_g = n.dot(l).clamp(-1.0, 1.0);
+        let perp = l - cos_g * n;
+        let sin_g = perp.length();
+        let v = if sin_g > 1e-12 {
+            perp / sin_g
+        } else {
+            n.any_orthonormal_vector()
+        };
+        let g = sin_g.atan2(cos_g);
+        Self {
+            cos_g,
+            sin_g,
+            g,
+            v,
+            a: n.cross(v),
+            width: PI - g,
+        }
+    }
 }
 
 /// integral over beta in [0, pi] of sin(beta)^2 max(p cos(beta) + q sin(beta), 0), exactly: the

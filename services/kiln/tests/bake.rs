@@ -277,16 +277,13 @@ fn project_settings_do_not_rebake() {
 
 /// Issue 12: every page's stats carry `project_anchor`, the fit's errors at the normal (against
 /// the bake's E_N) and over the hemisphere (against the SH), before and after the anchor. On a
-/// 16x16 quad under a sun of illuminance 2 at 60 degrees and a sky of 0.05 (the scene of
-/// `crates/lightmap/tests/project.rs`), anchored by default: after, the pair meets E_N at every
-/// normal (max relative error under 1e-5, f32 rounding); before, the unanchored fit misses it by
-/// more than 3% on average (the L2 band limit of the sun); the anchor costs hemisphere error
-/// (after >= before); nothing is rejected (E_N >= 0 and finite). Then `anchor = "none"` re-projects
-/// without rebaking, with after equal to before and other ambient bytes.
-#[test]
-fn issue_12_manifest_stats_carry_the_anchor_errors() {
-    let dir = tempfile::tempdir().unwrap();
-    let scene = dir.path().join("sun.gltf");
+/// The sidecar of [`write_sun_quad`]: a sky of 0.05, 64 samples.
+const SUN_QUAD_SIDECAR: &str = "[sky]\nradiance = [0.05, 0.05, 0.05]\n[bake]\nsamples = 64\n";
+
+/// Writes `sun.gltf` (a 16x16 quad facing +Y under a white sun of illuminance 2 at 60 degrees
+/// from its normal) and its sidecar [`SUN_QUAD_SIDECAR`] into `dir`; returns both paths.
+fn write_sun_quad(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let scene = dir.join("sun.gltf");
     let mut b = scene::procedural::open_quad(16);
     b.lights.push(
         serde_json::json!({"type": "directional", "intensity": 2.0, "color": [1.0, 1.0, 1.0]}),
@@ -296,9 +293,22 @@ fn issue_12_manifest_stats_carry_the_anchor_errors() {
     b.nodes
         .push(bake::scenes::light_node("sun", 0, glam::Vec3::Y, -towards));
     b.write(&scene).unwrap();
-    let sidecar = dir.path().join("sun.kiln.toml");
-    let base = "[sky]\nradiance = [0.05, 0.05, 0.05]\n[bake]\nsamples = 64\n";
-    std::fs::write(&sidecar, base).unwrap();
+    let sidecar = dir.join("sun.kiln.toml");
+    std::fs::write(&sidecar, SUN_QUAD_SIDECAR).unwrap();
+    (scene, sidecar)
+}
+
+/// 16x16 quad under a sun of illuminance 2 at 60 degrees and a sky of 0.05 (the scene of
+/// `crates/lightmap/tests/project.rs`), anchored by default: after, the pair meets E_N at every
+/// normal (max relative error under 1e-5, f32 rounding); before, the unanchored fit misses it by
+/// more than 3% on average (the L2 band limit of the sun); the anchor costs hemisphere error
+/// (after >= before); nothing is rejected (E_N >= 0 and finite). Then `anchor = "none"` re-projects
+/// without rebaking, with after equal to before and other ambient bytes.
+#[test]
+fn issue_12_manifest_stats_carry_the_anchor_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scene, sidecar) = write_sun_quad(dir.path());
+    let base = SUN_QUAD_SIDECAR;
     let out = dir.path().join("out");
     let bake = || {
         let stdout = bake_json(&scene, &out, &["--preset", "preview"]);
@@ -344,19 +354,8 @@ fn issue_12_manifest_stats_carry_the_anchor_errors() {
 #[test]
 fn issue_12_manifest_stats_carry_the_exact_lights() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = dir.path().join("sun.gltf");
-    let mut b = scene::procedural::open_quad(16);
-    b.lights.push(
-        serde_json::json!({"type": "directional", "intensity": 2.0, "color": [1.0, 1.0, 1.0]}),
-    );
-    let a = 60f32.to_radians();
-    let towards = glam::Vec3::new(a.sin(), a.cos(), 0.0);
-    b.nodes
-        .push(bake::scenes::light_node("sun", 0, glam::Vec3::Y, -towards));
-    b.write(&scene).unwrap();
-    let sidecar = dir.path().join("sun.kiln.toml");
-    let base = "[sky]\nradiance = [0.05, 0.05, 0.05]\n[bake]\nsamples = 64\n";
-    std::fs::write(&sidecar, base).unwrap();
+    let (scene, sidecar) = write_sun_quad(dir.path());
+    let base = SUN_QUAD_SIDECAR;
     let out = dir.path().join("out");
     let bake = || {
         let stdout = bake_json(&scene, &out, &["--preset", "preview"]);

@@ -42,14 +42,7 @@ pub fn shadow_edge_page(samples: u32) -> ShadowEdge {
     let floor_page = layout.regions[0].as_ref().unwrap().page;
     let raster = texel::rasterize_page(&level, &layout, floor_page);
     let scene = bake::BakeScene::new(&level, bake::Sky::Constant([0.1; 3])).unwrap();
-    let settings = bake::BakeSettings {
-        min_samples: samples,
-        max_samples: samples,
-        bounces: 0,
-        seed: 1,
-        error_target: 0.0,
-        russian_roulette_after: 0,
-    };
+    let settings = direct_only(samples);
     let page = bake::bake_page(&scene, &raster, floor_page as u32, &settings, &|_, _| {});
     let frame = TexelFrame::from_raster(&raster, &page.valid);
     let floor_chart = raster.chart.clone();
@@ -94,14 +87,19 @@ pub fn baked_page(
     let layout = scene::layout(&level);
     let raster = texel::rasterize_page(&level, &layout, 0);
     let scene = bake::BakeScene::new(&level, sky).unwrap();
-    let settings = bake::BakeSettings {
+    let settings = direct_only(samples);
+    let page = bake::bake_page(&scene, &raster, 0, &settings, &|_, _| {});
+    (TexelFrame::from_raster(&raster, &page.valid), page)
+}
+
+/// `samples` per texel, fixed, seed 1, no bounces: the direct light only.
+pub fn direct_only(samples: u32) -> bake::BakeSettings {
+    bake::BakeSettings {
         min_samples: samples,
         max_samples: samples,
         bounces: 0,
         seed: 1,
         error_target: 0.0,
         russian_roulette_after: 0,
-    };
-    let page = bake::bake_page(&scene, &raster, 0, &settings, &|_, _| {});
-    (TexelFrame::from_raster(&raster, &page.valid), page)
+    }
 }
