@@ -870,3 +870,33 @@ fn issue_12_exact_light_turns_smoothly_across_a_shadow_edge() {
         }
     }
 }
+
+/// The exact-light projection is the same bytes and stats on 1 and 2 threads (the shadow-edge
+/// page, where lit, blended and shadowed texels meet).
+#[test]
+fn exact_lights_are_deterministic_across_thread_counts() {
+    let edge = shadow_edge_page(32);
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut out = pool
+            .install(|| {
+                lightmap::project_with_lights(
+                    &edge.page.sh,
+                    Some(&edge.page.irradiance),
+                    Some(&edge.page.light),
+                    &edge.frame,
+                    &ProjectSettings::default_settings(),
+                )
+            })
+            .unwrap();
+        out.stats.seconds = 0.0;
+        out
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(layer_hash(&a), layer_hash(&b));
+    assert_eq!(a.stats, b.stats);
+    assert!(a.stats.lights.unwrap().exact_texels > 0);
+}
