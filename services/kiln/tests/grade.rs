@@ -188,8 +188,10 @@ fn grade_bad_input_names_the_file() {
     grade::write_png(&small, &Rgb8Image::from_fn(8, 8, |_, _| [1, 2, 3])).unwrap();
     grade::write_png(&big, &Rgb8Image::from_fn(9, 8, |_, _| [1, 2, 3])).unwrap();
     let out = dir.path().join("o.cube");
+    // Run in the temporary folder: the default cache (`./.kiln/cache`) must not land in the
+    // source tree.
     let fail = |args: &[&std::ffi::OsStr], want: &[&str]| {
-        let run = kiln().args(args).output().unwrap();
+        let run = kiln().current_dir(dir.path()).args(args).output().unwrap();
         assert_eq!(run.status.code(), Some(1), "{args:?}");
         let err = String::from_utf8_lossy(&run.stderr);
         for w in want {
