@@ -592,7 +592,14 @@ pub fn project_with_lights(
         ));
     }
     let lights = lights.filter(|_| settings.lights == Lights::Exact);
-    let texel_light = |t: usize| lights.and_then(|l| TexelLight::of(l, t));
+    // Each texel's recorded light, read once for the direction pass and the fit.
+    let texel_lights: Vec<Option<TexelLight>> = match lights {
+        Some(l) => (0..n)
+            .into_par_iter()
+            .map(|t| TexelLight::of(l, t))
+            .collect(),
+        None => vec![None; n],
+    };
     let texel_sh = |t: usize| -> (ShRgb, bool) {
         let s = &sh[t * SH_FLOATS..(t + 1) * SH_FLOATS];
         let finite = s.iter().all(|v| v.is_finite());
@@ -609,7 +616,7 @@ pub fn project_with_lights(
             if !usable(t, finite) {
                 return (frame.normals[t], 0.0);
             }
-            match texel_light(t) {
+            match &texel_lights[t] {
                 Some(l) => direction_and_strength(&s.add(&l.sh.scaled(-1.0)), frame.normals[t]),
                 None => direction_and_strength(&s, frame.normals[t]),
             }
@@ -649,7 +656,7 @@ pub fn project_with_lights(
             });
             let anchored = settings.anchor == Anchor::Normal;
             let anchor_value = e_n.filter(|_| anchored);
-            let light = texel_light(t);
+            let light = texel_lights[t];
             let (unanchored, report, light_weight) = match light {
                 None => {
                     let l = match refinement {

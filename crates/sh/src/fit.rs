@@ -81,7 +81,7 @@
 //! band limit. The target is linear, so only r0 and r1 change:
 //!
 //! ```text
-//!   r0 += s integral_D max(n . l, 0)                (m1 of the moments of (N, l): exact)
+//!   r0 += s integral_D max(n . l, 0)                (pi, or pi (1 + N . l) / 2 on the hemisphere)
 //!   r1 += s J,   J = integral_D max(n . l, 0) max(n . L, 0)
 //! ```
 //!
@@ -558,7 +558,12 @@ impl Fitter {
         let moments = self.moments_f64(n, dir, domain);
         // The lobe's part of r0 and r1 per unit strength.
         let lobe = lobe.map(|(l, s)| {
-            let r0 = self.moments_f64(n, l, domain).m1;
+            // m1 of (N, l): the sphere's pi, or the hemisphere's closed form pi (1 + N . l) / 2
+            // (a hemisphere of unit radiance seen at angle g gives pi (1 + cos g) / 2).
+            let r0 = match domain {
+                FitDomain::Sphere => PI,
+                FitDomain::Hemisphere => PI * (1.0 + n.dot(l).clamp(-1.0, 1.0)) / 2.0,
+            };
             let j = if l == dir {
                 moments.m2
             } else {
