@@ -277,6 +277,12 @@ fn project_settings_do_not_rebake() {
 
 /// Issue 12: every page's stats carry `project_anchor`, the fit's errors at the normal (against
 /// the bake's E_N) and over the hemisphere (against the SH), before and after the anchor. On a
+/// `kiln bake SCENE -o OUT --preset preview --json`: the manifest's first lightmap.
+fn preview_lightmap(scene: &Path, out: &Path) -> serde_json::Value {
+    let stdout = bake_json(scene, out, &["--preset", "preview"]);
+    serde_json::from_slice::<serde_json::Value>(&stdout).unwrap()["lightmaps"][0].clone()
+}
+
 /// The sidecar of [`write_sun_quad`]: a sky of 0.05, 64 samples.
 const SUN_QUAD_SIDECAR: &str = "[sky]\nradiance = [0.05, 0.05, 0.05]\n[bake]\nsamples = 64\n";
 
@@ -308,12 +314,8 @@ fn write_sun_quad(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
 fn issue_12_manifest_stats_carry_the_anchor_errors() {
     let dir = tempfile::tempdir().unwrap();
     let (scene, sidecar) = write_sun_quad(dir.path());
-    let base = SUN_QUAD_SIDECAR;
     let out = dir.path().join("out");
-    let bake = || {
-        let stdout = bake_json(&scene, &out, &["--preset", "preview"]);
-        serde_json::from_slice::<serde_json::Value>(&stdout).unwrap()["lightmaps"][0].clone()
-    };
+    let bake = || preview_lightmap(&scene, &out);
     let first = bake();
     let s = &first["stats"]["project_anchor"];
     assert_eq!(s["anchor"], "normal", "{s}");
@@ -333,7 +335,11 @@ fn issue_12_manifest_stats_carry_the_anchor_errors() {
     assert_eq!(s["rejected"]["negative_irradiance"], 0, "{s}");
     assert_eq!(s["rejected"]["non_finite_irradiance"], 0, "{s}");
 
-    std::fs::write(&sidecar, format!("{base}[project]\nanchor = \"none\"\n")).unwrap();
+    std::fs::write(
+        &sidecar,
+        format!("{SUN_QUAD_SIDECAR}[project]\nanchor = \"none\"\n"),
+    )
+    .unwrap();
     let second = bake();
     assert_eq!(second["stats"]["bake_reused"], true);
     let s2 = &second["stats"]["project_anchor"];
@@ -355,12 +361,8 @@ fn issue_12_manifest_stats_carry_the_anchor_errors() {
 fn issue_12_manifest_stats_carry_the_exact_lights() {
     let dir = tempfile::tempdir().unwrap();
     let (scene, sidecar) = write_sun_quad(dir.path());
-    let base = SUN_QUAD_SIDECAR;
     let out = dir.path().join("out");
-    let bake = || {
-        let stdout = bake_json(&scene, &out, &["--preset", "preview"]);
-        serde_json::from_slice::<serde_json::Value>(&stdout).unwrap()["lightmaps"][0].clone()
-    };
+    let bake = || preview_lightmap(&scene, &out);
     let first = bake();
     let l = &first["stats"]["project_lights"];
     let covered = first["stats"]["covered_texels"].as_u64().unwrap();
@@ -369,7 +371,11 @@ fn issue_12_manifest_stats_carry_the_exact_lights() {
     assert_eq!(l["exact_texels"].as_u64(), Some(covered), "{l}");
     assert_eq!(l["blended_texels"], 0, "{l}");
 
-    std::fs::write(&sidecar, format!("{base}[project]\nlights = \"sh\"\n")).unwrap();
+    std::fs::write(
+        &sidecar,
+        format!("{SUN_QUAD_SIDECAR}[project]\nlights = \"sh\"\n"),
+    )
+    .unwrap();
     let second = bake();
     assert_eq!(second["stats"]["bake_reused"], true);
     assert!(
