@@ -111,3 +111,27 @@ pub fn gc(store: &cas::Store, project: &Path, max_bytes: u64) -> anyhow::Result<
         "pinned_bytes": r.pinned_bytes,
     }))
 }
+
+/// Runs `graph` (a command's own small graph: one grading fit, one occlusion table) on this
+/// thread with `runner`, answering from `store`'s action cache, and returns its report; a job
+/// that failed is the error, with its message.
+pub fn run_cached(
+    graph: &pipeline::Graph,
+    runner: &dyn pipeline::Runner,
+    store: &cas::Store,
+) -> anyhow::Result<pipeline::RunReport> {
+    use pipeline::Executor as _;
+    let report = pipeline::LocalExecutor::new(1)
+        .execute(
+            graph,
+            runner,
+            &StoreCache { store },
+            &pipeline::RunControl::new(),
+            &pipeline::NoEvents,
+        )
+        .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
+    if let Some(f) = report.failures().first() {
+        anyhow::bail!("{f}");
+    }
+    Ok(report)
+}

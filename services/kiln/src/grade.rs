@@ -21,7 +21,7 @@ use anyhow::{Context as _, bail};
 use cas::Digest;
 use clap::Subcommand;
 use grade::{FitSettings, Pairs, Rgb8Image, Storage};
-use pipeline::{Executor as _, Graph, JobContext, JobError, JobKind, JobResult, JobSpec, Params};
+use pipeline::{Graph, JobContext, JobError, JobKind, JobResult, JobSpec, Params};
 use serde_json::{Value, json};
 
 use crate::jobs::{fail, obj};
@@ -410,18 +410,7 @@ pub fn fit_command(req: &FitRequest) -> anyhow::Result<Value> {
     }
     let mut g = Graph::new();
     let id = g.add(spec);
-    let report = pipeline::LocalExecutor::new(1)
-        .execute(
-            &g,
-            &fit_runner(&store),
-            &crate::cache::StoreCache { store: &store },
-            &pipeline::RunControl::new(),
-            &pipeline::NoEvents,
-        )
-        .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
-    if let Some(f) = report.failures().first() {
-        bail!("{f}");
-    }
+    let report = crate::cache::run_cached(&g, &fit_runner(&store), &store)?;
     let outcome = &report.jobs[id.index()];
     let mut files = serde_json::Map::new();
     let mut write = |name: &str, path: PathBuf| -> anyhow::Result<()> {

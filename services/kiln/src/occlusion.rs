@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context as _, bail};
 use cas::Digest;
-use pipeline::{Executor as _, Graph, JobContext, JobError, JobKind, JobResult, JobSpec, Params};
+use pipeline::{Graph, JobContext, JobError, JobKind, JobResult, JobSpec, Params};
 use serde_json::{Value, json};
 
 use crate::jobs::{fail, obj};
@@ -128,18 +128,7 @@ pub fn table_command(req: &TableRequest) -> anyhow::Result<Value> {
             .with_output("ktx2")
             .with_output("exr"),
     );
-    let report = pipeline::LocalExecutor::new(1)
-        .execute(
-            &g,
-            &table_runner(&store),
-            &crate::cache::StoreCache { store: &store },
-            &pipeline::RunControl::new(),
-            &pipeline::NoEvents,
-        )
-        .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
-    if let Some(f) = report.failures().first() {
-        bail!("{f}");
-    }
+    let report = crate::cache::run_cached(&g, &table_runner(&store), &store)?;
     let outcome = &report.jobs[id.index()];
     let ext = req.out.extension().and_then(|e| e.to_str()).unwrap_or("");
     let formats: Vec<&str> = match ext {
