@@ -13,6 +13,12 @@ info:
     is `halls~Main!20Hall.gltf`. Ids are looked up, never turned into paths; an id with other
     characters (for example a decoded `../`) is a 400.
 
+    Colour grades are the `*.grade.toml` files found the same way (format: the module docs of
+    `services/kiln/src/grade_file.rs`); a grade id is made like a level id
+    (`looks/warm.grade.toml` is `looks~warm.grade.toml`). The daemon fits each grade when the
+    file or one of its images changes and serves the LUT's files (`.cube`, strip PNG, 3D DDS
+    and KTX2, JSON report) by digest through `/v1/cas/{blake3}`.
+
     The daemon listens on loopback by default. With a token configured (`--token-file`), every
     `POST`, `PUT` and `DELETE` needs `Authorization: Bearer <token>` (scheme in any case); reads
     are open.
@@ -121,6 +127,46 @@ components:
       required: [levels]
       properties:
         levels: { type: array, items: { $ref: "#/components/schemas/LevelSummary" } }
+    GradePair:
+      type: object
+      required: [source, target, fit]
+      properties:
+        source: { type: string, description: "Relative to the project." }
+        target: { type: string, description: "Relative to the project." }
+        fit: { type: object, description: "The fitted LUT's error on the pair: `mean_codes`, `max_codes`, `off_by_more_than_one`, `exact`, `mean_de2000`, `max_de2000`." }
+        extraction: { type: [object, "null"], description: "The same for straight extraction from the strip, when `strip` is set." }
+    GradeManifest:
+      type: object
+      description: A fitted colour grade (`proto::GradeManifest`).
+      required: [grade, size, storage, smoothness, pairs, files, job_key]
+      properties:
+        grade: { type: string, description: "The `.grade.toml` file, relative to the project." }
+        size: { type: integer, minimum: 2, maximum: 65 }
+        storage: { type: string, enum: [rgba8, rgb10a2, rgba16f] }
+        smoothness: { type: number }
+        strip: { type: [array, "null"], items: { type: integer }, minItems: 2, maxItems: 2 }
+        pairs: { type: array, items: { $ref: "#/components/schemas/GradePair" } }
+        files:
+          type: object
+          description: "`cube` (Adobe Cube LUT 1.0), `strip` (PNG), `dds`, `ktx2` (3D textures in the storage format), `report` (JSON); fetch each from /v1/cas/{blake3}."
+          additionalProperties: { $ref: "#/components/schemas/LayerFile" }
+        job_key: { type: string, description: "Key of the pipeline's `grade` job (cached by decoded pixels and settings)." }
+    GradeSummary:
+      type: object
+      required: [id, path, status, manifest_digest, inputs_digest, published]
+      properties:
+        id: { type: string }
+        path: { type: string, description: "Relative to the project, `/` separators." }
+        status: { $ref: "#/components/schemas/LevelStatus" }
+        manifest_digest: { type: [string, "null"], description: "BLAKE3 of the published GradeManifest JSON (a CAS blob)." }
+        inputs_digest: { type: [string, "null"], description: "BLAKE3 over the grade file and its images." }
+        error: { type: string, description: "Present when the latest fit failed: names the file and the TOML key (a missing image, a path outside the project, a bad setting)." }
+        published: { oneOf: [{ $ref: "#/components/schemas/GradeManifest" }, { type: "null" }], description: "The grade being served (a failed refit leaves the previous one)." }
+    GradeList:
+      type: object
+      required: [grades]
+      properties:
+        grades: { type: array, items: { $ref: "#/components/schemas/GradeSummary" } }
     LayerFile:
       type: object
       required: [file, blake3, bytes]
@@ -209,6 +255,25 @@ components:
           properties:
             type: { const: level_removed }
             level: { type: string }
+        - type: object
+          required: [type, grade, manifest_digest]
+          description: A colour grade was published.
+          properties:
+            type: { const: grade_published }
+            grade: { type: string }
+            manifest_digest: { type: string }
+        - type: object
+          required: [type, grade]
+          description: A grade's status or error changed.
+          properties:
+            type: { const: grade_changed }
+            grade: { $ref: "#/components/schemas/GradeSummary" }
+        - type: object
+          required: [type, grade]
+          description: A grade file was removed.
+          properties:
+            type: { const: grade_removed }
+            grade: { type: string }
         - type: object
           required: [type, oldest_retained]
           description: Sent (without an id) when events after Last-Event-ID were lost; re-read /v1/levels and /v1/jobs.
@@ -303,6 +368,23 @@ paths:
         "404": { description: "Unknown level, nothing published, unknown page or texel outside it.", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
         "422": { $ref: "#/components/responses/Error" }
         "503": { $ref: "#/components/responses/Busy" }
+  /v1/grades:
+    get:
+      summary: Every colour grade file, sorted by id, with its status, error and published LUT files.
+      responses:
+        "200": { description: "The grades.", content: { application/json: { schema: { $ref: "#/components/schemas/GradeList" } } } }
+  /v1/grades/{id}:
+    parameters: [{ $ref: "#/components/parameters/LevelId" }]
+    get:
+      summary: The grade's published manifest (settings, pairs with their errors, files by digest).
+      description: |
+        Publication is atomic: the previous grade is served until a new fit is complete.
+        Headers `ETag` (the manifest digest in quotes), `X-Kiln-Manifest-Digest`,
+        `Cache-Control: no-cache`.
+      responses:
+        "200": { description: "The grade.", content: { application/json: { schema: { $ref: "#/components/schemas/GradeManifest" } } } }
+        "400": { $ref: "#/components/responses/Error" }
+        "404": { description: "Unknown grade (`not_found`) or nothing published yet (`not_published`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
   /v1/cas/{blake3}:
     parameters: [{ $ref: "#/components/parameters/Digest" }]
     get:

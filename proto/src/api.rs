@@ -80,6 +80,36 @@ pub struct LevelList {
     pub levels: Vec<LevelSummary>,
 }
 
+/// One colour grade (a `*.grade.toml` file) in `GET /v1/grades`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GradeSummary {
+    /// URL-safe id (the same escape of the relative path as a level's), used in
+    /// `/v1/grades/{id}`.
+    pub id: String,
+    /// Path relative to the project folder, with `/` separators.
+    pub path: String,
+    /// Where the grade stands: the states of a level (`baking` while the fit runs; `ready`
+    /// once the latest inputs are published).
+    pub status: LevelStatus,
+    /// BLAKE3 of the published [`crate::GradeManifest`]'s JSON (also a CAS blob).
+    pub manifest_digest: Option<String>,
+    /// BLAKE3 over the grade file and its images, as last hashed.
+    pub inputs_digest: Option<String>,
+    /// Why the latest fit failed, when it did (naming the file and the TOML key).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    /// The published grade: its size, storage, pairs and files with their digests.
+    #[serde(default)]
+    pub published: Option<crate::GradeManifest>,
+}
+
+/// `GET /v1/grades`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GradeList {
+    /// Grades sorted by id.
+    pub grades: Vec<GradeSummary>,
+}
+
 /// `POST /v1/levels/{id}/bake` body (optional; an empty body means preview then final).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct BakeRequest {
@@ -145,9 +175,10 @@ impl JobState {
 pub struct JobInfo {
     /// The job key (BLAKE3 hex for the daemon's bakes; the pipeline's own key for its jobs).
     pub key: String,
-    /// Level id the job belongs to.
+    /// Level id the job belongs to (for the jobs of a colour grade, the grade's id).
     pub level: String,
-    /// Job kind (`bake` for the daemon's level bakes; the pipeline's stage names otherwise).
+    /// Job kind (`bake` for the daemon's level bakes, `grade_file` for its colour grades; the
+    /// pipeline's stage names otherwise).
     pub kind: String,
     /// Human-readable label.
     pub label: String,
@@ -217,6 +248,23 @@ pub enum Event {
     LevelRemoved {
         /// Level id.
         level: String,
+    },
+    /// A colour grade was published (it is what `GET /v1/grades/{id}` now returns).
+    GradePublished {
+        /// Grade id.
+        grade: String,
+        /// BLAKE3 of the grade manifest's JSON.
+        manifest_digest: String,
+    },
+    /// A grade's status or error changed: its summary as `GET /v1/grades` lists it.
+    GradeChanged {
+        /// The grade, after the change.
+        grade: GradeSummary,
+    },
+    /// A grade file was removed: it is gone from `/v1/grades`.
+    GradeRemoved {
+        /// Grade id.
+        grade: String,
     },
     /// The client resumed from an id older than the retained events: some were lost and it
     /// should re-read `/v1/levels` and `/v1/jobs`.

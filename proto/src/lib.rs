@@ -5,7 +5,7 @@
 //! never rename or remove one.
 //!
 //! Main types: [`InspectReport`] (what `kiln inspect --json` prints), [`LightmapSummary`],
-//! [`NodeLayout`].
+//! [`NodeLayout`], [`Manifest`] (a baked level) and [`GradeManifest`] (a fitted colour grade).
 //!
 //! ```
 //! let report = proto::InspectReport {
@@ -157,4 +157,44 @@ pub struct LayerFile {
     pub blake3: String,
     /// File size in bytes.
     pub bytes: u64,
+}
+
+/// A colour grade's published result (`GET /v1/grades/{id}`): what the daemon fitted from one
+/// `*.grade.toml` file and where the LUT's files are (by digest, in the CAS).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GradeManifest {
+    /// The `.grade.toml` file, relative to the project folder.
+    pub grade: String,
+    /// LUT entries per axis (`size`).
+    pub size: u32,
+    /// How the game stores the LUT (`storage`: `rgba8`, `rgb10a2` or `rgba16f`).
+    pub storage: String,
+    /// Weight of the fit's smoothness term (`smoothness`).
+    pub smoothness: f64,
+    /// The identity strip's corner in the first pair's target (`strip`), for the comparison
+    /// with straight extraction.
+    #[serde(default)]
+    pub strip: Option<[u32; 2]>,
+    /// The source and graded image pairs, in the file's order, with the fit's error on each.
+    pub pairs: Vec<GradePair>,
+    /// The files by name: `cube` (Adobe Cube 1.0), `strip` (PNG), `dds` and `ktx2` (3D
+    /// textures in the storage format), `report` (JSON).
+    pub files: std::collections::BTreeMap<String, LayerFile>,
+    /// The pipeline's key of the `grade` job that fitted it (BLAKE3, hex).
+    pub job_key: String,
+}
+
+/// One source and graded pair of a [`GradeManifest`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GradePair {
+    /// The source screenshot, relative to the project folder.
+    pub source: String,
+    /// The graded image, relative to the project folder.
+    pub target: String,
+    /// The fitted LUT's error on this pair through the runtime model (`mean_codes`,
+    /// `max_codes`, `off_by_more_than_one`, `mean_de2000`, ...).
+    pub fit: serde_json::Map<String, serde_json::Value>,
+    /// The same for straight extraction from the strip, when `strip` is given.
+    #[serde(default)]
+    pub extraction: Option<serde_json::Map<String, serde_json::Value>>,
 }

@@ -72,6 +72,44 @@ pub trait Baker: Send + Sync + 'static {
     fn cache_salt(&self) -> String {
         String::new()
     }
+
+    /// Every file the fit of the colour grade `grade` (a `*.grade.toml` file; its format is
+    /// the baker's) reads besides the grade file itself: its source and graded images. Saving
+    /// the grade file or any of them refits the grade. Paths are absolute or relative to the
+    /// grade file's folder; one that resolves outside the project is an error (the grade is
+    /// not fitted). Must be cheap (parse the TOML, do not decode images). A malformed file is
+    /// [`BakeErrorKind::InvalidLevel`] with a message naming the file and the key.
+    ///
+    /// Default: an error saying this pipeline fits no grades (the daemon lists the grade as
+    /// failed with that message and serves nothing for it).
+    fn grade_dependencies(&self, grade: &Path) -> Result<Vec<PathBuf>, BakeError> {
+        Err(no_grades(grade))
+    }
+
+    /// Fits the colour grade `grade` and returns what to publish. Every file of the result
+    /// (`GradeManifest::files`) must be in `store` when this returns (the daemon checks).
+    /// Cancellation and job reports follow [`Baker::bake`]'s rules. The baker must read only
+    /// the grade file and what [`Baker::grade_dependencies`] returned for it.
+    ///
+    /// Default: the same error as [`Baker::grade_dependencies`].
+    fn grade(
+        &self,
+        grade: &Path,
+        store: &cas::Store,
+        ctx: &BakeContext,
+    ) -> Result<proto::GradeManifest, BakeError> {
+        let _ = (store, ctx);
+        Err(no_grades(grade))
+    }
+}
+
+/// What a baker without colour grading answers for a grade file.
+fn no_grades(grade: &Path) -> BakeError {
+    let name = grade.file_name().unwrap_or_default().to_string_lossy();
+    BakeError::new(
+        BakeErrorKind::Failed,
+        format!("{name}: this pipeline does not fit colour grades"),
+    )
 }
 
 /// What [`BakeContext::job`] reports about one pipeline job.

@@ -78,8 +78,8 @@ use axum::routing::{delete, get, post};
 use cas::{Digest, ErrorKind as CasErrorKind};
 use futures_util::{Stream, StreamExt};
 use proto::api::{
-    ApiError, BakeAccepted, BakeRequest, BlobStored, Event, Health, JobList, JobState, LevelList,
-    Quality,
+    ApiError, BakeAccepted, BakeRequest, BlobStored, Event, GradeList, Health, JobList, JobState,
+    LevelList, Quality,
 };
 use serde::Deserialize;
 use tokio::io::AsyncReadExt;
@@ -416,6 +416,8 @@ pub(crate) fn router(app: App) -> Router {
             post(bake_level).route_layer(changes()),
         )
         .route("/v1/levels/{id}/texel", get(texel))
+        .route("/v1/grades", get(list_grades))
+        .route("/v1/grades/{id}", get(get_grade))
         .route(
             "/v1/cas/{digest}",
             get(get_blob)
@@ -811,6 +813,54 @@ async fn bake_level(
             jobs,
         },
     ))
+}
+
+async fn list_grades(State(app): State<App>) -> Response {
+    let grades = lock(&app.shared.grades)
+        .by_id
+        .values()
+        .map(|g| g.summary())
+        .collect();
+    json(StatusCode::OK, &GradeList { grades })
+}
+
+/// `GET /v1/grades/{id}`: the published grade manifest, with the headers of a level's.
+async fn get_grade(State(app): State<App>, Path(id): Path<String>) -> HttpResult<Response> {
+    check_id(&id)?;
+    let published = {
+        let grades = lock(&app.shared.grades);
+        let grade = grades.by_id.get(&id).ok_or_else(|| {
+            HttpError::new(
+                StatusCode::NOT_FOUND,
+                "not_found",
+                format!(
+                    "no grade `{}` in the project; list them with GET /v1/grades",
+                    shown(&id)
+                ),
+            )
+        })?;
+        grade.published.clone()
+    };
+    let published = published.ok_or_else(|| {
+        HttpError::new(
+            StatusCode::NOT_FOUND,
+            "not_published",
+            format!(
+                "grade `{}` has no published LUT yet; see its status and error in GET /v1/grades",
+                shown(&id)
+            ),
+        )
+    })?;
+    let mut response = json(StatusCode::OK, &*published.manifest);
+    let h = response.headers_mut();
+    if let Ok(v) = HeaderValue::from_str(&format!("\"{}\"", published.digest)) {
+        h.insert(header::ETAG, v);
+    }
+    if let Ok(v) = HeaderValue::from_str(&published.digest.to_hex()) {
+        h.insert("x-kiln-manifest-digest", v);
+    }
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
+    Ok(response)
 }
 
 /// `GET /v1/levels/{id}/texel` query.
@@ -1313,6 +1363,9 @@ fn event_name(event: &Event) -> &'static str {
         Event::LevelPublished { .. } => "level_published",
         Event::LevelChanged { .. } => "level_changed",
         Event::LevelRemoved { .. } => "level_removed",
+        Event::GradePublished { .. } => "grade_published",
+        Event::GradeChanged { .. } => "grade_changed",
+        Event::GradeRemoved { .. } => "grade_removed",
         Event::Lagged { .. } => "lagged",
     }
 }
@@ -1386,6 +1439,47 @@ async fn events(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every route of [`router`] is a path of `proto/openapi.yaml` and every path there is a
+    /// route (path parameters compared by position: `{digest}` here is `{blake3}` there).
+    #[test]
+    fn openapi_documents_every_route() {
+        fn shape(path: &str) -> String {
+            let mut out = String::new();
+            let mut in_param = false;
+            for c in path.chars() {
+                match c {
+                    '{' => {
+                        in_param = true;
+                        out.push_str("{}");
+                    }
+                    '}' => in_param = false,
+                    _ if !in_param => out.push(c),
+                    _ => {}
+                }
+            }
+            out
+        }
+        let source = include_str!("http.rs");
+        let routes: std::collections::BTreeSet<String> = source
+            .split(".route(")
+            .skip(1)
+            .filter_map(|rest| rest.trim_start().strip_prefix('"')?.split_once('"'))
+            .map(|(p, _)| shape(p))
+            // (This test's own pattern string is split too; it is no path.)
+            .filter(|p| p.starts_with('/'))
+            .collect();
+        let spec = include_str!("../../../proto/openapi.yaml");
+        let paths_start = spec.find("\npaths:\n").expect("openapi.yaml has paths");
+        let documented: std::collections::BTreeSet<String> = spec[paths_start..]
+            .lines()
+            .filter_map(|l| l.strip_prefix("  /"))
+            .filter_map(|l| l.strip_suffix(':'))
+            .map(|p| shape(&format!("/{p}")))
+            .collect();
+        assert!(routes.contains("/v1/grades/{}"), "{routes:?}");
+        assert_eq!(routes, documented);
+    }
 
     #[test]
     fn ranges_follow_rfc_9110() {

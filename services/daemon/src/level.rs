@@ -1,5 +1,9 @@
-//! Levels in a project folder: which files are levels, their ids, which files are editor noise,
-//! and the digest of a level's inputs.
+//! Levels in a project folder: which files are levels (and colour grade files), their ids,
+//! which files are editor noise, and the digest of a level's inputs.
+//!
+//! Colour grade files (`*.grade.toml`, [`is_grade_file`]) follow every rule below as levels
+//! do: the same walk, the same ids, the same confinement of what they name, the same inputs
+//! digest over the grade file and its images.
 //!
 //! # Level files
 //!
@@ -48,6 +52,14 @@ pub fn is_level_file(path: &Path) -> bool {
     path.extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
+}
+
+/// Whether `path` names a colour grade file: a name ending in `.grade.toml` (any case). Grade
+/// files are found by the same walk as levels, under the same rules (see [`scan_grades`]).
+pub fn is_grade_file(path: &Path) -> bool {
+    path.file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n.len() > 11 && n.to_ascii_lowercase().ends_with(".grade.toml"))
 }
 
 /// Whether the file name is an editor's temp or backup file, never a real input: a `~` suffix
@@ -145,6 +157,17 @@ pub fn is_adoptable(project: &Path, path: &Path, follow_links: bool) -> bool {
 /// hidden entries, editor noise and symbolic links (links to files inside the project are kept
 /// when `follow_links`; linked folders are never walked).
 pub fn scan_levels(project: &Path, follow_links: bool) -> io::Result<Vec<PathBuf>> {
+    scan(project, follow_links, is_level_file)
+}
+
+/// All colour grade files ([`is_grade_file`]) under `project`, found as [`scan_levels`] finds
+/// levels.
+pub fn scan_grades(project: &Path, follow_links: bool) -> io::Result<Vec<PathBuf>> {
+    scan(project, follow_links, is_grade_file)
+}
+
+/// The walk of [`scan_levels`], keeping the files `wanted` names.
+fn scan(project: &Path, follow_links: bool, wanted: fn(&Path) -> bool) -> io::Result<Vec<PathBuf>> {
     let mut found = Vec::new();
     let mut stack = vec![project.to_path_buf()];
     while let Some(dir) = stack.pop() {
@@ -165,7 +188,7 @@ pub fn scan_levels(project: &Path, follow_links: bool) -> io::Result<Vec<PathBuf
             if kind.is_dir() {
                 stack.push(path);
             } else if (kind.is_file() || kind.is_symlink())
-                && is_level_file(&path)
+                && wanted(&path)
                 && !is_editor_noise(&path)
                 && is_adoptable(project, &path, follow_links)
             {
@@ -286,6 +309,21 @@ mod tests {
         assert_eq!(level_id(Path::new("../x.gltf")), None);
         assert!(!is_valid_level_id("../etc/passwd"));
         assert!(is_valid_level_id("halls~Main!20Hall.gltf"));
+    }
+
+    #[test]
+    fn grade_files_are_recognised() {
+        assert!(is_grade_file(Path::new("looks/warm.grade.toml")));
+        assert!(is_grade_file(Path::new("WARM.Grade.TOML")));
+        for other in [
+            "grade.toml",
+            ".grade.toml",
+            "warm.kiln.toml",
+            "warm.grade.toml~",
+        ] {
+            assert!(!is_grade_file(Path::new(other)), "{other}");
+        }
+        assert!(!is_level_file(Path::new("warm.grade.toml")));
     }
 
     #[test]

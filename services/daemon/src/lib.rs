@@ -1,6 +1,7 @@
 //! The daemon behind `kiln serve`: watches a project folder, bakes levels when their files
 //! change, keeps every artifact in the content-addressed cache ([`cas`]) and serves levels,
-//! manifests, blobs, jobs, events and metrics over HTTP.
+//! manifests, blobs, jobs, events and metrics over HTTP; the project's colour grade files
+//! (`*.grade.toml`) are fitted and served the same way (module `grades`, `GET /v1/grades`).
 //!
 //! Main items:
 //! - [`Baker`]: the bake pipeline, implemented by the `kiln` binary (contract in its docs);
@@ -65,6 +66,7 @@
 
 mod baker;
 mod error;
+mod grades;
 mod http;
 pub mod level;
 mod listener;
@@ -85,6 +87,7 @@ use tracing::info;
 
 pub use baker::{BakeContext, BakeError, BakeErrorKind, Baker, JobEvent, JobEventState, Quality};
 pub use error::{Error, ErrorKind, Result};
+pub use grades::GRADE_JOB_VERSION;
 pub use http::IMMUTABLE;
 pub use scheduler::BAKE_JOB_VERSION;
 
@@ -97,7 +100,8 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:7777";
 #[derive(Debug, Clone)]
 #[non_exhaustive]
 pub struct Config {
-    /// The project folder (levels are the `.gltf`/`.glb` files found recursively in it).
+    /// The project folder (levels are the `.gltf`/`.glb` files found recursively in it, colour
+    /// grades the `*.grade.toml` files).
     pub project_dir: PathBuf,
     /// Listen address; default [`DEFAULT_ADDR`]. Port 0 picks a free port (see
     /// [`RunningServer::local_addr`]). A non-loopback address requires a token.
@@ -227,6 +231,9 @@ impl RunningServer {
         for level in lock(&self.shared.levels).by_id.values() {
             level.cancel.store(true, Ordering::Release);
         }
+        for grade in lock(&self.shared.grades).by_id.values() {
+            grade.cancel.store(true, Ordering::Release);
+        }
         let _ = self.watcher.await;
         match self.server.await {
             Ok(Ok(())) => Ok(()),
@@ -277,7 +284,7 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
         .clone()
         .unwrap_or_else(|| project.join(".kiln").join("cache"));
     let pointers = project.join(".kiln").join("levels");
-    let (store, loaded) = {
+    let (store, loaded, loaded_grades) = {
         let pointers = pointers.clone();
         tokio::task::spawn_blocking(move || -> Result<_> {
             std::fs::create_dir_all(&pointers).map_err(|e| {
@@ -293,7 +300,8 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
                 )
             })?;
             let loaded = scheduler::read_pointers(&pointers, &store);
-            Ok((store, loaded))
+            let grades = grades::read_pointers(&pointers.with_file_name("grades"), &store);
+            Ok((store, loaded, grades))
         })
         .await
         .map_err(|e| Error::new(ErrorKind::Io, format!("startup task: {e}")))??
@@ -316,6 +324,7 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
     shared.follow_symlinks = config.follow_symlinks;
     shared.max_input_bytes = config.max_input_bytes;
     let shared = Arc::new(shared);
+    grades::load(&shared, loaded_grades);
     {
         let mut levels = lock(&shared.levels);
         for (pointer, manifest, digest) in loaded {
@@ -434,7 +443,8 @@ fn spawn_gc(
 }
 
 /// Every digest the published manifests of `project_dir` reference (each manifest blob and all
-/// its layers), read from the pointer files in `.kiln/levels/`: pass them as
+/// its layers, each published colour grade and its files), read from the pointer files in
+/// `.kiln/levels/` and `.kiln/grades/`: pass them as
 /// `cas::GcOptions::pins` so garbage collection never evicts what a level serves.
 pub fn pinned_digests(project_dir: &Path, store: &cas::Store) -> BTreeSet<cas::Digest> {
     let mut pins = BTreeSet::new();
@@ -449,6 +459,7 @@ pub fn pinned_digests(project_dir: &Path, store: &cas::Store) -> BTreeSet<cas::D
             }
         }
     }
+    grades::pinned(&project_dir.join(".kiln/grades"), store, &mut pins);
     pins
 }
 

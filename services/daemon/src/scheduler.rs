@@ -36,7 +36,7 @@ use proto::api::{Event, JobState, LevelStatus, Quality};
 use serde::{Deserialize, Serialize};
 use tracing::{Instrument, debug, info, info_span, warn};
 
-use crate::baker::{BakeContext, BakeErrorKind, JobEvent, JobEventState};
+use crate::baker::{BakeContext, BakeError, BakeErrorKind, Baker, JobEvent, JobEventState};
 use crate::level;
 use crate::state::{JobUpdate, LevelState, Published, Shared, lock};
 
@@ -75,6 +75,16 @@ async fn hash_level(
     shared: &Arc<Shared>,
     abs: PathBuf,
 ) -> Option<Result<(Digest, Vec<PathBuf>), String>> {
+    hash_inputs(shared, abs, |baker, path| baker.dependencies(path)).await
+}
+
+/// [`hash_level`] for any file the daemon tracks (a level or a colour grade file), whose
+/// dependencies `list` asks the baker for.
+pub(crate) async fn hash_inputs(
+    shared: &Arc<Shared>,
+    abs: PathBuf,
+    list: fn(&dyn Baker, &std::path::Path) -> Result<Vec<PathBuf>, BakeError>,
+) -> Option<Result<(Digest, Vec<PathBuf>), String>> {
     let s = shared.clone();
     let task = tokio::task::spawn_blocking(move || {
         if !level::is_adoptable(&s.project, &abs, s.follow_symlinks) {
@@ -92,7 +102,7 @@ async fn hash_level(
             }
             _ => {}
         }
-        let named = match s.baker.dependencies(&abs) {
+        let named = match list(&*s.baker, &abs) {
             Ok(d) => d,
             Err(e) => return Some(Err(format!("listing dependencies: {e}"))),
         };
@@ -422,38 +432,7 @@ impl Pipeline {
     /// The context handed to the baker: this generation's cancel flag, and job events routed
     /// into the job table under this run.
     fn context(&self) -> BakeContext {
-        let shared = Arc::downgrade(&self.shared);
-        let (run, cancel, level) = (self.run, self.cancel.clone(), self.id.clone());
-        BakeContext::new(self.cancel.clone(), move |event: &JobEvent| {
-            let Some(shared) = shared.upgrade() else {
-                return;
-            };
-            let (state, progress, cache_hit, error) = match &event.state {
-                JobEventState::Started => (JobState::Running, None, false, None),
-                JobEventState::Progress(p) => (JobState::Running, Some(*p), false, None),
-                JobEventState::Finished { cache_hit } => {
-                    (JobState::Finished, None, *cache_hit, None)
-                }
-                JobEventState::Failed { message } => {
-                    (JobState::Failed, None, false, Some(message.clone()))
-                }
-                JobEventState::Cancelled => (JobState::Cancelled, None, false, None),
-            };
-            shared.job_update(
-                run,
-                &cancel,
-                JobUpdate {
-                    key: event.key.clone(),
-                    level: level.clone(),
-                    kind: event.kind.clone(),
-                    label: event.label.clone(),
-                    state,
-                    progress,
-                    cache_hit,
-                    error,
-                },
-            );
-        })
+        job_context(&self.shared, self.run, self.cancel.clone(), self.id.clone())
     }
 
     /// Publishes `manifest` if this generation is still current.
@@ -508,6 +487,45 @@ impl Pipeline {
         info!(manifest = %digest, quality = quality.as_str(), "published");
         Outcome::Published
     }
+}
+
+/// The context handed to a baker: `cancel`, and job events routed into the job table under
+/// run `run` and the level (or grade) id `level`.
+pub(crate) fn job_context(
+    shared: &Arc<Shared>,
+    run: u64,
+    cancel: Arc<AtomicBool>,
+    level: String,
+) -> BakeContext {
+    let shared = Arc::downgrade(shared);
+    BakeContext::new(cancel.clone(), move |event: &JobEvent| {
+        let Some(shared) = shared.upgrade() else {
+            return;
+        };
+        let (state, progress, cache_hit, error) = match &event.state {
+            JobEventState::Started => (JobState::Running, None, false, None),
+            JobEventState::Progress(p) => (JobState::Running, Some(*p), false, None),
+            JobEventState::Finished { cache_hit } => (JobState::Finished, None, *cache_hit, None),
+            JobEventState::Failed { message } => {
+                (JobState::Failed, None, false, Some(message.clone()))
+            }
+            JobEventState::Cancelled => (JobState::Cancelled, None, false, None),
+        };
+        shared.job_update(
+            run,
+            &cancel,
+            JobUpdate {
+                key: event.key.clone(),
+                level: level.clone(),
+                kind: event.kind.clone(),
+                label: event.label.clone(),
+                state,
+                progress,
+                cache_hit,
+                error,
+            },
+        );
+    })
 }
 
 /// The manifest recorded under job `key`, if the record and every blob it names are present.
@@ -565,14 +583,23 @@ fn store_result(
 
 /// Writes `dir/<id>.json` by temp file and rename.
 pub(crate) fn write_pointer(dir: &std::path::Path, pointer: &Pointer) -> Result<(), String> {
+    write_json(dir, &pointer.id, pointer)
+}
+
+/// Writes `value` as `dir/<id>.json` by temp file and rename.
+pub(crate) fn write_json(
+    dir: &std::path::Path,
+    id: &str,
+    value: &impl Serialize,
+) -> Result<(), String> {
     use std::io::Write;
-    let json = serde_json::to_vec_pretty(pointer).map_err(|e| e.to_string())?;
+    let json = serde_json::to_vec_pretty(value).map_err(|e| e.to_string())?;
     let mut tmp = tempfile::NamedTempFile::new_in(dir)
         .map_err(|e| format!("temp file in {}: {e}", dir.display()))?;
     tmp.write_all(&json)
         .and_then(|_| tmp.as_file().sync_all())
         .map_err(|e| format!("writing pointer: {e}"))?;
-    let dest = dir.join(format!("{}.json", pointer.id));
+    let dest = dir.join(format!("{id}.json"));
     tmp.persist(&dest)
         .map_err(|e| format!("renaming to {}: {}", dest.display(), e.error))?;
     Ok(())

@@ -93,21 +93,7 @@ impl Levels {
     /// Replaces the dependency list of level `id`.
     pub fn set_deps(&mut self, id: &str, deps: Vec<PathBuf>) {
         if let Some(level) = self.by_id.get_mut(id) {
-            for old in std::mem::take(&mut level.deps) {
-                if let Some(set) = self.by_dep.get_mut(&old) {
-                    set.remove(id);
-                    if set.is_empty() {
-                        self.by_dep.remove(&old);
-                    }
-                }
-            }
-            for dep in &deps {
-                self.by_dep
-                    .entry(dep.clone())
-                    .or_default()
-                    .insert(id.to_string());
-            }
-            level.deps = deps;
+            reindex(&mut self.by_dep, id, &mut level.deps, deps);
         }
     }
 
@@ -116,6 +102,31 @@ impl Levels {
         self.set_deps(id, Vec::new());
         self.by_id.remove(id)
     }
+}
+
+/// Replaces `current` (the dependencies of `id`) by `deps` in `current` and in the index
+/// `by_dep` (dependency -> ids that read it).
+pub(crate) fn reindex(
+    by_dep: &mut BTreeMap<PathBuf, BTreeSet<String>>,
+    id: &str,
+    current: &mut Vec<PathBuf>,
+    deps: Vec<PathBuf>,
+) {
+    for old in std::mem::take(current) {
+        if let Some(set) = by_dep.get_mut(&old) {
+            set.remove(id);
+            if set.is_empty() {
+                by_dep.remove(&old);
+            }
+        }
+    }
+    for dep in &deps {
+        by_dep
+            .entry(dep.clone())
+            .or_default()
+            .insert(id.to_string());
+    }
+    *current = deps;
 }
 
 /// One job in the table.
@@ -247,6 +258,10 @@ pub(crate) struct Shared {
     pub token: Option<String>,
     pub max_upload_bytes: u64,
     pub levels: Mutex<Levels>,
+    /// Colour grade files (module `grades`). Never locked while `levels` is held.
+    pub grades: Mutex<crate::grades::Grades>,
+    /// `.kiln/grades/`: published-grade pointers.
+    pub grade_pointers: PathBuf,
     pub jobs: Mutex<Jobs>,
     pub events: EventLog,
     pub metrics: Metrics,
@@ -269,9 +284,14 @@ impl Shared {
         workers: usize,
         event_buffer: usize,
     ) -> Self {
+        let grade_pointers = pointers
+            .parent()
+            .map_or_else(|| pointers.join("grades"), |kiln| kiln.join("grades"));
         Self {
             project,
             pointers,
+            grade_pointers,
+            grades: Mutex::new(Default::default()),
             store,
             baker,
             follow_symlinks: false,
