@@ -120,18 +120,33 @@ pub fn run_cached(
     runner: &dyn pipeline::Runner,
     store: &cas::Store,
 ) -> anyhow::Result<pipeline::RunReport> {
+    run_cached_with(
+        graph,
+        runner,
+        store,
+        &pipeline::RunControl::new(),
+        &pipeline::NoEvents,
+    )
+}
+
+/// [`run_cached`] under `control` (the daemon's cancellation) with its job events sent to
+/// `events` (the daemon's job table). A cancelled run is an error saying so.
+pub fn run_cached_with(
+    graph: &pipeline::Graph,
+    runner: &dyn pipeline::Runner,
+    store: &cas::Store,
+    control: &pipeline::RunControl,
+    events: &dyn pipeline::EventSink,
+) -> anyhow::Result<pipeline::RunReport> {
     use pipeline::Executor as _;
     let report = pipeline::LocalExecutor::new(1)
-        .execute(
-            graph,
-            runner,
-            &StoreCache { store },
-            &pipeline::RunControl::new(),
-            &pipeline::NoEvents,
-        )
+        .execute(graph, runner, &StoreCache { store }, control, events)
         .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
     if let Some(f) = report.failures().first() {
         anyhow::bail!("{f}");
+    }
+    if report.cancelled {
+        anyhow::bail!("the run was cancelled");
     }
     Ok(report)
 }

@@ -236,7 +236,7 @@ pub struct FitRequest {
 
 /// The outputs of a grade job besides the kind's own `lut` (the `.cube` text), with the
 /// extension each is written under.
-const OUTPUTS: [(&str, &str); 4] = [
+pub const OUTPUTS: [(&str, &str); 4] = [
     ("strip", "png"),
     ("dds", "dds"),
     ("ktx2", "ktx2"),
@@ -361,6 +361,83 @@ fn fit_runner(
     }
 }
 
+/// One fit as a [`JobKind::Grade`] job: the decoded pairs and the settings. `kiln grade fit`
+/// and the daemon (a `*.grade.toml` file: [`crate::grade_file`]) both run it through
+/// [`run_fit`], so the two share one cache entry for the same pixels and settings.
+#[derive(Debug, Clone)]
+pub struct FitJob<'a> {
+    /// (source, graded target) images, already checked to be the same size.
+    pub images: &'a [(Rgb8Image, Rgb8Image)],
+    /// LUT size (checked against [`grade::SIZE_RANGE`]).
+    pub size: usize,
+    /// Storage format.
+    pub storage: Storage,
+    /// Smoothness weight (finite, `>= 0`).
+    pub smoothness: f64,
+    /// The identity strip's corner in the first pair's target (inside it), for the report.
+    pub strip: Option<[u32; 2]>,
+    /// The job's label in events.
+    pub label: String,
+}
+
+/// What a fit job left in the store.
+#[derive(Debug, Clone)]
+pub struct FitOutcome {
+    /// Output digests: `lut` (the `.cube` text), `strip`, `dds`, `ktx2`, `report`.
+    pub outputs: BTreeMap<String, Digest>,
+    /// The job's report (`size`, `storage`, `smoothness`, `pairs` [{fit, extraction}], `stats`).
+    pub report: Value,
+    /// Whether the action cache answered without fitting.
+    pub cache_hit: bool,
+    /// The job's key.
+    pub key: Option<pipeline::JobKey>,
+}
+
+/// Runs `job` as the one job of a graph against `store`'s action cache, under `control`,
+/// reporting to `events`: a cache hit when the same decoded pixels and settings were fitted
+/// before.
+pub fn run_fit(
+    store: &cas::Store,
+    job: &FitJob<'_>,
+    control: &pipeline::RunControl,
+    events: &dyn pipeline::EventSink,
+) -> anyhow::Result<FitOutcome> {
+    let mut params = Params::new()
+        .with_u64("pairs", job.images.len() as u64)
+        .with_u64("size", job.size as u64)
+        .with_str("storage", job.storage.name())
+        .with_f64("smoothness", job.smoothness)
+        .with_u64("grade_version", u64::from(grade::VERSION));
+    if let Some([x, y]) = job.strip {
+        params = params
+            .with_u64("strip_x", x.into())
+            .with_u64("strip_y", y.into());
+    }
+    let mut spec = JobSpec::new(JobKind::Grade, job.label.clone()).with_params(params);
+    for (name, _) in OUTPUTS {
+        spec = spec.with_output(name);
+    }
+    for (i, (source, target)) in job.images.iter().enumerate() {
+        spec = spec
+            .with_blob(format!("source{i}"), store.put(&image_blob(source))?)
+            .with_blob(format!("target{i}"), store.put(&image_blob(target))?);
+    }
+    let mut g = Graph::new();
+    let id = g.add(spec);
+    let report = crate::cache::run_cached_with(&g, &fit_runner(store), store, control, events)?;
+    let outcome = &report.jobs[id.index()];
+    let digest = outcome
+        .outputs
+        .get("report")
+        .ok_or_else(|| anyhow::anyhow!("internal: the grade job left no report"))?;
+    Ok(FitOutcome {
+        report: serde_json::from_slice(&store.get(digest)?)?,
+        outputs: outcome.outputs.clone(),
+        cache_hit: outcome.status == pipeline::JobStatus::CacheHit,
+        key: outcome.key,
+    })
+}
+
 /// Fits as a cached [`JobKind::Grade`] job (keyed by the decoded pixels of every pair and the
 /// settings), writes `STEM.cube`, `STEM.png`, `STEM.dds`, `STEM.ktx2` and the report
 /// `STEM.json`, and returns the report (with the files, the key and whether it was a cache hit).
@@ -374,44 +451,33 @@ pub fn fit_command(req: &FitRequest) -> anyhow::Result<Value> {
     }
     let store = cas::Store::open(&req.cache)
         .with_context(|| format!("cannot open the cache at {}", req.cache.display()))?;
-    let mut params = Params::new()
-        .with_u64("pairs", req.pairs.len() as u64)
-        .with_u64("size", req.size as u64)
-        .with_str("storage", req.storage.name())
-        .with_f64("smoothness", req.smoothness)
-        .with_u64("grade_version", u64::from(grade::VERSION));
-    if let Some([x, y]) = req.strip {
-        params = params
-            .with_u64("strip_x", x.into())
-            .with_u64("strip_y", y.into());
-    }
-    let mut spec =
-        JobSpec::new(JobKind::Grade, format!("grade {}", req.out.display())).with_params(params);
-    for (name, _) in OUTPUTS {
-        spec = spec.with_output(name);
-    }
-    let mut first_target = None;
-    for (i, (s, t)) in req.pairs.iter().enumerate() {
+    let mut images = Vec::with_capacity(req.pairs.len());
+    for (s, t) in &req.pairs {
         let source = grade::read_png(s)?;
         let target = grade::read_png(t)?;
         Pairs::new()
             .add_pair(&source, &target)
             .with_context(|| format!("{} and {}", s.display(), t.display()))?;
-        if i == 0 {
-            first_target = Some(target.clone());
-        }
-        spec = spec
-            .with_blob(format!("source{i}"), store.put(&image_blob(&source))?)
-            .with_blob(format!("target{i}"), store.put(&image_blob(&target))?);
+        images.push((source, target));
     }
     // A strip out of bounds is the user's mistake: say so with the file before the job runs.
-    if let (Some([x, y]), Some(t)) = (req.strip, &first_target) {
-        grade::extract(t, req.size, x, y).map_err(|e| e.at(&req.pairs[0].1))?;
+    if let Some([x, y]) = req.strip {
+        grade::extract(&images[0].1, req.size, x, y).map_err(|e| e.at(&req.pairs[0].1))?;
     }
-    let mut g = Graph::new();
-    let id = g.add(spec);
-    let report = crate::cache::run_cached(&g, &fit_runner(&store), &store)?;
-    let outcome = &report.jobs[id.index()];
+    let job = FitJob {
+        images: &images,
+        size: req.size,
+        storage: req.storage,
+        smoothness: req.smoothness,
+        strip: req.strip,
+        label: format!("grade {}", req.out.display()),
+    };
+    let outcome = run_fit(
+        &store,
+        &job,
+        &pipeline::RunControl::new(),
+        &pipeline::NoEvents,
+    )?;
     let mut files = serde_json::Map::new();
     let mut write = |name: &str, path: PathBuf| -> anyhow::Result<()> {
         formats::write_atomic(&path, &store.get(&outcome.outputs[name])?)?;
@@ -424,7 +490,7 @@ pub fn fit_command(req: &FitRequest) -> anyhow::Result<Value> {
     }
     let report_path = req.out.with_extension("json");
     files.insert("report".into(), Value::String(path_string(&report_path)));
-    let mut result: Value = serde_json::from_slice(&store.get(&outcome.outputs["report"])?)?;
+    let mut result = outcome.report;
     for (p, (s, t)) in result["pairs"]
         .as_array_mut()
         .into_iter()
@@ -436,7 +502,7 @@ pub fn fit_command(req: &FitRequest) -> anyhow::Result<Value> {
     }
     result["strip"] = json!(req.strip);
     result["files"] = Value::Object(files);
-    result["cache_hit"] = json!(outcome.status == pipeline::JobStatus::CacheHit);
+    result["cache_hit"] = json!(outcome.cache_hit);
     result["key"] = json!(outcome.key.map(|k| k.to_hex()));
     // The report on disk is the job's, with the paths and the cache outcome added.
     formats::write_atomic(
