@@ -12,6 +12,7 @@ pub mod cache;
 pub mod cli;
 pub mod example;
 pub mod grade;
+pub mod grade_file;
 pub mod inspect;
 pub mod jobs;
 pub mod level;

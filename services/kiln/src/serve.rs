@@ -1,7 +1,9 @@
 //! `kiln serve`: the daemon (crate `daemon`: watcher, scheduler, HTTP API over the CAS) with
 //! Kiln's pipeline behind it. [`KilnBaker`] is the bridge: a daemon bake is the level's job
 //! graph run against the daemon's store, with the pipeline's job events forwarded and the
-//! daemon's cancellation passed on.
+//! daemon's cancellation passed on; a daemon grade fit (a `*.grade.toml` file,
+//! [`crate::grade_file`]) is the same cached `grade` job as `kiln grade fit`
+//! ([`crate::grade::run_fit`]).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -10,6 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use daemon::{BakeContext, BakeError, BakeErrorKind, JobEvent, JobEventState, Quality};
 use serde_json::{Map, Value, json};
 
+use crate::grade_file::GradeFile;
 use crate::level::{BakeOptions, Level, Preset};
 
 /// The pipeline as the daemon sees it.
@@ -148,21 +151,8 @@ impl daemon::Baker for KilnBaker {
             return Err(BakeError::cancelled());
         }
         let control = pipeline::RunControl::new();
-        let done = AtomicBool::new(false);
-        let result = std::thread::scope(|s| {
-            // The daemon's flag is polled and passed on: jobs check the pipeline's token.
-            s.spawn(|| {
-                while !done.load(Ordering::Acquire) {
-                    if ctx.is_cancelled() {
-                        control.cancel();
-                        return;
-                    }
-                    std::thread::sleep(std::time::Duration::from_millis(20));
-                }
-            });
-            let r = crate::bake::run_level(&loaded, store, &control, &Forward(ctx), &|_, _, _| {});
-            done.store(true, Ordering::Release);
-            r
+        let result = with_cancellation(ctx, &control, || {
+            crate::bake::run_level(&loaded, store, &control, &Forward(ctx), &|_, _, _| {})
         });
         match result {
             Ok((mut manifest, _)) => {
@@ -189,6 +179,54 @@ impl daemon::Baker for KilnBaker {
         texel_report(manifest, store, &self.decoded, lightmap, x, y)
     }
 
+    fn grade_dependencies(&self, grade: &Path) -> Result<Vec<PathBuf>, BakeError> {
+        let access = self
+            .confine
+            .access(grade)
+            .map_err(|e| invalid(self.relative(format!("{e:#}"))))?;
+        GradeFile::load(grade, &access)
+            .map(|g| g.images())
+            .map_err(|e| invalid(self.relative(format!("{e:#}"))))
+    }
+
+    fn grade(
+        &self,
+        grade: &Path,
+        store: &cas::Store,
+        ctx: &BakeContext,
+    ) -> Result<proto::GradeManifest, BakeError> {
+        let bad = |e: anyhow::Error| invalid(self.relative(format!("{e:#}")));
+        let access = self.confine.access(grade).map_err(bad)?;
+        let file = GradeFile::load(grade, &access).map_err(bad)?;
+        let images = file.read_images(&access).map_err(bad)?;
+        if ctx.is_cancelled() {
+            return Err(BakeError::cancelled());
+        }
+        let job = crate::grade::FitJob {
+            images: &images,
+            size: file.size,
+            storage: file.storage,
+            smoothness: file.smoothness,
+            strip: file.strip,
+            label: format!("grade {}", self.relative_path(grade)),
+        };
+        let control = pipeline::RunControl::new();
+        let outcome = with_cancellation(ctx, &control, || {
+            crate::grade::run_fit(store, &job, &control, &Forward(ctx))
+        });
+        let outcome = match outcome {
+            Ok(o) => o,
+            Err(_) if control.is_cancelled() => return Err(BakeError::cancelled()),
+            Err(e) => {
+                return Err(BakeError::new(
+                    BakeErrorKind::Failed,
+                    self.relative(format!("{e:#}")),
+                ));
+            }
+        };
+        grade_manifest(self, grade, &file, &outcome, store)
+    }
+
     fn cache_salt(&self) -> String {
         // The daemon's whole-level cache key: the pipeline's stage versions decide the bytes.
         let versions: Vec<String> = pipeline::JobKind::ALL
@@ -202,6 +240,93 @@ impl daemon::Baker for KilnBaker {
             versions.join(",")
         )
     }
+}
+
+/// Runs `work` while a thread polls the daemon's cancellation flag and passes it on to
+/// `control` (the pipeline's jobs check that token).
+fn with_cancellation<T>(
+    ctx: &BakeContext,
+    control: &pipeline::RunControl,
+    work: impl FnOnce() -> T,
+) -> T {
+    let done = AtomicBool::new(false);
+    std::thread::scope(|s| {
+        s.spawn(|| {
+            while !done.load(Ordering::Acquire) {
+                if ctx.is_cancelled() {
+                    control.cancel();
+                    return;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+        });
+        let r = work();
+        done.store(true, Ordering::Release);
+        r
+    })
+}
+
+/// What the daemon publishes for a fitted grade: the settings, the pairs (relative to the
+/// project) with their errors from the job's report, and the job's outputs as files named
+/// after the grade file (`looks/warm.grade.toml` gives `warm.cube`, `warm.png`, `warm.dds`,
+/// `warm.ktx2`, `warm.json`).
+fn grade_manifest(
+    baker: &KilnBaker,
+    grade: &Path,
+    file: &GradeFile,
+    outcome: &crate::grade::FitOutcome,
+    store: &cas::Store,
+) -> Result<proto::GradeManifest, BakeError> {
+    let name = grade
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("grade.grade.toml");
+    let stem = &name[..name.len().saturating_sub(".grade.toml".len())];
+    let mut files = std::collections::BTreeMap::new();
+    let named = [("cube", "lut", "cube")]
+        .into_iter()
+        .chain(crate::grade::OUTPUTS.map(|(n, ext)| (n, n, ext)));
+    for (public, output, ext) in named {
+        let digest = outcome.outputs.get(output).ok_or_else(|| {
+            BakeError::new(
+                BakeErrorKind::Failed,
+                format!("internal: the grade job left no {output}"),
+            )
+        })?;
+        let bytes = store
+            .len_of(digest)
+            .map_err(|e| BakeError::new(BakeErrorKind::Io, e.to_string()))?;
+        files.insert(
+            public.to_owned(),
+            proto::LayerFile {
+                file: format!("{stem}.{ext}"),
+                blake3: digest.to_hex(),
+                bytes,
+            },
+        );
+    }
+    let map = |v: &Value| v.as_object().cloned();
+    let pairs = file
+        .pairs
+        .iter()
+        .zip(outcome.report["pairs"].as_array().into_iter().flatten())
+        .map(|(p, r)| proto::GradePair {
+            source: baker.relative_path(&p.source),
+            target: baker.relative_path(&p.target),
+            fit: map(&r["fit"]).unwrap_or_default(),
+            extraction: map(&r["extraction"]),
+        })
+        .collect();
+    Ok(proto::GradeManifest {
+        grade: baker.relative_path(grade),
+        size: file.size as u32,
+        storage: file.storage.name().to_owned(),
+        smoothness: file.smoothness,
+        strip: file.strip,
+        pairs,
+        files,
+        job_key: outcome.key.map(|k| k.to_hex()).unwrap_or_default(),
+    })
 }
 
 /// Decoded layers of published levels, by digest, for the texel query: a page's EXR layers
