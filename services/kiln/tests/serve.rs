@@ -408,3 +408,244 @@ fn logs_to_a_pipe_have_no_colour_codes() {
     assert!(stderr.contains("kiln daemon listening"), "{stderr}");
     assert!(!stderr.contains('\u{1b}'), "{stderr:?}");
 }
+
+impl Daemon {
+    /// Grade `id`'s summary once it is `ready` with a published digest other than `old`.
+    fn wait_grade(&self, id: &str, old: Option<&str>) -> Value {
+        self.wait_grade_until(id, |g| {
+            assert_ne!(g["status"], "failed", "grade fit failed: {g}");
+            g["status"] == "ready"
+                && g["manifest_digest"].is_string()
+                && g["manifest_digest"].as_str() != old
+        })
+    }
+
+    /// Grade `id`'s summary once `done` holds for it.
+    fn wait_grade_until(&self, id: &str, done: impl Fn(&Value) -> bool) -> Value {
+        let start = Instant::now();
+        loop {
+            let list = self.json("/v1/grades");
+            let found = list["grades"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .find(|g| g["id"] == id);
+            if let Some(g) = found
+                && done(g)
+            {
+                return g.clone();
+            }
+            assert!(start.elapsed() < TIMEOUT, "grade {id} not there: {list}");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// A blob's bytes, checked against its digest.
+    fn blob(&self, digest: &str) -> Vec<u8> {
+        let bytes = self
+            .get(&format!("/v1/cas/{digest}"))
+            .bytes()
+            .unwrap()
+            .to_vec();
+        assert_eq!(blake3::hash(&bytes).to_hex().as_str(), digest);
+        bytes
+    }
+}
+
+/// The grade of the daemon test: gamma 0.8 on every channel, then a hue rotation that cycles
+/// the channels a third of the way (r' = 2/3 r + 1/3 g, and so on), at `n` lattice points,
+/// unquantized.
+fn gamma_cycle(n: usize) -> grade::Lut {
+    let s = (n - 1) as f32;
+    grade::Lut::from_fn(n, |r, g, b| {
+        let u = [r, g, b].map(|i| (i as f32 / s).powf(0.8));
+        [0, 1, 2].map(|c| (2.0 * u[c] + u[(c + 1) % 3]) / 3.0)
+    })
+    .unwrap()
+}
+
+/// Issue 19, the daemon's part: a project holding `looks/warm.grade.toml` (size 17, RGBA8, one
+/// pair: a screenshot covering the colour cube on a 40-code grid, and its grade made through
+/// the runtime model from the known LUT [`gamma_cycle`] at 17 points) is fitted and published
+/// without a request. The `.cube` downloaded by digest parses and reproduces the graded image
+/// to within one code on all but a thousandth of the pixels (the grade crate's test measures
+/// none at 17 points for its grade), its mean error is the one the report gives, and every
+/// entry (each is reached by pixels here) is within 2.25 codes of the known LUT (the fit's
+/// continuous entries within 0.75, the polish moving a stored entry at most 1.5 further).
+/// Editing the toml's size refits (a 9-point `.cube`); setting it back is the pipeline's cached
+/// `grade` job (no fit runs, the same digest is published). Changing an image refits. A grade
+/// naming an image outside the project and one naming a missing image are listed as failed
+/// with the file and key in the message; the missing one is fitted once the image appears;
+/// the daemon keeps serving throughout.
+#[test]
+fn issue_19_the_daemon_fits_and_serves_grade_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let project = dir.path().join("project");
+    for sub in ["looks", "shots"] {
+        std::fs::create_dir_all(project.join(sub)).unwrap();
+    }
+    let n = 17;
+    let source = grade::Rgb8Image::from_fn(400, 160, |x, y| {
+        let i = (y * 400 + x) as usize;
+        [i % 40, (i / 40) % 40, i / 1600].map(|k| grade::lattice_code(k, 40))
+    });
+    let known = gamma_cycle(n);
+    let target = source.graded(&known);
+    grade::write_png(project.join("shots/hall.png"), &source).unwrap();
+    grade::write_png(project.join("shots/hall.graded.png"), &target).unwrap();
+    // A real image beside the project: a grade naming it must not read it.
+    grade::write_png(dir.path().join("outside.png"), &source).unwrap();
+    let warm = project.join("looks/warm.grade.toml");
+    let warm_toml = |size: usize| {
+        format!(
+            "size = {size}\nstorage = \"rgba8\"\n\n[[pair]]\nsource = \"../shots/hall.png\"\n\
+             target = \"../shots/hall.graded.png\"\n"
+        )
+    };
+    std::fs::write(&warm, warm_toml(17)).unwrap();
+    std::fs::write(
+        project.join("looks/escape.grade.toml"),
+        "[[pair]]\nsource = \"../../outside.png\"\ntarget = \"../shots/hall.graded.png\"\n",
+    )
+    .unwrap();
+    std::fs::write(
+        project.join("missing.grade.toml"),
+        "size = 9\n[[pair]]\nsource = \"shots/hall.png\"\ntarget = \"shots/later.png\"\n",
+    )
+    .unwrap();
+
+    let d = Daemon::start(&project);
+    let g = d.wait_grade("looks~warm.grade.toml", None);
+    let first_digest = g["manifest_digest"].as_str().unwrap().to_owned();
+    let published = &g["published"];
+    assert_eq!(g["path"], "looks/warm.grade.toml");
+    assert_eq!(published["size"], 17);
+    assert_eq!(published["storage"], "rgba8");
+    assert_eq!(published["pairs"][0]["source"], "shots/hall.png");
+    assert_eq!(published["pairs"][0]["target"], "shots/hall.graded.png");
+    for (name, file) in [
+        ("cube", "warm.cube"),
+        ("strip", "warm.png"),
+        ("dds", "warm.dds"),
+        ("ktx2", "warm.ktx2"),
+        ("report", "warm.json"),
+    ] {
+        assert_eq!(published["files"][name]["file"], file, "{published}");
+    }
+    // The grade's own route serves the same manifest, tagged with its digest.
+    let one = d.get("/v1/grades/looks~warm.grade.toml");
+    assert_eq!(
+        one.headers()["etag"].to_str().unwrap(),
+        format!("\"{first_digest}\"")
+    );
+    assert_eq!(&one.json::<Value>().unwrap(), published);
+    let stored: Value = serde_json::from_slice(&d.blob(&first_digest)).unwrap();
+    assert_eq!(&stored, published);
+
+    // The LUT against the analytic answer.
+    let cube = d.blob(published["files"]["cube"]["blake3"].as_str().unwrap());
+    let lut = grade::parse_cube(std::str::from_utf8(&cube).unwrap()).unwrap();
+    assert_eq!(lut.size(), n);
+    let error = grade::code_error(&lut, &source, &target);
+    assert!(
+        error.off_by_more_than_one < 1e-3 && error.max_codes <= 2,
+        "{error:?}"
+    );
+    let reported = published["pairs"][0]["fit"]["mean_codes"].as_f64().unwrap();
+    assert!(
+        (error.mean_codes - reported).abs() < 1e-9,
+        "{error:?} {reported}"
+    );
+    let worst = lut
+        .entries()
+        .iter()
+        .zip(known.entries())
+        .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs() * 255.0))
+        .fold(0f32, f32::max);
+    assert!(
+        worst <= 2.25,
+        "an entry is {worst} codes from the known LUT"
+    );
+    let report: Value =
+        serde_json::from_slice(&d.blob(published["files"]["report"]["blake3"].as_str().unwrap()))
+            .unwrap();
+    assert_eq!(report["size"], 17);
+
+    // Bad grade files: failed, with the file and the key, nothing read outside the project.
+    let escape = d.wait_grade_until("looks~escape.grade.toml", |g| g["status"] == "failed");
+    let message = escape["error"].as_str().unwrap();
+    assert!(
+        message.contains("looks/escape.grade.toml")
+            && message.contains("pair[0].source = \"../../outside.png\"")
+            && message.contains("outside the project"),
+        "{message}"
+    );
+    assert!(!message.contains(dir.path().to_str().unwrap()), "{message}");
+    assert!(escape["published"].is_null());
+    let missing = d.wait_grade_until("missing.grade.toml", |g| g["status"] == "failed");
+    let message = missing["error"].as_str().unwrap();
+    assert!(
+        message.contains("missing.grade.toml")
+            && message.contains("pair[0].target = \"shots/later.png\""),
+        "{message}"
+    );
+    assert_eq!(
+        d.get("/v1/grades/looks~escape.grade.toml")
+            .status()
+            .as_u16(),
+        404
+    );
+
+    // Editing the toml refits; going back is the cached `grade` job.
+    let fits = |d: &Daemon| d.executed().get("grade").copied().unwrap_or(0.0);
+    let fits_before = fits(&d);
+    std::fs::write(&warm, warm_toml(9)).unwrap();
+    let g9 = d.wait_grade("looks~warm.grade.toml", Some(&first_digest));
+    assert_eq!(g9["published"]["size"], 9);
+    let cube9 = d.blob(g9["published"]["files"]["cube"]["blake3"].as_str().unwrap());
+    assert_eq!(
+        grade::parse_cube(std::str::from_utf8(&cube9).unwrap())
+            .unwrap()
+            .size(),
+        9
+    );
+    assert_eq!(fits(&d), fits_before + 1.0);
+    std::fs::write(&warm, warm_toml(17)).unwrap();
+    let back = d.wait_grade("looks~warm.grade.toml", g9["manifest_digest"].as_str());
+    assert_eq!(back["manifest_digest"], first_digest.as_str());
+    assert_eq!(
+        fits(&d),
+        fits_before + 1.0,
+        "the 17-point fit was not cached"
+    );
+
+    // An image is a dependency: regrading the target refits.
+    let identity = source.clone();
+    grade::write_png(project.join("shots/hall.graded.png"), &identity).unwrap();
+    let regraded = d.wait_grade("looks~warm.grade.toml", Some(&first_digest));
+    let lut = grade::parse_cube(
+        std::str::from_utf8(
+            &d.blob(
+                regraded["published"]["files"]["cube"]["blake3"]
+                    .as_str()
+                    .unwrap(),
+            ),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let error = grade::code_error(&lut, &source, &identity);
+    assert!(error.off_by_more_than_one < 1e-3, "{error:?}");
+
+    // The missing image appears: that grade is fitted.
+    grade::write_png(project.join("shots/later.png"), &target).unwrap();
+    let fixed = d.wait_grade_until("missing.grade.toml", |g| {
+        g["inputs_digest"] != missing["inputs_digest"]
+            && g["status"] != "queued"
+            && g["status"] != "baking"
+    });
+    assert_eq!(fixed["status"], "ready", "{fixed}");
+    assert_eq!(fixed["published"]["size"], 9);
+    assert!(fixed.get("error").is_none_or(Value::is_null), "{fixed}");
+    assert_eq!(d.get("/healthz").status(), 200);
+}
