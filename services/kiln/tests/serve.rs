@@ -648,4 +648,37 @@ fn issue_19_the_daemon_fits_and_serves_grade_files() {
     assert_eq!(fixed["published"]["size"], 9);
     assert!(fixed.get("error").is_none_or(Value::is_null), "{fixed}");
     assert_eq!(d.get("/healthz").status(), 200);
+
+    // A restart serves the published grades at once, from `.kiln/grades/`, and fits nothing:
+    // their inputs are unchanged (the failed one is checked again and fails again).
+    let before = d.json("/v1/grades");
+    drop(d);
+    let d = Daemon::start(&project);
+    let digest_of = |list: &Value, id: &str| {
+        list["grades"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .find(|g| g["id"] == id)
+            .map(|g| g["manifest_digest"].clone())
+    };
+    let after = d.json("/v1/grades");
+    for id in ["looks~warm.grade.toml", "missing.grade.toml"] {
+        assert_eq!(
+            digest_of(&after, id),
+            digest_of(&before, id),
+            "{id}: {after}"
+        );
+    }
+    d.wait_grade_until("looks~escape.grade.toml", |g| g["status"] == "failed");
+    std::thread::sleep(Duration::from_millis(500));
+    let after = d.json("/v1/grades");
+    for id in ["looks~warm.grade.toml", "missing.grade.toml"] {
+        assert_eq!(
+            digest_of(&after, id),
+            digest_of(&before, id),
+            "{id}: {after}"
+        );
+    }
+    assert_eq!(d.executed().get("grade_file"), None, "a grade was refitted");
 }
