@@ -436,46 +436,10 @@ pub(crate) fn read_pointers(
     dir: &Path,
     store: &cas::Store,
 ) -> Vec<(GradePointer, GradeManifest, Digest)> {
-    let mut out = Vec::new();
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return out;
-    };
-    let mut paths: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
-        .collect();
-    paths.sort();
-    for path in paths {
-        let parsed = std::fs::read(&path)
-            .ok()
-            .and_then(|b| serde_json::from_slice::<GradePointer>(&b).ok());
-        let Some(pointer) = parsed else {
-            warn!(path = %path.display(), "unreadable grade pointer ignored");
-            continue;
-        };
-        // Never trust a path from disk: it must be the grade file the id was made from.
-        let rel = PathBuf::from(&pointer.path);
-        if level::level_id(&rel).as_deref() != Some(pointer.id.as_str())
-            || !level::is_grade_file(&rel)
-        {
-            warn!(path = %path.display(), "grade pointer with inconsistent id ignored");
-            continue;
-        }
-        let Ok(digest) = pointer.manifest_digest.parse::<Digest>() else {
-            continue;
-        };
-        let manifest = store
-            .get(&digest)
-            .ok()
-            .and_then(|b| serde_json::from_slice::<GradeManifest>(&b).ok());
-        match manifest {
-            Some(m) => out.push((pointer, m, digest)),
-            None => {
-                warn!(path = %path.display(), "published grade missing from the cache; it will refit")
-            }
-        }
+    fn fields(p: &GradePointer) -> [&str; 3] {
+        [&p.id, &p.path, &p.manifest_digest]
     }
-    out
+    scheduler::read_pointer_files(dir, store, fields, level::is_grade_file)
 }
 
 /// Adopts the grades published before a restart (`ready`; the first check finds their inputs

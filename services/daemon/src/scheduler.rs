@@ -33,6 +33,7 @@ use std::time::Instant;
 
 use cas::{ActionRecord, Digest};
 use proto::api::{Event, JobState, LevelStatus, Quality};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use tracing::{Instrument, debug, info, info_span, warn};
 
@@ -610,6 +611,22 @@ pub(crate) fn read_pointers(
     dir: &std::path::Path,
     store: &cas::Store,
 ) -> Vec<(Pointer, proto::Manifest, Digest)> {
+    fn fields(p: &Pointer) -> [&str; 3] {
+        [&p.id, &p.path, &p.manifest_digest]
+    }
+    read_pointer_files(dir, store, fields, |_| true)
+}
+
+/// Reads every pointer file `dir/*.json` (in name order) whose manifest is in `store`:
+/// (pointer, manifest, digest). `fields` gives a pointer's id, relative path and manifest
+/// digest; a pointer whose id is not the one its path makes, or whose path is not of the
+/// right `kind`, is ignored (never trust a path from disk).
+pub(crate) fn read_pointer_files<P: DeserializeOwned, M: DeserializeOwned>(
+    dir: &std::path::Path,
+    store: &cas::Store,
+    fields: fn(&P) -> [&str; 3],
+    kind: fn(&std::path::Path) -> bool,
+) -> Vec<(P, M, Digest)> {
     let mut out = Vec::new();
     let Ok(entries) = std::fs::read_dir(dir) else {
         return out;
@@ -622,28 +639,28 @@ pub(crate) fn read_pointers(
     for path in paths {
         let parsed = std::fs::read(&path)
             .ok()
-            .and_then(|b| serde_json::from_slice::<Pointer>(&b).ok());
+            .and_then(|b| serde_json::from_slice::<P>(&b).ok());
         let Some(pointer) = parsed else {
             warn!(path = %path.display(), "unreadable pointer file ignored");
             continue;
         };
-        // Never trust a path from disk: it must be the one the id was made from.
-        let rel = PathBuf::from(&pointer.path);
-        if level::level_id(&rel).as_deref() != Some(pointer.id.as_str()) {
+        let [id, rel, digest] = fields(&pointer);
+        let rel = PathBuf::from(rel);
+        if level::level_id(&rel).as_deref() != Some(id) || !kind(&rel) {
             warn!(path = %path.display(), "pointer file with inconsistent id ignored");
             continue;
         }
-        let Ok(digest) = pointer.manifest_digest.parse::<Digest>() else {
+        let Ok(digest) = digest.parse::<Digest>() else {
             continue;
         };
         let manifest = store
             .get(&digest)
             .ok()
-            .and_then(|b| serde_json::from_slice::<proto::Manifest>(&b).ok());
+            .and_then(|b| serde_json::from_slice::<M>(&b).ok());
         match manifest {
             Some(m) => out.push((pointer, m, digest)),
             None => {
-                warn!(path = %path.display(), "published manifest missing from the cache; the level will rebake")
+                warn!(path = %path.display(), "published manifest missing from the cache; it will be made again")
             }
         }
     }

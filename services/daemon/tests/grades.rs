@@ -13,16 +13,20 @@ use daemon::{BakeContext, BakeError, BakeErrorKind, Baker, Quality};
 
 use common::{TestBaker, read_events, wait_for};
 
-/// A test baker with grades: a grade file lists its images one per line, and its "LUT" is the
-/// concatenation of the grade file and those images, stored as the `cube` file.
+/// A test baker with grades only (the tests here have no levels): a grade file lists its
+/// images one per line, and its "LUT" is the concatenation of the grade file and those images,
+/// stored as the `cube` file.
 #[derive(Default)]
 struct GradeBaker {
-    levels: TestBaker,
     fits: AtomicUsize,
 }
 
 fn io(e: impl std::fmt::Display) -> BakeError {
     BakeError::new(BakeErrorKind::Io, e.to_string())
+}
+
+fn no_levels() -> BakeError {
+    BakeError::new(BakeErrorKind::Failed, "this test baker bakes no levels")
 }
 
 impl GradeBaker {
@@ -37,30 +41,30 @@ impl GradeBaker {
 }
 
 impl Baker for GradeBaker {
-    fn dependencies(&self, level: &Path) -> Result<Vec<PathBuf>, BakeError> {
-        self.levels.dependencies(level)
+    fn dependencies(&self, _: &Path) -> Result<Vec<PathBuf>, BakeError> {
+        Err(no_levels())
     }
 
     fn bake(
         &self,
-        level: &Path,
-        quality: Quality,
-        store: &cas::Store,
-        ctx: &BakeContext,
+        _: &Path,
+        _: Quality,
+        _: &cas::Store,
+        _: &BakeContext,
     ) -> Result<proto::Manifest, BakeError> {
-        self.levels.bake(level, quality, store, ctx)
+        Err(no_levels())
     }
 
     fn texel(
         &self,
-        level: &Path,
-        manifest: &proto::Manifest,
-        store: &cas::Store,
-        lightmap: &str,
-        x: u32,
-        y: u32,
+        _: &Path,
+        _: &proto::Manifest,
+        _: &cas::Store,
+        _: &str,
+        _: u32,
+        _: u32,
     ) -> Result<serde_json::Value, BakeError> {
-        self.levels.texel(level, manifest, store, lightmap, x, y)
+        Err(no_levels())
     }
 
     fn grade_dependencies(&self, grade: &Path) -> Result<Vec<PathBuf>, BakeError> {
