@@ -93,6 +93,30 @@
 //! blocks to close the seam with: seam error 0.18x plain with the bound against 0.24x without
 //! it, RMSLE +1.9% against +15.2% (`QUALITY.md`, the sun-lit table).
 //!
+//! # Parallel sweeps
+//!
+//! Refining a block reads only the texels of its points' footprints and writes only its own, so
+//! two blocks that no chain of stitching points links never see each other. The seam blocks fall
+//! into such connected components (one per seam network: a level of separate pillars has one
+//! per pillar), and each sweep runs them in lockstep: step `k` refines the `k`-th block of every
+//! component, in parallel (rayon), with the ISPC starts of the whole step in one batch. Within a
+//! component the order is the serial one above, so a component's result is that of the serial
+//! sweep over it alone; the blocks of a step are written in component order, so the bytes do not
+//! depend on the thread count. Each refinement works on a frozen copy of its neighbourhood
+//! (`Neighbourhood`: the footprints with other blocks' texels as fixed values, its source texels'
+//! logs), summing in the order the serial code did.
+//!
+//! The RMSLE budget is the one thing components share. With one component it is used as above;
+//! with several, the slack `B - S` left after the continuous solve is split among them in
+//! proportion to their blocks' log error under plain compression, and each component refines
+//! under its own share (`S_c <= S_c^0 + share_c`), so the shares sum to the page set's budget
+//! and the bound holds as before.
+//!
+//! Measured on the courtyard with 16 cut-cylinder pillars (`BENCH.md`): the same bytes as the
+//! serial sweep there and on the six-pillar test page; the ISPC re-encodes cost the same per
+//! block batched or not (the kernels do not gain from a full gang at this preset), so the gain
+//! is the frozen neighbourhood (no page writes and re-decodes per candidate) and the threads.
+//!
 //! # Why this representation?
 //!
 //! The half bit pattern is where BC6H is affine, so the unknowns live there (as unquantized
@@ -374,9 +398,6 @@ struct State<'a> {
     norm: f64,
     le2: f64,
     ls2: f64,
-    /// The most the block being refined may hold of summed log error before the page set's
-    /// RMSLE passes its bound (infinite when unbounded); see [`State::score`].
-    sle_limit: f64,
 }
 
 struct PageState {
@@ -414,19 +435,6 @@ impl State<'_> {
             if x < p.width && y < p.height {
                 p.dec[y * p.width + x] = texel.map(half_to_f32);
             }
-        }
-    }
-
-    /// What the refinement of block `sb` minimizes when it holds `block` (already written): its
-    /// local objective plus [`SLE_PENALTY`] times how far its summed log error is over
-    /// `sle_limit` (exactly the local objective while within the limit).
-    fn score(&self, sb: &SeamBlock, block: &Bc6hBlock) -> f64 {
-        let over = block_log_error(self, sb) - self.sle_limit;
-        let j = self.local(sb, block);
-        if over > 0.0 {
-            j + SLE_PENALTY * over
-        } else {
-            j
         }
     }
 
@@ -591,7 +599,6 @@ pub fn restitch_bc6h(
         norm,
         le2: settings.endpoint_weight.powi(2),
         ls2: settings.source_weight.powi(2),
-        sle_limit: f64::INFINITY,
     };
     let seam_rms = |st: &State, use_src: bool| -> f64 {
         if points.is_empty() {
@@ -674,6 +681,10 @@ pub fn restitch_bc6h(
     }
     stats.seam_blocks = blocks.len();
     stats.unknowns = unknowns;
+    let plain_block_sle: Vec<f64> = blocks
+        .iter()
+        .map(|sb| block_log_error(&state, sb))
+        .collect();
     let objective = |st: &State, blocks: &[SeamBlock]| -> f64 {
         let mut j: f64 = (0..points.len()).map(|p| st.seam_term(p)).sum();
         for sb in blocks {
@@ -754,49 +765,51 @@ pub fn restitch_bc6h(
     // coordinate descent over texel indices and endpoint integers. A block changes only when
     // its local objective drops, so `J` never rises.
     // With the RMSLE bound, each block is refined under the log error the others leave it
-    // (`State::score`): `total` is the pages' summed log error as they are now.
+    // (`Neighbourhood::score`): `total` is the pages' summed log error as they are now.
     let budget = plain_sle * (1.0 + settings.max_rmsle_rise).powi(2);
-    let mut total = log_error_all(&state.pages);
+    let total = log_error_all(&state.pages);
+    let comps = components(&blocks, points.len());
+    // The budget's slack as it is now (after the continuous solve), shared among the
+    // components in proportion to their blocks' log error under plain compression; with one
+    // component it is the whole budget, as in the module docs.
+    let slack = budget - total;
+    let plain_sum: f64 = plain_block_sle.iter().sum();
+    let mut shares: Vec<Share> = comps
+        .iter()
+        .map(|comp| {
+            if comps.len() == 1 {
+                return Share {
+                    total,
+                    limit: budget,
+                };
+            }
+            let now: f64 = comp
+                .iter()
+                .map(|&i| block_log_error(&state, &blocks[i]))
+                .sum();
+            let plain: f64 = comp.iter().map(|&i| plain_block_sle[i]).sum();
+            let weight = if plain_sum > 0.0 {
+                plain / plain_sum
+            } else {
+                1.0 / comps.len() as f64
+            };
+            Share {
+                total: now,
+                limit: now + slack * weight,
+            }
+        })
+        .collect();
+    let longest = comps.iter().map(Vec::len).max().unwrap_or(0);
     for _ in 0..settings.search_sweeps {
-        for i in 0..blocks.len() {
-            let sb = &blocks[i];
-            let before = block_log_error(&state, sb);
-            if budget.is_finite() {
-                state.sle_limit = budget - (total - before);
-            }
-            let mut starts: Vec<Bc6hBlock> = vec![sb.original, sb.current];
-            if settings.reencode {
-                for share in [0.5, 1.0] {
-                    let target = seam_target(&state, sb, share);
-                    if let Some(b) = ispc_block(&target, settings.reencode_quality) {
-                        starts.push(b);
-                    }
-                }
-            }
-            // The polished starts in order, ties to the earlier (the encoder's block first); the
-            // current block is one of them and polishing never raises its objective.
-            let mut best: Option<(f64, Bc6hBlock, [u8; 16])> = None;
-            for start in starts {
-                if let Some(cand) = polish(&mut state, sb, start)
-                    && best.as_ref().is_none_or(|b| cand.0 < b.0)
-                {
-                    best = Some(cand);
-                }
-            }
-            let best = best.unwrap_or((0.0, sb.current, sb.current_bytes));
-            let new_indices = best.1.mode != sb.original.mode
-                || best.1.partition != sb.original.partition
-                || best.1.texel_weights().map(|w| (w.region, w.weight))
-                    != sb.weights.map(|w| (w.region, w.weight));
-            let sb = &mut blocks[i];
-            sb.current = best.1;
-            sb.current_bytes = best.2;
-            sb.reencoded = new_indices;
-            state.write_block(sb.page, sb.bx, sb.by, &best.2);
-            total += block_log_error(&state, &blocks[i]) - before;
+        for k in 0..longest {
+            let step: Vec<(usize, usize)> = comps
+                .iter()
+                .enumerate()
+                .filter_map(|(c, comp)| comp.get(k).map(|&i| (c, i)))
+                .collect();
+            refine_step(&mut state, &mut blocks, &step, &mut shares, settings);
         }
     }
-    state.sle_limit = f64::INFINITY;
 
     stats.blocks_reverted = hold_rmsle(&mut state, &mut blocks, budget);
     stats.objective_restitched = objective(&state, &blocks);
@@ -828,6 +841,143 @@ pub fn restitch_bc6h(
     Ok(stats)
 }
 
+/// The seam blocks in connected components: two blocks are in one component when a chain of
+/// stitching points links them (a point links the blocks its footprints touch). Each component
+/// lists its blocks in order, and components are in the order of their first block. Refining a
+/// block reads only the texels of its points' footprints and writes only its own, so components
+/// never see each other's blocks (module docs, "Parallel sweeps").
+fn components(blocks: &[SeamBlock], points: usize) -> Vec<Vec<usize>> {
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let mut parent: Vec<usize> = (0..blocks.len()).collect();
+    let mut first_block = vec![usize::MAX; points];
+    for (i, sb) in blocks.iter().enumerate() {
+        for &p in &sb.points {
+            if first_block[p] == usize::MAX {
+                first_block[p] = i;
+            } else {
+                let (a, b) = (root(&mut parent, first_block[p]), root(&mut parent, i));
+                // The smaller index is the root, so a root is its component's first block.
+                parent[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    let mut index_of = vec![usize::MAX; blocks.len()];
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    for i in 0..blocks.len() {
+        let r = root(&mut parent, i);
+        if index_of[r] == usize::MAX {
+            index_of[r] = out.len();
+            out.push(Vec::new());
+        }
+        out[index_of[r]].push(i);
+    }
+    out
+}
+
+/// One component's share of the RMSLE budget: its blocks' summed log error now (`total`) and
+/// the most it may reach (`limit`).
+#[derive(Debug, Clone, Copy)]
+struct Share {
+    total: f64,
+    limit: f64,
+}
+
+/// One step of the lockstep sweep: the next block of each component in `step` (component,
+/// block) is refined and written. The blocks are in different components, so their ISPC
+/// starts go to the kernels in one batch and their refinements run in parallel from one state;
+/// each is exactly what refining it alone would give, and they are written in `step`'s order,
+/// so the bytes do not depend on the thread count.
+///
+/// Starts, in order (ties to the earlier), as the module docs list them: the encoder's block,
+/// the current block (skipped when equal to it: it would polish to the same candidate) and,
+/// with [`RestitchSettings::reencode`], the two ISPC re-encodings of [`seam_target`].
+fn refine_step(
+    state: &mut State,
+    blocks: &mut [SeamBlock],
+    step: &[(usize, usize)],
+    shares: &mut [Share],
+    settings: &RestitchSettings,
+) {
+    let before: Vec<f64> = step
+        .iter()
+        .map(|&(_, i)| block_log_error(state, &blocks[i]))
+        .collect();
+    let frozen: &State = state;
+    let shared: &[SeamBlock] = blocks;
+    let hoods: Vec<Neighbourhood> = step
+        .par_iter()
+        .zip(&before)
+        .map(|(&(c, i), &before)| {
+            let share = shares[c];
+            let limit = if share.limit.is_finite() {
+                share.limit - (share.total - before)
+            } else {
+                f64::INFINITY
+            };
+            Neighbourhood::new(frozen, &shared[i], limit)
+        })
+        .collect();
+    // The encoder's block and the current one (unless equal), polished, ties to the first.
+    let first: Vec<Option<Candidate>> = hoods
+        .par_iter()
+        .map(|nb| {
+            let sb = nb.sb;
+            let plain = polish(nb, sb.original);
+            if sb.current == sb.original {
+                return plain;
+            }
+            match (plain, polish(nb, sb.current)) {
+                (Some(p), Some(c)) if c.0 >= p.0 => Some(p),
+                (p, None) => p,
+                (_, c) => c,
+            }
+        })
+        .collect();
+    // Then the ISPC re-encodings of the seam-closing targets, one batch for the whole step.
+    let best: Vec<Option<Candidate>> = if settings.reencode {
+        let targets: Vec<[[f32; 3]; 16]> = hoods
+            .iter()
+            .flat_map(|nb| [0.5, 1.0].map(|share| seam_target(frozen, nb.sb, share)))
+            .collect();
+        let ispc = ispc_blocks(&targets, settings.reencode_quality);
+        hoods
+            .par_iter()
+            .zip(first)
+            .zip(ispc.par_chunks(2))
+            .map(|((nb, mut best), starts)| {
+                for start in starts.iter().flatten() {
+                    if let Some(cand) = polish(nb, *start)
+                        && best.as_ref().is_none_or(|b| cand.0 < b.0)
+                    {
+                        best = Some(cand);
+                    }
+                }
+                best
+            })
+            .collect()
+    } else {
+        first
+    };
+    drop(hoods);
+    for ((&(c, i), best), before) in step.iter().zip(best).zip(before) {
+        let sb = &mut blocks[i];
+        let (block, bytes) = best.map_or((sb.current, sb.current_bytes), |b| (b.1, b.2));
+        sb.reencoded = block.mode != sb.original.mode
+            || block.partition != sb.original.partition
+            || block.texel_weights().map(|w| (w.region, w.weight))
+                != sb.weights.map(|w| (w.region, w.weight));
+        sb.current = block;
+        sb.current_bytes = bytes;
+        state.write_block(sb.page, sb.bx, sb.by, &bytes);
+        shares[c].total += block_log_error(state, &blocks[i]) - before;
+    }
+}
 /// `sum (ln(1 + dec) - ln(1 + src))^2` over the block's texels and channels, as decoded now.
 fn block_log_error(state: &State, sb: &SeamBlock) -> f64 {
     let p = &state.pages[sb.page];
@@ -845,7 +995,8 @@ fn block_log_error(state: &State, sb: &SeamBlock) -> f64 {
     e
 }
 
-/// Weight of the summed log error above [`State::sle_limit`] in [`State::score`]: large, so
+/// Weight of the summed log error above [`Neighbourhood::sle_limit`] in
+/// [`Neighbourhood::score`]: large, so
 /// that a step back under the limit wins over the objective's gains (a log-error excess of
 /// `1e-8` weighs `1e-2`, about a seam block's seam terms under plain compression on the
 /// cylinder scenes).
@@ -950,78 +1101,274 @@ fn seam_target(state: &State, sb: &SeamBlock, share: f64) -> [[f32; 3]; 16] {
     })
 }
 
-/// One block encoded from `target` with the ISPC preset `quality` (mode, partition and indices
-/// all free).
-fn ispc_block(target: &[[f32; 3]; 16], quality: Quality) -> Option<Bc6hBlock> {
-    let (bytes, _) = encode_bc6h(target, 4, 4, quality).ok()?;
-    let bytes: [u8; 16] = bytes.get(..16)?.try_into().ok()?;
-    Bc6hBlock::parse(&bytes).ok()
+/// Blocks per ISPC kernel call in [`ispc_blocks`]: the kernels encode a gang of blocks at once
+/// (one block per SIMD lane), so one call for a single block costs about what one for a whole
+/// gang does; batches of this many also leave the calls to share over threads.
+const ISPC_BATCH: usize = 32;
+
+/// Every target of `targets` encoded with the ISPC preset `quality` (mode, partition and indices
+/// all free), in order. Each block is encoded from its own 16 texels only (the kernels work per
+/// block), so the result does not depend on how the targets are batched or on the thread
+/// count; the targets are laid out side by side as 4-texel-high strips of [`ISPC_BATCH`] blocks.
+fn ispc_blocks(targets: &[[[f32; 3]; 16]], quality: Quality) -> Vec<Option<Bc6hBlock>> {
+    targets
+        .par_chunks(ISPC_BATCH)
+        .flat_map_iter(|batch| {
+            let w = batch.len() * 4;
+            let mut strip = vec![[0.0f32; 3]; w * 4];
+            for (b, target) in batch.iter().enumerate() {
+                for (t, texel) in target.iter().enumerate() {
+                    strip[(t / 4) * w + b * 4 + t % 4] = *texel;
+                }
+            }
+            let bytes = encode_bc6h(&strip, w, 4, quality)
+                .map(|(bytes, _)| bytes)
+                .ok();
+            (0..batch.len()).map(move |b| {
+                let block: [u8; 16] = bytes.as_ref()?.get(b * 16..b * 16 + 16)?.try_into().ok()?;
+                Bc6hBlock::parse(&block).ok()
+            })
+        })
+        .collect()
 }
+
+/// One footprint entry of a stitching point as the refinement of one block reads it: a texel of
+/// the block (`0..16`, whose value changes with the candidate) or a texel outside it (whose value
+/// is fixed while the block is refined), with its bilinear weight.
+#[derive(Debug, Clone, Copy)]
+enum Tap {
+    Block(usize, f64),
+    Fixed([f32; 3], f64),
+}
+
+/// A candidate's 16 decoded texels, as half bits and as values.
+#[derive(Debug, Clone, Copy)]
+struct Decoded {
+    bits: [[u16; 3]; 16],
+    value: [[f32; 3]; 16],
+}
+
+impl Decoded {
+    fn of(block: &Bc6hBlock) -> Self {
+        let bits = block.decode(Signedness::Unsigned);
+        Self {
+            bits,
+            value: bits.map(|t| t.map(half_to_f32)),
+        }
+    }
+}
+
+/// `ln(1 + v)` of a decoded half (bits); the same value as `f64::from(half_to_f32(h)).ln_1p()`.
+fn ln_1p_half(h: u16) -> f64 {
+    match crate::encode::ln_1p_of_halves().get(usize::from(h)) {
+        Some(&l) => l,
+        None => f64::from(half_to_f32(h)).ln_1p(),
+    }
+}
+
+/// Everything the refinement of one seam block reads, taken from the pages as they are when it
+/// starts: the footprints of its points (texels of other blocks as fixed values), its source
+/// texels' logs and the log-error limit. The refinement writes nothing else, so blocks that share
+/// no point can be refined at the same time from one state (module docs, "Parallel sweeps"),
+/// and its sums run in the order [`State::local`] and [`block_log_error`] use.
+struct Neighbourhood<'a> {
+    sb: &'a SeamBlock,
+    /// Per point of `sb.points`, in that order: its footprints on side a and side b.
+    taps: Vec<[Vec<Tap>; 2]>,
+    /// Per block texel, the positions in `sb.points` of the points whose footprints hold it.
+    texel_points: [Vec<usize>; 16],
+    /// Whether the block texel lies on its page (edge blocks may hang over).
+    inside: [bool; 16],
+    /// `ln(1 + src)` of the block's texels.
+    src_log: [[f64; 3]; 16],
+    norm: f64,
+    le2: f64,
+    ls2: f64,
+    /// The most the block may hold of summed log error before the page set's RMSLE passes its
+    /// bound (infinite when unbounded); see [`Neighbourhood::score`].
+    sle_limit: f64,
+}
+
+impl<'a> Neighbourhood<'a> {
+    fn new(state: &State, sb: &'a SeamBlock, sle_limit: f64) -> Self {
+        let ps = &state.pages[sb.page];
+        let in_block = |page: usize, t: u32| -> Option<usize> {
+            let (x, y) = (t as usize % ps.width, t as usize / ps.width);
+            (page == sb.page && x / 4 == sb.bx && y / 4 == sb.by).then_some((y % 4) * 4 + x % 4)
+        };
+        let mut texel_points: [Vec<usize>; 16] = std::array::from_fn(|_| Vec::new());
+        let mut taps = Vec::with_capacity(sb.points.len());
+        for (lp, &p) in sb.points.iter().enumerate() {
+            let pt = &state.points[p];
+            let side = |page: usize, fp: &stitch::Footprint| -> Vec<Tap> {
+                fp.iter()
+                    .map(|&(t, w)| match in_block(page, t) {
+                        Some(k) => Tap::Block(k, w),
+                        None => Tap::Fixed(state.pages[page].dec[t as usize], w),
+                    })
+                    .collect()
+            };
+            taps.push([side(pt.page_a, &pt.a), side(pt.page_b, &pt.b)]);
+            for (page, fp) in [(pt.page_a, &pt.a), (pt.page_b, &pt.b)] {
+                for &(t, _) in fp {
+                    if let Some(k) = in_block(page, t)
+                        && texel_points[k].last() != Some(&lp)
+                    {
+                        texel_points[k].push(lp);
+                    }
+                }
+            }
+        }
+        let mut inside = [false; 16];
+        let mut src_log = [[0.0f64; 3]; 16];
+        for t in 0..16 {
+            let (x, y) = (sb.bx * 4 + t % 4, sb.by * 4 + t / 4);
+            if x < ps.width && y < ps.height {
+                inside[t] = true;
+                src_log[t] = ps.src[y * ps.width + x].map(|v| f64::from(v).ln_1p());
+            }
+        }
+        Self {
+            sb,
+            taps,
+            texel_points,
+            inside,
+            src_log,
+            norm: state.norm,
+            le2: state.le2,
+            ls2: state.ls2,
+            sle_limit,
+        }
+    }
+
+    /// The seam term of the block's `lp`-th point with the block decoded as `dec` (as
+    /// [`State::seam_term`]).
+    fn seam_term(&self, lp: usize, dec: &Decoded) -> f64 {
+        let sample = |taps: &[Tap]| -> [f64; 3] {
+            let mut s = [0.0f64; 3];
+            for tap in taps {
+                let (v, w) = match *tap {
+                    Tap::Block(k, w) => (dec.value[k], w),
+                    Tap::Fixed(v, w) => (v, w),
+                };
+                for (c, sc) in s.iter_mut().enumerate() {
+                    *sc += w * f64::from(v[c]);
+                }
+            }
+            s
+        };
+        let [ta, tb] = &self.taps[lp];
+        let (a, b) = (sample(ta), sample(tb));
+        (0..3).map(|c| ((a[c] - b[c]) / self.norm).powi(2)).sum()
+    }
+
+    /// The block's texel `t` log error against the source, channel `c`.
+    fn log_diff(&self, dec: &Decoded, t: usize, c: usize) -> f64 {
+        ln_1p_half(dec.bits[t][c]) - self.src_log[t][c]
+    }
+
+    /// The block's summed log error (as [`block_log_error`]).
+    fn log_error(&self, dec: &Decoded) -> f64 {
+        let mut e = 0.0f64;
+        for t in (0..16).filter(|&t| self.inside[t]) {
+            for c in 0..3 {
+                let d = self.log_diff(dec, t, c);
+                e += d * d;
+            }
+        }
+        e
+    }
+
+    /// The terms of `J` that depend on the block when it holds `block`, decoded as `dec` (as
+    /// [`State::local`]).
+    fn local(&self, block: &Bc6hBlock, dec: &Decoded) -> f64 {
+        let mut j = 0.0f64;
+        for lp in 0..self.taps.len() {
+            j += self.seam_term(lp, dec);
+        }
+        j += self.le2 * endpoint_term(block, self.sb);
+        for t in (0..16).filter(|&t| self.inside[t]) {
+            for c in 0..3 {
+                let d = self.log_diff(dec, t, c);
+                j += self.ls2 * d * d;
+            }
+        }
+        j
+    }
+
+    /// What the refinement minimizes when the block holds `block`, decoded as `dec`: its local
+    /// objective plus [`SLE_PENALTY`] times how far its summed log error is over `sle_limit`
+    /// (exactly the local objective while within the limit).
+    fn score(&self, block: &Bc6hBlock, dec: &Decoded) -> f64 {
+        let sle = self.log_error(dec);
+        let over = sle - self.sle_limit;
+        let j = self.local(block, dec);
+        if over > 0.0 {
+            j + SLE_PENALTY * over
+        } else {
+            j
+        }
+    }
+}
+
+/// A refined candidate: its score, block, bytes and decode.
+type Candidate = (f64, Bc6hBlock, [u8; 16], Decoded);
 
 /// One pass of [`polish`] over the texel indices: each texel in turn takes the index that
 /// minimizes the terms of `J` it touches (its source term and the seam terms of its points),
 /// the others as they are. The block is rebuilt once at the end (the anchor rule may swap a
 /// region's endpoints); when that fails (a swapped delta that does not fit) or the block's
 /// objective does not drop, `best` is kept. Returns whether it improved.
-fn index_pass(
-    state: &mut State,
-    sb: &SeamBlock,
-    texel_points: &[Vec<usize>; 16],
-    best: &mut (f64, Bc6hBlock, [u8; 16]),
-) -> bool {
+fn index_pass(nb: &Neighbourhood, best: &mut Candidate) -> bool {
     let u = Signedness::Unsigned;
     let b = best.1;
-    state.write_block(sb.page, sb.bx, sb.by, &best.2);
+    let mut dec = best.3;
     let ue = b.unquantized_endpoints(u);
     let two = b.mode.regions() == 2;
     let levels = 1usize << b.mode.index_bits();
     let mut idx = b.indices;
     let tw = b.texel_weights();
-    let (width, height) = (state.pages[sb.page].width, state.pages[sb.page].height);
-    for t in 0..16 {
-        let (x, y) = (sb.bx * 4 + t % 4, sb.by * 4 + t / 4);
-        if x >= width || y >= height {
-            continue;
-        }
-        let i = y * width + x;
+    for t in (0..16).filter(|&t| nb.inside[t]) {
         let [ea, eb] = ue[tw[t].region as usize];
-        let cost = |state: &State| -> f64 {
-            let ps = &state.pages[sb.page];
-            let mut j: f64 = texel_points[t].iter().map(|&p| state.seam_term(p)).sum();
+        let cost = |dec: &Decoded| -> f64 {
+            let mut j: f64 = nb.texel_points[t]
+                .iter()
+                .map(|&lp| nb.seam_term(lp, dec))
+                .sum();
             for c in 0..3 {
-                let d = f64::from(ps.dec[i][c]).ln_1p() - f64::from(ps.src[i][c]).ln_1p();
-                j += state.ls2 * d * d;
+                let d = nb.log_diff(dec, t, c);
+                j += nb.ls2 * d * d;
             }
             j
         };
-        let mut best_k = (cost(state), idx[t], state.pages[sb.page].dec[i]);
+        let mut best_k = (cost(&dec), idx[t], dec.bits[t], dec.value[t]);
         for k in 0..levels {
             let w = if two { WEIGHTS3[k] } else { WEIGHTS4[k] };
-            let v: [f32; 3] = std::array::from_fn(|c| {
-                half_to_f32(finish_unquantize(interpolate(ea[c], eb[c], w), u))
-            });
-            state.pages[sb.page].dec[i] = v;
-            let j = cost(state);
+            let h: [u16; 3] =
+                std::array::from_fn(|c| finish_unquantize(interpolate(ea[c], eb[c], w), u));
+            dec.bits[t] = h;
+            dec.value[t] = h.map(half_to_f32);
+            let j = cost(&dec);
             if j < best_k.0 {
-                best_k = (j, k as u8, v);
+                best_k = (j, k as u8, h, dec.value[t]);
             }
         }
         idx[t] = best_k.1;
-        state.pages[sb.page].dec[i] = best_k.2;
+        dec.bits[t] = best_k.2;
+        dec.value[t] = best_k.3;
     }
     let e = b.endpoints(u);
     let rebuilt = Bc6hBlock::from_endpoints(b.mode, b.partition, &e, &idx, u, FitPolicy::Error)
         .ok()
         .and_then(|nb| nb.pack().ok().map(|bytes| (nb, bytes)));
-    if let Some((nb, bytes)) = rebuilt {
-        state.write_block(sb.page, sb.bx, sb.by, &bytes);
-        let j = state.score(sb, &nb);
+    if let Some((block, bytes)) = rebuilt {
+        let dec = Decoded::of(&block);
+        let j = nb.score(&block, &dec);
         if j < best.0 {
-            *best = (j, nb, bytes);
+            *best = (j, block, bytes, dec);
             return true;
         }
     }
-    state.write_block(sb.page, sb.bx, sb.by, &best.2);
     false
 }
 
@@ -1031,50 +1378,16 @@ const POLISH_PASSES: usize = 6;
 /// Coordinate descent on one block from `start`, in exact decoded arithmetic with the block's
 /// mode and partition kept: every texel's index is tried at every value, then every endpoint
 /// integer at `+-1`, and a change is kept when the block's local objective (neighbours as they
-/// are) drops. Returns the best block with its objective and bytes, written into `state`; `None`
-/// when `start` does not pack.
-fn polish(
-    state: &mut State,
-    sb: &SeamBlock,
-    start: Bc6hBlock,
-) -> Option<(f64, Bc6hBlock, [u8; 16])> {
+/// are) drops. Returns the best block with its objective, bytes and decode; `None` when `start`
+/// does not pack.
+fn polish(nb: &Neighbourhood, start: Bc6hBlock) -> Option<Candidate> {
     let bytes = start.pack().ok()?;
-    state.write_block(sb.page, sb.bx, sb.by, &bytes);
-    let mut best = (state.score(sb, &start), start, bytes);
+    let dec = Decoded::of(&start);
+    let mut best = (nb.score(&start, &dec), start, bytes, dec);
     let u = Signedness::Unsigned;
-    // Per block texel, the points whose footprints hold it.
-    let mut texel_points: [Vec<usize>; 16] = std::array::from_fn(|_| Vec::new());
-    let width = state.pages[sb.page].width;
-    for &p in &sb.points {
-        let pt = &state.points[p];
-        for (page, fp) in [(pt.page_a, &pt.a), (pt.page_b, &pt.b)] {
-            for &(t, _) in fp {
-                let (x, y) = (t as usize % width, t as usize / width);
-                let k = (y % 4) * 4 + x % 4;
-                if page == sb.page
-                    && x / 4 == sb.bx
-                    && y / 4 == sb.by
-                    && texel_points[k].last() != Some(&p)
-                {
-                    texel_points[k].push(p);
-                }
-            }
-        }
-    }
-    let try_block = |state: &mut State, b: Bc6hBlock, best: &mut (f64, Bc6hBlock, [u8; 16])| {
-        let Ok(bytes) = b.pack() else { return false };
-        state.write_block(sb.page, sb.bx, sb.by, &bytes);
-        let j = state.score(sb, &b);
-        if j < best.0 {
-            *best = (j, b, bytes);
-            true
-        } else {
-            false
-        }
-    };
     for _ in 0..POLISH_PASSES {
         let mut improved = false;
-        improved |= index_pass(state, sb, &texel_points, &mut best);
+        improved |= index_pass(nb, &mut best);
         for r in 0..best.1.mode.regions() {
             for end in 0..2 {
                 for c in 0..3 {
@@ -1082,15 +1395,22 @@ fn polish(
                         let b = best.1;
                         let mut e = b.endpoints(u);
                         e[r][end][c] += step;
-                        if let Ok(nb) = Bc6hBlock::from_endpoints(
+                        let Ok(cand) = Bc6hBlock::from_endpoints(
                             b.mode,
                             b.partition,
                             &e,
                             &b.indices,
                             u,
                             FitPolicy::Error,
-                        ) {
-                            improved |= try_block(state, nb, &mut best);
+                        ) else {
+                            continue;
+                        };
+                        let Ok(bytes) = cand.pack() else { continue };
+                        let dec = Decoded::of(&cand);
+                        let j = nb.score(&cand, &dec);
+                        if j < best.0 {
+                            best = (j, cand, bytes, dec);
+                            improved = true;
                         }
                     }
                 }
@@ -1100,7 +1420,6 @@ fn polish(
             break;
         }
     }
-    state.write_block(sb.page, sb.bx, sb.by, &best.2);
     Some(best)
 }
 
@@ -1343,6 +1662,33 @@ mod tests {
                 let fd = (model(a, b + h) - model(a, b - h)) / (2.0 * h);
                 prop_assert!((fd - d * w).abs() <= 1e-6 * (1.0 + fd.abs()), "{fd} vs {}", d * w);
             }
+        }
+    }
+
+    /// The ISPC kernels encode each block from its own texels: a batch of targets gives the same
+    /// blocks as one call per target (what makes [`ispc_blocks`] independent of batching and of
+    /// the thread count).
+    #[test]
+    fn ispc_blocks_do_not_depend_on_batching() {
+        let targets: Vec<[[f32; 3]; 16]> = (0..70)
+            .map(|b| {
+                std::array::from_fn(|t| {
+                    let x = (b * 16 + t) as f32;
+                    [
+                        0.05 + (x * 0.37).sin().abs() * 3.0,
+                        0.2 + (x * 0.11).cos().abs(),
+                        0.01 * (b % 7) as f32 + (t % 4) as f32 * 0.3,
+                    ]
+                })
+            })
+            .collect();
+        let batched = ispc_blocks(&targets, Quality::very_slow());
+        for (t, b) in targets.iter().zip(&batched) {
+            assert_eq!(
+                ispc_blocks(std::slice::from_ref(t), Quality::very_slow())[0],
+                *b
+            );
+            assert!(b.is_some());
         }
     }
 

@@ -5,7 +5,7 @@ mod common;
 
 use bcn::ErrorKind;
 use bcn::encode::{Quality, encode_bc6h};
-use bcn::restitch::{CompressedPage, RestitchSettings, restitch_bc6h};
+use bcn::restitch::{CompressedPage, RestitchSettings, RestitchStats, restitch_bc6h};
 use common::{
     radiance, seam_scene, seam_scene_with, sun_lit_full_sky_seam_scene, sun_lit_seam_scene,
 };
@@ -117,6 +117,42 @@ fn restitch_is_deterministic_across_thread_counts() {
         })
     };
     assert_eq!(run(1), run(2));
+}
+
+/// Issue 13, item 5: the sweeps run the independent seam components in parallel (a pillar's
+/// seam never reads another's blocks); on a page of six cut cylinders, 1, 2 and 3 threads write
+/// the same bytes and stats. Expected quality: what the serial sweep gave before the change
+/// (measured with both: seam error 0.0416 plain -> 0.0206 re-stitched, RMSLE +4.9%, under the 5%
+/// budget, which binds on these small charts).
+#[test]
+fn issue_13_parallel_components_give_the_same_bytes_on_any_thread_count() {
+    let scene = common::pillars_seam_scene(6, 32);
+    assert_eq!(scene.plain.len(), 1, "one page");
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| scene.restitch(&RestitchSettings::default()))
+    };
+    let (pages, stats) = run(1);
+    for threads in [2, 3] {
+        let (p, s) = run(threads);
+        assert_eq!(p, pages, "{threads} threads");
+        assert_eq!(
+            RestitchStats { seconds: 0.0, ..s },
+            RestitchStats {
+                seconds: 0.0,
+                ..stats.clone()
+            }
+        );
+    }
+    assert!(
+        stats.seam_error_restitched < 0.55 * stats.seam_error_plain,
+        "{stats:?}"
+    );
+    assert!(stats.rmsle_restitched <= 1.05 * stats.rmsle_plain * (1.0 + 1e-9));
+    assert!(stats.objective_restitched <= stats.objective_plain);
 }
 
 /// A map that is already continuous and constant across the cut compresses to exact constant

@@ -66,6 +66,31 @@ pub fn seam_scene_with(
     let m = b.add_mesh("cyl", cut_cylinder(segments, rings));
     b.nodes
         .push(NodeSpec::mesh("cyl", m).resolution(resolution));
+    seam_scene_of(&b, quality, fill)
+}
+
+/// `count` cut cylinders (16 segments, 4 rings) side by side, each a chart of `resolution`
+/// texels with its own seam: one page whose seam blocks fall into `count` independent
+/// components, [`radiance`], `basic`.
+pub fn pillars_seam_scene(count: u32, resolution: u32) -> SeamScene {
+    let mut b = GltfBuilder::default();
+    let m = b.add_mesh("cyl", cut_cylinder(16, 4));
+    for i in 0..count {
+        b.nodes.push(NodeSpec {
+            translation: [3.0 * i as f32, 0.0, 0.0],
+            ..NodeSpec::mesh(&format!("cyl {i}"), m).resolution(resolution)
+        });
+    }
+    seam_scene_of(&b, Quality::basic(), &radiance)
+}
+
+/// The level of `b` imported through a temporary glTF, its seams found, a map of `fill` over
+/// atlas `(u, v)` stitched and compressed with `quality`.
+pub fn seam_scene_of(
+    b: &GltfBuilder,
+    quality: Quality,
+    fill: &dyn Fn(f32, f32) -> [f32; 3],
+) -> SeamScene {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("level.gltf");
     b.write(&path).unwrap();
