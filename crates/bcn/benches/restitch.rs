@@ -5,7 +5,7 @@ use divan::Bencher;
 
 #[path = "../tests/common/mod.rs"]
 mod common;
-use common::seam_scene;
+use common::{pillars_seam_scene, seam_scene};
 
 fn main() {
     divan::main();
@@ -17,6 +17,25 @@ fn main() {
 #[divan::bench(args = [32, 64, 128], sample_count = 10)]
 fn restitch_cylinder(bencher: Bencher, resolution: u32) {
     let scene = seam_scene(resolution, 16, 4);
+    bencher.bench(|| {
+        let mut pages = scene.plain.clone();
+        restitch_bc6h(
+            &mut pages,
+            &scene.source,
+            &scene.seams,
+            &scene.stitch_settings,
+            &RestitchSettings::default(),
+        )
+        .unwrap()
+    });
+}
+
+/// One `restitch_bc6h` call on a page of `count` cut cylinders (32 texels each): seam blocks in
+/// `count` independent components, which the sweeps refine in parallel (issue 13, item 5); run
+/// with `RAYON_NUM_THREADS=1` and `2` to see the scaling.
+#[divan::bench(args = [2, 8], sample_count = 10)]
+fn restitch_pillars(bencher: Bencher, count: u32) {
+    let scene = pillars_seam_scene(count, 32);
     bencher.bench(|| {
         let mut pages = scene.plain.clone();
         restitch_bc6h(
