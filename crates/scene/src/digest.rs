@@ -6,7 +6,8 @@
 //!
 //! ```text
 //! node digest  = BLAKE3("kiln.node.v1" | per triangle: 3 x (position, normal, lightmap uv,
-//!                material uv) | material digest per triangle | node settings)
+//!                material uv) | material digest per triangle | node settings
+//!                [| for generated lightmap UVs: mirrored, per corner its glTF primitive and vertex])
 //! level digest = BLAKE3("kiln.level.v1" | layout and import settings | lighting sections of the
 //!                sidecar | node digests in scene order | lights)
 //! ```
@@ -126,6 +127,19 @@ pub fn node_digest(n: &Node, material_digests: &[DigestHex]) -> DigestHex {
     }
     // Settings through their JSON form: serde_json writes struct fields in declaration order.
     c.str(&serde_json::to_string(&n.settings).expect("settings serialize"));
+    // Generated UVs go out to the game in the glTF's numbering (`unwrap::generated_uvs`): for
+    // those nodes, where each corner came from is content too.
+    if n.generated_lightmap_uvs {
+        c.str("generated lightmap uvs");
+        c.bool(n.mirrored);
+        for t in &n.indices {
+            for &i in t {
+                let s = n.sources[i as usize];
+                c.u32(s.primitive);
+                c.u32(s.vertex);
+            }
+        }
+    }
     c.finish()
 }
 

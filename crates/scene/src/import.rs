@@ -293,6 +293,8 @@ fn import_slice(
     let mut materials: Vec<Material> = Vec::new();
     let mut material_slots: BTreeMap<Option<usize>, u32> = BTreeMap::new();
     let mut nodes = Vec::new();
+    // Each node's vertex positions in its mesh's own space, for lightmap UV generation.
+    let mut local_positions = Vec::new();
     let mut lights = Vec::new();
     let mut meshes_seen = std::collections::BTreeSet::new();
     let mut visited = vec![false; doc.nodes().len()];
@@ -347,7 +349,7 @@ fn import_slice(
             material_slots.insert(m.index(), slot);
             Ok(slot)
         };
-        if let Some(out) = read_mesh_instance(
+        if let Some((out, local)) = read_mesh_instance(
             &mesh,
             &name,
             node.index(),
@@ -358,6 +360,7 @@ fn import_slice(
             &mut material_of,
         )? {
             nodes.push(out);
+            local_positions.push(local);
         }
     }
 
@@ -389,6 +392,7 @@ fn import_slice(
             format!("override for {name:?} matches no light"),
         );
     }
+    crate::unwrap::generate(&mut nodes, &local_positions, &settings, &mut cx.warnings);
     crate::validate::check(&mut cx, &value);
     Ok(Scene {
         nodes,
@@ -523,8 +527,8 @@ fn read_material(m: &gltf::Material<'_>, cx: &mut Context<'_>) -> Result<Materia
     })
 }
 
-/// Reads every triangle primitive of `mesh` into one world-space node, or `None` when nothing is
-/// left to bake or trace.
+/// Reads every triangle primitive of `mesh` into one world-space node with its vertices'
+/// positions in mesh space, or `None` when nothing is left to bake or trace.
 #[allow(clippy::too_many_arguments)]
 fn read_mesh_instance(
     mesh: &gltf::Mesh<'_>,
@@ -535,7 +539,7 @@ fn read_mesh_instance(
     level: &LevelSettings,
     cx: &mut Context<'_>,
     material_of: &mut dyn FnMut(gltf::Material<'_>, &mut Context<'_>) -> Result<u32, Error>,
-) -> Result<Option<Node>, Error> {
+) -> Result<Option<(Node, Vec<Vec3>)>, Error> {
     let normal_matrix = DMat3::from_mat4(world).inverse().transpose();
     let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
     let uv_set = level.import.lightmap_uv_set;
@@ -550,7 +554,11 @@ fn read_mesh_instance(
         indices: Vec::new(),
         materials: Vec::new(),
         settings,
+        sources: Vec::new(),
+        mirrored,
+        generated_lightmap_uvs: false,
     };
+    let mut local: Vec<Vec3> = Vec::new();
     let (mut dropped_nonfinite, mut dropped_degenerate, mut missing_uv_prims) =
         (0usize, 0usize, 0usize);
     let mut had_triangles = false;
@@ -731,8 +739,14 @@ fn read_mesh_instance(
         let base_uv = |uv: &Option<Vec<[f32; 2]>>, i: u32| {
             uv.as_ref().map(|v| Vec2::from_array(v[i as usize]))
         };
-        let push_vertex = |out: &mut Node, i: u32, normal: Vec3| {
+        let primitive = prim.index() as u32;
+        let push_vertex = |out: &mut Node, local: &mut Vec<Vec3>, i: u32, normal: Vec3| {
             out.positions.push(world_pos[i as usize]);
+            local.push(Vec3::from_array(positions[i as usize]));
+            out.sources.push(VertexSource {
+                primitive,
+                vertex: i,
+            });
             out.normals.push(normal);
             if let (Some(dst), Some(uv)) = (out.lightmap_uvs.as_mut(), base_uv(&lightmap_uv, i)) {
                 dst.push(uv);
@@ -762,7 +776,7 @@ fn read_mesh_instance(
                                 bad_normals += 1;
                             }
                             remap[i as usize] = out.positions.len() as u32;
-                            push_vertex(&mut out, i, nrm);
+                            push_vertex(&mut out, &mut local, i, nrm);
                         }
                         out_t[k] = remap[i as usize];
                     }
@@ -783,7 +797,7 @@ fn read_mesh_instance(
                     let face = face_normal(t.map(|i| world_pos[i as usize]));
                     let start = out.positions.len() as u32;
                     for &i in t {
-                        push_vertex(&mut out, i, face);
+                        push_vertex(&mut out, &mut local, i, face);
                     }
                     out.indices.push([start, start + 1, start + 2]);
                     out.materials.push(material);
@@ -826,24 +840,32 @@ fn read_mesh_instance(
         }
         return Ok(None);
     }
-    if out.lightmap_uvs.is_none() && out.settings.receive {
+    let generate = level.import.generate_lightmap_uvs;
+    if out.lightmap_uvs.is_none()
+        && out.settings.receive
+        && generate == crate::settings::GenerateLightmapUvs::Never
+    {
         let detail = if missing_uv_prims > 0 {
             format!("{missing_uv_prims} primitive(s) have")
         } else {
             "its primitives have".to_owned()
         };
-        cx.warnings.push(&subject, format!("no lightmap UVs (TEXCOORD_{uv_set}): {detail} none, so the node casts light but is not baked"));
+        cx.warnings.push(&subject, format!("no lightmap UVs (TEXCOORD_{uv_set}): {detail} none, so the node casts light but is not baked ([import] generate_lightmap_uvs = \"never\")"));
     }
     if let Some(uvs) = &out.lightmap_uvs
         && uvs.iter().any(|uv| !uv.is_finite())
     {
+        let what = match generate {
+            crate::settings::GenerateLightmapUvs::Never => "the node is not baked",
+            _ => "lightmap UVs are generated instead",
+        };
         cx.warnings.push(
             &subject,
-            format!("TEXCOORD_{uv_set} has NaN or infinite values: the node is not baked"),
+            format!("TEXCOORD_{uv_set} has NaN or infinite values: {what}"),
         );
         out.lightmap_uvs = None;
     }
-    Ok(Some(out))
+    Ok(Some((out, local)))
 }
 
 fn face_normal([a, b, c]: [Vec3; 3]) -> Vec3 {

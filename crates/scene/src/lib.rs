@@ -3,8 +3,8 @@
 //! This crate reads a level (`.gltf` with external or data-URI buffers, or `.glb`) through the
 //! `gltf` crate and turns it into a [`Scene`]: every mesh instance in world space with its
 //! materials, decoded textures and punctual lights, plus the level's sidecar settings. Nothing of
-//! glTF leaks past it. It also computes the level's canonical content [`digest`] and its lightmap
-//! atlas [`layout`].
+//! glTF leaks past it. It also generates lightmap UVs where a mesh has none ([`unwrap`]), and
+//! computes the level's canonical content [`digest`] and its lightmap atlas [`layout`].
 //!
 //! Kiln owns the parse (GLB split, JSON, normalization of what the spec allows but `gltf-json`
 //! rejects, `gltf-json`'s schema checks minus its known false positives), so that no file, valid
@@ -31,7 +31,10 @@
 //! whole file on one unusual image and pulls the whole `image` stack), `png` and `zune-jpeg` to
 //! decode only the textures the bake samples, `base64` and `percent-encoding` for data URIs and
 //! file URIs, `toml` for the sidecar, `blake3` for digests, `glam` for vectors, `libc` (Unix)
-//! for `O_NONBLOCK`, so that a FIFO a level names is refused instead of blocking the import.
+//! for `O_NONBLOCK`, so that a FIFO a level names is refused instead of blocking the import,
+//! `uvunwrap` (pure Rust, without its `direct-solver` feature, so no second `faer` and results
+//! that depend only on IEEE-754 arithmetic) for lightmap UVs of meshes that have none
+//! ([`unwrap`]).
 
 mod accessor;
 mod container;
@@ -46,6 +49,7 @@ mod model;
 mod parse;
 pub mod procedural;
 pub mod settings;
+pub mod unwrap;
 mod validate;
 
 pub use accessor::MAX_ACCESSOR_COUNT;
@@ -57,4 +61,4 @@ pub use image::{MAX_TEXTURE_SIDE, srgb_to_linear};
 pub use import::{SUPPORTED_EXTENSIONS, import, import_bytes, import_with};
 pub use layout::{Layout, Page, Region, layout};
 pub use model::*;
-pub use settings::{LevelSettings, NodeSettings};
+pub use settings::{GenerateLightmapUvs, LevelSettings, NodeSettings};

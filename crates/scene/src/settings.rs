@@ -57,12 +57,30 @@ impl Default for LimitSettings {
 pub struct ImportSettings {
     /// Which `TEXCOORD_n` set holds the lightmap UVs.
     pub lightmap_uv_set: u32,
+    /// When Kiln generates lightmap UVs ([`crate::unwrap`]).
+    pub generate_lightmap_uvs: GenerateLightmapUvs,
 }
 
 impl Default for ImportSettings {
     fn default() -> Self {
-        ImportSettings { lightmap_uv_set: 1 }
+        ImportSettings {
+            lightmap_uv_set: 1,
+            generate_lightmap_uvs: GenerateLightmapUvs::Missing,
+        }
     }
+}
+
+/// `[import] generate_lightmap_uvs`: which receiving nodes get lightmap UVs generated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GenerateLightmapUvs {
+    /// Nodes without usable lightmap UVs (no `TEXCOORD_n` set, or one with NaN or infinity).
+    #[default]
+    Missing,
+    /// Every receiving node: the file's lightmap UVs are replaced.
+    Always,
+    /// None: a node without lightmap UVs casts light but is not baked (a warning says so).
+    Never,
 }
 
 /// `[layout]` settings: how node regions are packed into atlas pages.

@@ -246,15 +246,14 @@ fn bad_geometry_gets_named_warnings() {
         has("node \"broken\": 1 degenerate (zero-area) triangle(s) dropped"),
         "{text:?}"
     );
-    assert!(
-        has("node \"no_uvs\": no lightmap UVs (TEXCOORD_1)"),
-        "{text:?}"
-    );
     assert_eq!(level.nodes[0].indices.len(), 2);
+    // By default a node without lightmap UVs gets them generated (issue 16; `tests/unwrap.rs`
+    // has `"never"`, which keeps the warning and bakes no region).
+    assert!(level.nodes[1].generated_lightmap_uvs);
     let layout = scene::layout(&level);
     assert!(
-        layout.regions[1].is_none(),
-        "a node without lightmap UVs is not baked"
+        layout.regions[1].is_some(),
+        "a node without lightmap UVs gets them generated and is baked"
     );
 }
 
