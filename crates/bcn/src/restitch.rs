@@ -497,8 +497,7 @@ fn endpoint_term(block: &Bc6hBlock, sb: &SeamBlock) -> f64 {
 /// negatives to 0, above 65504 to 65504). Returns an error when pages, sources and seams do not
 /// match, when a setting is out of range, or when the sparse solve fails; the pages are then
 /// unchanged.
-// Index loops mirror the `[region][end][channel]` layout, and the search re-borrows
-// `blocks[i]` mutably after reading it.
+// Index loops mirror the `[region][end][channel]` layout.
 #[allow(clippy::needless_range_loop)]
 pub fn restitch_bc6h(
     pages: &mut [CompressedPage],
