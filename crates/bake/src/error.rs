@@ -18,6 +18,8 @@ pub enum ErrorKind {
     InvalidLight,
     /// Building the ray-tracing acceleration structure failed.
     Trace,
+    /// A bake tile blob is damaged, or a page's tiles do not cover it exactly once.
+    InvalidTile,
 }
 
 /// An error from this crate: a kind to branch on and a message saying what to fix and where.

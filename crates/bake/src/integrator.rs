@@ -217,14 +217,23 @@ pub struct PageStats {
 }
 
 /// One texel's result.
-#[derive(Debug, Clone, Copy)]
-struct TexelResult {
-    sh: [f32; SH_FLOATS],
-    irradiance: [f32; IRRADIANCE_FLOATS],
-    light: [f32; LIGHT_FLOATS],
-    valid: bool,
-    samples: u32,
-    rays: u64,
+/// One covered texel's bake: what a tile holds per texel ([`crate::tile::TileBake`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TexelBake {
+    /// Texel index in the page, `y * width + x`.
+    pub texel: u32,
+    /// The SH coefficients, coefficient-major then RGB ([`PageBake::sh`]'s order).
+    pub sh: [f32; SH_FLOATS],
+    /// `E_N`, RGB.
+    pub irradiance: [f32; IRRADIANCE_FLOATS],
+    /// The dominant baked light ([`PageBake::light`]).
+    pub light: [f32; LIGHT_FLOATS],
+    /// Covered and not inside geometry.
+    pub valid: bool,
+    /// Samples taken.
+    pub samples: u32,
+    /// Rays traced.
+    pub rays: u64,
 }
 
 /// One baked light's sums over a texel's samples (see "The dominant baked light").
@@ -316,14 +325,43 @@ pub fn bake_page_cancellable(
     cancelled: &(dyn Fn() -> bool + Sync),
 ) -> Option<PageBake> {
     let start = Instant::now();
+    let n = raster.width.saturating_mul(raster.height);
+    let texels = bake_texels(
+        scene,
+        raster,
+        page_index,
+        settings,
+        0..n,
+        progress,
+        cancelled,
+    )?;
+    let mut page = assemble(raster, &texels);
+    page.stats.bake_seconds = start.elapsed().as_secs_f64();
+    Some(page)
+}
+
+/// Bakes the covered texels of page `page_index` whose index lies in `range` (clamped to the
+/// page), in index order, parallel with rayon. Progress and cancellation as for
+/// [`bake_page_cancellable`], counted over this range's covered texels. A texel's result
+/// depends only on the scene, its sample points, the settings and `(seed, page, texel)`, so
+/// any split of a page into ranges bakes the same values.
+pub(crate) fn bake_texels(
+    scene: &BakeScene,
+    raster: &PageRaster,
+    page_index: u32,
+    settings: &BakeSettings,
+    range: std::ops::Range<u32>,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancelled: &(dyn Fn() -> bool + Sync),
+) -> Option<Vec<TexelBake>> {
     let settings = settings.sanitized();
-    let n = raster.width as usize * raster.height as usize;
-    let covered: Vec<u32> = (0..n as u32)
+    let n = raster.width.saturating_mul(raster.height);
+    let covered: Vec<u32> = (range.start.min(n)..range.end.min(n))
         .filter(|&t| !texel_points(raster, t).is_empty())
         .collect();
     let total = covered.len() as u64;
     let done = AtomicU64::new(0);
-    let results: Option<Vec<TexelResult>> = covered
+    let results: Option<Vec<TexelBake>> = covered
         .par_iter()
         .map(|&t| {
             if cancelled() {
@@ -335,44 +373,47 @@ pub fn bake_page_cancellable(
             if d.is_multiple_of(64) || d == total {
                 progress(d, total);
             }
-            Some(r)
+            Some(TexelBake { texel: t, ..r })
         })
         .collect();
-    let results = results?;
     if total == 0 {
         progress(0, 0);
     }
+    results
+}
 
+/// The page of `raster` from its covered texels' results, `texels` in increasing texel order
+/// (each covered texel once; others are ignored): layers, dilation of invalid texels within
+/// their charts, and the stats (`bake_seconds` 0, for the caller to set).
+pub(crate) fn assemble(raster: &PageRaster, texels: &[TexelBake]) -> PageBake {
+    let n = raster.width as usize * raster.height as usize;
     let mut sh = vec![0.0f32; n * SH_FLOATS];
     let mut irradiance = vec![0.0f32; n * IRRADIANCE_FLOATS];
     let mut light = vec![0.0f32; n * LIGHT_FLOATS];
     let mut valid = vec![false; n];
-    let mut stats = PageStats {
-        covered_texels: total,
-        ..PageStats::default()
-    };
+    let mut stats = PageStats::default();
     let mut samples_sum = 0u64;
-    for (&t, r) in covered.iter().zip(&results) {
-        let t = t as usize;
+    for r in texels.iter().filter(|r| (r.texel as usize) < n) {
+        let t = r.texel as usize;
         sh[t * SH_FLOATS..(t + 1) * SH_FLOATS].copy_from_slice(&r.sh);
         irradiance[t * IRRADIANCE_FLOATS..(t + 1) * IRRADIANCE_FLOATS]
             .copy_from_slice(&r.irradiance);
         light[t * LIGHT_FLOATS..(t + 1) * LIGHT_FLOATS].copy_from_slice(&r.light);
         valid[t] = r.valid;
+        stats.covered_texels += 1;
         stats.invalid_texels += u64::from(!r.valid);
         stats.samples_max = stats.samples_max.max(r.samples);
         stats.rays_traced += r.rays;
         samples_sum += r.samples as u64;
     }
-    if total > 0 {
-        stats.samples_mean = samples_sum as f64 / total as f64;
+    if stats.covered_texels > 0 {
+        stats.samples_mean = samples_sum as f64 / stats.covered_texels as f64;
     }
     if stats.invalid_texels > 0 && raster.chart.len() == n {
         fill_invalid(&mut sh, SH_FLOATS, &valid, raster);
         fill_invalid(&mut irradiance, IRRADIANCE_FLOATS, &valid, raster);
     }
-    stats.bake_seconds = start.elapsed().as_secs_f64();
-    Some(PageBake {
+    PageBake {
         width: raster.width,
         height: raster.height,
         sh,
@@ -380,12 +421,12 @@ pub fn bake_page_cancellable(
         light,
         valid,
         stats,
-    })
+    }
 }
 
 /// The sample points of texel `t`, empty when the raster's arrays do not hold them (a raster
 /// that breaks its invariants bakes those texels as uncovered instead of panicking).
-fn texel_points(raster: &PageRaster, t: u32) -> &[SamplePoint] {
+pub(crate) fn texel_points(raster: &PageRaster, t: u32) -> &[SamplePoint] {
     let t = t as usize;
     if raster.chart.get(t).is_none_or(|&c| c == UNCOVERED) {
         return &[];
@@ -435,7 +476,7 @@ fn bake_texel(
     points: &[SamplePoint],
     seq: TexelSequence,
     settings: &BakeSettings,
-) -> TexelResult {
+) -> TexelBake {
     let usable: Vec<&SamplePoint> = points
         .iter()
         .filter(|p| {
@@ -447,7 +488,8 @@ fn bake_texel(
                 && p.weight > 0.0
         })
         .collect();
-    let invalid = TexelResult {
+    let invalid = TexelBake {
+        texel: 0,
         sh: [0.0; SH_FLOATS],
         irradiance: [0.0; IRRADIANCE_FLOATS],
         light: [0.0; LIGHT_FLOATS],
@@ -506,7 +548,7 @@ fn bake_texel(
         }
         let count = end - n;
         if n == 0 && back_faces * 2 > count {
-            return TexelResult {
+            return TexelBake {
                 samples: end,
                 rays: tracer.rays,
                 ..invalid
@@ -534,7 +576,8 @@ fn bake_texel(
         let v = (e * inv) as f32;
         if v.is_finite() { v } else { 0.0 }
     });
-    TexelResult {
+    TexelBake {
+        texel: 0,
         sh: out,
         irradiance,
         light: dominant_light(&lights, n),

@@ -12,7 +12,8 @@
 //!
 //! The light transport, the estimator and the adaptive sampler are documented in
 //! [`integrator`]; the random sequences and sampling routines in [`sampling`]; the sky
-//! mapping in [`sky`].
+//! mapping in [`sky`]. A page may also be baked as tiles, bands of its rows baked apart and
+//! merged into the same bytes ([`tile`]: the pipeline's bake tile jobs).
 //!
 //! Architecture invariant: `bake` does no IO (the CLI loads files and writes outputs) and
 //! holds no shared mutable state that reaches its output.
@@ -49,15 +50,17 @@ pub mod sampling;
 pub mod scenes;
 mod settings;
 pub mod sky;
+pub mod tile;
 
 pub use bake_scene::BakeScene;
 pub use error::{Error, ErrorKind};
 pub use integrator::{
-    IRRADIANCE_FLOATS, LIGHT_FLOATS, PageBake, PageStats, SH_FLOATS, bake_page,
+    IRRADIANCE_FLOATS, LIGHT_FLOATS, PageBake, PageStats, SH_FLOATS, TexelBake, bake_page,
     bake_page_cancellable,
 };
 pub use settings::{BakeSettings, ROUND};
 pub use sky::{Sky, SkySampler};
+pub use tile::{TileBake, TileSettings, bake_tile, merge_tiles, plan_tiles};
 
 /// Version of the bake's output for given inputs. Bump it whenever a change to the integrator
 /// changes the baked values, so that cached bakes keyed on it are not reused. 2: adaptive

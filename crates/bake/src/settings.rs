@@ -107,6 +107,8 @@ impl BakeSettings {
                 "bounces" => s.bounces = int(0, 64)? as u32,
                 "russian_roulette_after" => s.russian_roulette_after = int(0, 64)? as u32,
                 "seed" => s.seed = int(0, i64::MAX)? as u64,
+                // How the page is cut into jobs, not how a texel is baked: `TileSettings`.
+                "tile_texels" => {}
                 "error_target" => {
                     let v = value
                         .as_float()
@@ -131,7 +133,7 @@ impl BakeSettings {
                         ErrorKind::InvalidSetting,
                         format!(
                             "[bake] has an unknown key {other:?}; known: samples, min_samples, \
-                             bounces, seed, error_target, russian_roulette_after"
+                             bounces, seed, error_target, russian_roulette_after, tile_texels"
                         ),
                     ));
                 }

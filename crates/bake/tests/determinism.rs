@@ -220,3 +220,80 @@ fn issue_17_a_cancelled_bake_stops_between_texels() {
     );
     assert_eq!(full.unwrap().stats.covered_texels, covered);
 }
+
+/// A page baked as 1, 2, 7 and 64 tiles (texel ranges of unequal length, merged in any order,
+/// each tile through its blob) gives the page of `bake_page` bit for bit, invalid texels'
+/// dilation and stats included; the plan's own bands too. Tiles that overlap, leave a gap or
+/// come from another page are refused.
+#[test]
+fn any_tiling_gives_the_same_page() {
+    let mut b = quad_with_box();
+    add_sun(&mut b);
+    let lv = level(&b, "quad");
+    let scene = BakeScene::new(&lv.scene, Sky::Constant([0.2, 0.3, 0.5])).unwrap();
+    let settings = BakeSettings {
+        error_target: 0.05,
+        ..BakeSettings::preview()
+    };
+    let page = lv.page as u32;
+    let whole = bake_page(&scene, &lv.raster, page, &settings, &|_, _| {});
+    assert!(
+        whole.stats.invalid_texels > 0,
+        "the box makes invalid texels to dilate"
+    );
+    let n = lv.raster.width * lv.raster.height;
+    let tile = |r: std::ops::Range<u32>| {
+        let t = bake::bake_tile(&scene, &lv.raster, page, &settings, r, &|_, _| {}, &|| {
+            false
+        })
+        .unwrap();
+        bake::TileBake::from_bytes(&t.to_bytes()).unwrap()
+    };
+    let same = |merged: &bake::PageBake, what: &str| {
+        assert_eq!(bits(merged), bits(&whole), "{what}");
+        assert_eq!(merged.irradiance, whole.irradiance, "{what}");
+        assert_eq!(merged.light, whole.light, "{what}");
+        assert_eq!(merged.valid, whole.valid, "{what}");
+        let clear = |s: bake::PageStats| bake::PageStats {
+            bake_seconds: 0.0,
+            ..s
+        };
+        assert_eq!(clear(merged.stats), clear(whole.stats), "{what}");
+    };
+    for k in [1u32, 2, 7, 64] {
+        // Cuts at uneven places: tile i ends at n * ((i + 1)^2) / k^2.
+        let cuts: Vec<u32> = (0..=k)
+            .map(|i| (u64::from(n) * u64::from(i * i) / u64::from(k * k)) as u32)
+            .collect();
+        let mut tiles: Vec<bake::TileBake> = cuts.windows(2).map(|c| tile(c[0]..c[1])).collect();
+        tiles.reverse();
+        let merged = bake::merge_tiles(&lv.raster, page, &tiles).unwrap();
+        same(&merged, &format!("{k} tiles"));
+    }
+    let region = lv.layout.regions[0].as_ref().unwrap();
+    let bands = bake::plan_tiles(
+        lv.raster.width,
+        lv.raster.height,
+        [(region.x, region.y, region.size)],
+        settings.max_samples,
+        &bake::TileSettings { tile_texels: 16 },
+    );
+    assert!(bands.len() > 2, "{bands:?}");
+    let tiles: Vec<_> = bands.into_iter().map(tile).collect();
+    same(
+        &bake::merge_tiles(&lv.raster, page, &tiles).unwrap(),
+        "planned bands",
+    );
+    // Refused: a gap, an overlap, another page.
+    let half = n / 2;
+    for (what, tiles) in [
+        ("gap", vec![tile(0..half - 1), tile(half..n)]),
+        ("overlap", vec![tile(0..half + 1), tile(half..n)]),
+        ("short", vec![tile(0..half)]),
+    ] {
+        let e = bake::merge_tiles(&lv.raster, page, &tiles).unwrap_err();
+        assert_eq!(e.kind(), bake::ErrorKind::InvalidTile, "{what}: {e}");
+    }
+    let e = bake::merge_tiles(&lv.raster, page + 1, &[tile(0..n)]).unwrap_err();
+    assert!(e.message().contains("of page"), "{e}");
+}

@@ -24,7 +24,11 @@ use crate::error::{Error, ErrorKind};
 
 /// Version of the [`JobKind::Import`] stage (glTF to the internal scene).
 pub const IMPORT_VERSION: u32 = 1;
-/// Version of the [`JobKind::Bake`] stage (path tracing one lightmap page). 2: the job also
+/// Version of the [`JobKind::BakeTile`] stage (path tracing one tile of a lightmap page; the
+/// integrator's own version, `bake::VERSION`, is a parameter of every tile job as well).
+pub const BAKE_TILE_VERSION: u32 = 1;
+/// Version of the [`JobKind::Bake`] stage (a lightmap page's layers; since the tiles, merged
+/// from its tiles). 2: the job also
 /// writes `irradiance` (the exact-cosine irradiance at each texel's normal, issue 12). 3: and
 /// `light`, each texel's dominant baked light (issue 12, step 2).
 pub const BAKE_VERSION: u32 = 3;
@@ -55,7 +59,9 @@ pub const GRADE_VERSION: u32 = 1;
 pub enum JobKind {
     /// Read a glTF level and its buffers, images and sidecar settings into the internal scene.
     Import,
-    /// Bake one lightmap page.
+    /// Bake one tile of a lightmap page: a band of its texel rows (`bake::tile`).
+    BakeTile,
+    /// Merge a lightmap page's tiles into the page's layers.
     Bake,
     /// Filter and project one baked page.
     Project,
@@ -77,8 +83,9 @@ pub enum JobKind {
 
 impl JobKind {
     /// Every kind, in pipeline order.
-    pub const ALL: [JobKind; 10] = [
+    pub const ALL: [JobKind; 11] = [
         JobKind::Import,
+        JobKind::BakeTile,
         JobKind::Bake,
         JobKind::Project,
         JobKind::Stitch,
@@ -95,6 +102,7 @@ impl JobKind {
     pub const fn as_str(self) -> &'static str {
         match self {
             JobKind::Import => "import",
+            JobKind::BakeTile => "bake_tile",
             JobKind::Bake => "bake",
             JobKind::Project => "project",
             JobKind::Stitch => "stitch",
@@ -111,6 +119,7 @@ impl JobKind {
     pub const fn version(self) -> u32 {
         match self {
             JobKind::Import => IMPORT_VERSION,
+            JobKind::BakeTile => BAKE_TILE_VERSION,
             JobKind::Bake => BAKE_VERSION,
             JobKind::Project => PROJECT_VERSION,
             JobKind::Stitch => STITCH_VERSION,
@@ -128,6 +137,7 @@ impl JobKind {
     pub const fn outputs(self) -> &'static [&'static str] {
         match self {
             JobKind::Import => &["scene"],
+            JobKind::BakeTile => &["tile"],
             JobKind::Bake => &["radiance"],
             JobKind::Project => &["projected"],
             JobKind::Stitch => &["stitched"],

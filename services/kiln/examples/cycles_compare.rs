@@ -432,7 +432,8 @@ fn kiln_run(
     }
     Ok(KilnRun {
         preset,
-        bake_seconds: timing("bake"),
+        // The page's tile jobs and their merge (tiles that ran side by side add up).
+        bake_seconds: timing("bake_tile") + timing("bake"),
         total_seconds: timing("total"),
         cpu_seconds: cpu,
         samples_mean: samples / covered,

@@ -42,7 +42,7 @@ fn main() -> anyhow::Result<()> {
         &store,
         &pipeline::RunControl::new(),
         &pipeline::NoEvents,
-        &|_, _, _| {},
+        &|_| {},
     )?;
     let page = &manifest.lightmaps[0];
     let (w, h) = (page.width, page.height);

@@ -20,6 +20,7 @@ use pipeline::{Executor as _, JobStatus, RunReport};
 use proto::{LayerFile, LightmapEntry, Manifest};
 use serde_json::{Value, json};
 
+use crate::jobs::TileProgress;
 pub use crate::level::Preset;
 use crate::level::{BakeOptions, Level};
 
@@ -72,14 +73,32 @@ pub fn run_level(
     store: &cas::Store,
     control: &pipeline::RunControl,
     events: &dyn pipeline::EventSink,
-    progress: &(dyn Fn(usize, u64, u64) + Sync),
+    progress: &(dyn Fn(TileProgress) + Sync),
 ) -> anyhow::Result<(Manifest, RunReport)> {
     let t0 = Instant::now();
     let plan = crate::jobs::plan(level, &file_digests(level)?);
+    let tile_of: BTreeMap<pipeline::JobId, usize> = plan
+        .tiles
+        .iter()
+        .flatten()
+        .enumerate()
+        .map(|(i, &id)| (id, i))
+        .collect();
+    let tiles = tile_of.len();
+    let on_tile = |id: pipeline::JobId, done: u64, total: u64| {
+        if let Some(&tile) = tile_of.get(&id) {
+            progress(TileProgress {
+                tile,
+                tiles,
+                done,
+                total,
+            });
+        }
+    };
     let runner = crate::jobs::LevelRunner {
         level,
         store,
-        progress,
+        progress: &on_tile,
     };
     let cache = crate::cache::StoreCache { store };
     let report = pipeline::LocalExecutor::new(level.pool.current_num_threads().clamp(1, 4))
@@ -119,6 +138,15 @@ pub fn run_level(
     for (p, page) in level.layout.pages.iter().enumerate() {
         let bake = outcome(plan.bake[p]);
         let mut stats = bake.stats.clone();
+        // The page's bake time: its tiles' and their merge's (0 for what came from the cache).
+        let seconds: f64 = plan.tiles[p]
+            .iter()
+            .chain([&plan.bake[p]])
+            .map(|&id| outcome(id))
+            .filter(|o| o.status == JobStatus::Executed)
+            .map(|o| o.seconds)
+            .sum();
+        stats.insert("bake_seconds".into(), seconds.into());
         stats.insert(
             "bake_key".into(),
             bake.key.map(|k| k.to_hex()).unwrap_or_default().into(),
@@ -269,13 +297,18 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
         .unwrap_or_else(|| crate::cache::default_dir(req.scene.parent().unwrap_or(Path::new("."))));
     let store = cas::Store::open(&cache_dir)
         .with_context(|| format!("cannot open the cache at {}", cache_dir.display()))?;
-    let pages = level.layout.pages.len();
-    let bar = crate::progress::Bar::new(req.progress, pages as u64 * 1000, "baking");
-    let done = Mutex::new(vec![0u64; pages]);
-    let progress = |p: usize, d: u64, total: u64| {
-        let mut done = done.lock().unwrap_or_else(|e| e.into_inner());
-        done[p] = (d * 1000).checked_div(total).unwrap_or(1000);
-        bar.set(done.iter().sum());
+    // Counts the tiles baked (a tile answered from the cache reports nothing).
+    let bar = std::sync::OnceLock::new();
+    let finished = Mutex::new(std::collections::BTreeSet::new());
+    let progress = |t: TileProgress| {
+        let bar = bar.get_or_init(|| {
+            crate::progress::Bar::new(req.progress, t.tiles as u64, "baking tiles")
+        });
+        if t.done == t.total {
+            let mut finished = finished.lock().unwrap_or_else(|e| e.into_inner());
+            finished.insert(t.tile);
+            bar.set(finished.len() as u64);
+        }
     };
     let (mut manifest, _report) = run_level(
         &level,
@@ -284,7 +317,9 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
         &pipeline::NoEvents,
         &progress,
     )?;
-    bar.finish();
+    if let Some(bar) = bar.get() {
+        bar.finish();
+    }
     manifest.timings.insert("load".to_owned(), load_seconds);
     let t = Instant::now();
     write_layers(&manifest, &store, &req.out)?;

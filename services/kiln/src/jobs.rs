@@ -3,9 +3,14 @@
 //! [`plan`] turns a loaded [`Level`] into a [`pipeline::Graph`]:
 //!
 //! ```text
-//! import ─┬─ bake(page) ── project(page) ─┬─ stitch(level) ─┬─ compress(page) ─┬─ restitch(level) ─┬─ package(page)
-//!         └───────────────────────────────┴─────────────────┴──────────────────┴───────────────────┘
+//! import ─┬─ bake_tile(page, rows)* ── bake(page) ── project(page) ─┬─ stitch(level) ─┬─ compress(page) ─┬─ restitch(level) ─┬─ package(page)
+//!         └──────────────────────────────────────────────────────────┴─────────────────┴──────────────────┴───────────────────┘
 //! ```
+//!
+//! A page's bake is its tile jobs, bands of its texel rows cut by `bake::plan_tiles` from the
+//! layout's regions and `[bake] tile_texels`, and a `bake` job that merges them into the page's
+//! layers; any tiling merges into the same bytes (`bake::tile`), so a changed `tile_texels`
+//! reruns the tiles and nothing downstream of the merge.
 //!
 //! Stages a level does not need are not added: no stitch job without seams or with
 //! `[stitch] enabled = false`, no compress job with `[compress] enabled = false`, no restitch job
@@ -16,6 +21,7 @@
 //!
 //! Blobs between jobs (all in the CAS, named by BLAKE3 of their bytes):
 //! - `import/scene`: JSON `{"level", "nodes"}`, the canonical content digests;
+//! - `bake_tile/tile`: one tile's texels, the `kiln.bake-tile` binary blob of `bake::tile`;
 //! - `bake/radiance`, `bake/coverage`, `bake/irradiance`: the `sh`, `coverage` and `irradiance`
 //!   layers' EXR files (the project job reads all three: `irradiance` is its fit's anchor, so
 //!   `[project] anchor` re-projects without rebaking);
@@ -86,7 +92,9 @@ pub struct Plan {
     pub graph: Graph,
     /// The import job.
     pub import: JobId,
-    /// Per page: its bake job.
+    /// Per page: its bake tile jobs, in texel order.
+    pub tiles: Vec<Vec<JobId>>,
+    /// Per page: its bake job (the merge of its tiles).
     pub bake: Vec<JobId>,
     /// Per page: its projection job.
     pub project: Vec<JobId>,
@@ -183,15 +191,20 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
     let import = g.add(import);
     let b = &level.bake;
     let pages = &level.layout.pages;
+    let mut tiles = Vec::new();
     let mut bake = Vec::new();
     let mut project = Vec::new();
     for (p, page) in pages.iter().enumerate() {
         let label = format!("{name}/{}", page.id);
-        let params = Params::new()
+        let page_params = Params::new()
             .with_u64("page", p as u64)
             .with_str("id", page.id.clone())
             .with_u64("width", page.width.into())
-            .with_u64("height", page.height.into())
+            .with_u64("height", page.height.into());
+        // Everything a texel's bake depends on besides the scene: a tile's key changes when
+        // its texels (the range), the level (the scene input) or these change, and only then.
+        let tile_params = page_params
+            .clone()
             .with_u64("min_samples", b.min_samples.into())
             .with_u64("max_samples", b.max_samples.into())
             .with_u64("bounces", b.bounces.into())
@@ -200,14 +213,48 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
             .with_f64("error_target", b.error_target.into())
             .with_str("sky", level.sky_key.clone())
             .with_u64("bake_version", bake::VERSION.into());
-        let job = g.add(
-            JobSpec::new(JobKind::Bake, label.clone())
-                .with_params(params)
-                .with_input("scene", import, "scene")
-                .with_output("coverage")
-                .with_output("irradiance")
-                .with_output("light"),
+        let regions = level
+            .layout
+            .regions
+            .iter()
+            .flatten()
+            .filter(|r| r.page == p)
+            .map(|r| (r.x, r.y, r.size));
+        let bands = bake::plan_tiles(
+            page.width,
+            page.height,
+            regions,
+            b.max_samples,
+            &level.tiles,
         );
+        let count = bands.len();
+        let page_tiles: Vec<JobId> = bands
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| {
+                g.add(
+                    JobSpec::new(JobKind::BakeTile, format!("{label} tile {}/{count}", i + 1))
+                        .with_params(
+                            tile_params
+                                .clone()
+                                .with_u64("start", r.start.into())
+                                .with_u64("end", r.end.into()),
+                        )
+                        .with_input("scene", import, "scene"),
+                )
+            })
+            .collect();
+        let mut merge = JobSpec::new(JobKind::Bake, label.clone())
+            .with_params(page_params)
+            .with_input("scene", import, "scene")
+            .with_output("coverage")
+            .with_output("irradiance")
+            .with_output("light");
+        for (i, &t) in page_tiles.iter().enumerate() {
+            merge = merge.with_input(format!("tile{i}"), t, "tile");
+        }
+        let job = g.add(merge);
+        tiles.push(page_tiles);
         bake.push(job);
         project.push(
             g.add(
@@ -322,6 +369,7 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
         volumes,
         graph: g,
         import,
+        tiles,
         bake,
         project,
         stitch,
@@ -337,8 +385,23 @@ pub struct LevelRunner<'a> {
     pub level: &'a Level,
     /// Where blobs live.
     pub store: &'a cas::Store,
-    /// Called with (page, texels done, page total) while a page bakes.
-    pub progress: &'a (dyn Fn(usize, u64, u64) + Sync),
+    /// Called with (bake tile job, texels done, the tile's covered texels) while a tile bakes.
+    pub progress: &'a (dyn Fn(JobId, u64, u64) + Sync),
+}
+
+/// How far the bake of a level is, in tiles: reported while tile `tile` (of `tiles`, numbered
+/// over the whole level in page and texel order) bakes, with `done` of its `total` covered
+/// texels done.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TileProgress {
+    /// The tile's number in the level.
+    pub tile: usize,
+    /// The level's tiles.
+    pub tiles: usize,
+    /// Covered texels of the tile done.
+    pub done: u64,
+    /// Covered texels of the tile.
+    pub total: u64,
 }
 
 /// A job failure from any displayable error.
@@ -412,32 +475,60 @@ impl LevelRunner<'_> {
         Ok(r)
     }
 
-    fn bake(&self, job: &JobSpec, ctx: &JobContext<'_>) -> Result<JobResult, JobError> {
+    fn bake_tile(&self, job: &JobSpec, ctx: &JobContext<'_>) -> Result<JobResult, JobError> {
         let level = self.level;
         let p = self.page(job)?;
-        let page = &level.layout.pages[p];
+        let range = match (job.params.get_u64("start"), job.params.get_u64("end")) {
+            (Some(a), Some(b)) if a <= b && b <= u64::from(u32::MAX) => a as u32..b as u32,
+            _ => return Err(fail("internal: a bake tile without a texel range")),
+        };
         let raster = level.raster(p);
         let scene = level.bake_scene().map_err(fail)?;
         let report = |done: u64, total: u64| {
-            (self.progress)(p, done, total);
+            (self.progress)(ctx.id(), done, total);
             if total > 0 {
                 ctx.progress(done as f32 / total as f32);
             }
         };
         let cancelled = || ctx.is_cancelled();
-        let baked = level
+        let tile = level
             .pool
             .install(|| {
-                bake::bake_page_cancellable(
+                bake::bake_tile(
                     scene,
                     raster,
                     p as u32,
                     &level.bake,
+                    range,
                     &report,
                     &cancelled,
                 )
             })
             .ok_or_else(JobError::cancelled)?;
+        let mut r = JobResult::default();
+        r.outputs.insert("tile".into(), self.put(&tile.to_bytes())?);
+        r.stats = obj(json!({
+            "covered_texels": tile.texels.len(),
+            "samples": tile.texels.iter().map(|t| u64::from(t.samples)).sum::<u64>(),
+            "rays_traced": tile.texels.iter().map(|t| t.rays).sum::<u64>(),
+        }));
+        Ok(r)
+    }
+
+    fn bake(
+        &self,
+        job: &JobSpec,
+        inputs: &BTreeMap<String, Digest>,
+    ) -> Result<JobResult, JobError> {
+        let level = self.level;
+        let p = self.page(job)?;
+        let page = &level.layout.pages[p];
+        let raster = level.raster(p);
+        let tiles = (0..)
+            .map_while(|i| inputs.get(&format!("tile{i}")))
+            .map(|d| bake::TileBake::from_bytes(&self.store.get(d).map_err(fail)?).map_err(fail))
+            .collect::<Result<Vec<_>, JobError>>()?;
+        let baked = bake::merge_tiles(raster, p as u32, &tiles).map_err(fail)?;
         let (w, h) = (page.width as usize, page.height as usize);
         let names = sh_channels();
         let names: Vec<&str> = names.iter().map(String::as_str).collect();
@@ -494,7 +585,7 @@ impl LevelRunner<'_> {
             "samples_mean": s.samples_mean,
             "samples_max": s.samples_max,
             "rays_traced": s.rays_traced,
-            "bake_seconds": s.bake_seconds,
+            "tiles": tiles.len(),
         }));
         Ok(r)
     }
@@ -885,7 +976,8 @@ impl pipeline::Runner for LevelRunner<'_> {
         }
         match job.kind {
             JobKind::Import => self.import(),
-            JobKind::Bake => self.bake(job, ctx),
+            JobKind::BakeTile => self.bake_tile(job, ctx),
+            JobKind::Bake => self.bake(job, inputs),
             JobKind::Project => self.project(job, inputs),
             JobKind::Stitch => self.stitch(inputs),
             JobKind::Compress => self.compress(job, inputs),

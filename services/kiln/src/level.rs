@@ -101,6 +101,8 @@ pub struct Level {
     pub preset: Preset,
     /// Effective bake settings (preset, then `[bake]`, then the flags).
     pub bake: bake::BakeSettings,
+    /// How each page's bake is cut into tile jobs (`[bake] tile_texels`).
+    pub tiles: bake::TileSettings,
     /// BLAKE3 of the sky's decoded radiance and parameters.
     pub sky_key: String,
     sky: bake::Sky,
@@ -157,6 +159,8 @@ impl Level {
         files.extend(sky_file);
         files.sort();
         files.dedup();
+        let tiles = bake::TileSettings::from_stage_table(scene.settings.stages.get("bake"))
+            .with_context(|| sidecar_context(path, "bake"))?;
         let project =
             lightmap::ProjectSettings::from_stage_table(scene.settings.stages.get("project"))
                 .with_context(|| sidecar_context(path, "project"))?;
@@ -193,6 +197,7 @@ impl Level {
             layout,
             files,
             bake,
+            tiles,
             project,
             stitch,
             seams,

@@ -152,7 +152,7 @@ impl daemon::Baker for KilnBaker {
         }
         let control = pipeline::RunControl::new();
         let result = with_cancellation(ctx, &control, || {
-            crate::bake::run_level(&loaded, store, &control, &Forward(ctx), &|_, _, _| {})
+            crate::bake::run_level(&loaded, store, &control, &Forward(ctx), &|_| {})
         });
         match result {
             Ok((mut manifest, _)) => {

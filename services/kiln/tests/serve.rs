@@ -249,7 +249,8 @@ fn write_slow_level(dir: &Path) {
     .unwrap();
 }
 
-/// Polls `/v1/jobs` until a bake job runs; returns its key.
+/// Polls `/v1/jobs` until a page's bake tile job runs (where the bake's time goes); returns its
+/// key.
 fn wait_bake_running(d: &Daemon) -> String {
     let start = Instant::now();
     loop {
@@ -258,7 +259,7 @@ fn wait_bake_running(d: &Daemon) -> String {
             .as_array()
             .unwrap()
             .iter()
-            .find(|j| j["kind"] == "bake" && j["state"] == "running")
+            .find(|j| j["kind"] == "bake_tile" && j["state"] == "running")
             .map(|j| j["key"].as_str().unwrap().to_owned());
         if let Some(key) = running {
             return key;

@@ -49,7 +49,7 @@ fn issue_14_texel_query_reads_the_published_layers_only() {
         &store,
         &pipeline::RunControl::new(),
         &pipeline::NoEvents,
-        &|_, _, _| {},
+        &|_| {},
     )
     .unwrap();
     let page = &manifest.lightmaps[0];
