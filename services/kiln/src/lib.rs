@@ -16,6 +16,7 @@ pub mod grade_file;
 pub mod inspect;
 pub mod jobs;
 pub mod level;
+pub mod lightmap_uvs;
 pub mod occlusion;
 mod progress;
 pub mod serve;

@@ -430,9 +430,10 @@ fn issue_17_a_sky_outside_the_level_folder_is_refused() {
     bake_json(&scene, &dir.path().join("out2"), &["--preset", "preview"]);
 }
 
-/// Issue 16: a level with no lightmap UVs (Khronos' Box: no `TEXCOORD_1`) bakes no page, and
-/// `kiln bake` still writes its manifest into an OUT folder that did not exist yet (it failed
-/// with a temporary-file error before), with no lightmaps and the warning on stderr.
+/// Issue 16: a level with no lightmap UVs (Khronos' Box: no `TEXCOORD_1`) and generation off
+/// (`generate_lightmap_uvs = "never"`) bakes no page, and `kiln bake` still writes its manifest
+/// into an OUT folder that did not exist yet (it failed with a temporary-file error before),
+/// with no lightmaps and the warning on stderr.
 #[test]
 fn issue_16_a_level_without_lightmap_uvs_writes_its_manifest_into_a_new_out() {
     let dir = tempfile::tempdir().unwrap();
@@ -440,6 +441,11 @@ fn issue_16_a_level_without_lightmap_uvs_writes_its_manifest_into_a_new_out() {
         .join("../../../shared/data/gltf/khronos/Box/glTF-Embedded/Box.gltf");
     let scene = dir.path().join("Box.gltf");
     std::fs::copy(&src, &scene).unwrap();
+    std::fs::write(
+        dir.path().join("Box.kiln.toml"),
+        "[import]\ngenerate_lightmap_uvs = \"never\"\n",
+    )
+    .unwrap();
     let out = dir.path().join("new/deeper/out");
     let run = kiln()
         .arg("bake")
