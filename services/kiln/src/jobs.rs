@@ -738,9 +738,9 @@ impl LevelRunner<'_> {
         let sources = (0..n)
             .map(|p| self.read_projected(inputs, &format!("maps{p}")))
             .collect::<Result<Vec<_>, _>>()?;
-        let mut r = JobResult::default();
-        let mut stats = Map::new();
-        for (layer, prefix) in [("ambient", "a"), ("directional", "d")] {
+        // One layer's pages re-stitched, on the level's pool.
+        let layer = |ambient: bool| -> Result<_, JobError> {
+            let prefix = if ambient { "a" } else { "d" };
             let mut pages = Vec::with_capacity(n);
             let mut source = Vec::with_capacity(n);
             for (p, (page, s)) in level.layout.pages.iter().zip(&sources).enumerate() {
@@ -749,11 +749,7 @@ impl LevelRunner<'_> {
                     height: page.height,
                     blocks: self.get(inputs, &format!("{prefix}{p}"))?,
                 });
-                let texels = if layer == "ambient" {
-                    &s.ambient
-                } else {
-                    &s.directional
-                };
+                let texels = if ambient { &s.ambient } else { &s.directional };
                 source.push(stitch::PageMap {
                     width: page.width,
                     height: page.height,
@@ -761,24 +757,32 @@ impl LevelRunner<'_> {
                     data: texels.iter().flatten().copied().collect(),
                 });
             }
-            let s = level
-                .pool
-                .install(|| {
-                    bcn::restitch::restitch_bc6h(
-                        &mut pages,
-                        &source,
-                        &level.seams,
-                        &level.stitch,
-                        &level.restitch,
-                    )
-                })
-                .map_err(fail)?;
+            let s = bcn::restitch::restitch_bc6h(
+                &mut pages,
+                &source,
+                &level.seams,
+                &level.stitch,
+                &level.restitch,
+            )
+            .map_err(fail)?;
+            Ok((pages, s))
+        };
+        // The two layers are independent: side by side (each also parallel over its seam
+        // components), written in a fixed order.
+        let (ambient, directional) = level
+            .pool
+            .install(|| rayon::join(|| layer(true), || layer(false)));
+        let mut r = JobResult::default();
+        let mut stats = Map::new();
+        for (name, prefix, result) in [("ambient", "a", ambient), ("directional", "d", directional)]
+        {
+            let (pages, s) = result?;
             for (p, page) in pages.iter().enumerate() {
                 r.outputs
                     .insert(format!("{prefix}{p}"), self.put(&page.blocks)?);
             }
             stats.insert(
-                layer.to_owned(),
+                name.to_owned(),
                 json!({
                     "seam_error_stitched": s.seam_error_source,
                     "seam_error_compressed": s.seam_error_plain,
