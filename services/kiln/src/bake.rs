@@ -323,6 +323,10 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
     manifest.timings.insert("load".to_owned(), load_seconds);
     let t = Instant::now();
     write_layers(&manifest, &store, &req.out)?;
+    // The lightmap UVs Kiln generated, which the game needs to sample the pages.
+    if let Some(path) = crate::lightmap_uvs::write(&level.scene, &req.out)? {
+        tracing::info!(file = %path.display(), "wrote generated lightmap UVs");
+    }
     manifest
         .timings
         .insert("write".to_owned(), t.elapsed().as_secs_f64());
