@@ -70,10 +70,10 @@ pub struct TileSettings {
 
 impl TileSettings {
     /// The default target: 65536 covered texels at 256 samples, about 17 million texel
-    /// samples, 10 to 20 CPU-seconds of bake on the benchmark levels. Small enough that a
+    /// samples, about 20 CPU-seconds of bake on the example Cornell box. Small enough that a
     /// 1024-squared page at `final` is 16 to 64 tiles for the farm, large enough that a tile's
-    /// own cost (its key, its cache record, its blob) is below 0.1% of its bake (measured in
-    /// `crates/bake/BENCH.md`, "Tiles").
+    /// own cost (its key, its cache record, its blob: about 0.01 CPU-s) is 0.05% of its bake
+    /// (measured in `services/kiln/BENCH.md`, "Bake tiles").
     pub const DEFAULT_TILE_TEXELS: u32 = 65536;
 
     /// `[bake] tile_texels` from the sidecar's `[bake]` table (the other keys are

@@ -3,7 +3,7 @@
 //! jobs' share, and whether every layer's bytes agree.
 //!
 //! ```text
-//! cargo run --release -p kiln --example tile_overhead [-- --threads 2 --samples 256]
+//! cargo run --release -p kiln --example tile_overhead [-- --threads 2 --samples 256 --tile-texels 256]
 //! ```
 //!
 //! The level is the example Cornell box (one 512-squared page) at the draft preset.
@@ -40,6 +40,9 @@ fn main() -> anyhow::Result<()> {
     };
     let threads = arg("--threads", 2);
     let samples = arg("--samples", 256) as u32;
+    // The box's page has about 20000 texels of regions: 256 covered texels a tile at 256
+    // samples cuts it into about 64 tiles.
+    let many = arg("--tile-texels", 256) as u64;
     println!(
         "Cornell box, draft preset, {samples} samples, {threads} threads; fresh cache per run"
     );
@@ -49,9 +52,8 @@ fn main() -> anyhow::Result<()> {
     println!("|---|---|---|---|---|---|---|---|");
     for round in 1..=3 {
         let mut reference = None;
-        // 0: one tile per page; 64 x 256 / samples covered texels a tile: about 64 tiles of the
-        // box's page (its charts cover about 4096 texels of regions per 64 rows).
-        for tile_texels in [0u64, 4096 * 256 / samples as u64] {
+        // 0: one tile per page.
+        for tile_texels in [0u64, many] {
             let dir = tempfile::tempdir()?;
             kiln::example::write_project(dir.path())?;
             std::fs::write(
