@@ -21,6 +21,7 @@ use proto::{LayerFile, LightmapEntry, Manifest};
 use serde_json::{Value, json};
 
 use crate::jobs::TileProgress;
+use crate::layer::Layer;
 pub use crate::level::Preset;
 use crate::level::{BakeOptions, Level};
 
@@ -171,23 +172,23 @@ pub fn run_level(
         };
         stats.insert("restitch".into(), restitch);
         let mut layers = BTreeMap::new();
-        let mut add = |name: &str, digest: &cas::Digest| -> anyhow::Result<()> {
+        let mut add = |layer: Layer, digest: &cas::Digest| -> anyhow::Result<()> {
             layers.insert(
-                name.to_owned(),
+                layer.name().to_owned(),
                 LayerFile {
-                    file: format!("{}/{}", page.id, crate::jobs::layer_file(name)),
+                    file: format!("{}/{}", page.id, layer.file()),
                     blake3: digest.to_hex(),
                     bytes: store.len_of(digest)?,
                 },
             );
             Ok(())
         };
-        add("sh", &bake.outputs["radiance"])?;
-        add("coverage", &bake.outputs["coverage"])?;
-        add("irradiance", &bake.outputs["irradiance"])?;
+        add(Layer::Sh, &bake.outputs["radiance"])?;
+        add(Layer::Coverage, &bake.outputs["coverage"])?;
+        add(Layer::Irradiance, &bake.outputs["irradiance"])?;
         let texels = seam_texels.get(p).map_or(&[][..], Vec::as_slice);
         add(
-            "seam_texels",
+            Layer::SeamTexels,
             &store.put(&crate::stitching::seam_texels_json(
                 page.width,
                 page.height,
@@ -196,7 +197,10 @@ pub fn run_level(
         )?;
         for (name, d) in &outcome(plan.package[p]).outputs {
             if name != "manifest" {
-                add(name, d)?;
+                let layer = Layer::from_name(name).ok_or_else(|| {
+                    anyhow::anyhow!("internal: package output {name:?} is no layer")
+                })?;
+                add(layer, d)?;
             }
         }
         lightmaps.push(LightmapEntry {

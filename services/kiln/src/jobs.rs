@@ -40,6 +40,7 @@ use cas::Digest;
 use pipeline::{Graph, JobContext, JobError, JobId, JobKind, JobResult, JobSpec, Params};
 use serde_json::{Map, Value, json};
 
+use crate::layer::Layer;
 use crate::level::Level;
 
 /// The channels of a bake's `light` blob, in order: the dominant baked light's visible strength
@@ -71,18 +72,6 @@ pub fn sh_channels() -> Vec<String> {
     (0..9)
         .flat_map(|c| ["R", "G", "B"].map(|ch| format!("c{c}.{ch}")))
         .collect()
-}
-
-/// The file name of a package layer inside its page folder.
-pub fn layer_file(layer: &str) -> String {
-    match layer {
-        "preview" => "preview.png".to_owned(),
-        "seam_texels" => "seam_texels.json".to_owned(),
-        l if l.ends_with("_ktx2") => format!("{}.ktx2", l.trim_end_matches("_ktx2")),
-        l if l.ends_with("_bc6h") || l == "direction_bc" => format!("{l}.dds"),
-        l if l.ends_with("_exr") => format!("{}.exr", l.trim_end_matches("_exr")),
-        l => format!("{l}.exr"),
-    }
 }
 
 /// The ids of a planned level's jobs, for reading the report.
@@ -122,22 +111,30 @@ fn section(level: &Level, name: &str) -> String {
         .unwrap_or_default()
 }
 
+/// The blocks a package job puts in containers, with their formats.
+const COMPRESSED: [(Layer, formats::TextureFormat); 3] = [
+    (Layer::AmbientBc6h, formats::TextureFormat::Bc6hUf16),
+    (Layer::DirectionalBc6h, formats::TextureFormat::Bc6hUf16),
+    (Layer::DirectionBc, formats::TextureFormat::Bc7Unorm),
+];
+
 /// The layers a package job writes, by the compress settings.
-fn package_layers(level: &Level) -> Vec<&'static str> {
-    let mut layers = vec!["ambient", "directional", "direction", "preview"];
+fn package_layers(level: &Level) -> Vec<Layer> {
+    let mut layers = vec![
+        Layer::Ambient,
+        Layer::Directional,
+        Layer::Direction,
+        Layer::Preview,
+    ];
     let c = &level.compress;
     if c.enabled {
         if c.container.dds() {
-            layers.extend(["ambient_bc6h", "directional_bc6h", "direction_bc"]);
+            layers.extend(COMPRESSED.map(|(l, _)| l));
         }
         if c.container.ktx2() {
-            layers.extend([
-                "ambient_bc6h_ktx2",
-                "directional_bc6h_ktx2",
-                "direction_bc_ktx2",
-            ]);
+            layers.extend(COMPRESSED.iter().filter_map(|(l, _)| l.ktx2_twin()));
         }
-        layers.extend(["ambient_bc6h_exr", "directional_bc6h_exr"]);
+        layers.extend(COMPRESSED.iter().filter_map(|(l, _)| l.decoded()));
     }
     layers
 }
@@ -330,9 +327,14 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
     for (p, page) in pages.iter().enumerate() {
         let mut spec = JobSpec::new(JobKind::Package, format!("{name}/{}", page.id))
             .with_params(
-                Params::new()
-                    .with_u64("page", p as u64)
-                    .with_str("layers", layers.join(",")),
+                Params::new().with_u64("page", p as u64).with_str(
+                    "layers",
+                    layers
+                        .iter()
+                        .map(|l| l.name())
+                        .collect::<Vec<_>>()
+                        .join(","),
+                ),
             )
             .with_input("scene", import, "scene")
             .with_input("maps", maps[p].0, maps[p].1.clone())
@@ -355,7 +357,7 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
             }
         }
         for l in &layers {
-            spec = spec.with_output(*l);
+            spec = spec.with_output(l.name());
         }
         package.push(g.add(spec));
     }
@@ -821,10 +823,10 @@ impl LevelRunner<'_> {
                 .flat_map(|(i, c)| [c[0], c[1], c[2], cov(i)])
                 .collect::<Vec<f32>>()
         };
-        let mut files: Vec<(&str, Vec<u8>)> = Vec::new();
+        let mut files: Vec<(Layer, Vec<u8>)> = Vec::new();
         for (name, data) in [
-            ("ambient", rgba(&maps.ambient)),
-            ("directional", rgba(&maps.directional)),
+            (Layer::Ambient, rgba(&maps.ambient)),
+            (Layer::Directional, rgba(&maps.directional)),
         ] {
             let img = formats::Image::from_data(w, h, &["R", "G", "B", "A"], data).map_err(fail)?;
             files.push((name, formats::exr_to_bytes(&img, &f32).map_err(fail)?));
@@ -837,7 +839,7 @@ impl LevelRunner<'_> {
         )
         .map_err(fail)?;
         files.push((
-            "direction",
+            Layer::Direction,
             formats::exr_to_bytes(&dir, &f32).map_err(fail)?,
         ));
         // A thumbnail for editors: the runtime model's irradiance at each texel's normal.
@@ -851,7 +853,7 @@ impl LevelRunner<'_> {
             .collect();
         let preview = formats::Image::from_data(w, h, &["R", "G", "B"], preview).map_err(fail)?;
         files.push((
-            "preview",
+            Layer::Preview,
             formats::png_preview_to_bytes(
                 &preview,
                 &["R", "G", "B"],
@@ -859,14 +861,10 @@ impl LevelRunner<'_> {
             )
             .map_err(fail)?,
         ));
-        if inputs.contains_key("ambient_bc6h") {
+        if inputs.contains_key(Layer::AmbientBc6h.name()) {
             let c = &level.compress;
-            for (layer, format) in [
-                ("ambient_bc6h", formats::TextureFormat::Bc6hUf16),
-                ("directional_bc6h", formats::TextureFormat::Bc6hUf16),
-                ("direction_bc", formats::TextureFormat::Bc7Unorm),
-            ] {
-                let blocks = self.get(inputs, layer)?;
+            for (layer, format) in COMPRESSED {
+                let blocks = self.get(inputs, layer.name())?;
                 let texture = formats::Texture {
                     format,
                     dimension: formats::Dimension::D2 {
@@ -878,15 +876,10 @@ impl LevelRunner<'_> {
                 if c.container.dds() {
                     files.push((layer, formats::dds_to_bytes(&texture).map_err(fail)?));
                 }
-                if c.container.ktx2() {
-                    let twin = match layer {
-                        "ambient_bc6h" => "ambient_bc6h_ktx2",
-                        "directional_bc6h" => "directional_bc6h_ktx2",
-                        _ => "direction_bc_ktx2",
-                    };
+                if let Some(twin) = layer.ktx2_twin().filter(|_| c.container.ktx2()) {
                     files.push((twin, formats::ktx2_to_bytes(&texture).map_err(fail)?));
                 }
-                if format == formats::TextureFormat::Bc6hUf16 {
+                if let Some(name) = layer.decoded() {
                     // What the GPU will sample, as a half-float EXR any tool opens.
                     let decoded = bcn::restitch::CompressedPage {
                         width: page.width,
@@ -902,11 +895,6 @@ impl LevelRunner<'_> {
                         decoded.iter().flatten().copied().collect(),
                     )
                     .map_err(fail)?;
-                    let name = if layer == "ambient_bc6h" {
-                        "ambient_bc6h_exr"
-                    } else {
-                        "directional_bc6h_exr"
-                    };
                     files.push((
                         name,
                         formats::exr_to_bytes(&img, &formats::ExrOptions::f16()).map_err(fail)?,
@@ -915,7 +903,8 @@ impl LevelRunner<'_> {
             }
         }
         let mut names = Vec::new();
-        for (name, bytes) in files {
+        for (layer, bytes) in files {
+            let name = layer.name();
             if !job.declares_output(name) {
                 return Err(fail(format!(
                     "internal: package wrote undeclared layer {name}"

@@ -15,6 +15,7 @@ pub mod grade;
 pub mod grade_file;
 pub mod inspect;
 pub mod jobs;
+pub mod layer;
 pub mod level;
 pub mod lightmap_uvs;
 pub mod occlusion;

@@ -423,7 +423,8 @@ pub fn texel_report(
     let mut seam = Value::Null;
     for (name, layer) in &entry.layers {
         let digest: cas::Digest = layer.blake3.parse().map_err(invalid)?;
-        if name == "seam_texels" {
+        let kind = crate::layer::Layer::from_name(name);
+        if kind == Some(crate::layer::Layer::SeamTexels) {
             let d = decoded.get(store, &digest, |b| {
                 crate::stitching::SeamTexels::parse(b)
                     .map(Decoded::Seams)
@@ -435,7 +436,7 @@ pub fn texel_report(
             }
             continue;
         }
-        if !layer.file.ends_with(".exr") {
+        if kind.map(|k| k.container()) != Some(crate::layer::Container::Exr) {
             continue;
         }
         let d = decoded.get(store, &digest, |b| {
