@@ -121,16 +121,16 @@ pub fn run_level(
     {
         *timings.entry(o.kind.as_str().to_owned()).or_insert(0.0) += o.seconds;
     }
-    let stitch_pages: Option<Vec<Value>> = plan.stitch.map(|id| {
-        outcome(id)
+    // Per page: the stitch job's stats, or why it was not scheduled.
+    let stitch_pages: Result<Vec<Value>, Vec<_>> = match plan.stitch {
+        Ok(id) => Ok(outcome(id)
             .stats
             .get("pages")
             .and_then(Value::as_array)
             .cloned()
-            .unwrap_or_default()
-    });
-    let unscheduled = crate::jobs::stitch_skipped(level)
-        .map(|why| crate::stitching::not_scheduled(&level.seams, why));
+            .unwrap_or_default()),
+        Err(why) => Err(crate::stitching::not_scheduled(&level.seams, why)),
+    };
     let restitch = plan.restitch.map(|id| outcome(id).stats.clone());
     // The texels each page's stitching reads (the `seam_texels` layer: the texel query's seam
     // membership, without importing the level again).
@@ -157,18 +157,17 @@ pub fn run_level(
             (bake.status == JobStatus::CacheHit).into(),
         );
         stats.extend(outcome(plan.project[p]).stats.clone());
-        let stitch = match (&stitch_pages, &unscheduled) {
-            (Some(pages), _) => pages.get(p).cloned().unwrap_or(Value::Null),
-            (None, Some(u)) => Value::Object(u[p].clone()),
-            (None, None) => Value::Null,
+        let stitch = match &stitch_pages {
+            Ok(pages) => pages.get(p).cloned().unwrap_or(Value::Null),
+            Err(u) => u.get(p).cloned().map_or(Value::Null, Value::Object),
         };
         stats.insert("stitch".into(), stitch);
         if let Some(&c) = plan.compress.get(p) {
             stats.insert("compress".into(), Value::Object(outcome(c).stats.clone()));
         }
-        let restitch = match (&restitch, crate::jobs::restitch_skipped(level)) {
-            (Some(r), _) => Value::Object(r.clone()),
-            (None, why) => json!({"scheduled": false, "reason": why.unwrap_or("")}),
+        let restitch = match &restitch {
+            Ok(r) => Value::Object(r.clone()),
+            Err(why) => json!({"scheduled": false, "reason": why}),
         };
         stats.insert("restitch".into(), restitch);
         let mut layers = BTreeMap::new();

@@ -87,12 +87,12 @@ pub struct Plan {
     pub bake: Vec<JobId>,
     /// Per page: its projection job.
     pub project: Vec<JobId>,
-    /// The stitch job, when the level needs one.
-    pub stitch: Option<JobId>,
+    /// The stitch job, or why the level has none.
+    pub stitch: Result<JobId, &'static str>,
     /// Per page: its compress job, when compression is on.
     pub compress: Vec<JobId>,
-    /// The restitch job, when the level needs one.
-    pub restitch: Option<JobId>,
+    /// The restitch job, or why the level has none.
+    pub restitch: Result<JobId, &'static str>,
     /// Per page: its package job.
     pub package: Vec<JobId>,
     /// Per flagged node: (node index, its occlusion volume job).
@@ -139,8 +139,8 @@ fn package_layers(level: &Level) -> Vec<Layer> {
     layers
 }
 
-/// Why the stitch step is not scheduled for `level`, if it is not.
-pub fn stitch_skipped(level: &Level) -> Option<&'static str> {
+/// Why the stitch step is not scheduled for `level`, if it is not (kept in [`Plan::stitch`]).
+fn stitch_skipped(level: &Level) -> Option<&'static str> {
     if !level.stitch.enabled {
         Some("disabled by [stitch] enabled = false")
     } else if level.seams.edges.is_empty() {
@@ -150,8 +150,9 @@ pub fn stitch_skipped(level: &Level) -> Option<&'static str> {
     }
 }
 
-/// Why the restitch step is not scheduled for `level`, if it is not.
-pub fn restitch_skipped(level: &Level) -> Option<&'static str> {
+/// Why the restitch step is not scheduled for `level`, if it is not (kept in
+/// [`Plan::restitch`]).
+fn restitch_skipped(level: &Level) -> Option<&'static str> {
     if !level.compress.enabled {
         Some("compression is off")
     } else if !level.compress.restitch {
@@ -273,7 +274,7 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
     }
     // What each page's final maps are: the stitch job's, or the projection's.
     let mut maps: Vec<(JobId, String)> = project.iter().map(|&j| (j, "projected".into())).collect();
-    let stitch = stitch_skipped(level).is_none().then(|| {
+    let stitch = stitch_skipped(level).map_or(Ok(()), Err).map(|()| {
         let mut spec = JobSpec::new(JobKind::Stitch, name.clone())
             .with_params(Params::new().with_str("stitch", section(level, "stitch")))
             .with_input("scene", import, "scene");
@@ -308,7 +309,7 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
     } else {
         Vec::new()
     };
-    let restitch = (restitch_skipped(level).is_none()).then(|| {
+    let restitch = restitch_skipped(level).map_or(Ok(()), Err).map(|()| {
         let mut spec = JobSpec::new(JobKind::Restitch, name.clone())
             .with_params(restitch_params(level, compress_params()))
             .with_input("scene", import, "scene");
@@ -342,12 +343,12 @@ pub fn plan(level: &Level, files: &[(String, Digest)]) -> Plan {
         if let Some(&c) = compress.get(p) {
             spec = spec.with_input("direction_bc", c, "direction");
             match restitch {
-                Some(r) => {
+                Ok(r) => {
                     spec = spec
                         .with_input("ambient_bc6h", r, format!("a{p}"))
                         .with_input("directional_bc6h", r, format!("d{p}"));
                 }
-                None => {
+                Err(_) => {
                     spec = spec.with_input("ambient_bc6h", c, "compressed").with_input(
                         "directional_bc6h",
                         c,

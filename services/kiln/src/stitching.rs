@@ -207,7 +207,7 @@ fn to_maps(
 /// (`projected[i]` is page `i` of `seams`). Colours are clamped to `>= 0` after the solve (a
 /// least-squares fit may undershoot next to a strong discontinuity; the count is reported) and
 /// directions that moved are renormalized. Called only when the step is scheduled
-/// ([`crate::jobs::stitch_skipped`] decides; `stitch::stitch` itself is a no-op otherwise).
+/// (the plan decides, `crate::jobs::Plan::stitch`; `stitch::stitch` itself is a no-op otherwise).
 pub fn stitch_projected(
     projected: &mut [lightmap::Projected],
     seams: &stitch::Seams,
