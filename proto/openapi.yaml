@@ -217,7 +217,7 @@ components:
       properties:
         key: { type: string }
         level: { type: string }
-        kind: { type: string, description: "`bake` for the daemon's level bakes; pipeline stage names otherwise." }
+        kind: { type: string, description: "`level` for the daemon's whole-level bakes, `grade_file` for its grade fits; otherwise the pipeline job's kind (`import`, `bake_tile`: one tile of a page, labelled `LEVEL/PAGE tile I/N`, so counting them is the bake's progress in tiles; `bake`: the merge of a page's tiles; `project`, `stitch`, `compress`, `restitch`, `package`, `occlusion_volume`, `grade`)." }
         label: { type: string }
         state: { $ref: "#/components/schemas/JobState" }
         progress: { type: number, minimum: 0, maximum: 1 }
