@@ -32,6 +32,20 @@ fn quad_with_box() -> GltfBuilder {
     b
 }
 
+/// [`quad_with_box`] with a sun under a blue sky, and adaptive preview settings: every light
+/// path of the integrator in play.
+fn sunlit_box() -> (common::Level, BakeScene, BakeSettings) {
+    let mut b = quad_with_box();
+    add_sun(&mut b);
+    let lv = level(&b, "quad");
+    let scene = BakeScene::new(&lv.scene, Sky::Constant([0.2, 0.3, 0.5])).unwrap();
+    let settings = BakeSettings {
+        error_target: 0.05,
+        ..BakeSettings::preview()
+    };
+    (lv, scene, settings)
+}
+
 fn bits(page: &bake::PageBake) -> Vec<u32> {
     page.sh.iter().map(|v| v.to_bits()).collect()
 }
@@ -41,14 +55,7 @@ fn bits(page: &bake::PageBake) -> Vec<u32> {
 /// per texel, in sample order. A different seed gives different bytes (the test can fail).
 #[test]
 fn same_bytes_on_any_thread_count() {
-    let mut b = quad_with_box();
-    add_sun(&mut b);
-    let lv = level(&b, "quad");
-    let scene = BakeScene::new(&lv.scene, Sky::Constant([0.2, 0.3, 0.5])).unwrap();
-    let settings = BakeSettings {
-        error_target: 0.05,
-        ..BakeSettings::preview()
-    };
+    let (lv, scene, settings) = sunlit_box();
     let run = |threads: usize, settings: &BakeSettings| on_threads(threads, &scene, &lv, settings);
     let one = run(1, &settings);
     let two = run(2, &settings);
@@ -227,14 +234,7 @@ fn issue_17_a_cancelled_bake_stops_between_texels() {
 /// come from another page are refused.
 #[test]
 fn any_tiling_gives_the_same_page() {
-    let mut b = quad_with_box();
-    add_sun(&mut b);
-    let lv = level(&b, "quad");
-    let scene = BakeScene::new(&lv.scene, Sky::Constant([0.2, 0.3, 0.5])).unwrap();
-    let settings = BakeSettings {
-        error_target: 0.05,
-        ..BakeSettings::preview()
-    };
+    let (lv, scene, settings) = sunlit_box();
     let page = lv.page as u32;
     let whole = bake_page(&scene, &lv.raster, page, &settings, &|_, _| {});
     assert!(
