@@ -116,6 +116,33 @@ pub struct Manifest {
     /// One occlusion volume per node flagged `extras.kiln.occlusion_volume`.
     #[serde(default)]
     pub occlusion_volumes: Vec<OcclusionVolumeEntry>,
+    /// The lightmap UVs Kiln generated (`[import] generate_lightmap_uvs`), which a game needs
+    /// to sample the pages: `lightmap_uvs.json` (`kiln.lightmap_uvs.v1`). Absent when every
+    /// baked node has UVs of its own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lightmap_uvs: Option<LayerFile>,
+}
+
+impl Manifest {
+    /// Every file the manifest names, with a label for messages (`PAGE/LAYER`,
+    /// `occlusion/NODE/FILE`, `lightmap_uvs`): what a baker must have stored, what a daemon
+    /// pins against eviction and what `kiln bake` writes.
+    pub fn files(&self) -> impl Iterator<Item = (String, &LayerFile)> {
+        let pages = self
+            .lightmaps
+            .iter()
+            .flat_map(|p| p.layers.iter().map(|(n, l)| (format!("{}/{n}", p.id), l)));
+        let volumes = self.occlusion_volumes.iter().flat_map(|v| {
+            v.files
+                .iter()
+                .map(|(n, l)| (format!("occlusion/{}/{n}", v.node), l))
+        });
+        let uvs = self
+            .lightmap_uvs
+            .iter()
+            .map(|l| ("lightmap_uvs".to_owned(), l));
+        pages.chain(volumes).chain(uvs)
+    }
 }
 
 /// A flagged node's occlusion volume in a manifest: a low-resolution grid around the node
@@ -197,4 +224,56 @@ pub struct GradePair {
     /// The same for straight extraction from the strip, when `strip` is given.
     #[serde(default)]
     pub extraction: Option<serde_json::Map<String, serde_json::Value>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `files` names every file of a manifest once: page layers, occlusion volume files and the
+    /// generated lightmap UVs (what the daemon pins: a file left out could be evicted while
+    /// served), and a manifest without UVs has no `lightmap_uvs` key in its JSON.
+    #[test]
+    fn files_lists_every_file_once() {
+        let file = |name: &str| LayerFile {
+            file: name.into(),
+            blake3: name.into(),
+            bytes: 1,
+        };
+        let mut m = Manifest {
+            scene: "s".into(),
+            scene_digest: "d".into(),
+            lightmaps: vec![LightmapEntry {
+                id: "p0".into(),
+                width: 1,
+                height: 1,
+                layers: [("sh".to_owned(), file("p0/sh.exr"))].into(),
+                stats: Default::default(),
+            }],
+            nodes_layout: vec![],
+            timings: Default::default(),
+            occlusion_volumes: vec![OcclusionVolumeEntry {
+                node: 3,
+                name: "n".into(),
+                files: [("cone".to_owned(), file("occlusion/3-n/cone.dds"))].into(),
+                stats: Default::default(),
+            }],
+            lightmap_uvs: None,
+        };
+        let json = serde_json::to_value(&m).unwrap();
+        assert!(json.get("lightmap_uvs").is_none());
+        m.lightmap_uvs = Some(file("lightmap_uvs.json"));
+        let names: Vec<(String, String)> = m.files().map(|(n, f)| (n, f.file.clone())).collect();
+        assert_eq!(
+            names,
+            [
+                ("p0/sh", "p0/sh.exr"),
+                ("occlusion/3/cone", "occlusion/3-n/cone.dds"),
+                ("lightmap_uvs", "lightmap_uvs.json"),
+            ]
+            .map(|(a, b)| (a.to_owned(), b.to_owned()))
+        );
+        let back: Manifest = serde_json::from_value(serde_json::to_value(&m).unwrap()).unwrap();
+        assert_eq!(back, m);
+    }
 }

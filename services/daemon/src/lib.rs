@@ -45,6 +45,7 @@
 //!             nodes_layout: vec![],
 //!             timings: Default::default(),
 //!             occlusion_volumes: vec![],
+//!             lightmap_uvs: None,
 //!         })
 //!     }
 //!     fn texel(&self, _: &Path, _: &proto::Manifest, _: &cas::Store, _: &str, _: u32, _: u32)
@@ -451,11 +452,9 @@ pub fn pinned_digests(project_dir: &Path, store: &cas::Store) -> BTreeSet<cas::D
     for (_, manifest, digest) in scheduler::read_pointers(&project_dir.join(".kiln/levels"), store)
     {
         pins.insert(digest);
-        for page in &manifest.lightmaps {
-            for layer in page.layers.values() {
-                if let Ok(d) = layer.blake3.parse() {
-                    pins.insert(d);
-                }
+        for (_, file) in manifest.files() {
+            if let Ok(d) = file.blake3.parse() {
+                pins.insert(d);
             }
         }
     }

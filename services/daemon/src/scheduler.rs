@@ -547,20 +547,17 @@ fn store_result(
     started: Instant,
 ) -> Result<Digest, String> {
     let mut outputs = std::collections::BTreeMap::new();
-    for page in &manifest.lightmaps {
-        for (name, layer) in &page.layers {
-            let digest: Digest = layer.blake3.parse().map_err(|e| {
-                format!("layer `{name}` of page `{}` has a bad digest: {e}", page.id)
-            })?;
-            if !store.contains(&digest) {
-                return Err(format!(
-                    "the baker returned layer `{name}` of page `{}` ({digest}) without putting \
-                     it in the store",
-                    page.id
-                ));
-            }
-            outputs.insert(format!("{}/{name}", page.id), digest);
+    for (name, file) in manifest.files() {
+        let digest: Digest = file
+            .blake3
+            .parse()
+            .map_err(|e| format!("file `{name}` has a bad digest: {e}"))?;
+        if !store.contains(&digest) {
+            return Err(format!(
+                "the baker returned file `{name}` ({digest}) without putting it in the store"
+            ));
         }
+        outputs.insert(name, digest);
     }
     let json = serde_json::to_vec_pretty(manifest).map_err(|e| format!("manifest JSON: {e}"))?;
     let digest = store

@@ -145,6 +145,7 @@ impl Baker for TestBaker {
             nodes_layout: vec![],
             timings: Default::default(),
             occlusion_volumes: vec![],
+            lightmap_uvs: None,
         })
     }
 
