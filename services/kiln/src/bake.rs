@@ -232,8 +232,17 @@ pub fn run_level(
             stats: o.stats.clone(),
         });
     }
+    let lightmap_uvs = match crate::lightmap_uvs::to_bytes(&level.scene)? {
+        Some(bytes) => Some(LayerFile {
+            file: crate::lightmap_uvs::FILE_NAME.to_owned(),
+            blake3: store.put(&bytes)?.to_hex(),
+            bytes: bytes.len() as u64,
+        }),
+        None => None,
+    };
     timings.insert("run".to_owned(), t0.elapsed().as_secs_f64());
     let manifest = Manifest {
+        lightmap_uvs,
         occlusion_volumes,
         scene: level.path.display().to_string(),
         scene_digest: level.digests.level.clone(),
@@ -250,17 +259,7 @@ pub fn write_layers(manifest: &Manifest, store: &cas::Store, out: &Path) -> anyh
     // `out` itself, even when no layer lands in it (a level with no lightmap UVs bakes no page
     // but still gets its manifest).
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let files = manifest
-        .lightmaps
-        .iter()
-        .flat_map(|l| l.layers.values())
-        .chain(
-            manifest
-                .occlusion_volumes
-                .iter()
-                .flat_map(|v| v.files.values()),
-        );
-    for layer in files {
+    for (_, layer) in manifest.files() {
         let path = out.join(&layer.file);
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir)
@@ -326,9 +325,8 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
     manifest.timings.insert("load".to_owned(), load_seconds);
     let t = Instant::now();
     write_layers(&manifest, &store, &req.out)?;
-    // The lightmap UVs Kiln generated, which the game needs to sample the pages.
-    if let Some(path) = crate::lightmap_uvs::write(&level.scene, &req.out)? {
-        tracing::info!(file = %path.display(), "wrote generated lightmap UVs");
+    if manifest.lightmap_uvs.is_none() {
+        crate::lightmap_uvs::remove_stale(&req.out)?;
     }
     manifest
         .timings

@@ -6,32 +6,33 @@
 //! re-indexed triangle list, one UV per new vertex); the format is [`scene::unwrap`]'s module
 //! doc. UVs are in `[0, 1]` of the node's region: the atlas coordinate is
 //! `uv * scale + offset` with the node's `scale_offset` from the manifest's `nodes_layout`.
-//! Nothing is written when no node has generated UVs.
+//! The file is in the manifest (`lightmap_uvs`, by digest, so the daemon serves it too) only
+//! when some node has generated UVs.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::Context as _;
 
-/// The file's name in `OUT/`.
+/// The file's name in `OUT/` (the manifest's `lightmap_uvs`).
 pub const FILE_NAME: &str = "lightmap_uvs.json";
 
-/// Writes `out/lightmap_uvs.json` (by temp file and rename) when some node of `scene` has
-/// generated lightmap UVs, and returns its path; returns `None` and writes nothing otherwise
-/// (a stale file from an earlier bake is removed, so the folder never holds UVs the manifest
-/// was not baked with).
-pub fn write(scene: &scene::Scene, out: &Path) -> anyhow::Result<Option<PathBuf>> {
-    let path = out.join(FILE_NAME);
+/// The file's bytes when some node of `scene` has generated lightmap UVs.
+pub fn to_bytes(scene: &scene::Scene) -> anyhow::Result<Option<Vec<u8>>> {
     let uvs = scene::unwrap::generated_uvs(scene);
     if uvs.nodes.is_empty() {
-        match std::fs::remove_file(&path) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                return Err(e).with_context(|| format!("cannot remove {}", path.display()));
-            }
-            _ => return Ok(None),
-        }
+        return Ok(None);
     }
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    formats::write_atomic(&path, &serde_json::to_vec(&uvs)?)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(Some(path))
+    Ok(Some(serde_json::to_vec(&uvs)?))
+}
+
+/// Removes `out/lightmap_uvs.json` left by an earlier bake, for a manifest that names none:
+/// the folder never holds UVs the manifest was not baked with.
+pub fn remove_stale(out: &Path) -> anyhow::Result<()> {
+    let path = out.join(FILE_NAME);
+    match std::fs::remove_file(&path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(e).with_context(|| format!("cannot remove {}", path.display()))
+        }
+        _ => Ok(()),
+    }
 }

@@ -63,10 +63,14 @@ fn issue_16_a_cube_without_lightmap_uvs_bakes() {
     assert!(covered > 0, "{}", pages[0]["stats"]);
     assert_eq!(manifest["nodes_layout"].as_array().unwrap().len(), 1);
 
-    let level = scene::import(&scene_path).unwrap();
-    let written = kiln::lightmap_uvs::write(&level, &out).unwrap().unwrap();
-    assert_eq!(written, out.join(kiln::lightmap_uvs::FILE_NAME));
-    let uvs: serde_json::Value = serde_json::from_slice(&std::fs::read(&written).unwrap()).unwrap();
+    // The manifest names the file, by digest (so the daemon serves it too).
+    let entry = &manifest["lightmap_uvs"];
+    assert_eq!(entry["file"], kiln::lightmap_uvs::FILE_NAME, "{manifest}");
+    let written = out.join(kiln::lightmap_uvs::FILE_NAME);
+    let bytes = std::fs::read(&written).unwrap();
+    assert_eq!(entry["bytes"].as_u64(), Some(bytes.len() as u64));
+    assert_eq!(entry["blake3"], blake3::hash(&bytes).to_hex().as_str());
+    let uvs: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
     assert_eq!(uvs["format"], "kiln.lightmap_uvs.v1");
     let prim = &uvs["nodes"][0]["primitives"][0];
     assert_eq!(prim["indices"].as_array().unwrap().len(), 36);
@@ -87,8 +91,17 @@ fn issue_16_a_cube_without_lightmap_uvs_bakes() {
         "[import]\ngenerate_lightmap_uvs = \"never\"\n",
     )
     .unwrap();
-    let level = scene::import(&scene_path).unwrap();
-    assert!(kiln::lightmap_uvs::write(&level, &out).unwrap().is_none());
+    let run = kiln()
+        .arg("bake")
+        .arg(&scene_path)
+        .arg("-o")
+        .arg(&out)
+        .args(["--preset", "preview", "--json"])
+        .output()
+        .unwrap();
+    assert!(run.status.success());
+    let manifest: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert!(manifest.get("lightmap_uvs").is_none(), "{manifest}");
     assert!(!written.exists());
 }
 
