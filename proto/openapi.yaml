@@ -193,7 +193,9 @@ components:
               layers: { type: object, additionalProperties: { $ref: "#/components/schemas/LayerFile" } }
               stats: { type: object }
         nodes_layout: { type: array, items: { type: object } }
-        timings: { type: object, additionalProperties: { type: number } }
+        timings: { type: object, additionalProperties: { type: number }, description: "Seconds per job kind, summed over the jobs that ran (`bake_tile`: a page's tiles, which may run side by side; `bake`: their merge), and `run`, `load`, `write`, `total`." }
+        occlusion_volumes: { type: array, items: { type: object } }
+        lightmap_uvs: { $ref: "#/components/schemas/LayerFile", description: "The lightmap UVs Kiln generated (`lightmap_uvs.json`, `kiln.lightmap_uvs.v1`); absent when every baked node has its own." }
     BakeRequest:
       type: object
       properties:

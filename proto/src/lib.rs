@@ -111,7 +111,9 @@ pub struct Manifest {
     pub lightmaps: Vec<LightmapEntry>,
     /// Where each baked node's region is.
     pub nodes_layout: Vec<NodeLayout>,
-    /// Seconds per stage (`import`, `layout`, `raster`, `bake`, `write`, `total`).
+    /// Seconds per job kind, summed over the jobs that ran (`bake_tile`: a page's tiles, which
+    /// may run side by side; `bake`: their merge; `project`, ...), and `run`, `load`, `write`,
+    /// `total` of the whole command.
     pub timings: std::collections::BTreeMap<String, f64>,
     /// One occlusion volume per node flagged `extras.kiln.occlusion_volume`.
     #[serde(default)]
