@@ -1,6 +1,6 @@
 //! Benchmark of re-stitching BC6H pages on the block endpoints.
 
-use bcn::restitch::{RestitchSettings, restitch_bc6h};
+use bcn::restitch::RestitchSettings;
 use divan::Bencher;
 
 #[path = "../tests/common/mod.rs"]
@@ -17,17 +17,7 @@ fn main() {
 #[divan::bench(args = [32, 64, 128], sample_count = 10)]
 fn restitch_cylinder(bencher: Bencher, resolution: u32) {
     let scene = seam_scene(resolution, 16, 4);
-    bencher.bench(|| {
-        let mut pages = scene.plain.clone();
-        restitch_bc6h(
-            &mut pages,
-            &scene.source,
-            &scene.seams,
-            &scene.stitch_settings,
-            &RestitchSettings::default(),
-        )
-        .unwrap()
-    });
+    bencher.bench(|| scene.restitch(&RestitchSettings::default()));
 }
 
 /// One `restitch_bc6h` call on a page of `count` cut cylinders (32 texels each): seam blocks in
@@ -36,15 +26,5 @@ fn restitch_cylinder(bencher: Bencher, resolution: u32) {
 #[divan::bench(args = [2, 8], sample_count = 10)]
 fn restitch_pillars(bencher: Bencher, count: u32) {
     let scene = pillars_seam_scene(count, 32);
-    bencher.bench(|| {
-        let mut pages = scene.plain.clone();
-        restitch_bc6h(
-            &mut pages,
-            &scene.source,
-            &scene.seams,
-            &scene.stitch_settings,
-            &RestitchSettings::default(),
-        )
-        .unwrap()
-    });
+    bencher.bench(|| scene.restitch(&RestitchSettings::default()));
 }

@@ -17,7 +17,7 @@ use ctt_intel_texture_compressor as ctt;
 use half::f16;
 use std::time::Instant;
 
-use bcn::restitch::{RestitchSettings, restitch_bc6h};
+use bcn::restitch::RestitchSettings;
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -286,17 +286,7 @@ fn sun_lit_table() {
 /// the Gauss-Newton iteration count.
 fn restitch_tables() {
     let run = |scene: &common::SeamScene, settings: &RestitchSettings| {
-        time(|| {
-            let mut pages = scene.plain.clone();
-            restitch_bc6h(
-                &mut pages,
-                &scene.source,
-                &scene.seams,
-                &scene.stitch_settings,
-                settings,
-            )
-            .unwrap()
-        })
+        time(|| scene.restitch(settings).1)
     };
     println!("\n## Re-stitching BC6H on the block endpoints (`bcn::restitch`)\n");
     println!(

@@ -103,18 +103,7 @@ fn restitch_is_deterministic_across_thread_counts() {
             .num_threads(threads)
             .build()
             .unwrap();
-        pool.install(|| {
-            let mut pages = scene.plain.clone();
-            restitch_bc6h(
-                &mut pages,
-                &scene.source,
-                &scene.seams,
-                &scene.stitch_settings,
-                &RestitchSettings::default(),
-            )
-            .unwrap();
-            pages
-        })
+        pool.install(|| scene.restitch(&RestitchSettings::default()).0)
     };
     assert_eq!(run(1), run(2));
 }
