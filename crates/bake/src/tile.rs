@@ -138,10 +138,12 @@ pub fn plan_tiles(
         (u64::from(settings.tile_texels) * REFERENCE_SAMPLES / u64::from(samples.max(1))).max(16);
     let mut cuts = vec![0u32];
     let mut acc = 0u64;
+    // Texels of regions below the current row: a band is cut only where some remain.
+    let mut rest: u64 = rows.iter().sum();
     for y in 0..height {
         acc += rows[y as usize];
+        rest -= rows[y as usize];
         let at_block_end = (y + 1) % 4 == 0;
-        let rest: u64 = rows[y as usize + 1..].iter().sum();
         if at_block_end && acc >= target && rest > 0 {
             cuts.push(y + 1);
             acc = 0;
