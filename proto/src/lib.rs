@@ -228,6 +228,51 @@ pub struct GradePair {
     pub extraction: Option<serde_json::Map<String, serde_json::Value>>,
 }
 
+/// One job of a planned graph, as stored in the CAS for `kiln job run KEY` (and the build
+/// farm's workers): everything its key is made of, so that a fresh process runs it from the
+/// store alone and checks the key before it does. JSON, for example:
+///
+/// ```json
+/// {"format": "kiln.job", "version": 1, "key": "9f…", "kind": "raster", "kind_version": 1,
+///  "label": "cornell/lm0", "params": {"page": {"u64": 0}},
+///  "inputs": [{"name": "scene", "digest": "3a…"}, {"name": "layout", "digest": "c1…"}],
+///  "outputs": []}
+/// ```
+///
+/// `params` is `pipeline::Params`' JSON form (a map of typed values: `{"u64": 3}`,
+/// `{"f64": "0.5"}`, `{"str": "…"}`); `inputs` are in the job's own order, each a blob digest
+/// (BLAKE3, hex); `outputs` are the names the job declares beyond its kind's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobDescription {
+    /// Always `"kiln.job"`.
+    pub format: String,
+    /// This encoding's version (1).
+    pub version: u32,
+    /// The job's key (hex).
+    pub key: String,
+    /// The job kind (`import`, `raster`, `bake_tile`, ...).
+    pub kind: String,
+    /// The kind's version when the job was planned.
+    pub kind_version: u32,
+    /// A label for people.
+    pub label: String,
+    /// The parameters.
+    pub params: serde_json::Value,
+    /// The inputs, by digest, in the job's order.
+    pub inputs: Vec<JobInput>,
+    /// Declared outputs beyond the kind's own.
+    pub outputs: Vec<String>,
+}
+
+/// One input of a [`JobDescription`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct JobInput {
+    /// The input's name (a level file's path relative to the level's folder, for an import).
+    pub name: String,
+    /// BLAKE3 of the blob (hex).
+    pub digest: String,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

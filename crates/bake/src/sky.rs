@@ -43,7 +43,10 @@ use crate::sampling::{ONE_MINUS_EPSILON, sample_cdf};
 pub const MAX_SKY_SIDE: u32 = 16384;
 
 /// Radiance arriving from infinitely far away, where a ray escapes the scene.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// Serialized (serde) with the map's texels as little-endian bytes (`scene::bulk`): the `sky`
+/// artifact of the import job.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Sky {
     /// The same linear RGB radiance from every direction (black: no sky).
     Constant([f32; 3]),
@@ -54,6 +57,7 @@ pub enum Sky {
         /// Height in texels (polar angle).
         height: u32,
         /// Row-major linear RGB radiance, row 0 at the top (+Y).
+        #[serde(with = "scene::bulk")]
         texels: Vec<[f32; 3]>,
         /// Turn about +Y, degrees.
         rotation_degrees: f32,

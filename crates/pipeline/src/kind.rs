@@ -22,8 +22,18 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, ErrorKind};
 
-/// Version of the [`JobKind::Import`] stage (glTF to the internal scene).
-pub const IMPORT_VERSION: u32 = 1;
+/// Version of the [`JobKind::Import`] stage (glTF to the internal scene). 2: the job reads
+/// the level's files from its input blobs and writes the scene and the sky as artifacts
+/// (issue 14).
+pub const IMPORT_VERSION: u32 = 2;
+/// Version of the [`JobKind::Layout`] stage (the lightmap atlas of a scene).
+pub const LAYOUT_VERSION: u32 = 1;
+/// Version of the [`JobKind::Raster`] stage (one page's texels and sample points).
+pub const RASTER_VERSION: u32 = 1;
+/// Version of the [`JobKind::Seams`] stage (a level's seam edges).
+pub const SEAMS_VERSION: u32 = 1;
+/// Version of the [`JobKind::NodeMesh`] stage (one node's world-space triangles).
+pub const NODE_MESH_VERSION: u32 = 1;
 /// Version of the [`JobKind::BakeTile`] stage (path tracing one tile of a lightmap page; the
 /// integrator's own version, `bake::VERSION`, is a parameter of every tile job as well).
 pub const BAKE_TILE_VERSION: u32 = 1;
@@ -59,6 +69,14 @@ pub const GRADE_VERSION: u32 = 1;
 pub enum JobKind {
     /// Read a glTF level and its buffers, images and sidecar settings into the internal scene.
     Import,
+    /// Lay out a scene's lightmap atlas pages.
+    Layout,
+    /// Rasterize one lightmap page into texels and sample points.
+    Raster,
+    /// Find the seams of a laid-out scene.
+    Seams,
+    /// Take one node's world-space triangles out of a scene.
+    NodeMesh,
     /// Bake one tile of a lightmap page: a band of its texel rows (`bake::tile`).
     BakeTile,
     /// Merge a lightmap page's tiles into the page's layers.
@@ -83,8 +101,12 @@ pub enum JobKind {
 
 impl JobKind {
     /// Every kind, in pipeline order.
-    pub const ALL: [JobKind; 11] = [
+    pub const ALL: [JobKind; 15] = [
         JobKind::Import,
+        JobKind::Layout,
+        JobKind::Raster,
+        JobKind::Seams,
+        JobKind::NodeMesh,
         JobKind::BakeTile,
         JobKind::Bake,
         JobKind::Project,
@@ -102,6 +124,10 @@ impl JobKind {
     pub const fn as_str(self) -> &'static str {
         match self {
             JobKind::Import => "import",
+            JobKind::Layout => "layout",
+            JobKind::Raster => "raster",
+            JobKind::Seams => "seams",
+            JobKind::NodeMesh => "node_mesh",
             JobKind::BakeTile => "bake_tile",
             JobKind::Bake => "bake",
             JobKind::Project => "project",
@@ -119,6 +145,10 @@ impl JobKind {
     pub const fn version(self) -> u32 {
         match self {
             JobKind::Import => IMPORT_VERSION,
+            JobKind::Layout => LAYOUT_VERSION,
+            JobKind::Raster => RASTER_VERSION,
+            JobKind::Seams => SEAMS_VERSION,
+            JobKind::NodeMesh => NODE_MESH_VERSION,
             JobKind::BakeTile => BAKE_TILE_VERSION,
             JobKind::Bake => BAKE_VERSION,
             JobKind::Project => PROJECT_VERSION,
@@ -136,7 +166,11 @@ impl JobKind {
     /// [`crate::JobSpec::outputs`] (for example one output per page of a stitch).
     pub const fn outputs(self) -> &'static [&'static str] {
         match self {
-            JobKind::Import => &["scene"],
+            JobKind::Import => &["scene", "sky"],
+            JobKind::Layout => &["layout"],
+            JobKind::Raster => &["raster"],
+            JobKind::Seams => &["seams"],
+            JobKind::NodeMesh => &["mesh"],
             JobKind::BakeTile => &["tile"],
             JobKind::Bake => &["radiance"],
             JobKind::Project => &["projected"],

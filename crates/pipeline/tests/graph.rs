@@ -29,7 +29,7 @@ fn validate_rejects_bad_graphs() {
     let (k, m) = err_of(&g);
     assert_eq!(k, ErrorKind::UnknownOutput);
     assert!(
-        m.contains("\"mesh\"") && m.contains("[scene]") && m.contains("import \"lvl\""),
+        m.contains("\"mesh\"") && m.contains("[scene, sky]") && m.contains("import \"lvl\""),
         "{m}"
     );
 

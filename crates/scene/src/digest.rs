@@ -186,6 +186,12 @@ pub struct SceneDigests {
 
 /// Computes every digest of `scene`.
 pub fn digest(scene: &Scene) -> SceneDigests {
+    digest_with(scene, &scene.settings)
+}
+
+/// Every digest of `scene` under level settings `s` (a scene whose own settings lack the
+/// sidecar's stage sections, as in the import job's artifact).
+pub fn digest_with(scene: &Scene, s: &crate::settings::LevelSettings) -> SceneDigests {
     let materials: Vec<DigestHex> = scene
         .materials
         .iter()
@@ -197,7 +203,6 @@ pub fn digest(scene: &Scene) -> SceneDigests {
         .map(|n| node_digest(n, &materials))
         .collect();
     let mut c = Canon::new("kiln.level.v1");
-    let s = &scene.settings;
     c.str(&serde_json::to_string(&s.import).expect("serialize"));
     c.str(&serde_json::to_string(&s.layout).expect("serialize"));
     for section in crate::settings::LIGHTING_SECTIONS {

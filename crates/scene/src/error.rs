@@ -97,7 +97,7 @@ impl std::error::Error for Error {}
 
 /// A problem that does not stop the import; the affected object is skipped or defaulted, and the
 /// warning says which and how.
-#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 pub struct Warning {
     /// The JSON pointer or node name the warning is about.
     pub subject: String,

@@ -28,6 +28,14 @@
 //! (`[limits] max_level_bytes` in the sidecar, default [`DEFAULT_MAX_LEVEL_BYTES`]): a
 //! 5 GB `.glb` is refused in microseconds, before it is read.
 //!
+//! # Files given by content
+//!
+//! [`FileAccess::in_memory`] reads no file system at all: the level's files are given as bytes
+//! under paths relative to a base folder (a job's input blobs, `services/kiln`'s import job).
+//! A name resolves lexically against the level's folder, and only the names given exist, so the
+//! set of inputs is the confinement. The base only makes paths in messages read as the user's
+//! own (the level's real folder), or relative (`kiln job run`, which has no folder).
+//!
 //! Why one type? Every reader of level files (the importer, the dependency scan, the sky) goes
 //! through it, so the rule lives in one place and cannot be forgotten by a new reader.
 
@@ -44,6 +52,9 @@ pub const MAX_FILE_BYTES: u64 = 2 << 30;
 /// Default budget of one level's files together (4 GiB): `[limits] max_level_bytes`.
 pub const DEFAULT_MAX_LEVEL_BYTES: u64 = 4 << 30;
 
+/// Files given by content: the base folder, and the bytes by normalized relative path.
+type Given = (PathBuf, std::collections::BTreeMap<PathBuf, Vec<u8>>);
+
 /// Where a level's files may be, and how many bytes it may read. Not `Sync`: one import (or
 /// dependency scan) at a time uses one value.
 #[derive(Debug, Clone)]
@@ -57,6 +68,9 @@ pub struct FileAccess {
     deny_all: bool,
     max_level_bytes: Cell<u64>,
     used: Cell<u64>,
+    /// The only files there are, by normalized path relative to the base, and the base
+    /// ([`FileAccess::in_memory`]).
+    memory: Option<std::sync::Arc<Given>>,
 }
 
 impl FileAccess {
@@ -104,6 +118,42 @@ impl FileAccess {
             deny_all: false,
             max_level_bytes: Cell::new(DEFAULT_MAX_LEVEL_BYTES),
             used: Cell::new(0),
+            memory: None,
+        }
+    }
+
+    /// Only `files`: bytes by path relative to `base` (`a.gltf`, `tex/a.png`,
+    /// `../shared/b.png`), or by absolute path (a file outside the level's tree that the level
+    /// names absolutely, `--allow-outside`); the level is `base.join(its name)`. Names are
+    /// normalized lexically ([`normalize`]); nothing is read from the file system.
+    pub fn in_memory(base: &Path, files: impl IntoIterator<Item = (PathBuf, Vec<u8>)>) -> Self {
+        let mut access = Self::new(None, "the files given");
+        let files = files
+            .into_iter()
+            .map(|(p, bytes)| (normalize(&p), bytes))
+            .collect();
+        access.memory = Some(std::sync::Arc::new((normalize(base), files)));
+        access
+    }
+
+    /// The bytes given for `path` ([`Self::in_memory`]), if any.
+    fn given(&self, path: &Path) -> Option<&Vec<u8>> {
+        let (base, files) = &**self.memory.as_ref()?;
+        files
+            .get(&relative_to(path, base))
+            .or_else(|| files.get(&normalize(path)))
+    }
+
+    /// Whether `path` (the level or its sidecar) does not exist, so that defaults apply: a
+    /// name not given ([`Self::in_memory`]), or nothing at all at the path on disk (a dangling
+    /// link exists: reading it reports the error).
+    pub fn is_absent(&self, path: &Path) -> bool {
+        match &self.memory {
+            Some(_) => self.given(path).is_none(),
+            None => matches!(
+                std::fs::symlink_metadata(path),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound
+            ),
         }
     }
 
@@ -141,6 +191,9 @@ impl FileAccess {
         let outside = || self.outside(level, what);
         if self.deny_all {
             return Err(outside());
+        }
+        if self.memory.is_some() {
+            return Ok(normalize(&dir.join(name)));
         }
         let Some(root) = &self.root else {
             return Ok(dir.join(name));
@@ -192,6 +245,17 @@ impl FileAccess {
         what: &str,
         is_level_or_sidecar: bool,
     ) -> Result<Vec<u8>, Error> {
+        if self.memory.is_some() {
+            let bytes = self.given(path).ok_or_else(|| {
+                Error::new(
+                    ErrorKind::Io,
+                    level,
+                    format!("cannot read {what}: it is not among the files given"),
+                )
+            })?;
+            self.charge(bytes.len() as u64, level, what)?;
+            return Ok(bytes.clone());
+        }
         let (mut file, len) = self.open(path, level, what, is_level_or_sidecar)?;
         self.charge(len, level, what)?;
         let mut bytes = Vec::with_capacity(len as usize);
@@ -211,7 +275,7 @@ impl FileAccess {
         what: &str,
         is_level_or_sidecar: bool,
     ) -> Result<(File, u64), Error> {
-        if self.deny_all {
+        if self.deny_all || self.memory.is_some() {
             return Err(self.outside(level, what));
         }
         let io = |e: std::io::Error| {
@@ -287,6 +351,53 @@ impl FileAccess {
     }
 }
 
+/// `path` with `.` removed and `name/..` folded, lexically (no file-system access); `..` that
+/// climbs past the start is kept (`../a` stays `../a`), and an empty result is `.`.
+pub fn normalize(path: &Path) -> PathBuf {
+    let mut parts: Vec<Component<'_>> = Vec::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => match parts.last() {
+                Some(Component::Normal(_)) => {
+                    parts.pop();
+                }
+                Some(Component::RootDir | Component::Prefix(_)) => {}
+                _ => parts.push(c),
+            },
+            _ => parts.push(c),
+        }
+    }
+    if parts.is_empty() {
+        return PathBuf::from(".");
+    }
+    parts.iter().collect()
+}
+
+/// `path` relative to `base`, lexically (both [`normalize`]d; `..` where `path` leaves
+/// `base`): `relative_to("/p/shared/a.png", "/p/levels")` is `../shared/a.png`. A `base` of `.`
+/// leaves `path` as it is.
+pub fn relative_to(path: &Path, base: &Path) -> PathBuf {
+    let (path, base) = (normalize(path), normalize(base));
+    if base == Path::new(".") {
+        return path;
+    }
+    let p: Vec<Component<'_>> = path.components().collect();
+    let b: Vec<Component<'_>> = base.components().collect();
+    let common = p.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    let mut out = PathBuf::new();
+    for _ in common..b.len() {
+        out.push("..");
+    }
+    for c in &p[common..] {
+        out.push(c);
+    }
+    if out.as_os_str().is_empty() {
+        out.push(".");
+    }
+    out
+}
+
 /// Opens `path` for reading without blocking on a FIFO or device that has no writer (the
 /// caller refuses anything but a regular file on the handle; for a regular file the flag
 /// changes nothing).
@@ -318,6 +429,53 @@ fn opened_path(file: &File) -> Option<PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn paths_normalize_and_relate_lexically() {
+        assert_eq!(normalize(Path::new("a/./b/../c")), Path::new("a/c"));
+        assert_eq!(normalize(Path::new("../a/../../b")), Path::new("../../b"));
+        assert_eq!(normalize(Path::new("/a/../../b")), Path::new("/b"));
+        assert_eq!(normalize(Path::new("")), Path::new("."));
+        let rel = |p: &str, b: &str| relative_to(Path::new(p), Path::new(b));
+        assert_eq!(
+            rel("/p/shared/a.png", "/p/levels"),
+            Path::new("../shared/a.png")
+        );
+        assert_eq!(rel("/p/levels/t/a.png", "/p/levels/"), Path::new("t/a.png"));
+        assert_eq!(rel("tex/a.png", "."), Path::new("tex/a.png"));
+        assert_eq!(rel("/p", "/p"), Path::new("."));
+    }
+
+    #[test]
+    fn in_memory_files_are_the_only_files() {
+        let files = [
+            (PathBuf::from("a.gltf"), b"{}".to_vec()),
+            (PathBuf::from("../shared/t.png"), b"png".to_vec()),
+        ];
+        let access = FileAccess::in_memory(Path::new("/p/levels"), files);
+        let level = Path::new("/p/levels/a.gltf");
+        assert!(!access.is_absent(level));
+        assert!(access.is_absent(Path::new("/p/levels/a.kiln.toml")));
+        let t = access.resolve(level, "../shared/./t.png", "URI").unwrap();
+        assert_eq!(access.read(&t, level, "URI", false).unwrap(), b"png");
+        let e = access
+            .read(
+                Path::new("/etc/passwd"),
+                level,
+                "URI \"/etc/passwd\"",
+                false,
+            )
+            .unwrap_err();
+        assert!(e.message().contains("not among the files given"), "{e}");
+        assert_eq!(access.bytes_read(), 3);
+        let abs = FileAccess::in_memory(
+            Path::new(""),
+            [(PathBuf::from("/data/sky.exr"), b"exr".to_vec())],
+        );
+        let level = Path::new("a.gltf");
+        let sky = abs.resolve(level, "/data/sky.exr", "[sky] exr").unwrap();
+        assert_eq!(abs.read(&sky, level, "[sky] exr", false).unwrap(), b"exr");
+    }
 
     #[test]
     fn lexical_escapes_are_refused_before_any_lookup() {

@@ -40,7 +40,7 @@ pub fn import_with(path: &Path, access: &FileAccess) -> Result<Scene, Error> {
     let mut scene = import_slice(&bytes, path, settings, warnings, access)?;
     let sidecar = crate::settings::sidecar_path(path);
     scene.files.push(path.to_path_buf());
-    if sidecar.is_file() {
+    if !access.is_absent(&sidecar) {
         scene.files.push(sidecar);
     }
     scene.files.sort();

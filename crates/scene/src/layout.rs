@@ -30,7 +30,7 @@ use crate::error::Warning;
 use crate::model::Scene;
 
 /// A lightmap atlas page.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Page {
     /// The page's id: its `extras.kiln.lightmap` name, or `lm<N>` for automatically packed pages.
     pub id: String,
@@ -45,7 +45,7 @@ pub struct Page {
 }
 
 /// One node's square region in its page.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Region {
     /// Index of the page in [`Layout::pages`].
     pub page: usize,
@@ -58,6 +58,7 @@ pub struct Region {
     /// `[scale_u, scale_v, offset_u, offset_v]`: `uv_atlas = uv1 * scale + offset`.
     pub scale_offset: [f32; 4],
     /// Chart of each triangle, numbered within the page (from `first_chart`).
+    #[serde(with = "crate::bulk")]
     pub triangle_charts: Vec<u32>,
     /// The first chart id of this node within its page.
     pub first_chart: u32,
@@ -66,7 +67,7 @@ pub struct Region {
 }
 
 /// The atlas layout of a scene.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Layout {
     /// The pages.
     pub pages: Vec<Page>,

@@ -37,6 +37,7 @@
 //! ([`unwrap`]).
 
 mod accessor;
+pub mod bulk;
 mod container;
 mod deps;
 pub mod digest;
@@ -54,7 +55,7 @@ mod validate;
 
 pub use accessor::MAX_ACCESSOR_COUNT;
 pub use deps::{dependencies, dependencies_with};
-pub use digest::{SceneDigests, digest};
+pub use digest::{SceneDigests, digest, digest_with};
 pub use error::{Error, ErrorKind, Warning};
 pub use files::FileAccess;
 pub use image::{MAX_TEXTURE_SIDE, srgb_to_linear};

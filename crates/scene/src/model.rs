@@ -7,7 +7,7 @@ use crate::error::Warning;
 use crate::settings::{LevelSettings, NodeSettings};
 
 /// A level, imported: every mesh instance in world space, its materials, textures and lights.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scene {
     /// Every node of the scene that has a mesh, in scene traversal order (depth first, children in
     /// file order). Each is an instance with its own world-space geometry and lightmap region.
@@ -26,7 +26,9 @@ pub struct Scene {
     pub warnings: Vec<Warning>,
     /// Every file the import read: the level itself, its sidecar if present, and the external
     /// buffers and images its URIs name (sorted, no duplicates). Saving any of them changes the
-    /// level; `import_bytes` lists only the files behind URIs.
+    /// level; `import_bytes` lists only the files behind URIs. Not serialized: a scene
+    /// artifact must not depend on where the level's folder is (decoded, it is empty).
+    #[serde(skip)]
     pub files: Vec<std::path::PathBuf>,
 }
 
@@ -62,7 +64,7 @@ impl Scene {
 ///
 /// Triangles are counter-clockwise when seen from their front side, also for nodes whose world
 /// transform mirrors (negative determinant): the importer flips their winding.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Node {
     /// The glTF node's name, or `node<index>` when it has none.
     pub name: String,
@@ -71,21 +73,28 @@ pub struct Node {
     /// Index of the glTF mesh it instantiates.
     pub mesh_index: usize,
     /// World-space vertex positions.
+    #[serde(with = "crate::bulk")]
     pub positions: Vec<Vec3>,
     /// World-space unit shading normals, one per vertex (flat normals when the file has none).
+    #[serde(with = "crate::bulk")]
     pub normals: Vec<Vec3>,
     /// Lightmap UVs (`TEXCOORD_1` by default), one per vertex; `None` when the mesh has none.
+    #[serde(with = "crate::bulk::option")]
     pub lightmap_uvs: Option<Vec<Vec2>>,
     /// Material UVs (`TEXCOORD_0`), one per vertex, when the mesh has them.
+    #[serde(with = "crate::bulk::option")]
     pub material_uvs: Option<Vec<Vec2>>,
     /// Triangles as vertex indices.
+    #[serde(with = "crate::bulk")]
     pub indices: Vec<[u32; 3]>,
     /// Material index per triangle, into `Scene::materials`.
+    #[serde(with = "crate::bulk")]
     pub materials: Vec<u32>,
     /// Per-node settings from `extras.kiln`.
     pub settings: NodeSettings,
     /// Where each vertex came from in the glTF mesh, one per vertex (several vertices may come
     /// from one glTF vertex: flat normals and generated chart seams split them).
+    #[serde(with = "crate::bulk")]
     pub sources: Vec<VertexSource>,
     /// Whether the world transform mirrors (negative determinant), so that the importer
     /// reversed every triangle's winding.
@@ -118,7 +127,7 @@ pub enum AlphaMode {
 }
 
 /// A reference to a texture with the UV set it is sampled with.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TextureRef {
     /// Index into `Scene::textures`.
     pub texture: u32,
@@ -127,6 +136,17 @@ pub struct TextureRef {
     /// `KHR_texture_transform` as the 2x3 matrix `[a, b, c, d, e, f]` applied to the UV:
     /// `u' = a u + b v + c`, `v' = d u + e v + f`; the identity without the extension.
     pub transform: [f32; 6],
+}
+
+impl crate::bulk::Column for VertexSource {
+    const SIZE: usize = 8;
+    fn put(&self, out: &mut Vec<u8>) {
+        [self.primitive, self.vertex].put(out);
+    }
+    fn get(b: &[u8]) -> Self {
+        let [primitive, vertex] = <[u32; 2]>::get(b);
+        VertexSource { primitive, vertex }
+    }
 }
 
 impl TextureRef {
@@ -158,7 +178,7 @@ impl TextureRef {
 }
 
 /// The parts of a glTF material that affect baked lighting.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Material {
     /// The glTF material name, for messages.
     pub name: String,
@@ -192,7 +212,7 @@ impl Material {
 }
 
 /// Texture addressing along one axis, as glTF samplers define it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Wrap {
     /// Clamp to the edge texel.
     Clamp,
@@ -203,13 +223,14 @@ pub enum Wrap {
 }
 
 /// A decoded texture: linear RGBA in `[0, 1]`, row 0 is `v = 0` (the image's first row).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Texture {
     /// Width in texels.
     pub width: u32,
     /// Height in texels.
     pub height: u32,
     /// Row-major linear RGBA texels.
+    #[serde(with = "crate::bulk")]
     pub texels: Vec<[f32; 4]>,
     /// Addressing along u and v.
     pub wrap: [Wrap; 2],
@@ -270,7 +291,7 @@ pub enum LightMode {
 }
 
 /// The kind of a punctual light, with its shape parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum LightKind {
     /// Infinitely far; `intensity` is illuminance in lux (lm/m^2).
     Directional {
@@ -289,7 +310,7 @@ pub enum LightKind {
 }
 
 /// A `KHR_lights_punctual` light, placed in world space.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Light {
     /// Name of the light (the glTF light's name, else the node's name).
     pub name: String,

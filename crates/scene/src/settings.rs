@@ -20,7 +20,7 @@ pub const STAGE_SECTIONS: &[&str] = &["bake", "sky", "project", "stitch", "compr
 pub const LIGHTING_SECTIONS: &[&str] = &["bake", "sky"];
 
 /// Level-wide settings.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct LevelSettings {
     /// `[import]`.
     pub import: ImportSettings,
@@ -194,9 +194,8 @@ impl LevelSettings {
         warnings: &mut impl WarningSink,
     ) -> Result<Self, Error> {
         let path = sidecar_path(scene);
-        match std::fs::symlink_metadata(&path) {
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
-            _ => {}
+        if access.is_absent(&path) {
+            return Ok(Self::default());
         }
         let bytes = access.read(&path, &path, "the sidecar", true)?;
         let text = String::from_utf8(bytes).map_err(|_| {

@@ -22,7 +22,7 @@ use glam::{Vec2, Vec3};
 use crate::settings::StitchSettings;
 
 /// One side of a seam edge, in atlas UV space.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EdgeSide {
     /// Page index in the layout.
     pub page: usize,
@@ -34,7 +34,7 @@ pub struct EdgeSide {
 
 /// A seam edge: its two sides with matching endpoint order (`a.uv0` and `b.uv0` are the same
 /// world point).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SeamEdge {
     /// First side.
     pub a: EdgeSide,
@@ -43,7 +43,7 @@ pub struct SeamEdge {
 }
 
 /// The seams of a laid-out scene.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Seams {
     /// `[width, height]` of each page, in texels.
     pub page_sizes: Vec<[u32; 2]>,

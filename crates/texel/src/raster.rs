@@ -42,8 +42,28 @@ pub struct SamplePoint {
     pub weight: f32,
 }
 
+impl scene::bulk::Column for SamplePoint {
+    const SIZE: usize = 44;
+    fn put(&self, out: &mut Vec<u8>) {
+        for v in [self.position, self.normal, self.geometric_normal] {
+            v.put(out);
+        }
+        self.triangle.put(out);
+        self.weight.put(out);
+    }
+    fn get(b: &[u8]) -> Self {
+        SamplePoint {
+            position: Vec3::get(&b[0..12]),
+            normal: Vec3::get(&b[12..24]),
+            geometric_normal: Vec3::get(&b[24..36]),
+            triangle: u32::get(&b[36..40]),
+            weight: f32::get(&b[40..44]),
+        }
+    }
+}
+
 /// Two charts that claim the same texel (overlapping UVs, or charts packed closer than a texel).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct ChartOverlap {
     /// The chart that kept the texels (larger covered area; ties: lower id).
     pub kept: u32,
@@ -54,17 +74,23 @@ pub struct ChartOverlap {
 }
 
 /// The rasterized page: per texel, its chart and sample points.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// Serialized (serde) with its arrays as little-endian bytes (`scene::bulk`): the `raster`
+/// artifact of a page's raster job.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PageRaster {
     /// Width in texels.
     pub width: u32,
     /// Height in texels.
     pub height: u32,
     /// Chart of each texel (row-major), [`UNCOVERED`] if none.
+    #[serde(with = "scene::bulk")]
     pub chart: Vec<u32>,
     /// `samples[sample_offsets[t]..sample_offsets[t + 1]]` are texel `t`'s points.
+    #[serde(with = "scene::bulk")]
     pub sample_offsets: Vec<u32>,
     /// All sample points, grouped by texel, within a texel ordered by triangle id.
+    #[serde(with = "scene::bulk")]
     pub samples: Vec<SamplePoint>,
     /// Texels claimed by two charts.
     pub overlaps: Vec<ChartOverlap>,

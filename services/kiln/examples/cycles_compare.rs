@@ -64,7 +64,9 @@ fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
         Some("layout") if args.len() == 2 => {
-            let level = load(Path::new(&args[1]), Preset::Final, 1)?;
+            let cache = tempfile::tempdir()?;
+            let store = cas::Store::open(cache.path())?;
+            let level = load(Path::new(&args[1]), Preset::Final, 1, &store)?;
             println!("{}", serde_json::to_string_pretty(&layout_json(&level))?);
             Ok(())
         }
@@ -85,7 +87,7 @@ fn main() -> anyhow::Result<()> {
     }
 }
 
-fn load(path: &Path, preset: Preset, threads: usize) -> anyhow::Result<Level> {
+fn load(path: &Path, preset: Preset, threads: usize, store: &cas::Store) -> anyhow::Result<Level> {
     let options = BakeOptions {
         preset,
         samples: None,
@@ -93,7 +95,7 @@ fn load(path: &Path, preset: Preset, threads: usize) -> anyhow::Result<Level> {
         threads: Some(threads),
         confine: Confine::LevelFolder,
     };
-    Level::load(path, &options)
+    Level::load(path, &options, store)
 }
 
 /// Every baked node's region, by node name (names must be unique: Blender's object names).
@@ -189,8 +191,8 @@ fn compared_texels(level: &Level, valid: &[Vec<bool>]) -> Vec<Texel> {
     let mut out = Vec::new();
     for (n, region) in level.layout.regions.iter().enumerate() {
         let Some(r) = region else { continue };
-        let raster = level.raster(r.page);
-        let frame = lightmap::TexelFrame::from_raster(raster, &valid[r.page]);
+        let raster = texel::rasterize_page(&level.scene, &level.layout, r.page);
+        let frame = lightmap::TexelFrame::from_raster(&raster, &valid[r.page]);
         let (w, h) = (raster.width as i64, raster.height as i64);
         for b in 0..r.size as i64 {
             for a in 0..r.size as i64 {
@@ -551,7 +553,9 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
     for name in scenes {
         let dir = root.join(name);
         let level_path = dir.join(format!("{name}.gltf"));
-        let level = load(&level_path, Preset::Final, threads)?;
+        let cache = tempfile::tempdir()?;
+        let store = cas::Store::open(cache.path())?;
+        let level = load(&level_path, Preset::Final, threads, &store)?;
         let info: Value = serde_json::from_slice(&std::fs::read(dir.join("scene.json"))?)?;
         // Kiln's final bake decides the compared texels (its valid flags); preview must agree.
         let final_run = kiln_run(&level_path, Preset::Final, threads, None)?;

@@ -35,8 +35,8 @@ fn main() -> anyhow::Result<()> {
         threads: Some(1),
         confine: Confine::LevelFolder,
     };
-    let level = Level::load(&path, &options)?;
     let store = cas::Store::open(dir.path().join("cas"))?;
+    let level = Level::load(&path, &options, &store)?;
     let (manifest, _) = kiln::bake::run_level(
         &level,
         &store,
@@ -69,7 +69,7 @@ fn main() -> anyhow::Result<()> {
             )?;
             std::hint::black_box(image.pixel(x as usize, y as usize));
         }
-        let again = Level::load(&path, &options)?;
+        let again = Level::load(&path, &options, &store)?;
         let t = y * w + x;
         let hits = stitch::stitching_points(&again.seams, &again.stitch)
             .iter()

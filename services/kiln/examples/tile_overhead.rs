@@ -70,8 +70,8 @@ fn main() -> anyhow::Result<()> {
                 threads: Some(threads),
                 confine: Confine::LevelFolder,
             };
-            let level = Level::load(&dir.path().join("cornell.gltf"), &options)?;
             let store = cas::Store::open(dir.path().join("cas"))?;
+            let level = Level::load(&dir.path().join("cornell.gltf"), &options, &store)?;
             let (cpu0, t0) = (cpu_seconds(), Instant::now());
             let (manifest, report) = kiln::bake::run_level(
                 &level,

@@ -20,10 +20,10 @@ use pipeline::{Executor as _, JobStatus, RunReport};
 use proto::{LayerFile, LightmapEntry, Manifest};
 use serde_json::{Value, json};
 
-use crate::jobs::TileProgress;
 use crate::layer::Layer;
 pub use crate::level::Preset;
 use crate::level::{BakeOptions, Level};
+use crate::plan::TileProgress;
 
 /// What `kiln bake` was asked to do.
 #[derive(Debug, Clone)]
@@ -50,21 +50,7 @@ pub struct BakeRequest {
 
 /// The channel names of the `sh` layer, in the contract's order.
 pub fn sh_channels() -> Vec<String> {
-    crate::jobs::sh_channels()
-}
-
-/// The level's input files with their digests, named relative to the level's folder.
-fn file_digests(level: &Level) -> anyhow::Result<Vec<(String, cas::Digest)>> {
-    let dir = level.path.parent().unwrap_or(Path::new("."));
-    level
-        .files
-        .iter()
-        .map(|f| {
-            let bytes = std::fs::read(f).with_context(|| format!("cannot read {}", f.display()))?;
-            let name = f.strip_prefix(dir).unwrap_or(f).display().to_string();
-            Ok((name, cas::Digest::of(&bytes)))
-        })
-        .collect()
+    crate::runner::sh_channels()
 }
 
 /// A level's graph run once: the manifest (layer files relative to an output folder, every
@@ -77,7 +63,7 @@ pub fn run_level(
     progress: &(dyn Fn(TileProgress) + Sync),
 ) -> anyhow::Result<(Manifest, RunReport)> {
     let t0 = Instant::now();
-    let plan = crate::jobs::plan(level, &file_digests(level)?);
+    let plan = crate::plan::plan(level);
     let tile_of: BTreeMap<pipeline::JobId, usize> = plan
         .tiles
         .iter()
@@ -96,11 +82,7 @@ pub fn run_level(
             });
         }
     };
-    let runner = crate::jobs::LevelRunner {
-        level,
-        store,
-        progress: &on_tile,
-    };
+    let runner = level.runner(store, &on_tile);
     let cache = crate::cache::StoreCache { store };
     let report = pipeline::LocalExecutor::new(level.pool.current_num_threads().clamp(1, 4))
         .execute(&plan.graph, &runner, &cache, control, events)
@@ -114,9 +96,11 @@ pub fn run_level(
     }
     let outcome = |id: pipeline::JobId| &report.jobs[id.index()];
     let mut timings = BTreeMap::new();
+    // The front jobs ran while the level loaded; here they were cache hits.
     for o in report
         .jobs
         .iter()
+        .chain(&level.front.jobs)
         .filter(|o| o.status == JobStatus::Executed)
     {
         *timings.entry(o.kind.as_str().to_owned()).or_insert(0.0) += o.seconds;
@@ -288,17 +272,17 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
         threads: req.threads,
         confine: req.confine.clone(),
     };
-    let level = Level::load(&req.scene, &options)?;
-    for w in level.scene.warnings.iter().chain(&level.layout.warnings) {
-        eprintln!("warning: {w}");
-    }
-    let load_seconds = t0.elapsed().as_secs_f64();
     let cache_dir = req
         .cache
         .clone()
         .unwrap_or_else(|| crate::cache::default_dir(req.scene.parent().unwrap_or(Path::new("."))));
     let store = cas::Store::open(&cache_dir)
         .with_context(|| format!("cannot open the cache at {}", cache_dir.display()))?;
+    let level = Level::load(&req.scene, &options, &store)?;
+    for w in level.scene.warnings.iter().chain(&level.layout.warnings) {
+        eprintln!("warning: {w}");
+    }
+    let load_seconds = t0.elapsed().as_secs_f64();
     // Counts the tiles baked (a tile answered from the cache reports nothing).
     let bar = std::sync::OnceLock::new();
     let finished = Mutex::new(std::collections::BTreeSet::new());

@@ -124,6 +124,12 @@ pub enum Command {
         #[arg(long, global = true)]
         cache: Option<PathBuf>,
     },
+    /// One job of a planned graph, from the cache alone (what a build-farm worker runs).
+    Job {
+        /// What to do.
+        #[command(subcommand)]
+        action: JobAction,
+    },
     /// Colour grading LUTs: identity strip, straight extraction, least-squares fit.
     Grade {
         /// What to do.
@@ -159,6 +165,27 @@ pub enum OcclusionAction {
         #[arg(long)]
         cache: Option<PathBuf>,
         /// Print what was written as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `kiln job` subcommands.
+#[derive(Debug, Subcommand)]
+pub enum JobAction {
+    /// Run the job KEY from its description and inputs in the cache: its outputs and action
+    /// record are written there (a job the cache already answers is not run again).
+    Run {
+        /// The job's key (64 hex digits), as in a bake's report, the daemon's job list or
+        /// SSE events.
+        key: String,
+        /// The cache folder that holds the job's description and inputs.
+        #[arg(long)]
+        cache: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Print what the job did (key, kind, outputs, stats) as JSON on stdout.
         #[arg(long)]
         json: bool,
     },
@@ -336,6 +363,37 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             };
             println!("{}", serde_json::to_string_pretty(&report)?);
+            Ok(())
+        }
+        Command::Job {
+            action:
+                JobAction::Run {
+                    key,
+                    cache,
+                    threads,
+                    json,
+                },
+        } => {
+            let report = crate::job::run(&crate::job::RunRequest {
+                key,
+                cache,
+                threads,
+            })?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                eprintln!(
+                    "{} {} {}: {}",
+                    report["kind"].as_str().unwrap_or_default(),
+                    report["label"],
+                    report["key"].as_str().unwrap_or_default(),
+                    if report["cache_hit"] == true {
+                        "answered by the cache"
+                    } else {
+                        "ran"
+                    }
+                );
+            }
             Ok(())
         }
         Command::Grade { action } => crate::grade::run(action),

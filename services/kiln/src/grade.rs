@@ -24,7 +24,7 @@ use grade::{FitSettings, Pairs, Rgb8Image, Storage};
 use pipeline::{Graph, JobContext, JobError, JobKind, JobResult, JobSpec, Params};
 use serde_json::{Value, json};
 
-use crate::jobs::{fail, obj};
+use crate::runner::{fail, obj};
 
 /// `kiln grade` subcommands.
 #[derive(Debug, Subcommand)]

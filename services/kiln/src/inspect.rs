@@ -52,7 +52,7 @@ pub fn inspect(path: &Path, confine: &crate::level::Confine) -> anyhow::Result<I
     }
     timings.insert("raster".to_owned(), t.elapsed().as_secs_f64());
     let t = std::time::Instant::now();
-    let stitch_settings = crate::stitching::settings(&level, path)?;
+    let stitch_settings = crate::stitching::settings(&level.settings, path)?;
     let found = stitch::find_seams(&level, &layout, &stitch_settings);
     for (l, n) in lightmaps
         .iter_mut()

@@ -1,12 +1,16 @@
-//! A level loaded for a bake: the imported scene, its layout, its seams and every stage's
-//! settings, read once. What is costly and not always needed (page rasters, the ray-tracing
-//! scene) is built the first time a job asks for it, so a bake that the cache answers whole
-//! builds neither.
+//! A level loaded for planning: its files in the cache, the front jobs' artifacts (scene,
+//! layout, seams) and every stage's settings. Rasters, the ray-tracing scene and everything
+//! after are jobs of the plan, so a bake that the cache answers whole builds none of them.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+use std::sync::Arc;
 
 use anyhow::{Context as _, bail};
+use cas::Digest;
+use pipeline::Executor as _;
+
+use crate::artifact::Memo;
 
 /// Quality presets of `--preset` (and the daemon's preview and final passes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -85,33 +89,45 @@ impl Confine {
     }
 }
 
-/// Everything a level's jobs read, loaded once.
+/// A level ready to plan: its settings and the front jobs' artifacts (the imported scene, the
+/// layout and the seams, decoded), which decide how many jobs the plan has.
+///
+/// Nothing here is made outside the graph: [`Level::load`] stores the level's files in the
+/// cache and runs the import, layout and seams jobs ([`crate::plan::front`]) through the action
+/// cache, so a level whose files did not change is decoded from the cache, not imported again.
 pub struct Level {
     /// The level file.
     pub path: PathBuf,
-    /// The imported scene.
-    pub scene: scene::Scene,
+    /// The level file's name in its folder (the import job's `level` parameter).
+    pub level_file: String,
+    /// The level's folder as the import names its files (canonical when confined).
+    pub base: PathBuf,
+    /// The imported scene (the import job's `scene` artifact, whose settings hold no stage
+    /// sections: those are in [`Level::settings`]).
+    pub scene: Arc<scene::Scene>,
+    /// The level's settings, every section of the sidecar.
+    pub settings: scene::LevelSettings,
     /// Its canonical digests.
     pub digests: scene::SceneDigests,
-    /// Its atlas layout.
-    pub layout: scene::Layout,
-    /// Every file the level reads (scene, sidecar, buffers, images, sky), sorted.
+    /// Its atlas layout (the layout job's artifact).
+    pub layout: Arc<scene::Layout>,
+    /// Every file the level reads that exists (scene, sidecar, buffers, images, sky), sorted.
     pub files: Vec<PathBuf>,
+    /// The import job's inputs: each file's name relative to the level's folder, and its
+    /// digest (the bytes are in the cache).
+    pub inputs: Vec<(String, Digest)>,
     /// The quality preset.
     pub preset: Preset,
     /// Effective bake settings (preset, then `[bake]`, then the flags).
     pub bake: bake::BakeSettings,
     /// How each page's bake is cut into tile jobs (`[bake] tile_texels`).
     pub tiles: bake::TileSettings,
-    /// BLAKE3 of the sky's decoded radiance and parameters.
-    pub sky_key: String,
-    sky: bake::Sky,
     /// `[project]` settings.
     pub project: lightmap::ProjectSettings,
     /// `[stitch]` settings.
     pub stitch: stitch::StitchSettings,
-    /// The level's seams under those settings.
-    pub seams: stitch::Seams,
+    /// The level's seams under those settings (the seams job's artifact).
+    pub seams: Arc<stitch::Seams>,
     /// `[compress]` settings (a preview bake defaults to the fastest preset).
     pub compress: bcn::settings::CompressSettings,
     /// Re-stitch settings: a preview bake skips the ISPC restarts (about 5x faster, seam error
@@ -119,8 +135,10 @@ pub struct Level {
     pub restitch: bcn::restitch::RestitchSettings,
     /// The pool every data-parallel stage runs on.
     pub pool: rayon::ThreadPool,
-    rasters: Vec<OnceLock<texel::PageRaster>>,
-    bake_scene: OnceLock<Result<bake::BakeScene, String>>,
+    /// Decoded artifacts, shared by this level's jobs.
+    pub memo: Memo,
+    /// What the front jobs did (executed or answered by the cache), with their stats.
+    pub front: pipeline::RunReport,
 }
 
 fn sidecar_context(path: &Path, section: &str) -> String {
@@ -139,34 +157,182 @@ pub fn loads() -> u64 {
     LOADS.load(std::sync::atomic::Ordering::Relaxed)
 }
 
+/// The files a level reads, found cheaply (no import): the level, its sidecar (listed even when
+/// absent, so that creating it counts as a change), its buffers and images, and the `[sky] exr`
+/// map; sorted, confined by `access`. Also the sidecar's settings, as read.
+pub fn dependencies(
+    level: &Path,
+    access: &scene::FileAccess,
+) -> anyhow::Result<(Vec<PathBuf>, scene::LevelSettings)> {
+    let mut files = scene::dependencies_with(level, access)?;
+    let settings = scene::LevelSettings::load_with(level, access, &mut Vec::new())?;
+    if let Some(exr) = settings
+        .stages
+        .get("sky")
+        .and_then(|s| s.get("exr"))
+        .and_then(|v| v.as_str())
+    {
+        files.push(access.resolve(level, exr, &format!("[sky] exr = {exr:?}"))?);
+    }
+    files.sort();
+    files.dedup();
+    Ok((files, settings))
+}
+
+/// The cached outputs of the front jobs, by job.
+fn outputs(
+    report: &pipeline::RunReport,
+    id: pipeline::JobId,
+) -> anyhow::Result<&BTreeMap<String, Digest>> {
+    report
+        .outputs(id)
+        .with_context(|| format!("internal: job {id} has no outputs"))
+}
+
 impl Level {
-    /// Imports `path` and reads every stage's settings; nothing is baked yet.
-    pub fn load(path: &Path, options: &BakeOptions) -> anyhow::Result<Self> {
+    /// Stores the level's files in `store` and runs (or finds in its action cache) the import,
+    /// layout and seams jobs; nothing is baked yet.
+    pub fn load(path: &Path, options: &BakeOptions, store: &cas::Store) -> anyhow::Result<Self> {
         LOADS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let access = options.confine.access(path)?;
-        let scene = scene::import_with(path, &access)?;
-        let layout = scene::layout(&scene);
-        layout
-            .validate(
-                scene.settings.layout.max_page_size,
-                scene.settings.layout.padding,
-            )
-            .map_err(|e| anyhow::anyhow!("internal: layout invariant broken: {e}"))?;
-        let digests = scene::digest(&scene);
-        let bake = bake_settings(path, &scene, options)?;
-        let mut files = scene.files.clone();
-        let (sky, sky_file) = load_sky(path, &scene, &access)?;
-        files.extend(sky_file);
+        let (deps, on_disk) = dependencies(path, &access)?;
+        access.set_max_level_bytes(on_disk.limits.max_level_bytes);
+        // Names relative to the level's folder, the way the import resolves them: lexically
+        // from the folder the access resolved against (its canonical form when confined).
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let base = if access.root().is_some() {
+            dir.canonicalize()
+                .with_context(|| format!("cannot resolve {}", dir.display()))?
+        } else {
+            scene::files::normalize(&std::path::absolute(&dir)?)
+        };
+        let level_file = path
+            .file_name()
+            .with_context(|| format!("{}: not a file name", path.display()))?
+            .to_string_lossy()
+            .into_owned();
+        let sidecar = scene::settings::sidecar_path(path);
+        let mut files = Vec::new();
+        let mut inputs = Vec::new();
+        let mut sidecar_bytes = None;
+        for f in deps {
+            let own = f == path || f == sidecar;
+            if own && access.is_absent(&f) {
+                continue;
+            }
+            let name = if f == path {
+                level_file.clone()
+            } else if f == sidecar {
+                sidecar
+                    .file_name()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned()
+            } else {
+                let f = scene::files::normalize(&std::path::absolute(&f)?);
+                let rel = scene::files::relative_to(&f, &base);
+                // Outside the level's tree without confinement (`--allow-outside`): by its
+                // absolute path, which a relative one could not name from another machine.
+                let climbs = rel.components().next() == Some(std::path::Component::ParentDir);
+                if access.root().is_none() && climbs {
+                    f
+                } else {
+                    rel
+                }
+                .display()
+                .to_string()
+            };
+            let what = if own {
+                name.clone()
+            } else {
+                format!("{name:?}")
+            };
+            let bytes = access.read(&f, path, &what, own)?;
+            if f == sidecar {
+                sidecar_bytes = Some((PathBuf::from(&name), bytes.clone()));
+            }
+            inputs.push((name, store.put(&bytes)?));
+            files.push(f);
+        }
+        // The settings of the sidecar as stored (the import reads these bytes, not the file
+        // again, which may have been saved since).
+        let settings = scene::LevelSettings::load_with(
+            &base.join(&level_file),
+            &scene::FileAccess::in_memory(&base, sidecar_bytes),
+            &mut Vec::new(),
+        )?;
+        inputs.sort();
         files.sort();
-        files.dedup();
-        let tiles = bake::TileSettings::from_stage_table(scene.settings.stages.get("bake"))
+        let threads = options
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.max(1))
+            .build()?;
+        let memo = Memo::default();
+        let name = path
+            .file_stem()
+            .map_or_else(|| "level".to_owned(), |s| s.to_string_lossy().into_owned());
+        let mut g = pipeline::Graph::new();
+        let stitch_section = crate::plan::section_of(&settings, "stitch");
+        let [import, layout, seams] =
+            crate::plan::front(&mut g, &name, &level_file, &inputs, &stitch_section);
+        let runner = crate::runner::JobRunner {
+            store,
+            pool: &pool,
+            memo: &memo,
+            level_dir: Some(&base),
+            progress: &|_, _, _| {},
+        };
+        let front = pipeline::LocalExecutor::new(1)
+            .execute(
+                &g,
+                &runner,
+                &crate::cache::StoreCache { store },
+                &pipeline::RunControl::new(),
+                &pipeline::NoEvents,
+            )
+            .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
+        for o in &front.jobs {
+            if let pipeline::JobStatus::Failed(m) = &o.status {
+                bail!("{m}");
+            }
+        }
+        let artifact = |id, output: &str| -> anyhow::Result<Digest> {
+            outputs(&front, id)?
+                .get(output)
+                .copied()
+                .with_context(|| format!("internal: job {id} has no output {output}"))
+        };
+        let scene: Arc<scene::Scene> = memo_or_store(
+            &memo,
+            store,
+            artifact(import, "scene")?,
+            crate::artifact::SCENE,
+        )?;
+        let layout: Arc<scene::Layout> = memo_or_store(
+            &memo,
+            store,
+            artifact(layout, "layout")?,
+            crate::artifact::LAYOUT,
+        )?;
+        let seams: Arc<stitch::Seams> = memo_or_store(
+            &memo,
+            store,
+            artifact(seams, "seams")?,
+            crate::artifact::SEAMS,
+        )?;
+        let digests = scene::digest_with(&scene, &settings);
+        let bake = bake_settings(path, &settings, options)?;
+        let tiles = bake::TileSettings::from_stage_table(settings.stages.get("bake"))
             .with_context(|| sidecar_context(path, "bake"))?;
-        let project =
-            lightmap::ProjectSettings::from_stage_table(scene.settings.stages.get("project"))
-                .with_context(|| sidecar_context(path, "project"))?;
-        let stitch = crate::stitching::settings(&scene, path)?;
-        let seams = stitch::find_seams(&scene, &layout, &stitch);
-        let table = scene.settings.stages.get("compress");
+        let project = lightmap::ProjectSettings::from_stage_table(settings.stages.get("project"))
+            .with_context(|| sidecar_context(path, "project"))?;
+        let stitch = crate::stitching::settings(&settings, path)?;
+        let table = settings.stages.get("compress");
         let mut compress = bcn::settings::CompressSettings::from_stage_table(table)
             .map_err(|e| anyhow::anyhow!("{}", e.message()))
             .with_context(|| sidecar_context(path, "compress"))?;
@@ -180,22 +346,17 @@ impl Level {
         if options.preset == Preset::Preview {
             restitch.reencode = false;
         }
-        let threads = options
-            .threads
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads.max(1))
-            .build()?;
-        let rasters = layout.pages.iter().map(|_| OnceLock::new()).collect();
         Ok(Level {
             path: path.to_path_buf(),
+            level_file,
+            base,
             preset: options.preset,
-            sky_key: sky_key(&sky),
-            sky,
             scene,
+            settings,
             digests,
             layout,
             files,
+            inputs,
             bake,
             tiles,
             project,
@@ -204,29 +365,9 @@ impl Level {
             compress,
             restitch,
             pool,
-            rasters,
-            bake_scene: OnceLock::new(),
+            memo,
+            front,
         })
-    }
-
-    /// The raster of page `p`, built on first use.
-    pub fn raster(&self, p: usize) -> &texel::PageRaster {
-        self.rasters[p].get_or_init(|| {
-            self.pool
-                .install(|| texel::rasterize_page(&self.scene, &self.layout, p))
-        })
-    }
-
-    /// The ray-tracing scene, built on first use.
-    pub fn bake_scene(&self) -> Result<&bake::BakeScene, String> {
-        self.bake_scene
-            .get_or_init(|| {
-                self.pool
-                    .install(|| bake::BakeScene::new(&self.scene, self.sky.clone()))
-                    .map_err(|e| e.to_string())
-            })
-            .as_ref()
-            .map_err(Clone::clone)
     }
 
     /// A short name for labels and logs: the file stem.
@@ -235,11 +376,40 @@ impl Level {
             .file_stem()
             .map_or_else(|| "level".to_owned(), |s| s.to_string_lossy().into_owned())
     }
+
+    /// A runner for this level's jobs on `store`.
+    pub fn runner<'a>(
+        &'a self,
+        store: &'a cas::Store,
+        progress: &'a (dyn Fn(pipeline::JobId, u64, u64) + Sync),
+    ) -> crate::runner::JobRunner<'a> {
+        crate::runner::JobRunner {
+            store,
+            pool: &self.pool,
+            memo: &self.memo,
+            level_dir: Some(&self.base),
+            progress,
+        }
+    }
+}
+
+/// The artifact `d` decoded: from the memo when this process made it, else from the store.
+fn memo_or_store<T: serde::de::DeserializeOwned + Send + Sync + 'static>(
+    memo: &Memo,
+    store: &cas::Store,
+    d: Digest,
+    codec: crate::artifact::Codec,
+) -> anyhow::Result<Arc<T>> {
+    memo.get_or_make(d, store.len_of(&d)?, || -> anyhow::Result<T> {
+        codec
+            .decode(&store.get(&d)?)
+            .map_err(|e| anyhow::anyhow!("{} in the cache: {e}", codec.format))
+    })
 }
 
 fn bake_settings(
     path: &Path,
-    level: &scene::Scene,
+    level: &scene::LevelSettings,
     options: &BakeOptions,
 ) -> anyhow::Result<bake::BakeSettings> {
     let base = match options.preset {
@@ -247,7 +417,7 @@ fn bake_settings(
         Preset::Draft => bake::BakeSettings::draft(),
         Preset::Final => bake::BakeSettings::final_quality(),
     };
-    let mut s = bake::BakeSettings::from_stage_table(base, level.settings.stages.get("bake"))
+    let mut s = bake::BakeSettings::from_stage_table(base, level.stages.get("bake"))
         .with_context(|| sidecar_context(path, "bake"))?;
     if let Some(n) = options.samples {
         if n == 0 {
@@ -260,67 +430,4 @@ fn bake_settings(
         s.bounces = b;
     }
     Ok(s)
-}
-
-/// The sky, and the file it came from (if any).
-fn load_sky(
-    path: &Path,
-    level: &scene::Scene,
-    access: &scene::FileAccess,
-) -> anyhow::Result<(bake::Sky, Option<PathBuf>)> {
-    let mut read = None;
-    let sky = bake::Sky::from_stage_table(level.settings.stages.get("sky"), |file| {
-        let what = format!("[sky] exr = {file:?}");
-        let file = access
-            .resolve(path, file, &what)
-            .map_err(|e| e.message().to_owned())?;
-        read = Some(file.clone());
-        let bytes = access
-            .read(&file, path, &what, false)
-            .map_err(|e| e.message().to_owned())?;
-        let img = formats::sky_rgb_from_bytes(&bytes, &formats::ReadLimits::default())
-            .map_err(|e| format!("{what}: {e}"))?;
-        let texels = img
-            .data
-            .chunks_exact(3)
-            .map(|p| [p[0], p[1], p[2]])
-            .collect();
-        Ok((img.width as u32, img.height as u32, texels))
-    })
-    .with_context(|| sidecar_context(path, "sky"))?;
-    Ok((sky, read))
-}
-
-/// BLAKE3 of the sky's decoded radiance and parameters.
-fn sky_key(sky: &bake::Sky) -> String {
-    let mut h = blake3::Hasher::new();
-    match sky {
-        bake::Sky::Constant(c) => {
-            h.update(b"constant");
-            for x in c {
-                h.update(&x.to_bits().to_le_bytes());
-            }
-        }
-        bake::Sky::LatLong {
-            width,
-            height,
-            texels,
-            rotation_degrees,
-            intensity,
-        } => {
-            h.update(b"latlong");
-            for v in [
-                *width,
-                *height,
-                rotation_degrees.to_bits(),
-                intensity.to_bits(),
-            ] {
-                h.update(&v.to_le_bytes());
-            }
-            for x in texels.iter().flatten() {
-                h.update(&x.to_bits().to_le_bytes());
-            }
-        }
-    }
-    h.finalize().to_hex().to_string()
 }

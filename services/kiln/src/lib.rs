@@ -7,6 +7,7 @@
 //! `main.rs` only parses flags and calls [`cli::run`]. Exit status: 0 on success, 1 when the
 //! input is bad (the message names the file and object), 2 for a command-line mistake (clap).
 
+pub mod artifact;
 pub mod bake;
 pub mod cache;
 pub mod cli;
@@ -14,11 +15,13 @@ pub mod example;
 pub mod grade;
 pub mod grade_file;
 pub mod inspect;
-pub mod jobs;
+pub mod job;
 pub mod layer;
 pub mod level;
 pub mod lightmap_uvs;
 pub mod occlusion;
+pub mod plan;
 mod progress;
+pub mod runner;
 pub mod serve;
 pub mod stitching;

@@ -2,7 +2,7 @@
 //! occlusion volume per node flagged `extras.kiln.occlusion_volume` (inside `kiln bake`).
 //!
 //! Both are [`pipeline::JobKind::OcclusionTable`] / [`pipeline::JobKind::OcclusionVolume`] jobs
-//! keyed by their parameters (and, for a volume, the node's content digest), so an unchanged
+//! keyed by their parameters (and, for a volume, the node's mesh), so an unchanged
 //! table or node is a cache hit.
 
 use std::collections::BTreeMap;
@@ -13,8 +13,8 @@ use cas::Digest;
 use pipeline::{Graph, JobContext, JobError, JobKind, JobResult, JobSpec, Params};
 use serde_json::{Value, json};
 
-use crate::jobs::{fail, obj};
 use crate::level::{Level, Preset};
+use crate::runner::{fail, obj};
 
 /// What `kiln occlusion table` was asked to do.
 #[derive(Debug, Clone)]
@@ -183,73 +183,39 @@ pub fn volume_settings(level: &Level, n: usize) -> Option<occlusion::VolumeSetti
     Some(s)
 }
 
-/// The volume job of node `n` (inputs: the node's content digest; params: its settings).
-pub fn volume_job(level: &Level, n: usize, s: &occlusion::VolumeSettings) -> JobSpec {
-    let node = &level.scene.nodes[n];
-    let digest: Digest = level.digests.nodes[n]
-        .parse()
-        .unwrap_or_else(|_| Digest::of(level.digests.nodes[n].as_bytes()));
-    JobSpec::new(
-        JobKind::OcclusionVolume,
-        format!("{}/{}", level.name(), node.name),
+/// Node `n`'s occlusion volume job, and the job that takes its mesh out of the scene: the
+/// volume's only input is that mesh, so it is keyed by the node's triangles and its settings
+/// alone (editing another node, or the node's order, reruns the cheap mesh job and no volume).
+pub fn volume_job(
+    g: &mut pipeline::Graph,
+    level: &Level,
+    import: pipeline::JobId,
+    n: usize,
+    s: &occlusion::VolumeSettings,
+) -> pipeline::JobId {
+    let label = format!("{}/{}", level.name(), level.scene.nodes[n].name);
+    let mesh = g.add(
+        JobSpec::new(JobKind::NodeMesh, label.clone())
+            .with_params(Params::new().with_u64("node", n as u64))
+            .with_input("scene", import, "scene"),
+    );
+    g.add(
+        JobSpec::new(JobKind::OcclusionVolume, label)
+            .with_params(
+                Params::new()
+                    .with_u64("node", n as u64)
+                    .with_u64("resolution", s.resolution.into())
+                    .with_f64("margin", s.margin.into())
+                    .with_u64("rays_per_voxel", s.rays_per_voxel.into())
+                    .with_u64("seed", s.seed)
+                    .with_u64("volume_version", occlusion::VOLUME_VERSION.into()),
+            )
+            .with_input("mesh", mesh, "mesh")
+            .with_output("cone")
+            .with_output("cone_ktx2")
+            .with_output("unoccluded")
+            .with_output("unoccluded_ktx2"),
     )
-    .with_params(
-        Params::new()
-            .with_u64("node", n as u64)
-            .with_u64("resolution", s.resolution.into())
-            .with_f64("margin", s.margin.into())
-            .with_u64("rays_per_voxel", s.rays_per_voxel.into())
-            .with_u64("seed", s.seed)
-            .with_u64("volume_version", occlusion::VOLUME_VERSION.into()),
-    )
-    .with_blob("node", digest)
-    .with_output("cone")
-    .with_output("cone_ktx2")
-    .with_output("unoccluded")
-    .with_output("unoccluded_ktx2")
-}
-
-/// Runs a volume job: builds node `n`'s volume from its world-space triangles.
-pub fn run_volume(level: &Level, store: &cas::Store, job: &JobSpec) -> Result<JobResult, JobError> {
-    let n = job.params.get_u64("node").unwrap_or(u64::MAX) as usize;
-    let node = level
-        .scene
-        .nodes
-        .get(n)
-        .ok_or_else(|| fail(format!("internal: node {n} out of range")))?;
-    let s = volume_settings(level, n)
-        .ok_or_else(|| fail(format!("internal: node {n} is not flagged")))?;
-    let triangles: Vec<[glam::Vec3; 3]> = node
-        .indices
-        .iter()
-        .map(|t| t.map(|i| node.positions[i as usize]))
-        .collect();
-    let volume = level
-        .pool
-        .install(|| occlusion::build_volume(&triangles, &s))
-        .map_err(|e| fail(format!("node {:?}: {e}", node.name)))?;
-    let files = occlusion::volume_files(&volume).map_err(fail)?;
-    let mut r = JobResult::default();
-    for (name, bytes) in [
-        ("volume", files.json.as_bytes()),
-        ("cone", &files.cone.dds[..]),
-        ("cone_ktx2", &files.cone.ktx2[..]),
-        ("unoccluded", &files.unoccluded.dds[..]),
-        ("unoccluded_ktx2", &files.unoccluded.ktx2[..]),
-    ] {
-        r.outputs
-            .insert(name.to_owned(), store.put(bytes).map_err(fail)?);
-    }
-    r.stats = obj(json!({
-        "node": n,
-        "name": node.name,
-        "resolution": volume.resolution,
-        "bounds_min": volume.bounds_min.to_array(),
-        "bounds_max": volume.bounds_max.to_array(),
-        "rays_per_voxel": volume.rays_per_voxel,
-        "voxels": volume.voxels.len(),
-    }));
-    Ok(r)
 }
 
 /// The file name of a volume output inside its folder.

@@ -76,20 +76,7 @@ pub fn level_dependencies(
     level: &Path,
     confine: &crate::level::Confine,
 ) -> anyhow::Result<Vec<PathBuf>> {
-    let access = confine.access(level)?;
-    let mut files = scene::dependencies_with(level, &access)?;
-    let settings = scene::LevelSettings::load_with(level, &access, &mut Vec::new())?;
-    if let Some(exr) = settings
-        .stages
-        .get("sky")
-        .and_then(|s| s.get("exr"))
-        .and_then(|v| v.as_str())
-    {
-        files.push(access.resolve(level, exr, &format!("[sky] exr = {exr:?}"))?);
-    }
-    files.sort();
-    files.dedup();
-    Ok(files)
+    Ok(crate::level::dependencies(level, &confine.access(level)?)?.0)
 }
 
 /// Forwards pipeline events to the daemon.
@@ -145,8 +132,8 @@ impl daemon::Baker for KilnBaker {
             threads: self.threads,
             confine: self.confine.clone(),
         };
-        let loaded =
-            Level::load(level, &options).map_err(|e| invalid(self.relative(format!("{e:#}"))))?;
+        let loaded = Level::load(level, &options, store)
+            .map_err(|e| invalid(self.relative(format!("{e:#}"))))?;
         if ctx.is_cancelled() {
             return Err(BakeError::cancelled());
         }

@@ -12,8 +12,11 @@ use anyhow::Context as _;
 use serde_json::{Map, Value, json};
 
 /// The `[stitch]` settings of `level` (read from the sidecar beside `scene_path`).
-pub fn settings(level: &scene::Scene, scene_path: &Path) -> anyhow::Result<stitch::StitchSettings> {
-    stitch::StitchSettings::from_stage_table(level.settings.stages.get("stitch"))
+pub fn settings(
+    level: &scene::LevelSettings,
+    scene_path: &Path,
+) -> anyhow::Result<stitch::StitchSettings> {
+    stitch::StitchSettings::from_stage_table(level.stages.get("stitch"))
         .map_err(|e| anyhow::anyhow!("{}", e.message))
         .with_context(|| {
             format!(
@@ -161,7 +164,7 @@ pub fn not_scheduled(seams: &stitch::Seams, reason: &str) -> Vec<Map<String, Val
     edges_per_page(seams)
         .iter()
         .map(|&n| {
-            crate::jobs::obj(json!({
+            crate::runner::obj(json!({
                 "scheduled": false,
                 "reason": reason,
                 "seam_edges": n,
@@ -207,7 +210,7 @@ fn to_maps(
 /// (`projected[i]` is page `i` of `seams`). Colours are clamped to `>= 0` after the solve (a
 /// least-squares fit may undershoot next to a strong discontinuity; the count is reported) and
 /// directions that moved are renormalized. Called only when the step is scheduled
-/// (the plan decides, `crate::jobs::Plan::stitch`; `stitch::stitch` itself is a no-op otherwise).
+/// (the plan decides, `crate::plan::Plan::stitch`; `stitch::stitch` itself is a no-op otherwise).
 pub fn stitch_projected(
     projected: &mut [lightmap::Projected],
     seams: &stitch::Seams,
@@ -273,7 +276,7 @@ pub fn stitch_projected(
     let pages = per_page
         .iter()
         .map(|&n| {
-            crate::jobs::obj(json!({
+            crate::runner::obj(json!({
                 "scheduled": true,
                 "solve_scope": "level",
                 "seam_edges": n,
@@ -341,7 +344,7 @@ pub fn stitch_map(req: &StitchMapRequest) -> anyhow::Result<Value> {
             req.scene.display()
         );
     }
-    let mut settings = settings(&level, &req.scene)?;
+    let mut settings = settings(&level.settings, &req.scene)?;
     settings.enabled = true;
     let all = stitch::find_seams(&level, &layout, &settings);
     let mut seams = stitch::Seams {

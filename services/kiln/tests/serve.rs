@@ -201,11 +201,13 @@ fn save_fetch_and_incremental_rebakes() {
         "{before:?} -> {m:?}"
     );
 
-    // A material: the bake reruns.
+    // A material: the bake's tiles rerun. (The outside of a convex cylinder sees only the
+    // sky, so its light does not depend on its albedo: the tiles give the same bytes and the
+    // merge is a cache hit, early cutoff through content addressing.)
     write_level(dir.path(), [0.2, 0.5, 0.9], 8);
     d.wait_published(after_stitch["manifest_digest"].as_str());
     let m2 = d.executed();
-    assert!(m2.get("bake") > m.get("bake"), "{m:?} -> {m2:?}");
+    assert!(m2.get("bake_tile") > m.get("bake_tile"), "{m:?} -> {m2:?}");
 }
 
 /// `kiln cache verify` of the project's cache exits 0 and reports it clean.

@@ -42,8 +42,8 @@ fn issue_14_texel_query_reads_the_published_layers_only() {
         threads: Some(1),
         confine: Confine::LevelFolder,
     };
-    let level = Level::load(&path, &options).unwrap();
     let store = cas::Store::open(dir.path().join("cas")).unwrap();
+    let level = Level::load(&path, &options, &store).unwrap();
     let (manifest, _) = kiln::bake::run_level(
         &level,
         &store,

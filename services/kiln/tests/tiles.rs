@@ -42,7 +42,7 @@ fn run(level_path: &Path, store: &cas::Store) -> Run {
         threads: Some(2),
         confine: Confine::LevelFolder,
     };
-    let level = Level::load(level_path, &options).unwrap();
+    let level = Level::load(level_path, &options, store).unwrap();
     let (manifest, report) = kiln::bake::run_level(
         &level,
         store,
@@ -51,9 +51,8 @@ fn run(level_path: &Path, store: &cas::Store) -> Run {
         &|_| {},
     )
     .unwrap();
-    // The same plan as the run's (planning is deterministic; the file digests only name the
-    // import job's blobs), for the tiles' parameters.
-    let plan = kiln::jobs::plan(&level, &[]);
+    // The same plan as the run's (planning is deterministic), for the tiles' parameters.
+    let plan = kiln::plan::plan(&level);
     let mut tiles = BTreeMap::new();
     for o in report.jobs.iter().filter(|o| o.kind == JobKind::BakeTile) {
         let p = &plan.graph.get(o.job).unwrap().params;
