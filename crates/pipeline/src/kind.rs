@@ -47,13 +47,14 @@ pub const BAKE_VERSION: u32 = 3;
 /// dominant baked light is kept exact in the pair (`[project] lights`, issue 12, step 2).
 pub const PROJECT_VERSION: u32 = 3;
 /// Version of the [`JobKind::Stitch`] stage (seam least squares over all pages of a level).
-pub const STITCH_VERSION: u32 = 1;
+/// 2: the `stitched` stats blob leaves out timings, so its bytes depend on the inputs alone.
+pub const STITCH_VERSION: u32 = 2;
 /// Version of the [`JobKind::Compress`] stage (BCn encoding of one page).
 pub const COMPRESS_VERSION: u32 = 1;
 /// Version of the [`JobKind::Restitch`] stage (seam fix-up after compression, all pages).
 /// 2: the refinement holds the pages' RMSLE within `max_rmsle_rise` (5%) of plain compression
-/// (issue 12, step 6).
-pub const RESTITCH_VERSION: u32 = 2;
+/// (issue 12, step 6). 3: the `restitched` stats blob leaves out timings.
+pub const RESTITCH_VERSION: u32 = 3;
 /// Version of the [`JobKind::Package`] stage (the level manifest and its layers).
 pub const PACKAGE_VERSION: u32 = 1;
 /// Version of the [`JobKind::OcclusionTable`] stage (the shared occluder table).

@@ -272,12 +272,7 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
         threads: req.threads,
         confine: req.confine.clone(),
     };
-    let cache_dir = req
-        .cache
-        .clone()
-        .unwrap_or_else(|| crate::cache::default_dir(req.scene.parent().unwrap_or(Path::new("."))));
-    let store = cas::Store::open(&cache_dir)
-        .with_context(|| format!("cannot open the cache at {}", cache_dir.display()))?;
+    let store = crate::cache::open_for_level(&req.scene, req.cache.as_deref())?;
     let level = Level::load(&req.scene, &options, &store)?;
     for w in level.scene.warnings.iter().chain(&level.layout.warnings) {
         eprintln!("warning: {w}");

@@ -13,6 +13,33 @@ pub fn default_dir(project: &Path) -> PathBuf {
     project.join(".kiln").join("cache")
 }
 
+/// Opens the cache at `cache`, or by default beside the level at `level`
+/// (`.kiln/cache` in its folder), naming the folder when it cannot.
+pub fn open_for_level(level: &Path, cache: Option<&Path>) -> anyhow::Result<cas::Store> {
+    use anyhow::Context as _;
+    let dir = cache.map_or_else(
+        || default_dir(level.parent().unwrap_or(Path::new("."))),
+        Path::to_path_buf,
+    );
+    cas::Store::open(&dir).with_context(|| format!("cannot open the cache at {}", dir.display()))
+}
+
+/// A store for a command that reads a level without baking it (`kiln inspect`, `kiln
+/// stitch`): `cache` when given; else the level's default cache when it exists (a level baked
+/// before answers from it, importing nothing); else a temporary one, removed when the returned
+/// folder guard drops, so that inspecting a level writes nothing beside it.
+pub fn open_for_reading(
+    level: &Path,
+    cache: Option<&Path>,
+) -> anyhow::Result<(cas::Store, Option<tempfile::TempDir>)> {
+    let default = default_dir(level.parent().unwrap_or(Path::new(".")));
+    if cache.is_some() || default.is_dir() {
+        return Ok((open_for_level(level, cache)?, None));
+    }
+    let dir = tempfile::tempdir()?;
+    Ok((cas::Store::open(dir.path())?, Some(dir)))
+}
+
 /// [`pipeline::ActionCache`] over a store.
 pub struct StoreCache<'a> {
     /// The store.

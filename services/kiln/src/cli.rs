@@ -26,6 +26,10 @@ pub enum Command {
         /// Read files outside the level's folder tree (buffers, images, sidecar, sky) too.
         #[arg(long)]
         allow_outside: bool,
+        /// The cache folder the import, layout, raster and seams jobs use (default: the
+        /// bake's, `.kiln/cache` beside the level, if it exists; else a temporary one).
+        #[arg(long)]
+        cache: Option<PathBuf>,
     },
     /// Bake a level's lightmaps: writes `OUT/manifest.json` and `OUT/<lightmap>/*.exr`.
     Bake {
@@ -75,6 +79,10 @@ pub enum Command {
         /// Read files outside the level's folder tree (buffers, images, sidecar, sky) too.
         #[arg(long)]
         allow_outside: bool,
+        /// The cache folder (default: the bake's, `.kiln/cache` beside the level, if it
+        /// exists; else a temporary one).
+        #[arg(long)]
+        cache: Option<PathBuf>,
     },
     /// Run the daemon on a project folder: watch its levels, bake them on save (preview, then
     /// final), and serve manifests and artifacts over HTTP.
@@ -214,9 +222,13 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             scene,
             json,
             allow_outside,
+            cache,
         } => {
-            let report =
-                crate::inspect::inspect(&scene, &crate::level::Confine::cli(allow_outside))?;
+            let report = crate::inspect::inspect(
+                &scene,
+                &crate::level::Confine::cli(allow_outside),
+                cache.as_deref(),
+            )?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -271,6 +283,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             json,
             allow_outside,
+            cache,
         } => {
             let req = crate::stitching::StitchMapRequest {
                 map,
@@ -278,6 +291,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 lightmap,
                 out,
                 confine: crate::level::Confine::cli(allow_outside),
+                cache,
             };
             let stats = crate::stitching::stitch_map(&req)?;
             if json {

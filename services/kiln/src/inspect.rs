@@ -1,4 +1,4 @@
-//! `kiln inspect`: import, layout and raster, summarized.
+//! `kiln inspect`: import, layout, rasters and seams, summarized.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -8,17 +8,33 @@ use proto::{InspectReport, LightmapSummary, NodeLayout, SeamSummary};
 /// The most warnings listed for chart overlaps of one page.
 const MAX_OVERLAP_LINES: usize = 8;
 
-/// Imports `path`, lays out and rasterizes its lightmaps, finds its seams, and reports.
-pub fn inspect(path: &Path, confine: &crate::level::Confine) -> anyhow::Result<InspectReport> {
+/// The level's import, layout, rasters and seams, summarized: the same jobs as a bake's, run
+/// or answered by the cache (`cache`, else the level's own if it was baked, else a temporary
+/// one: [`crate::cache::open_for_reading`]), so an inspect after a bake imports nothing.
+pub fn inspect(
+    path: &Path,
+    confine: &crate::level::Confine,
+    cache: Option<&Path>,
+) -> anyhow::Result<InspectReport> {
+    let (store, _temporary) = crate::cache::open_for_reading(path, cache)?;
+    let options = crate::level::BakeOptions {
+        preset: crate::level::Preset::Draft,
+        samples: None,
+        bounces: None,
+        threads: None,
+        confine: confine.clone(),
+    };
+    let loaded = crate::level::Level::load(path, &options, &store)?;
+    let (rasters, raster_jobs) = loaded.rasters(&store)?;
     let mut timings = std::collections::BTreeMap::new();
-    let t = std::time::Instant::now();
-    let level = scene::import_with(path, &confine.access(path)?)?;
-    let digests = scene::digest(&level);
-    timings.insert("import".to_owned(), t.elapsed().as_secs_f64());
-    let t = std::time::Instant::now();
-    let layout = scene::layout(&level);
-    timings.insert("layout".to_owned(), t.elapsed().as_secs_f64());
-    let t = std::time::Instant::now();
+    for o in &loaded.front.jobs {
+        timings.insert(o.kind.as_str().to_owned(), o.seconds);
+    }
+    timings.insert(
+        "raster".to_owned(),
+        raster_jobs.iter().map(|o| o.seconds).sum(),
+    );
+    let (level, layout) = (&*loaded.scene, &*loaded.layout);
     let mut warnings: Vec<String> = level
         .warnings
         .iter()
@@ -26,8 +42,7 @@ pub fn inspect(path: &Path, confine: &crate::level::Confine) -> anyhow::Result<I
         .map(|w| w.to_string())
         .collect();
     let mut lightmaps = Vec::new();
-    for (i, page) in layout.pages.iter().enumerate() {
-        let raster = texel::rasterize_page(&level, &layout, i);
+    for (page, raster) in layout.pages.iter().zip(&rasters) {
         for o in raster.overlaps.iter().take(MAX_OVERLAP_LINES) {
             warnings.push(format!("lightmap {:?}: charts {} and {} claim the same {} texel(s) (overlapping UVs or charts closer than a texel); chart {} keeps them", page.id, o.kept, o.dropped, o.texels, o.kept));
         }
@@ -50,13 +65,10 @@ pub fn inspect(path: &Path, confine: &crate::level::Confine) -> anyhow::Result<I
             seam_edges: 0,
         });
     }
-    timings.insert("raster".to_owned(), t.elapsed().as_secs_f64());
-    let t = std::time::Instant::now();
-    let stitch_settings = crate::stitching::settings(&level.settings, path)?;
-    let found = stitch::find_seams(&level, &layout, &stitch_settings);
+    let found = &*loaded.seams;
     for (l, n) in lightmaps
         .iter_mut()
-        .zip(crate::stitching::edges_per_page(&found))
+        .zip(crate::stitching::edges_per_page(found))
     {
         l.seam_edges = n;
     }
@@ -64,11 +76,10 @@ pub fn inspect(path: &Path, confine: &crate::level::Confine) -> anyhow::Result<I
         edges: found.edges.len(),
         across_pages: found.edges.iter().filter(|e| e.a.page != e.b.page).count(),
     };
-    timings.insert("seams".to_owned(), t.elapsed().as_secs_f64());
-    let nodes_layout = crate::inspect::nodes_layout(&level, &layout);
+    let nodes_layout = crate::inspect::nodes_layout(level, layout);
     Ok(InspectReport {
         scene: path.display().to_string(),
-        digest: digests.level,
+        digest: loaded.digests.level.clone(),
         nodes: level.nodes.len(),
         meshes: level.mesh_count,
         triangles: level.triangle_count(),

@@ -377,6 +377,53 @@ impl Level {
             .map_or_else(|| "level".to_owned(), |s| s.to_string_lossy().into_owned())
     }
 
+    /// Every page's raster: the plan's raster jobs run (or found in `store`'s action cache),
+    /// their artifacts decoded, with the jobs' outcomes.
+    pub fn rasters(
+        &self,
+        store: &cas::Store,
+    ) -> anyhow::Result<(Vec<Arc<texel::PageRaster>>, Vec<pipeline::JobOutcome>)> {
+        let plan = crate::plan::plan(self);
+        let needed: Vec<pipeline::OutputRef> = plan
+            .raster
+            .iter()
+            .map(|&job| pipeline::OutputRef {
+                job,
+                output: "raster".into(),
+            })
+            .collect();
+        let pruned = plan
+            .graph
+            .prune(&needed)
+            .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
+        let report = pipeline::LocalExecutor::new(1)
+            .execute(
+                &pruned.graph,
+                &self.runner(store, &|_, _, _| {}),
+                &crate::cache::StoreCache { store },
+                &pipeline::RunControl::new(),
+                &pipeline::NoEvents,
+            )
+            .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
+        if let Some(f) = report.failures().first() {
+            bail!("{}: {f}", self.path.display());
+        }
+        let mut rasters = Vec::new();
+        let mut outcomes = Vec::new();
+        for &old in &plan.raster {
+            let id = pruned.map[old.index()].context("internal: a pruned raster job")?;
+            let d = outputs(&report, id)?["raster"];
+            rasters.push(memo_or_store(
+                &self.memo,
+                store,
+                d,
+                crate::artifact::RASTER,
+            )?);
+            outcomes.push(report.jobs[id.index()].clone());
+        }
+        Ok((rasters, outcomes))
+    }
+
     /// A runner for this level's jobs on `store`.
     pub fn runner<'a>(
         &'a self,

@@ -859,17 +859,32 @@ impl JobRunner<'_> {
     }
 }
 
-/// A level-wide job's stats: stored as its output `name` (a JSON blob) and as its stats.
+/// A level-wide job's stats: stored as its output `name` (a JSON blob, without the timings,
+/// so that its bytes depend on the inputs alone) and as its stats.
 fn put_stats(
     runner: &JobRunner<'_>,
     r: &mut JobResult,
     name: &str,
     stats: Value,
 ) -> Result<(), JobError> {
-    let bytes = serde_json::to_vec(&stats).map_err(fail)?;
+    let bytes = serde_json::to_vec(&without_timings(&stats)).map_err(fail)?;
     r.outputs.insert(name.to_owned(), runner.put(&bytes)?);
     r.stats = obj(stats);
     Ok(())
+}
+
+/// `v` without the fields that are timings (`seconds`, `*_seconds`), at any depth.
+fn without_timings(v: &Value) -> Value {
+    match v {
+        Value::Object(m) => Value::Object(
+            m.iter()
+                .filter(|(k, _)| !(*k == "seconds" || k.ends_with("_seconds")))
+                .map(|(k, v)| (k.clone(), without_timings(v)))
+                .collect(),
+        ),
+        Value::Array(a) => Value::Array(a.iter().map(without_timings).collect()),
+        other => other.clone(),
+    }
 }
 
 /// The `project_anchor` object of a page's stats: the fit's errors at the normal (against the

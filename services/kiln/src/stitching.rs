@@ -309,6 +309,8 @@ pub struct StitchMapRequest {
     pub out: std::path::PathBuf,
     /// Where the level's files may be.
     pub confine: crate::level::Confine,
+    /// The cache folder (default: `.kiln/cache` beside the level).
+    pub cache: Option<std::path::PathBuf>,
 }
 
 /// Stitches a map that came from elsewhere along the seams of one lightmap of a level, and
@@ -317,8 +319,16 @@ pub struct StitchMapRequest {
 /// left out: only this page's texels are known. The sidecar's `[stitch]` settings apply, except
 /// `enabled` (asking for it is enabling it). Returns the stats as JSON.
 pub fn stitch_map(req: &StitchMapRequest) -> anyhow::Result<Value> {
-    let level = scene::import_with(&req.scene, &req.confine.access(&req.scene)?)?;
-    let layout = scene::layout(&level);
+    let (store, _temporary) = crate::cache::open_for_reading(&req.scene, req.cache.as_deref())?;
+    let options = crate::level::BakeOptions {
+        preset: crate::level::Preset::Draft,
+        samples: None,
+        bounces: None,
+        threads: None,
+        confine: req.confine.clone(),
+    };
+    let level = crate::level::Level::load(&req.scene, &options, &store)?;
+    let layout = &*level.layout;
     let Some(page) = layout.pages.iter().position(|p| p.id == req.lightmap) else {
         let ids: Vec<&str> = layout.pages.iter().map(|p| p.id.as_str()).collect();
         anyhow::bail!(
@@ -346,7 +356,8 @@ pub fn stitch_map(req: &StitchMapRequest) -> anyhow::Result<Value> {
     }
     let mut settings = settings(&level.settings, &req.scene)?;
     settings.enabled = true;
-    let all = stitch::find_seams(&level, &layout, &settings);
+    // The level's seams job's (seam detection does not depend on `enabled`).
+    let all = &*level.seams;
     let mut seams = stitch::Seams {
         page_sizes: vec![[w, h]],
         edges: Vec::new(),
