@@ -162,6 +162,17 @@ struct Entry {
     used: u64,
 }
 
+impl std::fmt::Debug for Memo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let m = self.lock();
+        f.debug_struct("Memo")
+            .field("budget", &self.budget)
+            .field("entries", &m.entries.len())
+            .field("bytes", &m.bytes)
+            .finish()
+    }
+}
+
 /// The default budget of a [`Memo`]: 2 GiB of decoded artifacts.
 pub const DEFAULT_MEMO_BYTES: u64 = 2 << 30;
 

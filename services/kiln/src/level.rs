@@ -135,8 +135,8 @@ pub struct Level {
     pub restitch: bcn::restitch::RestitchSettings,
     /// The pool every data-parallel stage runs on.
     pub pool: rayon::ThreadPool,
-    /// Decoded artifacts, shared by this level's jobs.
-    pub memo: Memo,
+    /// Decoded artifacts, shared by this level's jobs (and, in the daemon, by every bake).
+    pub memo: Arc<Memo>,
     /// What the front jobs did (executed or answered by the cache), with their stats.
     pub front: pipeline::RunReport,
 }
@@ -193,6 +193,17 @@ impl Level {
     /// Stores the level's files in `store` and runs (or finds in its action cache) the import,
     /// layout and seams jobs; nothing is baked yet.
     pub fn load(path: &Path, options: &BakeOptions, store: &cas::Store) -> anyhow::Result<Self> {
+        Self::load_with(path, options, store, Arc::new(Memo::default()))
+    }
+
+    /// [`Level::load`] keeping decoded artifacts in `memo`: a warm daemon's bounded memory,
+    /// so that a rebake reuses the scene, rasters and ray-tracing scene that did not change.
+    pub fn load_with(
+        path: &Path,
+        options: &BakeOptions,
+        store: &cas::Store,
+        memo: Arc<Memo>,
+    ) -> anyhow::Result<Self> {
         LOADS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let access = options.confine.access(path)?;
         let (deps, on_disk) = dependencies(path, &access)?;
@@ -272,7 +283,6 @@ impl Level {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads.max(1))
             .build()?;
-        let memo = Memo::default();
         let name = path
             .file_stem()
             .map_or_else(|| "level".to_owned(), |s| s.to_string_lossy().into_owned());

@@ -24,7 +24,12 @@ pub struct KilnBaker {
     pub confine: crate::level::Confine,
     /// Decoded published layers, shared by the texel queries.
     pub decoded: Arc<DecodedLayers>,
+    /// Decoded job artifacts (scenes, rasters, ray-tracing scenes), shared by every bake.
+    pub artifacts: Arc<crate::artifact::Memo>,
 }
+
+/// The memory a daemon keeps decoded job artifacts in: 1 GiB.
+pub const ARTIFACT_MEMORY_BYTES: u64 = 1 << 30;
 
 fn invalid(e: impl std::fmt::Display) -> BakeError {
     BakeError::new(BakeErrorKind::InvalidLevel, e.to_string())
@@ -41,6 +46,7 @@ impl KilnBaker {
                 follow_links,
             },
             decoded: Arc::default(),
+            artifacts: Arc::new(crate::artifact::Memo::new(ARTIFACT_MEMORY_BYTES)),
         }
     }
 
@@ -132,7 +138,7 @@ impl daemon::Baker for KilnBaker {
             threads: self.threads,
             confine: self.confine.clone(),
         };
-        let loaded = Level::load(level, &options, store)
+        let loaded = Level::load_with(level, &options, store, self.artifacts.clone())
             .map_err(|e| invalid(self.relative(format!("{e:#}"))))?;
         if ctx.is_cancelled() {
             return Err(BakeError::cancelled());
