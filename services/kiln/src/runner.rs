@@ -16,6 +16,8 @@ use pipeline::{JobContext, JobError, JobId, JobKind, JobResult, JobSpec};
 use serde::{Serialize, de::DeserializeOwned};
 use serde_json::{Map, Value, json};
 
+use proto::stats as st;
+
 use crate::artifact::{self, Codec, Memo, NodeMesh};
 use crate::layer::Layer;
 
@@ -192,13 +194,21 @@ pub(crate) fn volume_settings(job: &JobSpec) -> Result<occlusion::VolumeSettings
     })
 }
 
-/// A job's result: its outputs by name, and its stats (a JSON object).
-fn result<const N: usize>(outputs: [(&str, Digest); N], stats: Value) -> JobResult {
-    JobResult {
+/// Typed stats (`proto::stats`) as a job result's JSON object.
+fn stats(s: &impl Serialize) -> Result<Map<String, Value>, JobError> {
+    Ok(obj(serde_json::to_value(s).map_err(fail)?))
+}
+
+/// A job's result: its outputs by name, and its stats.
+fn result<const N: usize>(
+    outputs: [(&str, Digest); N],
+    s: &impl Serialize,
+) -> Result<JobResult, JobError> {
+    Ok(JobResult {
         outputs: outputs.map(|(n, d)| (n.to_owned(), d)).into(),
-        stats: obj(stats),
+        stats: stats(s)?,
         ..Default::default()
-    }
+    })
 }
 
 /// The sky of the sidecar's `[sky]` table, its map read through `access`.
@@ -313,12 +323,12 @@ impl JobRunner<'_> {
         let path = base.join(level);
         let scene = scene::import_with(&path, &access).map_err(fail)?;
         let sky = load_sky(&path, &scene, &access).map_err(fail)?;
-        let stats = json!({
-            "nodes": scene.nodes.len(),
-            "triangles": scene.triangle_count(),
-            "files": inputs.len(),
-            "warnings": scene.warnings.len(),
-        });
+        let s = st::ImportStats {
+            nodes: scene.nodes.len(),
+            triangles: scene.triangle_count(),
+            files: inputs.len(),
+            warnings: scene.warnings.len(),
+        };
         // The artifact holds what the scene is, not where it came from or what later stages
         // are asked to do: no file paths, and no stage sections of the sidecar (each job
         // carries the section it reads), so a `[project]` edit leaves the scene's digest, and
@@ -328,7 +338,7 @@ impl JobRunner<'_> {
         scene.settings.stages.clear();
         let scene = self.put_artifact(artifact::SCENE, scene)?;
         let sky = self.put_artifact(artifact::SKY, sky)?;
-        Ok(result([("scene", scene), ("sky", sky)], stats))
+        result([("scene", scene), ("sky", sky)], &s)
     }
 
     fn layout(&self, inputs: &Inputs) -> Result<JobResult, JobError> {
@@ -338,12 +348,12 @@ impl JobRunner<'_> {
         layout
             .validate(s.max_page_size, s.padding)
             .map_err(|e| fail(format!("internal: layout invariant broken: {e}")))?;
-        let stats = json!({
-            "pages": layout.pages.len(),
-            "warnings": layout.warnings.len(),
-        });
+        let s = st::LayoutStats {
+            pages: layout.pages.len(),
+            warnings: layout.warnings.len(),
+        };
         let d = self.put_artifact(artifact::LAYOUT, layout)?;
-        Ok(result([("layout", d)], stats))
+        result([("layout", d)], &s)
     }
 
     fn raster_job(&self, job: &JobSpec, inputs: &Inputs) -> Result<JobResult, JobError> {
@@ -356,12 +366,12 @@ impl JobRunner<'_> {
         let raster = self
             .pool
             .install(|| texel::rasterize_page(&scene, &layout, p));
-        let stats = json!({
-            "covered_texels": raster.covered_texels(),
-            "samples": raster.samples.len(),
-        });
+        let s = st::RasterStats {
+            covered_texels: raster.covered_texels() as u64,
+            samples: raster.samples.len(),
+        };
         let d = self.put_artifact(artifact::RASTER, raster)?;
-        Ok(result([("raster", d)], stats))
+        result([("raster", d)], &s)
     }
 
     fn seams(&self, job: &JobSpec, inputs: &Inputs) -> Result<JobResult, JobError> {
@@ -371,9 +381,11 @@ impl JobRunner<'_> {
         let seams = self
             .pool
             .install(|| stitch::find_seams(&scene, &layout, &settings));
-        let stats = json!({ "edges": seams.edges.len() });
+        let s = st::SeamsStats {
+            edges: seams.edges.len(),
+        };
         let d = self.put_artifact(artifact::SEAMS, seams)?;
-        Ok(result([("seams", d)], stats))
+        result([("seams", d)], &s)
     }
 
     fn node_mesh(&self, job: &JobSpec, inputs: &Inputs) -> Result<JobResult, JobError> {
@@ -391,9 +403,11 @@ impl JobRunner<'_> {
                 .map(|t| t.map(|i| node.positions[i as usize]))
                 .collect(),
         };
-        let stats = json!({ "triangles": mesh.triangles.len() });
+        let s = st::NodeMeshStats {
+            triangles: mesh.triangles.len(),
+        };
         let d = self.put_artifact(artifact::MESH, mesh)?;
-        Ok(result([("mesh", d)], stats))
+        result([("mesh", d)], &s)
     }
 
     fn bake_tile(
@@ -441,14 +455,12 @@ impl JobRunner<'_> {
                 )
             })
             .ok_or_else(JobError::cancelled)?;
-        let mut r = JobResult::default();
-        r.outputs.insert("tile".into(), self.put(&tile.to_bytes())?);
-        r.stats = obj(json!({
-            "covered_texels": tile.texels.len(),
-            "samples": tile.texels.iter().map(|t| u64::from(t.samples)).sum::<u64>(),
-            "rays_traced": tile.texels.iter().map(|t| t.rays).sum::<u64>(),
-        }));
-        Ok(r)
+        let s = st::TileStats {
+            covered_texels: tile.texels.len(),
+            samples: tile.texels.iter().map(|t| u64::from(t.samples)).sum(),
+            rays_traced: tile.texels.iter().map(|t| t.rays).sum(),
+        };
+        result([("tile", self.put(&tile.to_bytes())?)], &s)
     }
 
     fn bake(&self, job: &JobSpec, inputs: &Inputs) -> Result<JobResult, JobError> {
@@ -501,15 +513,15 @@ impl JobRunner<'_> {
             r.outputs.insert(name.into(), self.put(&bytes)?);
         }
         let s = &baked.stats;
-        r.stats = obj(json!({
-            "charts": param_u64(job, "charts")?,
-            "covered_texels": s.covered_texels,
-            "invalid_texels": s.invalid_texels,
-            "samples_mean": s.samples_mean,
-            "samples_max": s.samples_max,
-            "rays_traced": s.rays_traced,
-            "tiles": tiles.len(),
-        }));
+        r.stats = stats(&st::BakeStats {
+            charts: param_u64(job, "charts")?,
+            covered_texels: s.covered_texels,
+            invalid_texels: s.invalid_texels,
+            samples_mean: s.samples_mean,
+            samples_max: s.samples_max,
+            rays_traced: s.rays_traced,
+            tiles: tiles.len(),
+        })?;
         Ok(r)
     }
 
@@ -557,18 +569,19 @@ impl JobRunner<'_> {
             "projected".into(),
             self.put(&projected_bytes(&projected, sh.width, sh.height)?)?,
         );
-        r.stats = obj(json!({
-            "project_seconds": projected.stats.seconds,
-            "project_bounded_channels": projected.stats.bounded_channels,
-            "project_degenerate_texels": projected.stats.degenerate_texels,
-            "project_anchor": projected.stats.anchor.map(|a| anchor_stats_json(&a)),
-            "project_lights": projected.stats.lights.map(|l| json!({
-                "mode": settings.lights.as_str(),
-                "lit_texels": l.lit_texels,
-                "exact_texels": l.exact_texels,
-                "blended_texels": l.blended_texels,
-            })),
-        }));
+        let p = &projected.stats;
+        r.stats = stats(&st::ProjectStats {
+            project_seconds: p.seconds,
+            project_bounded_channels: p.bounded_channels,
+            project_degenerate_texels: p.degenerate_texels,
+            project_anchor: p.anchor.as_ref().map(anchor_stats),
+            project_lights: p.lights.as_ref().map(|l| st::LightStats {
+                mode: settings.lights.as_str().to_owned(),
+                lit_texels: l.lit_texels,
+                exact_texels: l.exact_texels,
+                blended_texels: l.blended_texels,
+            }),
+        })?;
         Ok(r)
     }
 
@@ -641,17 +654,17 @@ impl JobRunner<'_> {
         r.outputs
             .insert("directional".into(), self.put(&directional)?);
         r.outputs.insert("direction".into(), self.put(&direction)?);
-        r.stats = obj(json!({
-            "quality": q.name,
-            "ambient_rmsle": sa.rmsle,
-            "directional_rmsle": sd.rmsle,
-            "clamped_values": sa.clamped.total() + sd.clamped.total(),
-            "direction_format": "BC7_UNORM xyz*0.5+0.5",
-            "direction_mean_degrees": sl.mean_degrees,
-            "direction_max_degrees": sl.max_degrees,
-            "direction_invalid": sl.invalid,
-            "encode_seconds": t.elapsed().as_secs_f64(),
-        }));
+        r.stats = stats(&st::CompressStats {
+            quality: q.name.to_owned(),
+            ambient_rmsle: sa.rmsle,
+            directional_rmsle: sd.rmsle,
+            clamped_values: sa.clamped.total() + sd.clamped.total(),
+            direction_format: "BC7_UNORM xyz*0.5+0.5".to_owned(),
+            direction_mean_degrees: sl.mean_degrees,
+            direction_max_degrees: sl.max_degrees,
+            direction_invalid: sl.invalid,
+            encode_seconds: t.elapsed().as_secs_f64(),
+        })?;
         Ok(r)
     }
 
@@ -692,7 +705,7 @@ impl JobRunner<'_> {
             .pool
             .install(|| rayon::join(|| layer(true), || layer(false)));
         let mut r = JobResult::default();
-        let mut stats = Map::new();
+        let mut layers = BTreeMap::new();
         for (name, prefix, result) in [("ambient", "a", ambient), ("directional", "d", directional)]
         {
             let (pages, s) = result?;
@@ -700,23 +713,24 @@ impl JobRunner<'_> {
                 r.outputs
                     .insert(format!("{prefix}{p}"), self.put(&page.blocks)?);
             }
-            stats.insert(
+            layers.insert(
                 name.to_owned(),
-                json!({
-                    "seam_error_stitched": s.seam_error_source,
-                    "seam_error_compressed": s.seam_error_plain,
-                    "seam_error_restitched": s.seam_error_restitched,
-                    "rmsle_compressed": s.rmsle_plain,
-                    "rmsle_restitched": s.rmsle_restitched,
-                    "seam_blocks": s.seam_blocks,
-                    "blocks_changed": s.blocks_changed,
-                    "blocks_reencoded": s.blocks_reencoded,
-                    "continuous_fallback": s.continuous_fallback,
-                    "restitch_seconds": s.seconds,
-                }),
+                st::RestitchLayerStats {
+                    seam_error_stitched: s.seam_error_source,
+                    seam_error_compressed: s.seam_error_plain,
+                    seam_error_restitched: s.seam_error_restitched,
+                    rmsle_compressed: s.rmsle_plain,
+                    rmsle_restitched: s.rmsle_restitched,
+                    seam_blocks: s.seam_blocks,
+                    blocks_changed: s.blocks_changed,
+                    blocks_reencoded: s.blocks_reencoded,
+                    continuous_fallback: s.continuous_fallback,
+                    restitch_seconds: s.seconds,
+                },
             );
         }
-        put_stats(self, &mut r, "restitched", json!({ "layers": stats }))?;
+        let s = serde_json::to_value(st::RestitchStats { layers }).map_err(fail)?;
+        put_stats(self, &mut r, "restitched", s)?;
         Ok(r)
     }
 
@@ -846,15 +860,15 @@ impl JobRunner<'_> {
         ] {
             r.outputs.insert(name.to_owned(), self.put(bytes)?);
         }
-        r.stats = obj(json!({
-            "node": param_u64(job, "node")?,
-            "name": mesh.name,
-            "resolution": volume.resolution,
-            "bounds_min": volume.bounds_min.to_array(),
-            "bounds_max": volume.bounds_max.to_array(),
-            "rays_per_voxel": volume.rays_per_voxel,
-            "voxels": volume.voxels.len(),
-        }));
+        r.stats = stats(&st::VolumeStats {
+            node: param_u64(job, "node")?,
+            name: mesh.name.clone(),
+            resolution: volume.resolution,
+            bounds_min: volume.bounds_min.to_array(),
+            bounds_max: volume.bounds_max.to_array(),
+            rays_per_voxel: volume.rays_per_voxel,
+            voxels: volume.voxels.len(),
+        })?;
         Ok(r)
     }
 }
@@ -887,28 +901,26 @@ fn without_timings(v: &Value) -> Value {
     }
 }
 
-/// The `project_anchor` object of a page's stats: the fit's errors at the normal (against the
-/// bake's E_N) and over the hemisphere (against the SH), before and after the anchor, and the
-/// texels whose anchor was rejected, by reason (see `lightmap::project`).
-fn anchor_stats_json(a: &lightmap::AnchorStats) -> Value {
-    let errors = |e: &lightmap::FitErrors| {
-        json!({
-            "normal_error_mean": e.normal_mean,
-            "normal_error_max": e.normal_max,
-            "hemisphere_error": e.hemisphere,
-        })
+/// The `project_anchor` stats of a page: the fit's errors at the normal (against the bake's
+/// E_N) and over the hemisphere (against the SH), before and after the anchor, and the texels
+/// whose anchor was rejected, by reason (see `lightmap::project`).
+fn anchor_stats(a: &lightmap::AnchorStats) -> st::AnchorStats {
+    let errors = |e: &lightmap::FitErrors| st::FitErrors {
+        normal_error_mean: e.normal_mean,
+        normal_error_max: e.normal_max,
+        hemisphere_error: e.hemisphere,
     };
-    json!({
-        "anchor": a.anchor.as_str(),
-        "measured_texels": a.measured_texels,
-        "before": errors(&a.before),
-        "after": errors(&a.after),
-        "rejected": {
-            "texels": a.rejected_negative + a.rejected_non_finite,
-            "negative_irradiance": a.rejected_negative,
-            "non_finite_irradiance": a.rejected_non_finite,
+    st::AnchorStats {
+        anchor: a.anchor.as_str().to_owned(),
+        measured_texels: a.measured_texels,
+        before: errors(&a.before),
+        after: errors(&a.after),
+        rejected: st::RejectedAnchors {
+            texels: a.rejected_negative + a.rejected_non_finite,
+            negative_irradiance: a.rejected_negative,
+            non_finite_irradiance: a.rejected_non_finite,
         },
-    })
+    }
 }
 
 /// A projected page as a `projected` blob.
