@@ -191,6 +191,12 @@ fn save_fetch_and_incremental_rebakes() {
     let after_stitch = d.wait_published(summary["manifest_digest"].as_str());
     let m = d.executed();
     assert_eq!(m.get("bake"), before.get("bake"), "{before:?} -> {m:?}");
+    // Not even a tile: the scene artifact holds no stage section of the sidecar.
+    assert_eq!(
+        m.get("bake_tile"),
+        before.get("bake_tile"),
+        "{before:?} -> {m:?}"
+    );
     assert_eq!(
         m.get("project"),
         before.get("project"),
