@@ -1,9 +1,15 @@
 //! The `kiln` command-line tool, as a library so that tests can call it directly.
 //!
 //! Subcommands: `inspect` (import a level, lay out its lightmaps, report), `bake` (the whole
-//! pipeline run once, writing `OUT/manifest.json` and the layers), `grade` (colour grading LUTs:
-//! identity strip, extraction, least-squares fit; [`grade`]), `example` (write the bundled
-//! example project). The binary in
+//! pipeline run once, writing `OUT/manifest.json` and the layers), `job run` (one job of a
+//! planned graph from the cache alone; [`job`]), `grade` (colour grading LUTs: identity strip,
+//! extraction, least-squares fit; [`grade`]), `example` (write the bundled example project).
+//! The graph is [`plan`], the work of each job [`runner`], the blobs between the front jobs
+//! [`artifact`].
+//!
+//! `tempfile` is a dependency for the temporary cache that `kiln inspect` and `kiln stitch` use
+//! when the level has none (`cache::open_for_reading`): reading a level writes nothing beside
+//! it. The binary in
 //! `main.rs` only parses flags and calls [`cli::run`]. Exit status: 0 on success, 1 when the
 //! input is bad (the message names the file and object), 2 for a command-line mistake (clap).
 
