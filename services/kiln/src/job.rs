@@ -18,7 +18,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context as _, bail};
 use cas::Digest;
-use pipeline::{Executor as _, Graph, Input, JobKey, JobKind, JobSpec, Params};
+use pipeline::{Graph, Input, JobKey, JobKind, JobSpec, Params};
 use serde_json::{Value, json};
 
 /// The format name of a stored job description.
@@ -193,18 +193,7 @@ pub fn run(req: &RunRequest) -> anyhow::Result<Value> {
     };
     let mut graph = Graph::new();
     let id = graph.add(spec);
-    let report = pipeline::LocalExecutor::new(1)
-        .execute(
-            &graph,
-            &runner,
-            &crate::cache::StoreCache { store: &store },
-            &pipeline::RunControl::new(),
-            &pipeline::NoEvents,
-        )
-        .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
-    if let Some(f) = report.failures().first() {
-        bail!("{f}");
-    }
+    let report = crate::cache::run_cached(&graph, &runner, &store)?;
     let o = &report.jobs[id.index()];
     Ok(json!({
         "key": key.to_hex(),

@@ -406,18 +406,9 @@ impl Level {
             .graph
             .prune(&needed)
             .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
-        let report = pipeline::LocalExecutor::new(1)
-            .execute(
-                &pruned.graph,
-                &self.runner(store, &|_, _, _| {}),
-                &crate::cache::StoreCache { store },
-                &pipeline::RunControl::new(),
-                &pipeline::NoEvents,
-            )
-            .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
-        if let Some(f) = report.failures().first() {
-            bail!("{}: {f}", self.path.display());
-        }
+        let report =
+            crate::cache::run_cached(&pruned.graph, &self.runner(store, &|_, _, _| {}), store)
+                .with_context(|| self.path.display().to_string())?;
         let mut rasters = Vec::new();
         let mut outcomes = Vec::new();
         for &old in &plan.raster {

@@ -110,21 +110,11 @@ fn every_job_kind_runs_alone_from_the_cache_with_the_same_outputs() {
         }
     }
     let kinds: Vec<JobKind> = first.keys().copied().collect();
-    for kind in [
-        JobKind::Import,
-        JobKind::Layout,
-        JobKind::Raster,
-        JobKind::Seams,
-        JobKind::NodeMesh,
-        JobKind::BakeTile,
-        JobKind::Bake,
-        JobKind::Project,
-        JobKind::Stitch,
-        JobKind::Compress,
-        JobKind::Restitch,
-        JobKind::Package,
-        JobKind::OcclusionVolume,
-    ] {
+    // Every kind a level's graph has (the table and grade jobs are other commands' graphs).
+    for kind in JobKind::ALL
+        .into_iter()
+        .filter(|k| !matches!(k, JobKind::OcclusionTable | JobKind::Grade))
+    {
         assert!(
             kinds.contains(&kind),
             "the level has no {kind} job: {kinds:?}"
