@@ -191,6 +191,12 @@ pub struct JobInfo {
     /// Why it failed, when it did.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+    /// Seconds the job has been running (measured by the daemon from its `Started` report to
+    /// this update; for a finished job, its whole run time): the measured job cost that the
+    /// dashboard's ETA is computed from. Absent for a job that never started (queued, or a
+    /// cache hit reported without a start).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elapsed_s: Option<f64>,
 }
 
 /// `GET /v1/jobs`.

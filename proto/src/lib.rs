@@ -26,6 +26,7 @@
 //! ```
 
 pub mod api;
+pub mod pixels;
 pub mod stats;
 
 use serde::{Deserialize, Serialize};

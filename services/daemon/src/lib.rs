@@ -66,6 +66,7 @@
 //! ```
 
 mod baker;
+mod dashboard;
 mod error;
 mod grades;
 mod http;
@@ -430,12 +431,21 @@ fn spawn_gc(
             })
             .await;
             match result {
-                Ok(Ok(r)) => info!(
-                    blobs_removed = r.blobs_removed(),
-                    bytes_freed = r.bytes_freed,
-                    bytes_after = r.bytes_after,
-                    "cache eviction"
-                ),
+                Ok(Ok(r)) => {
+                    let m = &shared.metrics;
+                    m.eviction_runs
+                        .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    m.evicted_blobs
+                        .fetch_add(r.blobs_removed(), std::sync::atomic::Ordering::Relaxed);
+                    m.evicted_bytes
+                        .fetch_add(r.bytes_freed, std::sync::atomic::Ordering::Relaxed);
+                    info!(
+                        blobs_removed = r.blobs_removed(),
+                        bytes_freed = r.bytes_freed,
+                        bytes_after = r.bytes_after,
+                        "cache eviction"
+                    )
+                }
                 Ok(Err(e)) => tracing::warn!(error = %e, "cache eviction failed"),
                 Err(e) => tracing::warn!(error = %e, "cache eviction task failed"),
             }

@@ -136,6 +136,8 @@ pub(crate) struct JobRecord {
     /// The run that owns the record; updates from older runs of the same key are ignored.
     pub run: u64,
     pub cancel: Arc<AtomicBool>,
+    /// When the owning run reported the job started (for `JobInfo::elapsed_s`).
+    pub started: Option<std::time::Instant>,
 }
 
 /// Jobs by key, with the order in which they reached a final state (for pruning).
@@ -241,6 +243,12 @@ pub(crate) struct Metrics {
     pub cache_hits: AtomicU64,
     pub cache_misses: AtomicU64,
     pub queue_depth: AtomicU64,
+    /// Blobs removed by the background eviction since start.
+    pub evicted_blobs: AtomicU64,
+    /// On-disk bytes those evictions freed.
+    pub evicted_bytes: AtomicU64,
+    /// Eviction passes run.
+    pub eviction_runs: AtomicU64,
 }
 
 /// Everything the HTTP handlers, the watcher and the scheduler share.
@@ -345,9 +353,11 @@ impl Shared {
                         progress: 0.0,
                         cache_hit: false,
                         error: None,
+                        elapsed_s: None,
                     },
                     run,
                     cancel: cancel.clone(),
+                    started: None,
                 });
             if record.run > run {
                 return;
@@ -363,6 +373,14 @@ impl Shared {
                 record.info.progress = 0.0;
                 record.info.cache_hit = false;
                 record.info.error = None;
+                record.info.elapsed_s = None;
+                record.started = None;
+            }
+            if update.state == JobState::Running && record.started.is_none() {
+                record.started = Some(std::time::Instant::now());
+            }
+            if let Some(started) = record.started {
+                record.info.elapsed_s = Some(started.elapsed().as_secs_f64());
             }
             record.info.level = update.level;
             record.info.kind = update.kind;
