@@ -102,6 +102,7 @@ components:
                 `not_found` (404), `not_published` (404), `corrupt` (404), `timeout` (408),
                 `already_done` (409), `not_hashable` (409), `too_large` (413),
                 `bad_range` (416), `digest_mismatch` (422), `invalid_level` (422),
+                `not_an_image` (422),
                 `internal` (500), `busy` (503), `too_many_connections` (503),
                 `insufficient_storage` (507).
             message: { type: string, description: "What went wrong and what to fix." }
@@ -225,6 +226,7 @@ components:
         progress: { type: number, minimum: 0, maximum: 1 }
         cache_hit: { type: boolean }
         error: { type: string }
+        elapsed_s: { type: number, minimum: 0, description: "Seconds the job has been running, measured by the daemon from its start to this update; a finished job's whole run time (the measured cost the dashboard's ETA uses). Absent for a job that never started (queued, or a cache hit without a start)." }
     JobList:
       type: object
       required: [jobs]
@@ -295,6 +297,57 @@ components:
         status: { const: ok }
         levels: { type: integer }
 paths:
+  /:
+    get:
+      summary: The lighting dashboard (HTML; its files are embedded in the binary).
+      description: |
+        Plain HTML, CSS and ES modules (module docs of `services/daemon/src/dashboard.rs`), the
+        same bytes in every build, loading nothing from elsewhere. Headers: a strict
+        `Content-Security-Policy` (`default-src 'none'; script-src 'self'; style-src 'self';
+        img-src 'self' data:; connect-src 'self'; base-uri 'none'; form-action 'none';
+        frame-ancestors 'none'`), `X-Content-Type-Options: nosniff`, `Referrer-Policy:
+        no-referrer`, `X-Frame-Options: DENY`, `Cache-Control: no-cache` with a strong `ETag`
+        (BLAKE3 of the bytes; `If-None-Match` gives 304). The page only reads, through the
+        routes below; its one action, rebake, asks for the token and sends it as
+        `Authorization: Bearer`.
+      responses:
+        "200": { description: "The page.", content: { text/html: { schema: { type: string } } } }
+        "304": { description: "Not modified." }
+  /ui/{file}:
+    parameters: [{ name: file, in: path, required: true, schema: { type: string }, example: app.js }]
+    get:
+      summary: One of the dashboard's files (`style.css`, `favicon.svg`, `app.js`, `api.js`, `levels.js`, `jobs.js`, `viewer.js`, `tonemap.js`, `texel.js`, `health.js`).
+      description: The headers of `GET /`.
+      responses:
+        "200": { description: "The file (CSS, SVG or JavaScript module).", content: { text/javascript: { schema: { type: string } }, text/css: { schema: { type: string } } } }
+        "304": { description: "Not modified." }
+        "404": { $ref: "#/components/responses/Error" }
+  /v1/pixels/{blake3}:
+    parameters: [{ $ref: "#/components/parameters/Digest" }]
+    get:
+      summary: A published image layer's texels as half floats (`kiln.pixels/1`), for the dashboard's viewer.
+      description: |
+        `{blake3}` is a layer digest of a published manifest (`lightmaps[].layers.*.blake3`):
+        an EXR layer gives its channels as they are, rounded to IEEE binary16; the
+        `seam_texels` layer gives one channel `points` (stitching points per texel, 0 off the
+        seams). Body, little-endian: magic `KILNPIX1`, u32 width, u32 height, u32 channel count
+        C, u32 data offset D (a multiple of 8); the C channel names, each followed by a NUL,
+        padded with NULs to D; then width x height x C binary16 samples, channels interleaved,
+        row 0 first (row 0 is v = 0). A browser decodes it with a `Uint16Array` view and a
+        lookup table (module docs of `proto/src/pixels.rs`: why this form). Named by the
+        source's digest, it never changes: strong `ETag` `"kiln.pixels/1:<digest>"`,
+        `Cache-Control: public, max-age=31536000, immutable`, `X-Kiln-Pixels: kiln.pixels/1`;
+        `If-None-Match` gives 304. Decoding shares the texel queries' bounded queue.
+      responses:
+        "200":
+          description: The texels.
+          headers: { ETag: { schema: { type: string } }, Cache-Control: { $ref: "#/components/headers/CacheControl" } }
+          content: { application/octet-stream: { schema: { type: string, format: binary } } }
+        "304": { description: "Not modified." }
+        "400": { description: "Malformed digest (`bad_digest`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "404": { description: "No published layer has this digest (`not_found`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "422": { description: "The layer is no image (PNG, DDS, KTX2: fetch those from /v1/cas) (`not_an_image`).", content: { application/json: { schema: { $ref: "#/components/schemas/ApiError" } } } }
+        "503": { $ref: "#/components/responses/Busy" }
   /healthz:
     get:
       summary: Liveness.
@@ -307,7 +360,10 @@ paths:
         `kiln_jobs_executed_total{kind}` (counter; jobs actually run, cache hits excluded),
         `kiln_cache_hits_total`, `kiln_cache_misses_total` (counters), `kiln_jobs{state}` (gauge,
         every state listed), `kiln_cache_bytes` (gauge; compressed bytes of blobs on disk),
-        `kiln_queue_depth` (gauge; bakes waiting for a worker).
+        `kiln_queue_depth` (gauge; bakes waiting for a worker), `kiln_cache_blobs` and
+        `kiln_cache_uncompressed_bytes` (gauges), `kiln_cache_evictions_total`,
+        `kiln_cache_evicted_blobs_total`, `kiln_cache_evicted_bytes_total` (counters; background
+        eviction passes, the blobs they removed and the on-disk bytes they freed).
       responses:
         "200": { description: "Metrics.", content: { text/plain: { schema: { type: string } } } }
   /v1/levels:

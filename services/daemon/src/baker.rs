@@ -66,6 +66,28 @@ pub trait Baker: Send + Sync + 'static {
         y: u32,
     ) -> Result<serde_json::Value, BakeError>;
 
+    /// The texels of the published layer `name` (`file`) of a `width` x `height` page, in the
+    /// browser's `kiln.pixels/1` form ([`proto::pixels`]): what `GET /v1/pixels/{blake3}` serves
+    /// (the daemon has already checked that `file` is a layer of a published manifest). The
+    /// answer must depend on the layer's bytes alone (it is cached as immutable by digest). A
+    /// layer that is no image is [`BakeErrorKind::InvalidLevel`] (HTTP 422).
+    ///
+    /// Default: [`BakeErrorKind::NotFound`] (this pipeline serves no pixels).
+    fn pixels(
+        &self,
+        store: &cas::Store,
+        name: &str,
+        file: &proto::LayerFile,
+        width: u32,
+        height: u32,
+    ) -> Result<Vec<u8>, BakeError> {
+        let _ = (store, file, width, height);
+        Err(BakeError::new(
+            BakeErrorKind::NotFound,
+            format!("this pipeline serves no pixels (layer `{name}`)"),
+        ))
+    }
+
     /// Identifies the pipeline's version and settings that are not in the level's files (a
     /// build id, a command-line quality override). It is part of the daemon's cache key for a
     /// whole-level bake, so changing it rebakes instead of serving an old manifest. Default: "".

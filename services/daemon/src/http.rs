@@ -416,6 +416,9 @@ pub(crate) fn router(app: App) -> Router {
             post(bake_level).route_layer(changes()),
         )
         .route("/v1/levels/{id}/texel", get(texel))
+        .route("/v1/pixels/{digest}", get(pixels))
+        .route("/", get(crate::dashboard::index))
+        .route("/ui/{file}", get(crate::dashboard::asset))
         .route("/v1/grades", get(list_grades))
         .route("/v1/grades/{id}", get(get_grade))
         .route(
@@ -444,6 +447,15 @@ async fn not_found(method: Method, uri: axum::http::Uri) -> HttpError {
             "no route {method} {}; see proto/openapi.yaml",
             shown(uri.path())
         ),
+    )
+}
+
+/// The `404` of a path no route serves.
+pub(crate) fn not_found_named(path: &str) -> HttpError {
+    HttpError::new(
+        StatusCode::NOT_FOUND,
+        "not_found",
+        format!("no route GET {}; see proto/openapi.yaml", shown(path)),
     )
 }
 
@@ -610,6 +622,21 @@ async fn metrics(State(app): State<App>) -> HttpResult<Response> {
             "Jobs that missed the action cache and ran.",
             m.cache_misses.load(Ordering::Relaxed),
         ),
+        (
+            "kiln_cache_evictions_total",
+            "Background eviction passes run.",
+            m.eviction_runs.load(Ordering::Relaxed),
+        ),
+        (
+            "kiln_cache_evicted_blobs_total",
+            "Blobs removed by background eviction.",
+            m.evicted_blobs.load(Ordering::Relaxed),
+        ),
+        (
+            "kiln_cache_evicted_bytes_total",
+            "On-disk bytes freed by background eviction.",
+            m.evicted_bytes.load(Ordering::Relaxed),
+        ),
     ] {
         text.push_str(&format!(
             "# HELP {name} {help}\n# TYPE {name} counter\n{name} {value}\n"
@@ -632,6 +659,16 @@ async fn metrics(State(app): State<App>) -> HttpResult<Response> {
             "kiln_cache_bytes",
             "Bytes the cache folder's blobs take on disk (compressed).",
             stats.stored_bytes,
+        ),
+        (
+            "kiln_cache_blobs",
+            "Blobs in the cache folder.",
+            stats.blob_count,
+        ),
+        (
+            "kiln_cache_uncompressed_bytes",
+            "Uncompressed bytes of the cache folder's blobs.",
+            stats.uncompressed_bytes,
         ),
         (
             "kiln_queue_depth",
@@ -927,6 +964,82 @@ async fn texel(
             _ => HttpError::internal(e.to_string()),
         }),
     }
+}
+
+/// `GET /v1/pixels/{blake3}`: a published layer's texels as `kiln.pixels/1` (module
+/// `proto::pixels`), decoded by the baker. Named by the source layer's digest, so the answer
+/// never changes: the blob headers (strong ETag, immutable caching) apply, with the format in
+/// the ETag (`"kiln.pixels/1:<digest>"`) since these are not the blob's own bytes.
+async fn pixels(
+    State(app): State<App>,
+    Path(digest): Path<String>,
+    headers: HeaderMap,
+) -> HttpResult<Response> {
+    let digest = parse_digest(&digest)?;
+    let etag = format!("\"{}:{digest}\"", proto::pixels::FORMAT);
+    let hex = digest.to_hex();
+    let found = {
+        let levels = lock(&app.shared.levels);
+        levels.by_id.values().find_map(|level| {
+            let published = level.published.as_ref()?;
+            published.manifest.lightmaps.iter().find_map(|page| {
+                page.layers
+                    .iter()
+                    .find(|(_, f)| f.blake3 == hex)
+                    .map(|(name, f)| (name.clone(), f.clone(), page.width, page.height))
+            })
+        })
+    };
+    let (name, file, width, height) = found.ok_or_else(|| {
+        HttpError::new(
+            StatusCode::NOT_FOUND,
+            "not_found",
+            format!(
+                "no published layer has digest {digest}; the layers are listed in \
+                 GET /v1/levels/{{id}}"
+            ),
+        )
+    })?;
+    if etag_matches(&headers, &etag) {
+        return build(
+            Response::builder()
+                .status(StatusCode::NOT_MODIFIED)
+                .header(header::ETAG, &etag)
+                .header(header::CACHE_CONTROL, IMMUTABLE),
+            Body::empty(),
+        );
+    }
+    let slot = app.expensive_slot().await?;
+    let shared = app.shared.clone();
+    let answer = tokio::task::spawn_blocking(move || {
+        let _slot = slot;
+        shared
+            .baker
+            .pixels(&shared.store, &name, &file, width, height)
+    })
+    .await
+    .map_err(|e| HttpError::internal(e.to_string()))?;
+    let bytes = answer.map_err(|e| match e.kind() {
+        BakeErrorKind::NotFound => {
+            HttpError::new(StatusCode::NOT_FOUND, "not_found", e.to_string())
+        }
+        BakeErrorKind::InvalidLevel => HttpError::new(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "not_an_image",
+            e.to_string(),
+        ),
+        _ => HttpError::internal(e.to_string()),
+    })?;
+    build(
+        Response::builder()
+            .status(StatusCode::OK)
+            .header(header::CONTENT_TYPE, "application/octet-stream")
+            .header(header::ETAG, &etag)
+            .header(header::CACHE_CONTROL, IMMUTABLE)
+            .header("x-kiln-pixels", proto::pixels::FORMAT)
+            .header(header::CONTENT_LENGTH, bytes.len()),
+        Body::from(bytes),
+    )
 }
 
 fn parse_digest(text: &str) -> HttpResult<Digest> {

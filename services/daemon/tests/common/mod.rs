@@ -176,6 +176,38 @@ impl Baker for TestBaker {
         let value = store.get_range(&digest, i, 1).map_err(io)?;
         Ok(serde_json::json!({ "lightmap": lightmap, "x": x, "y": y, "sh": value[0] }))
     }
+
+    /// The `coverage` layer as one channel `Y` (each byte as a whole number, exact in half
+    /// floats); `sh` is no image.
+    fn pixels(
+        &self,
+        store: &cas::Store,
+        name: &str,
+        file: &proto::LayerFile,
+        width: u32,
+        height: u32,
+    ) -> Result<Vec<u8>, BakeError> {
+        if name != "coverage" {
+            return Err(BakeError::new(
+                BakeErrorKind::InvalidLevel,
+                format!("layer {name} is not an image"),
+            ));
+        }
+        let digest = file.blake3.parse().map_err(io)?;
+        let bytes = store.get(&digest).map_err(io)?;
+        let halves: Vec<u16> = bytes.iter().map(|&b| half_of_small(b)).collect();
+        proto::pixels::encode(width, height, &["Y"], &halves).map_err(io)
+    }
+}
+
+/// The binary16 pattern of a whole number below 256.
+pub fn half_of_small(n: u8) -> u16 {
+    if n == 0 {
+        return 0;
+    }
+    let e = 7 - n.leading_zeros() as u16; // floor(log2 n)
+    let mantissa = ((n as u16) << (10 - e)) & 0x3ff;
+    ((e + 15) << 10) | mantissa
 }
 
 /// A running daemon over a temporary project.
