@@ -17,21 +17,49 @@ async fn issue_18_the_page_is_embedded_under_a_strict_csp() {
     assert_eq!(r.status(), 200);
     let headers = r.headers().clone();
     let csp = headers["content-security-policy"].to_str().unwrap();
-    for part in ["default-src 'none'", "script-src 'self'", "style-src 'self'", "connect-src 'self'", "frame-ancestors 'none'"] {
+    for part in [
+        "default-src 'none'",
+        "script-src 'self'",
+        "style-src 'self'",
+        "connect-src 'self'",
+        "frame-ancestors 'none'",
+    ] {
         assert!(csp.contains(part), "{csp}");
     }
     assert!(!csp.contains("unsafe"), "{csp}");
     assert_eq!(headers["x-content-type-options"], "nosniff");
-    assert!(headers["content-type"].to_str().unwrap().starts_with("text/html"));
+    assert!(
+        headers["content-type"]
+            .to_str()
+            .unwrap()
+            .starts_with("text/html")
+    );
     let html = r.text().await.unwrap();
     assert!(html.contains(r#"<script type="module" src="/ui/app.js"></script>"#));
 
     // Each module, with a JavaScript type (module scripts need one) and the same headers.
-    for file in ["app.js", "api.js", "viewer.js", "tonemap.js", "levels.js", "jobs.js", "texel.js", "health.js"] {
+    for file in [
+        "app.js",
+        "api.js",
+        "viewer.js",
+        "tonemap.js",
+        "levels.js",
+        "jobs.js",
+        "texel.js",
+        "health.js",
+    ] {
         let r = h.get(&format!("/ui/{file}")).await;
         assert_eq!(r.status(), 200, "{file}");
-        assert!(r.headers()["content-type"].to_str().unwrap().starts_with("text/javascript"));
-        assert_eq!(r.headers()["content-security-policy"].to_str().unwrap(), csp);
+        assert!(
+            r.headers()["content-type"]
+                .to_str()
+                .unwrap()
+                .starts_with("text/javascript")
+        );
+        assert_eq!(
+            r.headers()["content-security-policy"].to_str().unwrap(),
+            csp
+        );
         let etag = r.headers()["etag"].to_str().unwrap().to_string();
         let again = h
             .client
@@ -46,7 +74,10 @@ async fn issue_18_the_page_is_embedded_under_a_strict_csp() {
     assert_eq!(r.status(), 404);
     let r = h.get("/ui/secret.js").await;
     assert_eq!(r.status(), 404);
-    assert_eq!(r.json::<serde_json::Value>().await.unwrap()["error"]["code"], "not_found");
+    assert_eq!(
+        r.json::<serde_json::Value>().await.unwrap()["error"]["code"],
+        "not_found"
+    );
     h.stop().await;
 }
 
@@ -68,7 +99,12 @@ async fn issue_18_pixels_of_published_layers_only_immutable_by_digest() {
     let px = proto::pixels::decode(&body).unwrap();
     assert_eq!((px.width, px.height), (page.width, page.height));
     assert_eq!(px.channels, vec!["Y".to_string()]);
-    let raw = h.get(&format!("/v1/cas/{}", coverage.blake3)).await.bytes().await.unwrap();
+    let raw = h
+        .get(&format!("/v1/cas/{}", coverage.blake3))
+        .await
+        .bytes()
+        .await
+        .unwrap();
     let want: Vec<u16> = raw.iter().map(|&b| half_of_small(b)).collect();
     assert_eq!(px.halves, want);
 
@@ -85,7 +121,10 @@ async fn issue_18_pixels_of_published_layers_only_immutable_by_digest() {
     let sh = &page.layers["sh"];
     let r = h.get(&format!("/v1/pixels/{}", sh.blake3)).await;
     assert_eq!(r.status(), 422);
-    assert_eq!(r.json::<serde_json::Value>().await.unwrap()["error"]["code"], "not_an_image");
+    assert_eq!(
+        r.json::<serde_json::Value>().await.unwrap()["error"]["code"],
+        "not_an_image"
+    );
     let manifest_blob = h.json("/v1/levels").await["levels"][0]["manifest_digest"]
         .as_str()
         .unwrap()
@@ -114,7 +153,12 @@ async fn issue_18_jobs_carry_their_run_time_and_metrics_their_evictions() {
     assert!(!ran.is_empty(), "{jobs}");
     assert!(ran.iter().all(|&s| (0.0..60.0).contains(&s)), "{ran:?}");
     assert!(ran.iter().any(|&s| s >= 0.1), "a 150 ms bake ran {ran:?}");
-    for name in ["kiln_cache_blobs", "kiln_cache_evictions_total", "kiln_cache_evicted_blobs_total", "kiln_cache_evicted_bytes_total"] {
+    for name in [
+        "kiln_cache_blobs",
+        "kiln_cache_evictions_total",
+        "kiln_cache_evicted_blobs_total",
+        "kiln_cache_evicted_bytes_total",
+    ] {
         h.metric(name).await;
     }
     assert!(h.metric("kiln_cache_blobs").await >= 2.0);

@@ -172,6 +172,17 @@ impl daemon::Baker for KilnBaker {
         texel_report(manifest, store, &self.decoded, lightmap, x, y)
     }
 
+    fn pixels(
+        &self,
+        store: &cas::Store,
+        name: &str,
+        file: &proto::LayerFile,
+        width: u32,
+        height: u32,
+    ) -> Result<Vec<u8>, BakeError> {
+        pixels_of_layer(store, &self.decoded, name, file, width, height)
+    }
+
     fn grade_dependencies(&self, grade: &Path) -> Result<Vec<PathBuf>, BakeError> {
         let access = self
             .confine
@@ -463,6 +474,77 @@ pub fn texel_report(
         },
         "seam": seam,
     }))
+}
+
+/// The published layer `name` (`file`) of a `width` x `height` page as `kiln.pixels/1`
+/// ([`proto::pixels`]): an EXR layer's channels as they are, rounded to half floats (the
+/// nearest binary16; values past 65504 become infinity, as the GPU's RGBA16F would hold
+/// them); the `seam_texels` layer as one channel `points`, each texel's count of stitching
+/// points (0 off the seams). Decoded through `decoded`, the texel query's cache. Other
+/// containers (PNG, DDS, KTX2) are [`BakeErrorKind::InvalidLevel`]: fetch them from the CAS.
+pub fn pixels_of_layer(
+    store: &cas::Store,
+    decoded: &DecodedLayers,
+    name: &str,
+    file: &proto::LayerFile,
+    width: u32,
+    height: u32,
+) -> Result<Vec<u8>, BakeError> {
+    use crate::layer::{Container, Layer};
+    let digest: cas::Digest = file.blake3.parse().map_err(invalid)?;
+    let encode = |w: u32, h: u32, channels: &[&str], halves: &[u16]| {
+        proto::pixels::encode(w, h, channels, halves).map_err(invalid)
+    };
+    let kind = Layer::from_name(name);
+    if kind == Some(Layer::SeamTexels) {
+        let d = decoded.get(store, &digest, |b| {
+            crate::stitching::SeamTexels::parse(b)
+                .map(Decoded::Seams)
+                .map_err(|e| invalid(format!("{e:#}")))
+        })?;
+        let Decoded::Seams(seams) = &*d else {
+            return Err(invalid(format!("layer {name} is not a seam list")));
+        };
+        if seams.width != width {
+            return Err(invalid(format!(
+                "layer {name} is {} texels wide, its page {width}",
+                seams.width
+            )));
+        }
+        let texels = width as usize * height as usize;
+        let mut halves = vec![0u16; texels];
+        for &(index, points) in &seams.texels {
+            if let Some(h) = halves.get_mut(index as usize) {
+                *h = half::f16::from_f32(points as f32).to_bits();
+            }
+        }
+        return encode(width, height, &["points"], &halves);
+    }
+    if kind.map(|k| k.container()) != Some(Container::Exr) {
+        return Err(invalid(format!(
+            "layer {name} ({}) is not an EXR image; fetch it from /v1/cas/{}",
+            file.file, file.blake3
+        )));
+    }
+    let d = decoded.get(store, &digest, |b| {
+        formats::exr_from_bytes(b, formats::Channels::All, &formats::ReadLimits::default())
+            .map(Decoded::Image)
+            .map_err(invalid)
+    })?;
+    let Decoded::Image(image) = &*d else {
+        return Err(invalid(format!("layer {name} is not an image")));
+    };
+    let (w, h) = (
+        u32::try_from(image.width).map_err(invalid)?,
+        u32::try_from(image.height).map_err(invalid)?,
+    );
+    let halves: Vec<u16> = image
+        .data
+        .iter()
+        .map(|&v| half::f16::from_f32(v).to_bits())
+        .collect();
+    let channels: Vec<&str> = image.channels.iter().map(String::as_str).collect();
+    encode(w, h, &channels, &halves)
 }
 
 /// What `kiln serve` was asked to do.
