@@ -59,6 +59,8 @@ function showSelected() {
   if (m) {
     viewer.show(state.selected, m.manifest, m.digest);
     $('#viewer').dataset.manifest = m.digest;
+    // A new bake of the level: the selected texel's query answers for the new manifest.
+    if (viewer.selected && viewer.page) showTexel(state.selected, viewer.page.id, ...viewer.selected);
   } else {
     viewer.clear('Nothing published for this level yet: the preview appears here when it is baked.');
   }

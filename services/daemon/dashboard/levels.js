@@ -43,7 +43,7 @@ export function renderLevels(root, state, onSelect) {
       ['quality', level.quality || 'none'],
       ['last bake', m ? seconds(bakeSeconds(m.manifest)) : '–'],
       ['published', state.published.get(id) ? state.published.get(id).toLocaleTimeString([], { hour12: false }) : (m ? 'before' : '–')],
-      ['cache hits', finished.length ? `${hits}/${finished.length} jobs` : '–'],
+      ['cache hits', finished.length ? `${hits} of ${finished.length}` : '–'],
     ];
     for (const [k, v] of parts) {
       const item = el('span', 'kv');
