@@ -5,8 +5,8 @@
 import { seconds } from './levels.js';
 
 /** Pipeline stages in the order they run (`level` is the daemon's whole-level bake). */
-const STAGES = ['import', 'bake_tile', 'bake', 'project', 'stitch', 'compress', 'restitch',
-  'package', 'occlusion_volume'];
+const STAGES = ['import', 'layout', 'raster', 'seams', 'node_mesh', 'bake_tile', 'bake', 'project',
+  'stitch', 'compress', 'restitch', 'package', 'occlusion_table', 'occlusion_volume', 'grade'];
 
 function el(tag, cls, text) {
   const e = document.createElement(tag);
@@ -121,7 +121,9 @@ export function renderJobs(root, state, id) {
   }
   if (bakes.length) parts.push(runs);
   const table = el('div', 'stages');
-  for (const k of STAGES) {
+  // Known stages in pipeline order, then any kind this page does not know yet.
+  const kinds = STAGES.concat([...new Set(stages.map((j) => j.info.kind))].filter((k) => !STAGES.includes(k)).sort());
+  for (const k of kinds) {
     const list = stages.filter((j) => j.info.kind === k);
     if (!list.length) continue;
     const row = el('div', 'stage-row');
