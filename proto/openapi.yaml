@@ -33,8 +33,8 @@ info:
 
     Limits (all configurable in `daemon::Config`): at most 1024 connections (one more is answered
     `503 too_many_connections` and closed); a request head must arrive within 10 s, which is also
-    the idle keep-alive time; a request body that stalls for 60 s is `408 timeout`; texel queries
-    and manual bakes run 2 at a time with 16 more waiting, past that `503 busy` with
+    the idle keep-alive time; a request body that stalls for 60 s is `408 timeout`; texel queries,
+    pixel decodes and manual bakes run 2 at a time with 16 more waiting, past that `503 busy` with
     `Retry-After: 1`. Error messages echo ids at most 64 characters long.
 servers:
   - url: http://127.0.0.1:7777

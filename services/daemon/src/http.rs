@@ -48,8 +48,9 @@
 //!
 //! - Connections, header read and idle keep-alive timeouts: module `listener`.
 //! - Request bodies: `Config::body_read_timeout` between chunks, then `408` (`timeout`).
-//! - Expensive routes (`GET .../texel`, which re-imports the level and decodes its layers, and
-//!   `POST .../bake`, which re-hashes its inputs) run at most `Config::expensive_concurrency`
+//! - Expensive routes (`GET .../texel`, which re-imports the level and decodes its layers,
+//!   `GET /v1/pixels/{blake3}`, which decodes one, and `POST .../bake`, which re-hashes its
+//!   inputs) run at most `Config::expensive_concurrency`
 //!   at once; up to `Config::expensive_queue` more wait in arrival order, and one past that is
 //!   answered at once with `503` (`busy`) and `Retry-After: 1`. Rejecting beyond a short queue
 //!   keeps memory bounded (a waiting request holds nothing) while a burst from one dashboard is
