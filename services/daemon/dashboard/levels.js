@@ -11,6 +11,7 @@ export function seconds(s) {
   if (!Number.isFinite(s)) return '–';
   if (s < 1) return `${(s * 1000).toFixed(0)} ms`;
   if (s < 90) return `${s.toFixed(1)} s`;
+  if (s < 600) return `${s.toFixed(0)} s`;
   return `${Math.floor(s / 60)} min ${Math.round(s % 60)} s`;
 }
 
