@@ -12,7 +12,7 @@
 //!   -> a worker permit (the same pool as bakes); `baking`; Baker::grade on a blocking thread
 //!      (the pipeline's own `grade` job, cached by decoded pixels and settings)
 //!   -> every file of the result checked in the CAS, the GradeManifest JSON stored there
-//!   -> publish (if still current): `.kiln/grades/<id>.json` by temp + rename, then memory;
+//!   -> publish (if still current): `.kiln/grades/<id>.json` by `formats::write_atomic`, then memory;
 //!      a `grade_published` event; `ready`
 //! ```
 //!

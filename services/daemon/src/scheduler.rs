@@ -11,8 +11,8 @@
 //!   -> each job: wait for a worker permit; look up the daemon's action cache
 //!      (key -> manifest blob); hit: publish without baking; miss: Baker::bake on a blocking
 //!      thread, check every layer is in the CAS, store the manifest JSON, record the action
-//!   -> publish (only if the generation is still current): pointer file written by temp +
-//!      rename, then the in-memory manifest swapped; a `level_published` event
+//!   -> publish (only if the generation is still current): pointer file written by
+//!      `formats::write_atomic`, then the in-memory manifest swapped; a `level_published` event
 //! ```
 //!
 //! # Bake job key
@@ -579,28 +579,21 @@ fn store_result(
     Ok(digest)
 }
 
-/// Writes `dir/<id>.json` by temp file and rename.
+/// Writes `dir/<id>.json` atomically (`formats::write_atomic`).
 pub(crate) fn write_pointer(dir: &std::path::Path, pointer: &Pointer) -> Result<(), String> {
     write_json(dir, &pointer.id, pointer)
 }
 
-/// Writes `value` as `dir/<id>.json` by temp file and rename.
+/// Writes `value` as `dir/<id>.json` through `formats::write_atomic`, the one atomic writer
+/// (ARCHITECTURE.md): a reader sees the previous pointer or the complete new one.
 pub(crate) fn write_json(
     dir: &std::path::Path,
     id: &str,
     value: &impl Serialize,
 ) -> Result<(), String> {
-    use std::io::Write;
     let json = serde_json::to_vec_pretty(value).map_err(|e| e.to_string())?;
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .map_err(|e| format!("temp file in {}: {e}", dir.display()))?;
-    tmp.write_all(&json)
-        .and_then(|_| tmp.as_file().sync_all())
-        .map_err(|e| format!("writing pointer: {e}"))?;
-    let dest = dir.join(format!("{id}.json"));
-    tmp.persist(&dest)
-        .map_err(|e| format!("renaming to {}: {}", dest.display(), e.error))?;
-    Ok(())
+    formats::write_atomic(dir.join(format!("{id}.json")), &json)
+        .map_err(|e| format!("writing pointer: {e}"))
 }
 
 /// Reads every pointer in `dir` whose manifest is in `store`: (pointer, manifest, digest).
