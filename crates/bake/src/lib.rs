@@ -62,9 +62,7 @@ pub use settings::{BakeSettings, ROUND};
 pub use sky::{Sky, SkySampler};
 pub use tile::{TileBake, TileSettings, bake_tile, merge_tiles, plan_tiles};
 
-/// Version of the bake's output for given inputs. Bump it whenever a change to the integrator
-/// changes the baked values, so that cached bakes keyed on it are not reused. 2: adaptive
-/// sampling stops on `E_N`'s batch-means standard error at its 99% bound, and a texel that has
-/// seen no light never stops early (issue 12, step 5). 3: the dominant baked light per texel
-/// ([`PageBake::light`], issue 12, step 2).
-pub const VERSION: u32 = 3;
+/// Version of the bake's output for given inputs: the bake stage's one version constant,
+/// [`pipeline::BAKE_VERSION`] (its history is there). Bump that whenever a change to the
+/// integrator changes the baked values, so that cached bakes keyed on it are not reused.
+pub const VERSION: u32 = pipeline::BAKE_VERSION;

@@ -1,5 +1,4 @@
-//! The cone-sphere table as files: DDS and KTX2 3D textures, an EXR, a JSON description, and the
-//! cache key of the parameters the table depends on.
+//! The cone-sphere table as files: DDS and KTX2 3D textures, an EXR and a JSON description.
 //!
 //! # Layout
 //!
@@ -24,20 +23,10 @@
 //!
 //! # Cache key
 //!
-//! [`table_key`] is BLAKE3 of [`table_key_material`], a canonical little-endian encoding of
-//! everything the table's bytes depend on:
-//!
-//! ```text
-//! "kiln.occlusion.table\0"   21 bytes, the job kind
-//! TABLE_VERSION              u32
-//! cone_angles.len()          u32, then each angle as f32 bits (u32)
-//! theta, phi                 each: min f32 bits, max f32 bits, count u32, centered u8
-//! target_standard_error      f64 bits (u64)
-//! seed                       u64
-//! ```
-//!
-//! Bump [`TABLE_VERSION`] whenever the same parameters would give other bytes (a change of
-//! estimator, layout or encoding); the snapshot test of a known key catches accidental changes.
+//! The table is a job of the pipeline (`JobKind::OcclusionTable`), keyed like every job by its
+//! kind, [`TABLE_VERSION`] and its parameters (cone angles, axes, target error, seed; see
+//! `kiln occlusion table`). Bump [`TABLE_VERSION`] whenever the same parameters would give other
+//! bytes (a change of estimator, layout or encoding).
 //!
 //! # Why this representation?
 //!
@@ -46,15 +35,13 @@
 //! loader map texel coordinates back to angles without knowing this crate.
 
 use crate::error::{Error, ErrorKind, Result};
-use crate::table::{Axis, ConeSphereTable, TableBuild, TableSettings};
+use crate::table::{Axis, ConeSphereTable, TableBuild};
 use formats::{Dimension, ExrOptions, Image, Texture, TextureFormat};
 use serde::Serialize;
 
-/// Version of the table's output bytes; part of [`table_key`]. Bump on any change of output.
-pub const TABLE_VERSION: u32 = 1;
-
-/// The job kind string at the start of [`table_key_material`].
-const TABLE_KIND: &[u8; 21] = b"kiln.occlusion.table\0";
+/// Version of the table's output bytes, written in its JSON description: the table stage's one
+/// version constant, [`pipeline::OCCLUSION_TABLE_VERSION`]. Bump that on any change of output.
+pub const TABLE_VERSION: u32 = pipeline::OCCLUSION_TABLE_VERSION;
 
 /// The encoded table: the bytes of each file, ready to write or to store in the cache.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -187,40 +174,4 @@ pub(crate) fn to_json<T: Serialize>(value: &T, what: &str) -> Result<String> {
 
 pub(crate) fn encode_error(what: &str, e: &formats::Error) -> Error {
     Error::new(ErrorKind::Encode, format!("{what}: {e}"))
-}
-
-/// The canonical encoding of the table's parameters that [`table_key`] hashes (module docs).
-pub fn table_key_material(
-    cone_angles: &[f32],
-    theta: Axis,
-    phi: Axis,
-    settings: &TableSettings,
-) -> Vec<u8> {
-    let mut out = Vec::with_capacity(64 + 4 * cone_angles.len());
-    out.extend_from_slice(TABLE_KIND);
-    out.extend_from_slice(&TABLE_VERSION.to_le_bytes());
-    out.extend_from_slice(&(cone_angles.len() as u32).to_le_bytes());
-    for a in cone_angles {
-        out.extend_from_slice(&a.to_bits().to_le_bytes());
-    }
-    for axis in [theta, phi] {
-        out.extend_from_slice(&axis.min.to_bits().to_le_bytes());
-        out.extend_from_slice(&axis.max.to_bits().to_le_bytes());
-        out.extend_from_slice(&axis.count.to_le_bytes());
-        out.push(u8::from(axis.centered));
-    }
-    out.extend_from_slice(&settings.target_standard_error.to_bits().to_le_bytes());
-    out.extend_from_slice(&settings.seed.to_le_bytes());
-    out
-}
-
-/// The cache key of a table job: BLAKE3 of [`table_key_material`]. Equal keys mean equal
-/// [`table_files`] bytes (for the same [`TABLE_VERSION`]).
-pub fn table_key(
-    cone_angles: &[f32],
-    theta: Axis,
-    phi: Axis,
-    settings: &TableSettings,
-) -> [u8; 32] {
-    *blake3::hash(&table_key_material(cone_angles, theta, phi, settings)).as_bytes()
 }

@@ -16,7 +16,7 @@
 //!   reference of the runtime evaluation over a list of [`Occluder`]s, checked against ray casting
 //!   ([`mod@reference`]).
 //! - [`table_files`]: the table as DDS and KTX2 3D R16F textures, an EXR (channel `Y`, slices
-//!   stacked vertically) and its JSON description; [`table_key`] is its cache key.
+//!   stacked vertically) and its JSON description.
 //! - [`build_volume`] / [`OcclusionVolume`]: occlusion volumes, a voxel grid around one object
 //!   storing the occluded cone per voxel (ray cast with the `trace` crate), written by
 //!   [`volume_files`] as two Rgba16Float 3D textures and a JSON header; volumes join the runtime
@@ -79,9 +79,7 @@ pub use cap::{cap_intersection, cap_solid_angle, cone_cap_coverage};
 pub use cone::{ConeModel, sphere_cone_occlusion};
 pub use ellipsoid::{ellipsoid_ambient_occlusion, ellipsoid_cone_occlusion};
 pub use error::{Error, ErrorKind, Result};
-pub use files::{
-    TABLE_VERSION, TableFiles, table_build_files, table_files, table_key, table_key_material,
-};
+pub use files::{TABLE_VERSION, TableFiles, table_build_files, table_files};
 pub use occluder::{Ellipsoid, Occluder, Sphere};
 pub use runtime::{
     Attenuated, RuntimeSettings, ShadingPoint, ambient_occlusion, attenuate,
@@ -91,5 +89,5 @@ pub use sphere_ao::{sphere_ambient_occlusion, sphere_form_factor};
 pub use table::{Axis, ConeSphereTable, TableBuild, TableSettings};
 pub use volume::{
     OcclusionVolume, TextureFiles, VOLUME_VERSION, VolumeFiles, VolumeSettings, Voxel,
-    build_volume, volume_files, volume_key,
+    build_volume, volume_files,
 };

@@ -100,8 +100,9 @@ use serde::Serialize;
 use std::f64::consts::PI;
 use trace::{BuildQuality, Ray, Scene};
 
-/// Version of the volume's output bytes; part of [`volume_key`]. Bump on any change of output.
-pub const VOLUME_VERSION: u32 = 1;
+/// Version of the volume's output bytes, written in its JSON header: the volume stage's one
+/// version constant, [`pipeline::OCCLUSION_VOLUME_VERSION`]. Bump that on any change of output.
+pub const VOLUME_VERSION: u32 = pipeline::OCCLUSION_VOLUME_VERSION;
 
 /// Largest voxel count along the longest side.
 pub const MAX_RESOLUTION: u32 = 256;
@@ -493,28 +494,6 @@ fn cast_voxel(scene: &Scene, centre: DVec3, k: u32, seed: u64, fallback: DVec3) 
         unoccluded_direction: free.as_vec3(),
         occluded_fraction: (hits as f64 / n as f64) as f32,
     }
-}
-
-/// The cache key of a volume job: BLAKE3 of `"kiln.occlusion.volume\0"`, [`VOLUME_VERSION`]
-/// (u32), resolution (u32), margin (f32 bits), rays_per_voxel (u32), seed (u64), the triangle
-/// count (u64) and every vertex coordinate as f32 bits, all little-endian.
-pub fn volume_key(triangles: &[[Vec3; 3]], settings: &VolumeSettings) -> [u8; 32] {
-    let mut h = blake3::Hasher::new();
-    h.update(b"kiln.occlusion.volume\0");
-    h.update(&VOLUME_VERSION.to_le_bytes());
-    h.update(&settings.resolution.to_le_bytes());
-    h.update(&settings.margin.to_bits().to_le_bytes());
-    h.update(&settings.rays_per_voxel.to_le_bytes());
-    h.update(&settings.seed.to_le_bytes());
-    h.update(&(triangles.len() as u64).to_le_bytes());
-    for tri in triangles {
-        for v in tri {
-            for c in v.to_array() {
-                h.update(&c.to_bits().to_le_bytes());
-            }
-        }
-    }
-    *h.finalize().as_bytes()
 }
 
 /// A 3D texture as DDS and KTX2 bytes.

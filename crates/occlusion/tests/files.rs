@@ -3,7 +3,6 @@
 use formats::{Channels, Dimension, ReadLimits, TextureFormat};
 use occlusion::{
     Axis, ConeSphereTable, ErrorKind, TABLE_VERSION, TableSettings, table_build_files, table_files,
-    table_key, table_key_material,
 };
 
 const CONES: [f32; 3] = [0.15, 0.4, 0.9];
@@ -147,34 +146,3 @@ fn deterministic_and_validated() {
         ErrorKind::InvalidTable
     );
 }
-
-/// The key changes with every parameter the table depends on, and a snapshot pins the
-/// encoding: if this hex changes, the output of an unchanged table job would be cached under a
-/// new key (bump TABLE_VERSION deliberately and update the snapshot).
-#[test]
-fn table_key_covers_parameters() {
-    let (th, ph) = (Axis::default_theta(16), Axis::default_phi(32));
-    let s = TableSettings::preview();
-    let k = table_key(&CONES, th, ph, &s);
-    let variants = [
-        table_key(&[0.15, 0.4], th, ph, &s),
-        table_key(&[0.15, 0.4, 0.91], th, ph, &s),
-        table_key(&CONES, Axis::default_theta(17), ph, &s),
-        table_key(&CONES, th, Axis::centered(0.0, 3.0, 32), &s),
-        table_key(&CONES, th, Axis::endpoints(0.0, ph.max, 32), &s),
-        table_key(&CONES, th, ph, &TableSettings::draft()),
-        table_key(&CONES, th, ph, &TableSettings { seed: 1, ..s }),
-    ];
-    for (i, v) in variants.iter().enumerate() {
-        assert_ne!(&k, v, "variant {i}");
-    }
-    // 21 kind bytes + version 4 + count 4 + 3 angles x 4 + 2 axes x 13 + 8 + 8.
-    assert_eq!(
-        table_key_material(&CONES, th, ph, &s).len(),
-        21 + 4 + 4 + 12 + 26 + 16
-    );
-    let hex: String = k.iter().map(|b| format!("{b:02x}")).collect();
-    assert_eq!(hex, SNAPSHOT, "table key encoding changed");
-}
-
-const SNAPSHOT: &str = "5e674469a478c53c3627afbc4db81ea963746828a8c2cd20c8590fff54b1f379";

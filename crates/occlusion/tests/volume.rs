@@ -5,7 +5,7 @@ use glam::Vec3;
 use occlusion::mesh::icosphere;
 use occlusion::{
     ConeModel, ErrorKind, OcclusionVolume, RuntimeSettings, ShadingPoint, Sphere, VolumeSettings,
-    Voxel, attenuate, attenuate_with_volumes, build_volume, volume_files, volume_key,
+    Voxel, attenuate, attenuate_with_volumes, build_volume, volume_files,
 };
 use std::sync::OnceLock;
 
@@ -406,29 +406,4 @@ fn bad_inputs() {
         ..nan.voxels[0]
     };
     assert_eq!(nan.validate().unwrap_err().kind(), ErrorKind::InvalidVolume);
-}
-
-/// The cache key changes with every setting and with the geometry, and is stable for equal
-/// inputs.
-#[test]
-fn volume_key_covers_inputs() {
-    let mesh = icosphere(Vec3::ZERO, 1.0, 0);
-    let s = sphere_settings();
-    let k = volume_key(&mesh, &s);
-    assert_eq!(k, volume_key(&mesh, &s));
-    let variants = [
-        VolumeSettings { resolution: 9, ..s },
-        VolumeSettings { margin: 0.5, ..s },
-        VolumeSettings {
-            rays_per_voxel: 1025,
-            ..s
-        },
-        VolumeSettings { seed: 10, ..s },
-    ];
-    for other in variants {
-        assert_ne!(k, volume_key(&mesh, &other), "{other:?}");
-    }
-    let mut moved = mesh.clone();
-    moved[0][0].x += 1e-3;
-    assert_ne!(k, volume_key(&moved, &s));
 }

@@ -38,8 +38,11 @@ pub const NODE_MESH_VERSION: u32 = 1;
 /// integrator's own version, `bake::VERSION`, is a parameter of every tile job as well).
 pub const BAKE_TILE_VERSION: u32 = 1;
 /// Version of the [`JobKind::Bake`] stage (a lightmap page's layers; since the tiles, merged
-/// from its tiles). 2: the job also
-/// writes `irradiance` (the exact-cosine irradiance at each texel's normal, issue 12). 3: and
+/// from its tiles), and of the integrator's output for given inputs (`bake::VERSION` is this
+/// constant, a parameter of every tile job): bump it whenever the baked values or layers change.
+/// 2: the job also writes `irradiance` (the exact-cosine irradiance at each texel's normal,
+/// issue 12), and adaptive sampling stops on `E_N`'s batch-means standard error at its 99%
+/// bound, a texel that has seen no light never stopping early (issue 12, step 5). 3: and
 /// `light`, each texel's dominant baked light (issue 12, step 2).
 pub const BAKE_VERSION: u32 = 3;
 /// Version of the [`JobKind::Project`] stage (filter and project one page to the stored basis).
@@ -57,9 +60,13 @@ pub const COMPRESS_VERSION: u32 = 1;
 pub const RESTITCH_VERSION: u32 = 3;
 /// Version of the [`JobKind::Package`] stage (the level manifest and its layers).
 pub const PACKAGE_VERSION: u32 = 1;
-/// Version of the [`JobKind::OcclusionTable`] stage (the shared occluder table).
+/// Version of the [`JobKind::OcclusionTable`] stage (the shared occluder table), also written in
+/// the table's JSON description (`occlusion::TABLE_VERSION` is this constant). Bump it whenever
+/// the same parameters would give other bytes (a change of estimator, layout or encoding).
 pub const OCCLUSION_TABLE_VERSION: u32 = 1;
-/// Version of the [`JobKind::OcclusionVolume`] stage (one flagged node's occlusion volume).
+/// Version of the [`JobKind::OcclusionVolume`] stage (one flagged node's occlusion volume), also
+/// written in the volume's JSON header (`occlusion::VOLUME_VERSION` is this constant). Bump it on
+/// any change of the volume's output bytes.
 pub const OCCLUSION_VOLUME_VERSION: u32 = 1;
 /// Version of the [`JobKind::Grade`] stage (a colour grading LUT fitted to image pairs).
 pub const GRADE_VERSION: u32 = 1;
