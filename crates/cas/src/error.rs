@@ -105,6 +105,13 @@ impl std::error::Error for Error {
     }
 }
 
+impl From<digest::ParseDigestError> for Error {
+    /// A digest string that does not parse is [`ErrorKind::InvalidDigest`].
+    fn from(e: digest::ParseDigestError) -> Self {
+        Self::new(ErrorKind::InvalidDigest, e.to_string())
+    }
+}
+
 impl From<Error> for io::Error {
     /// Wraps the error for `Read` implementations; `NotFound` keeps its io kind.
     fn from(e: Error) -> Self {

@@ -58,14 +58,13 @@
 //! ```
 
 mod action;
-mod digest;
 mod error;
 pub mod layout;
 mod maintenance;
 mod store;
 
 pub use action::ActionRecord;
-pub use digest::{DIGEST_HEX_LEN, Digest};
+pub use digest::{DIGEST_HEX_LEN, Digest, ParseDigestError};
 pub use error::{Error, ErrorKind, Result};
 pub use maintenance::{CorruptEntry, GcOptions, GcReport, StoreStats, VerifyReport};
 pub use store::{BlobReader, DEFAULT_ZSTD_LEVEL, PutOutcome, Store, StoreOptions};

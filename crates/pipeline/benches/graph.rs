@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use cas::Digest;
+use digest::Digest;
 use pipeline::{
     Executor, Graph, JobContext, JobError, JobKind, JobResult, JobSpec, LocalExecutor, MemoryCache,
     NoEvents, Params, RunControl,

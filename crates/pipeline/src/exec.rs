@@ -35,7 +35,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use cas::Digest;
+use digest::Digest;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, ErrorKind, ExecError, JobError};

@@ -48,7 +48,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use cas::Digest;
+use digest::Digest;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, ErrorKind, Result};
@@ -90,9 +90,9 @@ impl fmt::Debug for JobKey {
 }
 
 impl FromStr for JobKey {
-    type Err = cas::Error;
+    type Err = digest::ParseDigestError;
 
-    fn from_str(s: &str) -> std::result::Result<Self, cas::Error> {
+    fn from_str(s: &str) -> std::result::Result<Self, digest::ParseDigestError> {
         s.parse().map(JobKey)
     }
 }

@@ -1,6 +1,9 @@
 //! Kiln's job graph: what to compute for a level, the content address of every result, and an
 //! executor that runs what the cache does not already have. No IO of its own: the caller brings
 //! the work ([`Runner`]), the action cache ([`ActionCache`]) and an event sink ([`EventSink`]).
+//! Its dependencies carry no IO either (checked in CI): `digest` (the content digest, a leaf
+//! crate that `cas` re-exports, so a `cas::Digest` is a `digest::Digest`), `blake3` for keys,
+//! `serde` and `serde_json` for the canonical encoding and inspect.
 //!
 //! `kiln bake` builds a [`Graph`] for a level and runs it once with a [`LocalExecutor`]; the
 //! daemon builds the same graph on every save and runs it with a [`RunControl`] it cancels on a
@@ -31,7 +34,7 @@
 //!
 //! ```
 //! use std::collections::BTreeMap;
-//! use cas::Digest;
+//! use digest::Digest;
 //! use pipeline::{
 //!     Executor, Graph, JobContext, JobError, JobKind, JobResult, JobSpec, LocalExecutor,
 //!     MemoryCache, NoEvents, Params, RunControl,

@@ -2,7 +2,7 @@
 
 use std::fmt;
 
-use cas::Digest;
+use digest::Digest;
 use serde::{Deserialize, Serialize};
 
 use crate::kind::JobKind;

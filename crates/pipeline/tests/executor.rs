@@ -5,7 +5,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
-use cas::Digest;
+use digest::Digest;
 use pipeline::{
     ActionCache, ErrorKind, EventLog, EventState, Executor, Graph, JobContext, JobError, JobId,
     JobKind, JobResult, JobSpec, JobStatus, LocalExecutor, MemoryCache, NoCache, NoEvents, Params,

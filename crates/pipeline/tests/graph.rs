@@ -1,6 +1,6 @@
 //! Graph validation, queries, pruning and the JSON description.
 
-use cas::Digest;
+use digest::Digest;
 use pipeline::{ErrorKind, Graph, JobId, JobKind, JobSpec, OutputRef, Params};
 
 fn err_of(g: &Graph) -> (ErrorKind, String) {

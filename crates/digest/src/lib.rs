@@ -1,5 +1,9 @@
 //! Content digests: BLAKE3-256 of a blob's uncompressed bytes.
 //!
+//! A leaf crate (BLAKE3 and serde only) so that whoever names content by its digest (the store
+//! `cas`, the job graph `pipeline`, the services) shares one type without depending on the
+//! store's IO: `cas` re-exports [`Digest`], so `cas::Digest` is this type.
+//!
 //! # Definition
 //!
 //! ```text
@@ -23,11 +27,21 @@
 //!
 //! - J. O'Connor, J.-P. Aumasson, S. Neves, Z. Wilcox-O'Hearn, "BLAKE3: one function, fast
 //!   everywhere", 2020.
+//!
+//! ```
+//! use digest::Digest;
+//!
+//! let d = Digest::of(b"");
+//! assert_eq!(
+//!     d.to_hex(),
+//!     "af1349b9f5f9a1a6a0404dea36dcc9499bcb25c9adc112b7cc9a93cae41f3262"
+//! );
+//! assert_eq!(d.to_hex().parse::<Digest>().unwrap(), d);
+//! assert!("AF13".parse::<Digest>().is_err());
+//! ```
 
 use std::fmt;
 use std::str::FromStr;
-
-use crate::error::{Error, ErrorKind};
 
 /// BLAKE3-256 of a blob's uncompressed bytes. Ordered bytewise, which is also the order of the
 /// hex text form.
@@ -36,6 +50,21 @@ pub struct Digest([u8; 32]);
 
 /// Length of the text form of a digest.
 pub const DIGEST_HEX_LEN: usize = 64;
+
+/// A digest string that is not exactly 64 lowercase hex digits. `Display` says what is wrong
+/// and where (the character count, or the position of the first bad character).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ParseDigestError {
+    message: String,
+}
+
+impl fmt::Display for ParseDigestError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for ParseDigestError {}
 
 impl Digest {
     /// Wraps raw digest bytes.
@@ -86,22 +115,21 @@ fn nibble(c: u8) -> Option<u8> {
 }
 
 impl FromStr for Digest {
-    type Err = Error;
+    type Err = ParseDigestError;
 
     /// Parses exactly 64 lowercase hex digits.
-    fn from_str(s: &str) -> Result<Self, Error> {
+    fn from_str(s: &str) -> Result<Self, ParseDigestError> {
         let bytes = s.as_bytes();
         // Count characters, not bytes, so the message matches what the user sees; after this
         // check a non-ASCII character would make the byte length differ, so `bytes` is ASCII.
         if s.chars().count() != DIGEST_HEX_LEN || bytes.len() != DIGEST_HEX_LEN {
-            return Err(Error::new(
-                ErrorKind::InvalidDigest,
-                format!(
+            return Err(ParseDigestError {
+                message: format!(
                     "digest {s:?} has {} characters; a digest is exactly {DIGEST_HEX_LEN} \
                      lowercase hex digits (BLAKE3-256)",
                     s.chars().count()
                 ),
-            ));
+            });
         }
         let mut out = [0u8; 32];
         for (i, pair) in bytes.chunks_exact(2).enumerate() {
@@ -114,14 +142,13 @@ impl FromStr for Digest {
                     } else {
                         ""
                     };
-                    return Err(Error::new(
-                        ErrorKind::InvalidDigest,
-                        format!(
+                    return Err(ParseDigestError {
+                        message: format!(
                             "digest {s:?} has {:?} at position {pos}, which is not a lowercase \
                              hex digit (0-9, a-f){hint}",
                             char::from(c)
                         ),
-                    ));
+                    });
                 };
                 byte = (byte << 4) | v;
             }
@@ -169,7 +196,6 @@ mod tests {
     #[test]
     fn parse_rejects_wrong_length_with_the_count() {
         let e = "abc".parse::<Digest>().unwrap_err();
-        assert_eq!(e.kind(), &ErrorKind::InvalidDigest);
         assert!(e.to_string().contains("has 3 characters"), "{e}");
         let long = format!("{EMPTY}0");
         assert!(long.parse::<Digest>().is_err());
@@ -184,7 +210,6 @@ mod tests {
     fn parse_rejects_uppercase_and_non_hex_naming_the_position() {
         let upper = EMPTY.to_uppercase();
         let e = upper.parse::<Digest>().unwrap_err();
-        assert_eq!(e.kind(), &ErrorKind::InvalidDigest);
         assert!(e.to_string().contains("position 0"), "{e}");
         assert!(e.to_string().contains("lowercase"), "{e}");
 
