@@ -6,8 +6,8 @@
 
 use gltf::accessor::{DataType, Dimensions};
 
+use crate::context::Context;
 use crate::error::{Error, ErrorKind};
-use crate::import::Context;
 
 /// The most elements Kiln reads from one accessor (64 Mi vertices).
 pub const MAX_ACCESSOR_COUNT: usize = 1 << 26;

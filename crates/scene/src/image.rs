@@ -6,8 +6,8 @@
 //! [`MAX_TEXTURE_SIDE`] are box-filtered down by powers of two (global illumination needs albedo,
 //! not detail).
 
+use crate::context::Context;
 use crate::error::{Error, ErrorKind};
-use crate::import::Context;
 use crate::model::{Texture, Wrap};
 
 /// The largest image side Kiln decodes at all.

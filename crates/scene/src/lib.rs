@@ -39,6 +39,7 @@
 mod accessor;
 pub mod bulk;
 mod container;
+mod context;
 mod deps;
 pub mod digest;
 mod error;
@@ -54,12 +55,13 @@ pub mod unwrap;
 mod validate;
 
 pub use accessor::MAX_ACCESSOR_COUNT;
+pub use context::SUPPORTED_EXTENSIONS;
 pub use deps::{dependencies, dependencies_with};
 pub use digest::{SceneDigests, digest, digest_with};
 pub use error::{Error, ErrorKind, Warning};
 pub use files::FileAccess;
 pub use image::{MAX_TEXTURE_SIDE, srgb_to_linear};
-pub use import::{SUPPORTED_EXTENSIONS, import, import_bytes, import_with};
+pub use import::{import, import_bytes, import_with};
 pub use layout::{Layout, Page, Region, layout};
 pub use model::*;
 pub use settings::{GenerateLightmapUvs, LevelSettings, NodeSettings};

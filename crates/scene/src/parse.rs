@@ -18,8 +18,8 @@ use gltf::json::validation::{Error as SchemaError, Validate as _};
 use serde_json::Value;
 
 use crate::container::split_glb;
+use crate::context::SUPPORTED_EXTENSIONS;
 use crate::error::{Error, ErrorKind, Warnings};
-use crate::import::SUPPORTED_EXTENSIONS;
 
 /// A parsed, schema-checked glTF file.
 pub(crate) struct Parsed {
