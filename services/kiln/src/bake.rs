@@ -16,7 +16,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context as _, bail};
-use pipeline::{Executor as _, JobStatus, RunReport};
+use pipeline::{JobStatus, RunReport};
 use proto::{LayerFile, LightmapEntry, Manifest};
 use serde_json::{Value, json};
 
@@ -83,9 +83,27 @@ pub fn run_level(
         }
     };
     let runner = level.runner(store, &on_tile);
+    let executor = pipeline::LocalExecutor::new(level.pool.current_num_threads().clamp(1, 4));
+    run_plan(level, store, &plan, &executor, &runner, control, events, t0)
+}
+
+/// A level's planned graph run by `executor` with `runner` (the local runner, or the farm's,
+/// which sends each job to a worker), then its manifest assembled as [`run_level`] returns it.
+/// The action cache is `store`'s either way, so a job the store answers is never run or sent.
+#[allow(clippy::too_many_arguments)]
+pub fn run_plan(
+    level: &Level,
+    store: &cas::Store,
+    plan: &crate::plan::Plan,
+    executor: &dyn pipeline::Executor,
+    runner: &dyn pipeline::Runner,
+    control: &pipeline::RunControl,
+    events: &dyn pipeline::EventSink,
+    t0: Instant,
+) -> anyhow::Result<(Manifest, RunReport)> {
     let cache = crate::cache::StoreCache { store };
-    let report = pipeline::LocalExecutor::new(level.pool.current_num_threads().clamp(1, 4))
-        .execute(&plan.graph, &runner, &cache, control, events)
+    let report = executor
+        .execute(&plan.graph, runner, &cache, control, events)
         .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
     if report.cancelled {
         bail!("{}: the bake was cancelled", level.path.display());
@@ -264,6 +282,16 @@ pub fn write_layers(manifest: &Manifest, store: &cas::Store, out: &Path) -> anyh
 /// unchanged level runs nothing, and a changed `[project]` setting re-projects without
 /// rebaking (its pages' stats say `"bake_reused": true`).
 pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
+    bake_on(req, None)
+}
+
+/// [`bake`], its graph run on the build farm `farm` when given (`kiln bake --farm`): the level
+/// is planned and its front jobs run here, every other job on a `kiln worker`; the output is
+/// the same bytes (the farm's summary goes to stderr).
+pub fn bake_on(
+    req: &BakeRequest,
+    farm: Option<&crate::farm::FarmOptions>,
+) -> anyhow::Result<Manifest> {
     let t0 = Instant::now();
     let options = BakeOptions {
         preset: req.preset,
@@ -291,13 +319,34 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
             bar.set(finished.len() as u64);
         }
     };
-    let (mut manifest, _report) = run_level(
-        &level,
-        &store,
-        &pipeline::RunControl::new(),
-        &pipeline::NoEvents,
-        &progress,
-    )?;
+    let mut manifest = match farm {
+        None => {
+            run_level(
+                &level,
+                &store,
+                &pipeline::RunControl::new(),
+                &pipeline::NoEvents,
+                &progress,
+            )?
+            .0
+        }
+        Some(farm) => {
+            let (manifest, summary) =
+                crate::farm::coordinator::run_level(&level, &store, farm, req.progress, t0)?;
+            eprintln!(
+                "farm: {} jobs, {} from the cache, {} on the farm ({} published) in {:.1} s",
+                summary.jobs,
+                summary.cache_hits,
+                summary.farm_jobs,
+                summary.published,
+                summary.seconds
+            );
+            for (name, w) in &summary.workers {
+                eprintln!("  worker {name}: {} jobs, {:.1} s", w.jobs, w.seconds);
+            }
+            manifest
+        }
+    };
     if let Some(bar) = bar.get() {
         bar.finish();
     }

@@ -59,6 +59,45 @@ pub enum Command {
         /// Read files outside the level's folder tree (buffers, images, sidecar, sky) too.
         #[arg(long)]
         allow_outside: bool,
+        /// Run the graph on a build farm: the NATS server (`nats://HOST:4222`) that `kiln
+        /// worker`s pull from. The level is planned and its front jobs run here; the output is
+        /// the same bytes as a local bake.
+        #[arg(long, value_name = "URL", requires = "cas")]
+        farm: Option<String>,
+        /// The farm's CAS: a daemon (`http://HOST:7777`, its `/v1/cas`) or a folder every
+        /// machine shares.
+        #[arg(long, value_name = "URL", requires = "farm")]
+        cas: Option<String>,
+        /// The farm's NATS and CAS authentication and queue settings.
+        #[command(flatten)]
+        farm_args: FarmArgs,
+    },
+    /// Pull jobs from a build farm's NATS queue and run them (as `kiln job run` does), fetching
+    /// descriptions and inputs from the CAS and uploading outputs there. Stops on SIGTERM after
+    /// the current job.
+    Worker {
+        /// The NATS server (`nats://HOST:4222`).
+        #[arg(long, value_name = "URL")]
+        nats: String,
+        /// The CAS: a daemon (`http://HOST:7777`, its `/v1/cas`) or a folder every machine
+        /// shares.
+        #[arg(long, value_name = "URL")]
+        cas: String,
+        /// Threads per job (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// The worker's name in reports (default: `HOST-PID`).
+        #[arg(long)]
+        name: Option<String>,
+        /// The worker's own store of inputs and outputs (default: a temporary folder).
+        #[arg(long)]
+        cache: Option<PathBuf>,
+        /// Exit after this many jobs.
+        #[arg(long)]
+        max_jobs: Option<u64>,
+        /// Authentication and queue settings.
+        #[command(flatten)]
+        farm_args: FarmArgs,
     },
     /// Stitch the seams of a map that came from elsewhere (any channels; `A` is kept as is).
     Stitch {
@@ -149,6 +188,47 @@ pub enum Command {
         /// Where to write it.
         dir: PathBuf,
     },
+}
+
+/// Build-farm flags shared by `kiln bake --farm` and `kiln worker`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct FarmArgs {
+    /// A NATS credentials file (`.creds`: JWT and nkey seed) for a server that wants one.
+    #[arg(long, value_name = "FILE")]
+    pub nats_creds: Option<PathBuf>,
+    /// A file holding the daemon's bearer token (`kiln serve --token-file`), sent with `PUT`.
+    #[arg(long, value_name = "FILE")]
+    pub token_file: Option<PathBuf>,
+    /// Seconds a delivered job may go without a heartbeat before it is redelivered (applied
+    /// when the queue is first created).
+    #[arg(long, default_value_t = 30.0, value_name = "SECONDS")]
+    pub ack_wait: f64,
+    /// Deliveries of a job before it fails for good (applied when the queue is first created).
+    #[arg(long, default_value_t = 4)]
+    pub max_deliver: i64,
+}
+
+impl FarmArgs {
+    /// The farm options for NATS server `nats` and CAS `cas`.
+    pub fn options(&self, nats: String, cas: String) -> anyhow::Result<crate::farm::FarmOptions> {
+        if !(self.ack_wait.is_finite() && self.ack_wait >= 0.1 && self.ack_wait <= 86_400.0) {
+            anyhow::bail!("--ack-wait must be between 0.1 and 86400 seconds");
+        }
+        if self.max_deliver < 1 {
+            anyhow::bail!("--max-deliver must be at least 1");
+        }
+        Ok(crate::farm::FarmOptions {
+            nats,
+            nats_creds: self.nats_creds.clone(),
+            cas,
+            token_file: self.token_file.clone(),
+            queue: crate::farm::QueueSettings {
+                ack_wait: std::time::Duration::from_secs_f64(self.ack_wait),
+                max_deliver: self.max_deliver,
+                ..Default::default()
+            },
+        })
+    }
 }
 
 /// `kiln occlusion` subcommands.
@@ -246,7 +326,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             json,
             cache,
             allow_outside,
+            farm,
+            cas,
+            farm_args,
         } => {
+            let farm = match (farm, cas) {
+                (Some(f), Some(c)) => Some(farm_args.options(f, c)?),
+                _ => None,
+            };
             let req = crate::bake::BakeRequest {
                 cache,
                 confine: crate::level::Confine::cli(allow_outside),
@@ -258,7 +345,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 threads,
                 progress: !json,
             };
-            let manifest = crate::bake::bake(&req)?;
+            let manifest = crate::bake::bake_on(&req, farm.as_ref())?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&manifest)?);
             } else {
@@ -276,6 +363,21 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
+        Command::Worker {
+            nats,
+            cas,
+            threads,
+            name,
+            cache,
+            max_jobs,
+            farm_args,
+        } => crate::farm::worker::run(&crate::farm::worker::WorkerRequest {
+            farm: farm_args.options(nats, cas)?,
+            threads,
+            name,
+            cache,
+            max_jobs,
+        }),
         Command::Stitch {
             map,
             scene,

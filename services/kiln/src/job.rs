@@ -184,28 +184,7 @@ pub fn run(req: &RunRequest) -> anyhow::Result<Value> {
         .num_threads(threads.max(1))
         .build()?;
     let memo = crate::artifact::Memo::default();
-    let runner = crate::runner::JobRunner {
-        store: &store,
-        pool: &pool,
-        memo: &memo,
-        level_dir: None,
-        progress: &|_, _, _| {},
-    };
-    let mut graph = Graph::new();
-    let id = graph.add(spec);
-    let report = pipeline::LocalExecutor::new(1)
-        .execute(
-            &graph,
-            &runner,
-            &crate::cache::StoreCache { store: &store },
-            &pipeline::RunControl::new(),
-            &pipeline::NoEvents,
-        )
-        .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
-    if let Some(f) = report.failures().first() {
-        bail!("{f}");
-    }
-    let o = &report.jobs[id.index()];
+    let o = execute(&store, &pool, &memo, spec)?;
     Ok(json!({
         "key": key.to_hex(),
         "kind": description.kind,
@@ -215,4 +194,41 @@ pub fn run(req: &RunRequest) -> anyhow::Result<Value> {
         "outputs": o.outputs.iter().map(|(n, d)| (n.clone(), Value::from(d.to_hex()))).collect::<serde_json::Map<_, _>>(),
         "stats": o.stats,
     }))
+}
+
+/// Runs `spec` (a job of blobs, its inputs in `store`) through the local executor and the
+/// store's action cache, as a bake runs it: outputs go to `store`, the action record last, and a
+/// job the cache answers is not run again. A failed job is an error carrying its message.
+pub fn execute(
+    store: &cas::Store,
+    pool: &rayon::ThreadPool,
+    memo: &crate::artifact::Memo,
+    spec: JobSpec,
+) -> anyhow::Result<pipeline::JobOutcome> {
+    let runner = crate::runner::JobRunner {
+        store,
+        pool,
+        memo,
+        level_dir: None,
+        progress: &|_, _, _| {},
+    };
+    let mut graph = Graph::new();
+    let id = graph.add(spec);
+    let report = pipeline::LocalExecutor::new(1)
+        .execute(
+            &graph,
+            &runner,
+            &crate::cache::StoreCache { store },
+            &pipeline::RunControl::new(),
+            &pipeline::NoEvents,
+        )
+        .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
+    if let Some(f) = report.failures().first() {
+        bail!("{f}");
+    }
+    report
+        .jobs
+        .into_iter()
+        .nth(id.index())
+        .context("internal: the executor reported no outcome")
 }

@@ -12,6 +12,7 @@ pub mod bake;
 pub mod cache;
 pub mod cli;
 pub mod example;
+pub mod farm;
 pub mod grade;
 pub mod grade_file;
 pub mod inspect;
