@@ -19,28 +19,39 @@ fn kiln() -> Command {
     Command::new(env!("CARGO_BIN_EXE_kiln"))
 }
 
-/// A child process whose stdout lines are collected; killed on drop.
+/// A child process whose stdout and stderr lines are collected; killed on drop.
 struct Proc {
     child: Child,
     lines: Arc<Mutex<Vec<String>>>,
+    errors: Arc<Mutex<Vec<String>>>,
+}
+
+/// Collects the lines of `r` into a shared list.
+fn collect(r: impl std::io::Read + Send + 'static) -> Arc<Mutex<Vec<String>>> {
+    let lines = Arc::new(Mutex::new(Vec::new()));
+    let l = lines.clone();
+    std::thread::spawn(move || {
+        for line in BufReader::new(r).lines().map_while(Result::ok) {
+            l.lock().unwrap().push(line);
+        }
+    });
+    lines
 }
 
 impl Proc {
     fn spawn(cmd: &mut Command) -> Proc {
         let mut child = cmd
             .stdout(Stdio::piped())
-            .stderr(Stdio::null())
+            .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        let lines = Arc::new(Mutex::new(Vec::new()));
-        let out = child.stdout.take().unwrap();
-        let l = lines.clone();
-        std::thread::spawn(move || {
-            for line in BufReader::new(out).lines().map_while(Result::ok) {
-                l.lock().unwrap().push(line);
-            }
-        });
-        Proc { child, lines }
+        let lines = collect(child.stdout.take().unwrap());
+        let errors = collect(child.stderr.take().unwrap());
+        Proc {
+            child,
+            lines,
+            errors,
+        }
     }
 
     fn lines(&self) -> Vec<String> {
@@ -56,8 +67,9 @@ impl Proc {
             }
             assert!(
                 start.elapsed() < TIMEOUT,
-                "no line {prefix:?}: {:?}",
-                self.lines()
+                "no line {prefix:?}: {:?}\nstderr: {:?}",
+                self.lines(),
+                self.errors.lock().unwrap()
             );
             std::thread::sleep(Duration::from_millis(20));
         }
