@@ -82,6 +82,10 @@ pub struct BakeStats {
     pub rays_traced: u64,
     /// Tiles merged.
     pub tiles: usize,
+    /// Valid texels that the filter across texels (`[bake] denoise_radius`) mixed with a
+    /// neighbour.
+    #[serde(default)]
+    pub denoised_texels: u64,
 }
 
 /// The fit's errors at the normal and over the hemisphere (`lightmap::FitErrors`).

@@ -31,8 +31,14 @@ pub(crate) struct TriangleInfo {
 #[derive(Debug)]
 pub struct BakeScene {
     pub(crate) bvh: Option<trace::Scene>,
+    /// World corners per triangle: the traced ones first (the BVH's input, its triangle ids),
+    /// then those of nodes with `cast = false` (baked, never hit).
     pub(crate) positions: Vec<[Vec3; 3]>,
+    /// Attributes, indexed like `positions`.
     pub(crate) triangles: Vec<TriangleInfo>,
+    /// Per scene-wide triangle id ([`scene::Scene::triangle_offsets`], what the raster's sample
+    /// points name), its index in `positions` and `triangles`.
+    pub(crate) corners: Vec<u32>,
     pub(crate) materials: Vec<Material>,
     pub(crate) textures: Vec<Texture>,
     /// Emissive triangle indices and the CDF over them (`emitters.len() + 1` entries).
@@ -103,7 +109,11 @@ impl BakeScene {
         let mut positions = Vec::new();
         let mut triangles = Vec::new();
         let mut powers: Vec<(u32, f64)> = Vec::new();
-        for node in level.nodes.iter().filter(|n| n.settings.cast) {
+        // Triangles of nodes that do not cast: not traced, but their texels are baked, so their
+        // corners are kept after the traced ones (`corners`).
+        let (mut receiver_positions, mut receiver_triangles) = (Vec::new(), Vec::new());
+        let mut corners = Vec::new();
+        for node in &level.nodes {
             let nv = node.positions.len();
             if node.normals.len() != nv
                 || node.material_uvs.as_ref().is_some_and(|u| u.len() != nv)
@@ -144,7 +154,21 @@ impl BakeScene {
                     Some(uv) => tri.map(|i| uv[i as usize]),
                     None => [Vec2::ZERO; 3],
                 };
+                let info = TriangleInfo {
+                    material,
+                    normals: tri.map(|i| node.normals[i as usize]),
+                    uvs,
+                    area,
+                    emitter_area_pdf: 0.0,
+                };
+                if !node.settings.cast {
+                    corners.push(Err(receiver_positions.len() as u32));
+                    receiver_positions.push(p);
+                    receiver_triangles.push(info);
+                    continue;
+                }
                 let index = positions.len() as u32;
+                corners.push(Ok(index));
                 let mean = m
                     .emissive_texture
                     .map_or([1.0; 4], |t| texture_means[t.texture as usize]);
@@ -153,13 +177,7 @@ impl BakeScene {
                     powers.push((index, lum as f64 * area as f64));
                 }
                 positions.push(p);
-                triangles.push(TriangleInfo {
-                    material,
-                    normals: tri.map(|i| node.normals[i as usize]),
-                    uvs,
-                    area,
-                    emitter_area_pdf: 0.0,
-                });
+                triangles.push(info);
             }
         }
         let total: f64 = powers.iter().map(|p| p.1).sum();
@@ -177,6 +195,11 @@ impl BakeScene {
             *last = 1.0;
         }
         let emitters = powers.iter().map(|p| p.0).collect();
+        let traced = positions.len();
+        let corners = corners
+            .into_iter()
+            .map(|c: Result<u32, u32>| c.unwrap_or_else(|k| traced as u32 + k))
+            .collect();
 
         for l in &level.lights {
             let shape_ok = match l.kind {
@@ -211,7 +234,7 @@ impl BakeScene {
             .bounds()
             .map_or(1.0, |(lo, hi)| (hi - lo).max_element())
             .max(1e-6);
-        let bvh = if positions.is_empty() {
+        let bvh = if traced == 0 {
             None
         } else {
             Some(
@@ -220,11 +243,14 @@ impl BakeScene {
                 })?,
             )
         };
+        positions.extend(receiver_positions);
+        triangles.extend(receiver_triangles);
         Ok(BakeScene {
             bvh,
-            traced_triangles: positions.len(),
+            traced_triangles: traced,
             positions,
             triangles,
+            corners,
             materials: level.materials.clone(),
             textures: level.textures.clone(),
             emitters,
@@ -233,6 +259,13 @@ impl BakeScene {
             sky,
             epsilon: extent * 1e-5,
         })
+    }
+
+    /// World corners and unit shading normals of scene-wide triangle `t`, or `None` past the
+    /// scene's triangles.
+    pub(crate) fn corners(&self, t: u32) -> Option<([Vec3; 3], [Vec3; 3])> {
+        let i = *self.corners.get(t as usize)? as usize;
+        Some((*self.positions.get(i)?, self.triangles.get(i)?.normals))
     }
 
     /// Triangles in the BVH (those of nodes with `cast = true`).

@@ -10,9 +10,11 @@
 //!     ~ 1/N sum_i [ L_in(w_i) Y_k(w_i) / p(w_i)  +  sum_lights L_j Y_k(l_ij) ]
 //! ```
 //!
-//! with `w_i` uniform over the hemisphere (`p = 1 / 2 pi`, see [`crate::sampling`] for why not
-//! cosine) and `l_ij` the direction sampled on light `j` (next-event estimation). Light sources
-//! are split so nothing is counted twice:
+//! with `w_i` from the defensive mixture of cosine and uniform directions
+//! (`p = (1 - a) / 2 pi + a cos / pi`, `a` = [`GATHER_COSINE_WEIGHT`]; see [`crate::sampling`]
+//! for why neither alone), started at a point `x_i` uniform over the texel's area (see
+//! "The texel's footprint"), and `l_ij` the direction sampled on light `j` (next-event
+//! estimation). Light sources are split so nothing is counted twice:
 //!
 //! | source                | at the texel (its own SH)                | at bounce vertices              |
 //! |-----------------------|------------------------------------------|---------------------------------|
@@ -32,10 +34,11 @@
 //!
 //! At the texel, an emitter or sky sample is deposited along its own direction with weight
 //! `w_light / p_light`, and a gather ray that finds the same emitter or sky with
-//! `w_gather / p_gather` (power heuristic, `p_gather = 1 / 2 pi`): small bright emitters reach
-//! the SH through NEE, large ones through the gather, each counted once. (Emissive triangles
+//! `w_gather / p_gather` (power heuristic, `p_gather` the mixture's density along that
+//! direction): small bright emitters reach the SH through NEE, large ones through the gather,
+//! each counted once. (Emissive triangles
 //! count as emitters whatever their lights' modes: they are geometry, not lights.) A constant
-//! sky is gathered only (uniform directions are already its ideal importance function). A
+//! sky is gathered only (the mixture is already close to its ideal importance function). A
 //! `baked` punctual light adds its direct part; an `indirect` light is left out of the
 //! texel's direct term but still lights every bounce vertex.
 //!
@@ -49,29 +52,34 @@
 //!
 //! # Irradiance at the normal (E_N)
 //!
-//! Beside the SH, every texel accumulates the irradiance at its own normal `N` (the weighted
-//! mean shading normal of its sample points, the normal the SH is evaluated at) from the same
-//! samples, with the exact cosine instead of its L2 band limit:
+//! Beside the SH, every texel accumulates the irradiance at the normal from the same samples,
+//! with the exact cosine instead of its L2 band limit: the mean over the texel's area of the
+//! irradiance at each point's own shading normal `n(x)`,
 //!
 //! ```text
-//! E_N = integral over {w : w . n > 0} of L_in(w) max(N . w, 0) dw        (per channel)
-//!     ~ 1/S sum_{i<S} [ L_in(w_i) max(N . w_i, 0) / p(w_i)  +  sum_lights L_j max(N . l_ij, 0) ]
+//! E_N = 1/|A| integral over A of integral over {w : w . n(x) > 0} of L_in(x, w) (n(x) . w) dw dx
+//!     ~ 1/S sum_{i<S} [ L_in(w_i) (n_i . w_i) / p(w_i)  +  sum_lights L_j max(n_i . l_ij, 0) ]
 //! ```
 //!
-//! (`n`: the shading normal of sample `i`'s point, about which `w_i` is drawn, as for `c_k`;
-//! `N`: the texel's normal; `S`: the texel's sample count.)
+//! (`n_i`: the shading normal at sample `i`'s start point, about which `w_i` is drawn, as for
+//! `c_k`; `S`: the texel's sample count.) On a flat texel that is the irradiance at its normal
+//! `N` (the weighted mean shading normal of its sample points, where the SH and the pair are
+//! evaluated); where the shading normal turns across the texel (smooth normals on coarse
+//! geometry) it is what Cycles bakes there, and what a surface shaded with `n(x)` receives,
+//! while the SH evaluated at `N` loses the slivers of `N`'s hemisphere that lie under the
+//! points' own horizons (up to 3% in the white furnace of a 12-segment sphere).
 //!
-//! Every deposit `v` that the SH gets as `v Y_k(w)` adds `v max(N . w, 0)` here: the gather
+//! Every deposit `v` that the SH gets as `v Y_k(w)` adds `v max(n_i . w, 0)` here: the gather
 //! term `v = L_in w_gather / p_gather`, the emitter and sky NEE terms `v = L w_light / p_light`
 //! (the same power-heuristic weights), and each baked light's `v = E` or `I / d^2` times the
-//! falloffs, so a sun of illuminance `E` through a disc deposits `E max(N . l, 0)` at a uniform
-//! point `l` of the disc: the disc's exact mean cosine. With the uniform gather
-//! (`p = 1 / 2 pi`) the gather term is `2 pi mean(L_in(w_i) max(N . w_i, 0))`. (Were the gather
-//! cosine-sampled about `N`, `p = cos / pi`, the cosine would cancel and the estimator be
-//! `pi mean(L_in(w_i))`; the SH's need for bounded weights, see [`crate::sampling`], keeps it
-//! uniform.) Both estimators see the same hemisphere (the one above each sample point's
-//! shading normal) and the same samples, so `E_N` is the unbiased, not band-limited twin of the
-//! SH's irradiance at `N`: the two agree where the lighting is smooth (a uniform sky: both `pi L`,
+//! falloffs, so a sun of illuminance `E` through a disc deposits `E max(n_i . l, 0)` at a
+//! uniform point `l` of the disc: the disc's exact mean cosine. The gather term is
+//! `mean(L_in(w_i) (n_i . w_i) / p(w_i))`; were the gather cosine-sampled, the
+//! cosine would cancel (`pi mean(L_in(w_i))`), and the mixture's half-cosine gets most of that
+//! (the SH's need for bounded weights, see [`crate::sampling`], keeps the uniform half).
+//! Both estimators see the same hemisphere (the one above each sample point's
+//! shading normal) and the same samples, so on a flat texel `E_N` is the unbiased, not
+//! band-limited twin of the SH's irradiance at `N`: the two agree where the lighting is smooth (a uniform sky: both `pi L`,
 //! the SH's L2 truncation is 0.1% there) and differ where it is not. A delta light at angle
 //! `theta` from `N` has L2 irradiance `pi/4 Y_0^2 + 2pi/3 Y_1(l).Y_1(N) + pi/4 Y_2(l).Y_2(N)`
 //! = `1/4 + cos(theta)/2 + 5/32 (3 cos^2(theta) - 1)`: 0.461 at 60 degrees, 7.8% under the
@@ -87,7 +95,7 @@
 //! ```text
 //! s_j = 1/S sum_i v_ij                       (RGB: the light's visible strength)
 //! D_j = sum_i lum(v_ij) l_ij,                d_j = D_j / |D_j|   (its mean visible direction)
-//! e_j = 1/S sum_i lum(v_ij) max(N . l_ij, 0) (its share of E_N's luminance)
+//! e_j = 1/S sum_i lum(v_ij) max(n_i . l_ij, 0) (its share of E_N's luminance)
 //! ```
 //!
 //! and reports the light with the largest `e_j` (the first on ties) as the texel's `light`
@@ -98,9 +106,21 @@
 //! 0.27 degrees: relative 1e-5), and its part of `E_N` is `s max(N . d, 0)` to the same order;
 //! `lightmap::project_with_lights` uses both. Other baked lights stay in the SH only.
 //!
+//! # The texel's footprint
+//!
+//! A texel stands for the mean irradiance over the surface about its centre, so its samples
+//! start at points spread uniformly over its overlap with the central box of half its side,
+//! each with the shading normal interpolated there (`footprint` says how and why that box),
+//! not at one centroid: a shadow edge across a texel gives the covered fraction of the light,
+//! as Cycles' bake does, instead of the lit or the shadowed value by where the centre falls.
+//! The gather's frame is the start point's shading normal.
+//!
 //! A ray that hits the back face of a single-sided material is absorbed ("back-face hit"); if
-//! more than half of a texel's first round of gather rays do, the texel is inside geometry and
-//! marked invalid (its value then comes from dilation).
+//! the back faces take more than half of the hemisphere by solid angle, as a texel's first
+//! round of gather rays estimates it (each hit weighted by `1 / (2 pi p)`: the count of a
+//! uniform gather), the texel is inside geometry and marked invalid (its value then comes from
+//! dilation). Counting the mixture's rays unweighted would take a texel under a table top for
+//! one inside it.
 //!
 //! # Adaptive sampling
 //!
@@ -155,9 +175,11 @@ use texel::{PageRaster, SamplePoint, UNCOVERED};
 use trace::{Hit, Ray};
 
 use crate::bake_scene::{BakeScene, interpolate2, interpolate3};
+use crate::denoise::{self, DenoiseSettings};
+use crate::footprint::{Footprint, Start};
 use crate::sampling::{
-    Frame, TexelSequence, cosine_hemisphere_pdf, power_heuristic, sample_cdf,
-    sample_cosine_hemisphere, sample_uniform_cone, sample_uniform_hemisphere,
+    Frame, TexelSequence, cosine_hemisphere_pdf, mixture_hemisphere_pdf, power_heuristic,
+    sample_cdf, sample_cosine_hemisphere, sample_mixture_hemisphere, sample_uniform_cone,
     sample_uniform_triangle, uniform_hemisphere_pdf,
 };
 use crate::settings::{BakeSettings, ROUND};
@@ -212,6 +234,8 @@ pub struct PageStats {
     pub samples_max: u32,
     /// Closest-hit and shadow rays.
     pub rays_traced: u64,
+    /// Valid texels that the denoise filter mixed with a neighbour ([`crate::DenoiseSettings`]).
+    pub denoised_texels: u64,
     /// Wall time of the bake.
     pub bake_seconds: f64,
 }
@@ -234,6 +258,10 @@ pub struct TexelBake {
     pub samples: u32,
     /// Rays traced.
     pub rays: u64,
+    /// Variance of the `E_N` luminance estimate: the batch-means variance of the round means
+    /// over the number of rounds (0 for an invalid texel). What [`crate::DenoiseSettings`]'
+    /// filter weighs neighbours by.
+    pub variance: f32,
 }
 
 /// One baked light's sums over a texel's samples (see "The dominant baked light").
@@ -243,7 +271,7 @@ struct LightSums {
     strength: [f64; 3],
     /// sum_i lum(v_ij) l_ij.
     direction: glam::DVec3,
-    /// sum_i lum(v_ij) max(N . l_ij, 0).
+    /// sum_i lum(v_ij) max(n_i . l_ij, 0).
     at_normal: f64,
 }
 
@@ -335,7 +363,7 @@ pub fn bake_page_cancellable(
         progress,
         cancelled,
     )?;
-    let mut page = assemble(raster, &texels);
+    let mut page = assemble(raster, &texels, &settings.denoise);
     page.stats.bake_seconds = start.elapsed().as_secs_f64();
     Some(page)
 }
@@ -383,13 +411,18 @@ pub(crate) fn bake_texels(
 }
 
 /// The page of `raster` from its covered texels' results, `texels` in increasing texel order
-/// (each covered texel once; others are ignored): layers, dilation of invalid texels within
-/// their charts, and the stats (`bake_seconds` 0, for the caller to set).
-pub(crate) fn assemble(raster: &PageRaster, texels: &[TexelBake]) -> PageBake {
+/// (each covered texel once; others are ignored): layers, the filter of `denoise`, dilation of
+/// invalid texels within their charts, and the stats (`bake_seconds` 0, for the caller to set).
+pub(crate) fn assemble(
+    raster: &PageRaster,
+    texels: &[TexelBake],
+    denoise: &DenoiseSettings,
+) -> PageBake {
     let n = raster.width as usize * raster.height as usize;
     let mut sh = vec![0.0f32; n * SH_FLOATS];
     let mut irradiance = vec![0.0f32; n * IRRADIANCE_FLOATS];
     let mut light = vec![0.0f32; n * LIGHT_FLOATS];
+    let mut variance = vec![0.0f32; n];
     let mut valid = vec![false; n];
     let mut stats = PageStats::default();
     let mut samples_sum = 0u64;
@@ -399,6 +432,7 @@ pub(crate) fn assemble(raster: &PageRaster, texels: &[TexelBake]) -> PageBake {
         irradiance[t * IRRADIANCE_FLOATS..(t + 1) * IRRADIANCE_FLOATS]
             .copy_from_slice(&r.irradiance);
         light[t * LIGHT_FLOATS..(t + 1) * LIGHT_FLOATS].copy_from_slice(&r.light);
+        variance[t] = r.variance;
         valid[t] = r.valid;
         stats.covered_texels += 1;
         stats.invalid_texels += u64::from(!r.valid);
@@ -409,6 +443,17 @@ pub(crate) fn assemble(raster: &PageRaster, texels: &[TexelBake]) -> PageBake {
     if stats.covered_texels > 0 {
         stats.samples_mean = samples_sum as f64 / stats.covered_texels as f64;
     }
+    stats.denoised_texels = denoise::denoise(
+        raster,
+        denoise::Layers {
+            sh: &mut sh,
+            irradiance: &mut irradiance,
+            light: &mut light,
+            valid: &valid,
+            variance: &variance,
+        },
+        denoise,
+    );
     if stats.invalid_texels > 0 && raster.chart.len() == n {
         fill_invalid(&mut sh, SH_FLOATS, &valid, raster);
         fill_invalid(&mut irradiance, IRRADIANCE_FLOATS, &valid, raster);
@@ -496,15 +541,12 @@ fn bake_texel(
         valid: false,
         samples: 0,
         rays: 0,
+        variance: 0.0,
     };
     if usable.is_empty() {
         return invalid;
     }
-    let weight_sum: f64 = usable.iter().map(|p| p.weight as f64).sum();
-    let normal = usable
-        .iter()
-        .fold(Vec3::ZERO, |a, p| a + p.normal * p.weight)
-        .normalize_or(usable[0].normal.normalize());
+    let footprint = Footprint::new(scene, &usable);
 
     let mut tracer = Tracer {
         scene,
@@ -512,7 +554,9 @@ fn bake_texel(
         seq,
         rays: 0,
     };
-    let mut sums = Sums::new(normal.as_dvec3());
+    // The texel's sums of every sample's SH and `E_N` deposits (each sample's own `Sums` holds
+    // its start point's normal, about which its `E_N` cosine is taken).
+    let (mut sh_sum, mut e_sum): (ShSums, [f64; 3]) = ([[0.0; 3]; COEFFS], [0.0; 3]);
     let mut lights = vec![LightSums::default(); scene.lights.len()];
     let mut round_means: Vec<f64> = Vec::new();
     let mut n = 0u32;
@@ -521,33 +565,33 @@ fn bake_texel(
     let min = settings.min_samples.max(2 * ROUND).min(max);
     loop {
         let end = (n + ROUND).min(max);
-        let mut back_faces = 0u32;
+        // The solid angle of the hemisphere whose gather rays met a back face, in units of
+        // the hemisphere (each hit weighted by `1 / (2 pi p)`, so the mixture's extra rays about
+        // the normal count what a uniform ray would).
+        let mut back_faces = 0.0f64;
         let mut round_sum = 0.0f64;
+        let permutation = tracer.seq.round_permutation(n / ROUND);
         for i in n..end {
-            // Pick the sample point by weight.
-            let mut u = tracer.seq.get(i, DIM_PICK) as f64 * weight_sum;
-            let mut point = usable[usable.len() - 1];
-            for p in &usable {
-                if u < p.weight as f64 {
-                    point = p;
-                    break;
-                }
-                u -= p.weight as f64;
-            }
-            let mut s = Sums::new(sums.normal);
-            back_faces += u32::from(tracer.texel_sample(point, i, &mut s, &mut lights));
+            let seq = &tracer.seq;
+            let start = footprint.start(
+                seq.jitter((i & !(ROUND - 1)) | permutation[(i % ROUND) as usize] as u32),
+                seq.get(i, DIM_PICK),
+                seq.get2(i, DIM_FOOTPRINT),
+            );
+            let mut s = Sums::new(start.normal.as_dvec3());
+            back_faces += tracer.texel_sample(&start, i, &mut s, &mut lights) as f64;
             round_sum += luminance(s.irradiance);
             for k in 0..COEFFS {
                 for c in 0..3 {
-                    sums.sh[k][c] += s.sh[k][c];
+                    sh_sum[k][c] += s.sh[k][c];
                 }
             }
             for c in 0..3 {
-                sums.irradiance[c] += s.irradiance[c];
+                e_sum[c] += s.irradiance[c];
             }
         }
         let count = end - n;
-        if n == 0 && back_faces * 2 > count {
+        if n == 0 && back_faces * 2.0 > count as f64 {
             return TexelBake {
                 samples: end,
                 rays: tracer.rays,
@@ -568,11 +612,11 @@ fn bake_texel(
     let mut out = [0.0f32; SH_FLOATS];
     for k in 0..COEFFS {
         for c in 0..3 {
-            let v = (sums.sh[k][c] * inv) as f32;
+            let v = (sh_sum[k][c] * inv) as f32;
             out[k * 3 + c] = if v.is_finite() { v } else { 0.0 };
         }
     }
-    let irradiance = sums.irradiance.map(|e| {
+    let irradiance = e_sum.map(|e| {
         let v = (e * inv) as f32;
         if v.is_finite() { v } else { 0.0 }
     });
@@ -584,7 +628,20 @@ fn bake_texel(
         valid: true,
         samples: n,
         rays: tracer.rays,
+        variance: mean_variance(&round_means),
     }
+}
+
+/// The variance of the mean of the rounds whose means are `means`: their batch-means variance
+/// over their number (0 with fewer than two rounds, or where it is not finite).
+fn mean_variance(means: &[f64]) -> f32 {
+    let r = means.len();
+    if r < 2 {
+        return 0.0;
+    }
+    let m = means.iter().sum::<f64>() / r as f64;
+    let var = means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / ((r - 1) * r) as f64;
+    if var.is_finite() { var as f32 } else { 0.0 }
 }
 
 /// The stopping test of the module doc: over the round means `means` of a texel's `E_N`
@@ -623,9 +680,16 @@ fn luminance(rgb: [f64; 3]) -> f64 {
     w[0] as f64 * rgb[0] + w[1] as f64 * rgb[1] + w[2] as f64 * rgb[2]
 }
 
+/// The cosine weight `a` of the gather's defensive mixture: density
+/// `(1 - a) / 2 pi + a cos(theta) / pi` (see [`crate::sampling`]).
+pub const GATHER_COSINE_WEIGHT: f32 = 0.5;
+
 /// Dimension keys (hashed, see `sampling`): the point pick, texel light samples, and per bounce
 /// vertex `v` the range `(v + 1) << 16 ..`.
 const DIM_PICK: u32 = 0;
+const DIM_FOOTPRINT: u32 = 1;
+// `TexelSequence::round_permutation` pairs the 16 samples of a round.
+const _: () = assert!(ROUND == 16);
 const DIM_TEXEL_EMITTER: u32 = 4;
 const DIM_TEXEL_SKY: u32 = 8;
 const DIM_TEXEL_LIGHTS: u32 = 16;
@@ -846,16 +910,17 @@ impl<'a> Tracer<'a> {
     }
 
     /// One sample of the texel at `point`: adds its SH and `E_N` contributions to `s` and each
-    /// baked light's visible deposit to `lights` (one entry per scene light); returns whether
-    /// the gather ray hit a back face of single-sided geometry.
+    /// baked light's visible deposit to `lights` (one entry per scene light); returns, when the
+    /// gather ray hit a back face of single-sided geometry, the ray's share of the hemisphere's
+    /// solid angle relative to a uniform ray's (`1 / (2 pi p)`), else 0.
     fn texel_sample(
         &mut self,
-        point: &SamplePoint,
+        point: &Start,
         n: u32,
         s: &mut Sums,
         lights: &mut [LightSums],
-    ) -> bool {
-        let ns = point.normal.normalize();
+    ) -> f32 {
+        let ns = point.normal;
         let ng = if point.geometric_normal.dot(ns) < 0.0 {
             -point.geometric_normal
         } else {
@@ -863,7 +928,8 @@ impl<'a> Tracer<'a> {
         };
         let origin = point.position + ng * self.scene.offset(point.position);
         let frame = Frame::new(ns);
-        let local = sample_uniform_hemisphere(self.seq.gather(n));
+        let a = GATHER_COSINE_WEIGHT;
+        let local = sample_mixture_hemisphere(self.seq.gather(n), a);
         let dir = frame.to_world(local).normalize();
         // A direction above the shading hemisphere but below the triangle's own plane (smooth
         // normals on coarse geometry) would start inside the surface: trace its mirror image
@@ -876,7 +942,7 @@ impl<'a> Tracer<'a> {
         } else {
             (dir - 2.0 * cos_g * ng).normalize()
         };
-        let gather_pdf = uniform_hemisphere_pdf(local.z);
+        let gather_pdf = mixture_hemisphere_pdf(local.z, a);
         // MIS against the texel's emitter and sky samples only where the gather direction is
         // the traced one (a mirrored direction estimates a different part of the integral).
         let first_pdf = (cos_g > 0.0).then_some(gather_pdf);
@@ -885,11 +951,11 @@ impl<'a> Tracer<'a> {
         s.deposit(dir, l.map(|v| v * w));
         // NEE of emitters and the sky map at the texel, MIS-weighted against the gather.
         if let Some((wi, le, pl)) = self.sample_emitter(origin, ns, ng, n, DIM_TEXEL_EMITTER) {
-            let w = power_heuristic(pl, uniform_hemisphere_pdf(0.0)) / pl;
+            let w = power_heuristic(pl, mixture_hemisphere_pdf(wi.dot(ns), a)) / pl;
             s.deposit(wi, le.map(|v| (v * w) as f64));
         }
         if let Some((wi, le, ps)) = self.sample_sky(origin, ns, ng, n, DIM_TEXEL_SKY) {
-            let w = power_heuristic(ps, uniform_hemisphere_pdf(0.0)) / ps;
+            let w = power_heuristic(ps, mixture_hemisphere_pdf(wi.dot(ns), a)) / ps;
             s.deposit(wi, le.map(|v| (v * w) as f64));
         }
         for j in 0..self.scene.lights.len() {
@@ -913,7 +979,11 @@ impl<'a> Tracer<'a> {
             l.direction += lum * dir;
             l.at_normal += lum * s.normal.dot(dir).max(0.0);
         }
-        back_face
+        if back_face {
+            uniform_hemisphere_pdf(0.0) / gather_pdf
+        } else {
+            0.0
+        }
     }
 
     /// Radiance arriving at `origin` from direction `dir` (travelling along `-dir`), with

@@ -44,7 +44,9 @@
 #![allow(clippy::needless_range_loop)]
 
 mod bake_scene;
+mod denoise;
 mod error;
+mod footprint;
 pub mod integrator;
 pub mod sampling;
 pub mod scenes;
@@ -53,6 +55,7 @@ pub mod sky;
 pub mod tile;
 
 pub use bake_scene::BakeScene;
+pub use denoise::DenoiseSettings;
 pub use error::{Error, ErrorKind};
 pub use integrator::{
     IRRADIANCE_FLOATS, LIGHT_FLOATS, PageBake, PageStats, SH_FLOATS, TexelBake, bake_page,

@@ -27,22 +27,39 @@
 //!
 //! # Sampling routines
 //!
-//! The maps from random numbers to directions and points (uniform and cosine hemisphere, cone,
-//! triangle, the power heuristic, CDF inversion) are the `sampling` crate's, in the integrator's
-//! `f32` (`sampling::single`), re-exported here: one home for the sampling routines of the bake and
-//! of `occlusion` (`sampling::double`).
+//! The maps from random numbers to directions and points (uniform, cosine and mixture
+//! hemisphere, cone, triangle, the power heuristic, CDF inversion) are the `sampling` crate's,
+//! in the integrator's `f32` (`sampling::single`), re-exported here: one home for the sampling
+//! routines of the bake and of `occlusion` (`sampling::double`).
 //!
-//! # Why uniform hemisphere sampling for the gather?
+//! # The gather's directions: a defensive mixture of cosine and uniform
 //!
 //! The texel stores the SH coefficients of incoming radiance, `c_k = integral L(w) Y_k(w) dw`,
-//! estimated by `L Y_k / pdf`. Cosine sampling would weight each sample by `pi / cos(theta)`,
-//! unbounded at the horizon, and the coefficients with no cosine factor in their integrand
-//! (L0, and every L1/L2 basis function that does not vanish at the horizon) would get an
-//! estimator of infinite variance. Uniform sampling has the bounded weight `2 pi`: every
-//! coefficient's estimator has finite variance, and L0 of a uniform sky is exact per sample.
-//! Cosine sampling is used where it is the right importance function: the diffuse bounces.
+//! and `E_N = integral L(w) max(N . w, 0) dw`, both estimated from the same directions `w_i`
+//! of density `p`: `L Y_k / p` and `L cos / p`. Cosine sampling (`p = cos(theta) / pi`) is the
+//! ideal importance function of `E_N` (no variance under uniform radiance) but weights the SH's
+//! samples by `pi / cos(theta)`, unbounded at the horizon: L0, and every L1/L2 basis function
+//! that does not vanish at the horizon, would get an estimator of infinite variance. Uniform
+//! sampling (`p = 1 / 2 pi`) bounds the weight at `2 pi` and makes L0 of a uniform sky exact per
+//! sample, but spends half its samples where `cos(theta) < 1/2`, which is where `E_N` (and the
+//! adaptive stop, and the pair anchored to it) gets least.
 //!
-//! References: I. M. Sobol', "On the distribution of points in a cube" (1967); A. Kollig,
+//! So the gather draws from the defensive mixture (Hesterberg 1995)
+//!
+//! ```text
+//! p(w) = (1 - a) / (2 pi) + a cos(theta) / pi,      a = integrator::GATHER_COSINE_WEIGHT = 1/2
+//! ```
+//!
+//! whose weight `1 / p <= 2 pi / (1 - a) = 4 pi` keeps every coefficient's variance finite.
+//! Under uniform radiance the relative variance per sample of `E_N` is
+//! `4 integral_0^1 z^2 / (1 - a + 2 a z) dz - 1 = ln 3 - 1 = 0.099` against uniform sampling's
+//! `1/3` (3.4 times less), and L0's rises from 0 to the same `0.099`. The mixture is one
+//! monotone map of the gather point ([`sample_mixture_hemisphere`]), so the Sobol' net's
+//! stratification carries over. Cosine sampling alone is used where it is the right
+//! importance function: the diffuse bounces.
+//!
+//! References: I. M. Sobol', "On the distribution of points in a cube" (1967); T. Hesterberg,
+//! "Weighted average importance sampling and defensive mixture distributions" (1995); A. Kollig,
 //! A. Keller, "Efficient Multidimensional Sampling" (2002) (digit scrambling);
 //! M. Pharr, W. Jakob, G. Humphreys, *Physically Based Rendering*, 4th ed., ch. 8 and A.5;
 //! T. Duff et al., "Building an Orthonormal Basis, Revisited", JCGT 6(1), 2017.
@@ -76,7 +93,8 @@ pub fn unit_float(h: u64) -> f32 {
 #[derive(Debug, Clone, Copy)]
 pub struct TexelSequence {
     key: u64,
-    scramble: [u32; 2],
+    /// Digit scrambles of the gather's two dimensions, then of the footprint's.
+    scramble: [u32; 4],
 }
 
 /// Dimension 2 of Sobol' (`n` through the upper-triangular Pascal matrix mod 2), as 32 bits.
@@ -96,18 +114,44 @@ impl TexelSequence {
     /// The stream of texel `texel` of page `page` under `seed`.
     pub fn new(seed: u64, page: u32, texel: u32) -> Self {
         let key = hash(&[seed, page as u64, texel as u64]);
-        let scramble = [0u64, 1].map(|d| (hash(&[key, u64::MAX, d]) >> 32) as u32);
+        let scramble = [0u64, 1, 2, 3].map(|d| (hash(&[key, u64::MAX, d]) >> 32) as u32);
         TexelSequence { key, scramble }
     }
 
     /// The gather point of sample `n`: scrambled Sobol' (0, 2)-sequence.
     pub fn gather(&self, n: u32) -> Vec2 {
-        let f =
-            |bits: u32| ((bits >> 8) as f32 * (1.0 / (1u32 << 24) as f32)).min(ONE_MINUS_EPSILON);
         Vec2::new(
-            f(n.reverse_bits() ^ self.scramble[0]),
-            f(sobol_dim1(n) ^ self.scramble[1]),
+            Self::unit(n.reverse_bits() ^ self.scramble[0]),
+            Self::unit(sobol_dim1(n) ^ self.scramble[1]),
         )
+    }
+
+    /// Point `m` of the footprint's sequence in the texel's unit square: the same (0, 2)-sequence
+    /// as [`TexelSequence::gather`] under scrambles of its own. Sample `n` takes point
+    /// `m = permutation(n)` of [`TexelSequence::round_permutation`], so the two nets are paired at
+    /// random within each round (with `m = n` the two would be one XOR apart: the start point a
+    /// function of the direction).
+    pub fn jitter(&self, m: u32) -> Vec2 {
+        Vec2::new(
+            Self::unit(m.reverse_bits() ^ self.scramble[2]),
+            Self::unit(sobol_dim1(m) ^ self.scramble[3]),
+        )
+    }
+
+    /// A uniform random permutation of the 16 samples of round `round` (Fisher-Yates on hashed
+    /// numbers): sample `16 round + i` takes footprint point `16 round + p[i]`.
+    pub fn round_permutation(&self, round: u32) -> [u8; 16] {
+        let mut p: [u8; 16] = std::array::from_fn(|i| i as u8);
+        for i in (1..16usize).rev() {
+            let h = hash(&[self.key, u64::MAX - 1, round as u64, i as u64]);
+            p.swap(i, ((h >> 32) % (i as u64 + 1)) as usize);
+        }
+        p
+    }
+
+    /// 32 bits of a net coordinate as a float in `[0, 1)` (the high 24).
+    fn unit(bits: u32) -> f32 {
+        ((bits >> 8) as f32 * (1.0 / (1u32 << 24) as f32)).min(ONE_MINUS_EPSILON)
     }
 
     /// Dimension `dim` of sample `n`, in `[0, 1)`.

@@ -1,6 +1,7 @@
 //! Bake settings: sample counts, bounces, seed, adaptive-sampling target; presets and the
 //! sidecar's `[bake]` section.
 
+use crate::denoise::DenoiseSettings;
 use crate::error::{Error, ErrorKind};
 
 /// Samples are taken in rounds of this many per texel; adaptive sampling decides between rounds.
@@ -24,6 +25,9 @@ pub struct BakeSettings {
     pub error_target: f32,
     /// Paths are continued by Russian roulette after this many bounces.
     pub russian_roulette_after: u32,
+    /// How a baked page is filtered across texels ([`bake_page`](crate::bake_page) applies
+    /// it; a tiled bake passes it to [`merge_tiles`](crate::merge_tiles)).
+    pub denoise: DenoiseSettings,
 }
 
 impl BakeSettings {
@@ -36,6 +40,7 @@ impl BakeSettings {
             seed: 0,
             error_target: 0.05,
             russian_roulette_after: 1,
+            denoise: DenoiseSettings::DEFAULT,
         }
     }
 
@@ -48,6 +53,7 @@ impl BakeSettings {
             seed: 0,
             error_target: 0.02,
             russian_roulette_after: 2,
+            denoise: DenoiseSettings::DEFAULT,
         }
     }
 
@@ -60,6 +66,7 @@ impl BakeSettings {
             seed: 0,
             error_target: 0.01,
             russian_roulette_after: 3,
+            denoise: DenoiseSettings::DEFAULT,
         }
     }
 
@@ -107,8 +114,9 @@ impl BakeSettings {
                 "bounces" => s.bounces = int(0, 64)? as u32,
                 "russian_roulette_after" => s.russian_roulette_after = int(0, 64)? as u32,
                 "seed" => s.seed = int(0, i64::MAX)? as u64,
-                // How the page is cut into jobs, not how a texel is baked: `TileSettings`.
-                "tile_texels" => {}
+                // How the page is cut into jobs, not how a texel is baked: `TileSettings`; how
+                // the baked page is filtered: `DenoiseSettings`.
+                "tile_texels" | "denoise_radius" | "denoise_k" => {}
                 "error_target" => {
                     let v = value
                         .as_float()
@@ -133,12 +141,14 @@ impl BakeSettings {
                         ErrorKind::InvalidSetting,
                         format!(
                             "[bake] has an unknown key {other:?}; known: samples, min_samples, \
-                             bounces, seed, error_target, russian_roulette_after, tile_texels"
+                             bounces, seed, error_target, russian_roulette_after, tile_texels, \
+                             denoise_radius, denoise_k"
                         ),
                     ));
                 }
             }
         }
+        s.denoise = DenoiseSettings::from_stage_table(s.denoise, Some(table))?;
         if t.contains_key("samples") && !min_given {
             s.min_samples = (s.max_samples / 4).max(ROUND).min(s.max_samples);
         }

@@ -13,19 +13,19 @@
 //! rasterized), against a target of [`TileSettings::tile_texels`] covered texels at
 //! [`REFERENCE_SAMPLES`] samples each.
 //!
-//! # The tile blob (`kiln.bake-tile`, version 1)
+//! # The tile blob (`kiln.bake-tile`, version 2)
 //!
 //! What a tile job writes, little-endian throughout:
 //!
 //! ```text
 //! magic    8 bytes   "KILNTILE"
-//! version  u32       1
+//! version  u32       2
 //! page     u32       page index (the random sequence's `page`)
 //! width    u32       page width in texels
 //! height   u32       page height in texels
 //! start    u32       first texel index of the range
 //! end      u32       one past the last
-//! count    u32       covered texels in the range, then `count` records of 164 bytes:
+//! count    u32       covered texels in the range, then `count` records of 168 bytes:
 //!   texel    u32         index, increasing, in [start, end)
 //!   samples  u32
 //!   rays     u64
@@ -33,6 +33,7 @@
 //!   sh       27 x f32    coefficient-major, then RGB
 //!   E_N      3 x f32     RGB
 //!   light    6 x f32     strength RGB, direction XYZ
+//!   variance f32         of the E_N luminance estimate (version 2)
 //! ```
 //!
 //! Floats are stored bit for bit, so a merge of decoded tiles equals the bake that made them.
@@ -45,14 +46,16 @@ use texel::PageRaster;
 
 use crate::error::{Error, ErrorKind};
 use crate::integrator::{self, TexelBake};
-use crate::{BakeScene, BakeSettings, IRRADIANCE_FLOATS, LIGHT_FLOATS, PageBake, SH_FLOATS};
+use crate::{
+    BakeScene, BakeSettings, DenoiseSettings, IRRADIANCE_FLOATS, LIGHT_FLOATS, PageBake, SH_FLOATS,
+};
 
 /// The tile blob's magic bytes.
 pub const TILE_MAGIC: [u8; 8] = *b"KILNTILE";
 /// The tile blob's format version.
-pub const TILE_FORMAT_VERSION: u32 = 1;
+pub const TILE_FORMAT_VERSION: u32 = 2;
 /// Bytes of one texel record in the tile blob.
-const RECORD_BYTES: usize = 4 + 4 + 8 + 4 + 4 * (SH_FLOATS + IRRADIANCE_FLOATS + LIGHT_FLOATS);
+const RECORD_BYTES: usize = 4 + 4 + 8 + 4 + 4 * (SH_FLOATS + IRRADIANCE_FLOATS + LIGHT_FLOATS + 1);
 /// Bytes of the header.
 const HEADER_BYTES: usize = 8 + 4 * 7;
 
@@ -199,13 +202,15 @@ pub fn bake_tile(
     })
 }
 
-/// The page of `raster` from its tiles, in any order: exactly [`crate::bake_page`]'s result
-/// (but `stats.bake_seconds`, 0 here). An error, naming the tile, when the tiles are of another
-/// page or size, overlap, leave texels out, or miss a covered texel.
+/// The page of `raster` from its tiles, in any order, filtered by `denoise`: exactly
+/// [`crate::bake_page`]'s result for settings with that `denoise` (but `stats.bake_seconds`, 0
+/// here). An error, naming the tile, when the tiles are of another page or size, overlap, leave
+/// texels out, or miss a covered texel.
 pub fn merge_tiles(
     raster: &PageRaster,
     page_index: u32,
     tiles: &[TileBake],
+    denoise: &DenoiseSettings,
 ) -> Result<PageBake, Error> {
     let bad = |m: String| Error::new(ErrorKind::InvalidTile, m);
     let n = raster.width.saturating_mul(raster.height);
@@ -259,7 +264,7 @@ pub fn merge_tiles(
         .iter()
         .flat_map(|t| t.texels.iter().copied())
         .collect();
-    Ok(integrator::assemble(raster, &texels))
+    Ok(integrator::assemble(raster, &texels, denoise))
 }
 
 impl TileBake {
@@ -286,6 +291,7 @@ impl TileBake {
             for f in r.sh.iter().chain(&r.irradiance).chain(&r.light) {
                 b.extend_from_slice(&f.to_le_bytes());
             }
+            b.extend_from_slice(&r.variance.to_le_bytes());
         }
         b
     }
@@ -330,6 +336,7 @@ impl TileBake {
                 sh: std::array::from_fn(|_| floats.next().unwrap_or(0.0)),
                 irradiance: std::array::from_fn(|_| floats.next().unwrap_or(0.0)),
                 light: std::array::from_fn(|_| floats.next().unwrap_or(0.0)),
+                variance: f32_at(o + RECORD_BYTES - 4),
             });
         }
         Ok(TileBake {
@@ -392,6 +399,7 @@ mod tests {
                 valid: true,
                 samples: 64,
                 rays: 1 << 40,
+                variance: 0.25,
             }],
         };
         let b = t.to_bytes();
@@ -406,12 +414,12 @@ mod tests {
         m[0] = b'X';
         assert!(TileBake::from_bytes(&m).is_err());
         let mut v = b.clone();
-        v[8] = 2;
+        v[8] = 1;
         assert!(
             TileBake::from_bytes(&v)
                 .unwrap_err()
                 .message()
-                .contains("version 2")
+                .contains("version 1")
         );
         let mut f = b;
         f[HEADER_BYTES + 16] = 7;

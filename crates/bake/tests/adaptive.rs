@@ -81,7 +81,11 @@ fn errors(page: &PageBake, reference: &PageBake, raster: &texel::PageRaster) -> 
 fn issue_12_adaptive_is_never_worse_than_fixed() {
     let lv = level(&rare_bounce(), "floor");
     let sky = || Sky::Constant([1.0; 3]);
-    let preset = BakeSettings::default();
+    // The sampler itself, without the filter across texels (which mixes both alike).
+    let preset = BakeSettings {
+        denoise: bake::DenoiseSettings::OFF,
+        ..BakeSettings::default()
+    };
     let reference = lv.bake(
         sky(),
         &BakeSettings {

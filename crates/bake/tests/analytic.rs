@@ -47,9 +47,12 @@ fn open_quad_under_uniform_sky_gets_pi() {
 
 /// White furnace: a closed sphere with inward faces, albedo 0.5 and emission 0.5 everywhere.
 /// Radiance L solves L = 0.5 + 0.5 L, so L = 1 in every direction; with `b` bounces the path
-/// sum is 1 - 0.5^(b+1), so 8 bounces leave 0.2%. The irradiance at every texel is pi
-/// within 2%. (Smooth normals on the 12-segment sphere tilt up to 15 degrees off the facets:
-/// this also checks that directions under a facet's plane are not lost.)
+/// sum is 1 - 0.5^(b+1), so 8 bounces leave 0.2%. `E_N` is pi within 2% at every texel.
+/// (Smooth normals on the 12-segment sphere tilt up to 15 degrees off the facets: this also
+/// checks that directions under a facet's plane are not lost.) The SH's irradiance at the
+/// texel's mean normal is within 3.5%: a texel spans up to a facet, its samples start all over
+/// it and each sees the hemisphere of its own shading normal, so the SH at the mean normal
+/// misses the slivers of its hemisphere under those horizons (1.0% and 2.8% worst as baked).
 #[test]
 fn white_furnace_sphere() {
     let mut b = GltfBuilder::default();
@@ -64,15 +67,20 @@ fn white_furnace_sphere() {
     let page = lv.bake(Sky::Constant([0.0; 3]), &settings);
     assert!(page.stats.covered_texels > 100);
     assert_eq!(page.stats.invalid_texels, 0);
-    let mut worst = 0.0f32;
+    let (mut worst_e_n, mut worst_sh) = (0.0f32, 0.0f32);
     for t in covered(&lv.raster) {
         let n = texel_normal(&lv.raster, t);
-        let e = texel_sh(&page, t).eval_irradiance(n);
-        for c in e {
-            worst = worst.max((c / PI - 1.0).abs());
+        let sh = texel_sh(&page, t).eval_irradiance(n);
+        for c in 0..3 {
+            worst_e_n = worst_e_n.max((page.irradiance[t * 3 + c] / PI - 1.0).abs());
+            worst_sh = worst_sh.max((sh[c] / PI - 1.0).abs());
         }
     }
-    assert!(worst < 0.02, "worst relative irradiance error {worst}");
+    assert!(worst_e_n < 0.02, "worst relative E_N error {worst_e_n}");
+    assert!(
+        worst_sh < 0.035,
+        "worst relative SH irradiance error {worst_sh}"
+    );
 }
 
 fn quad_with_sun(angle_degrees: f32) -> (GltfBuilder, Vec3) {
@@ -191,31 +199,55 @@ fn sphere_over_quad_matches_visible_sky() {
 }
 
 /// A point light of 2 candela 0.5 above the middle of a quad, range 1 (KHR window
-/// `1 - (d / range)^4`), no sky: the middle texel's SH is the delta projection
-/// `I / d^2 * window * Y_lm(l)` towards the light, within 1% of the largest coefficient.
+/// `1 - (d / range)^4`), no sky: the middle texel's SH is the mean over its area of the delta
+/// projection `I / d^2 * window * Y_lm(l)` towards the light (a 64 x 64 midpoint rule over the
+/// texel's square), within 1% of the largest coefficient with 16 samples (their start points a
+/// (0, 4, 2)-net over the texel).
 #[test]
 fn point_light_inverse_square_and_range() {
     let mut b = open_quad(9);
     b.lights
         .push(json!({"type": "point", "intensity": 2.0, "range": 1.0, "color": [1.0, 1.0, 1.0]}));
-    b.nodes.push(bake::scenes::light_node(
-        "bulb",
-        0,
-        Vec3::new(0.0, 0.5, 0.0),
-        Vec3::NEG_Y,
-    ));
+    let light = Vec3::new(0.0, 0.5, 0.0);
+    b.nodes
+        .push(bake::scenes::light_node("bulb", 0, light, Vec3::NEG_Y));
     let lv = level(&b, "quad");
     let page = lv.bake(Sky::Constant([0.0; 3]), &fixed(16, 0));
-    let pos = |t: usize| lv.raster.samples[lv.raster.sample_offsets[t] as usize].position;
-    let t = covered(&lv.raster)
-        .into_iter()
-        .min_by(|&a, &b| pos(a).length().total_cmp(&pos(b).length()))
+    let points = |t: usize| {
+        &lv.raster.samples
+            [lv.raster.sample_offsets[t] as usize..lv.raster.sample_offsets[t + 1] as usize]
+    };
+    // A covered texel's centre: its sample points' area-weighted centroid.
+    let centre = |t: usize| {
+        let p = points(t);
+        p.iter().map(|p| p.position * p.weight).sum::<Vec3>()
+            / p.iter().map(|p| p.weight).sum::<f32>()
+    };
+    let texels = covered(&lv.raster);
+    let t = *texels
+        .iter()
+        .min_by(|&&a, &&b| centre(a).length().total_cmp(&centre(b).length()))
         .unwrap();
-    let to_light =
-        Vec3::new(0.0, 0.5, 0.0) - lv.raster.samples[lv.raster.sample_offsets[t] as usize].position;
-    let d = to_light.length();
-    let value = 2.0 / (d * d) * (1.0 - d.powi(4));
-    let expected = sh::basis(to_light.normalize()).map(|y| y * value);
+    // The quad is 1 x 1 and square in UV: a texel is 1 / side wide.
+    let side = (texels.len() as f32).sqrt();
+    let (c, h) = (centre(t), 1.0 / side);
+    let mut expected = [0.0f32; 9];
+    let m = 64;
+    for i in 0..m {
+        for j in 0..m {
+            let p = c + Vec3::new(
+                ((i as f32 + 0.5) / m as f32 - 0.5) * h,
+                0.0,
+                ((j as f32 + 0.5) / m as f32 - 0.5) * h,
+            );
+            let to_light = light - p;
+            let d = to_light.length();
+            let value = 2.0 / (d * d) * (1.0 - d.powi(4));
+            for (e, y) in expected.iter_mut().zip(sh::basis(to_light.normalize())) {
+                *e += y * value / (m * m) as f32;
+            }
+        }
+    }
     let got = texel_sh(&page, t);
     let scale = expected.iter().fold(0.0f32, |a, &v| a.max(v.abs()));
     for k in 0..9 {
@@ -245,5 +277,69 @@ fn constant_sky_map_equals_constant_sky() {
     for t in covered(&lv.raster) {
         let e = texel_sh(&page, t).eval_irradiance(Vec3::Y)[0];
         assert!((e / PI - 1.0).abs() < 0.01, "texel {t}: {e}");
+    }
+}
+
+/// A texel is the mean over its footprint, not the value at its centre: its samples start all
+/// over the central box of half its side (`bake::footprint`, Cycles' footprint). A quad of
+/// 8 x 8 texels (each 0.125 wide) under a sun at normal incidence (illuminance 1, a point-like
+/// disc, black sky, no bounces), and a strip above it at height 0.5 whose shadow covers `x` in
+/// `[-0.45, -0.175]`. The first column of texels (`x` in `[-0.5, -0.375]`, central box
+/// `[-0.469, -0.406]`) has 30% of its box lit; the second is in shadow, the third
+/// (`[-0.25, -0.125]`, box `[-0.219, -0.156]`) has 30% lit, the rest are lit. The whole columns
+/// get 0 and 1 exactly, the first and third 0.3 within 0.01 (their centres' value is 0): the
+/// start points of 256 samples are a (0, 8, 2)-net over the box, so the lit fraction is within
+/// 1/256 of its own. No texel is taken for one inside geometry: the strip's back face, which
+/// the gather's rays about the normal meet more often than uniform rays would, fills under half
+/// of any texel's hemisphere.
+#[test]
+fn a_texel_is_the_mean_over_its_footprint() {
+    let mut b = GltfBuilder::default();
+    let m = b.add_mesh("quad", quad());
+    b.nodes.push(NodeSpec::mesh("quad", m).resolution(8));
+    let (left, right) = (-0.45f32, -0.175f32);
+    b.nodes.push(NodeSpec {
+        translation: [0.5 * (left + right), 0.5, 0.0],
+        scale: [right - left, 1.0, 4.0],
+        ..NodeSpec::mesh("blocker", m)
+    });
+    b.lights
+        .push(json!({"type": "directional", "intensity": 1.0, "color": [1.0, 1.0, 1.0]}));
+    b.nodes.push(bake::scenes::light_node(
+        "sun",
+        0,
+        Vec3::new(0.0, 2.0, 0.0),
+        -Vec3::Y,
+    ));
+    let mut lv = level(&b, "quad");
+    lv.scene.lights[0].kind = scene::LightKind::Directional {
+        angular_radius: 0.0,
+    };
+    let page = lv.bake(Sky::Constant([0.0; 3]), &fixed(256, 0));
+    let mut columns: [Vec<f32>; 8] = Default::default();
+    for t in covered(&lv.raster) {
+        let points = &lv.raster.samples
+            [lv.raster.sample_offsets[t] as usize..lv.raster.sample_offsets[t + 1] as usize];
+        if points[0].triangle >= 2 {
+            continue; // the blocker's own texels
+        }
+        assert!(
+            page.valid[t],
+            "texel {t} under the blocker taken for inside geometry"
+        );
+        let x: f32 = points.iter().map(|p| p.position.x * p.weight).sum();
+        let column = ((x + 0.5) / 0.125).floor().clamp(0.0, 7.0) as usize;
+        columns[column].push(page.irradiance[t * 3]);
+    }
+    for (c, values) in columns.iter().enumerate() {
+        assert_eq!(values.len(), 8, "column {c}: {values:?}");
+        let want = [0.3, 0.0, 0.3, 1.0, 1.0, 1.0, 1.0, 1.0][c];
+        for &e in values {
+            let tolerance = if c == 0 || c == 2 { 0.01 } else { 1e-4 };
+            assert!(
+                (e - want).abs() <= tolerance,
+                "column {c}: E_N {e}, want {want}"
+            );
+        }
     }
 }

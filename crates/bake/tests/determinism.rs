@@ -125,6 +125,7 @@ fn adaptive_sampling_stops_early_only_where_converged() {
         seed: 3,
         error_target: 0.02,
         russian_roulette_after: 0,
+        denoise: bake::DenoiseSettings::OFF,
     };
     let lv = level(&open_quad(8), "quad");
     let calm = lv.bake(Sky::Constant([1.0; 3]), &settings);
@@ -267,7 +268,7 @@ fn any_tiling_gives_the_same_page() {
             .collect();
         let mut tiles: Vec<bake::TileBake> = cuts.windows(2).map(|c| tile(c[0]..c[1])).collect();
         tiles.reverse();
-        let merged = bake::merge_tiles(&lv.raster, page, &tiles).unwrap();
+        let merged = bake::merge_tiles(&lv.raster, page, &tiles, &settings.denoise).unwrap();
         same(&merged, &format!("{k} tiles"));
     }
     let region = lv.layout.regions[0].as_ref().unwrap();
@@ -281,7 +282,7 @@ fn any_tiling_gives_the_same_page() {
     assert!(bands.len() > 2, "{bands:?}");
     let tiles: Vec<_> = bands.into_iter().map(tile).collect();
     same(
-        &bake::merge_tiles(&lv.raster, page, &tiles).unwrap(),
+        &bake::merge_tiles(&lv.raster, page, &tiles, &settings.denoise).unwrap(),
         "planned bands",
     );
     // Refused: a gap, an overlap, another page.
@@ -291,9 +292,9 @@ fn any_tiling_gives_the_same_page() {
         ("overlap", vec![tile(0..half + 1), tile(half..n)]),
         ("short", vec![tile(0..half)]),
     ] {
-        let e = bake::merge_tiles(&lv.raster, page, &tiles).unwrap_err();
+        let e = bake::merge_tiles(&lv.raster, page, &tiles, &settings.denoise).unwrap_err();
         assert_eq!(e.kind(), bake::ErrorKind::InvalidTile, "{what}: {e}");
     }
-    let e = bake::merge_tiles(&lv.raster, page + 1, &[tile(0..n)]).unwrap_err();
+    let e = bake::merge_tiles(&lv.raster, page + 1, &[tile(0..n)], &settings.denoise).unwrap_err();
     assert!(e.message().contains("of page"), "{e}");
 }

@@ -24,12 +24,15 @@ fn e_n(page: &PageBake, t: usize) -> [f32; 3] {
 /// An open quad facing +Y under a uniform sky of radiance `L = (0.5, 1, 2)`: the incoming
 /// radiance is `L` over the whole hemisphere, so `E_N = L integral cos dw = pi L`.
 ///
-/// Noise bound: with the uniform gather, each sample's estimate is `2 pi L cos(theta)` with
-/// `cos(theta) = u1`, the first (van der Corput, digit-scrambled) coordinate of the gather
-/// point; 256 samples put exactly one `u1` in each interval `[j/256, (j+1)/256)`, so their mean
-/// is within `1/512` of `1/2` and `E_N / (pi L)` within `1/256 = 0.39%` of 1, at every texel,
-/// for any scramble. The SH's L2 irradiance at the normal is the same integral with the cosine
-/// truncated to L2 (0.1% here, the kernel's L4 term): the two agree within 0.5%.
+/// Noise bound: each sample's estimate is `2 pi L g(u1)` with `g = z / (1 - a + 2 a z)` at the
+/// mixture gather's `z = cos(theta)` (`bake::sampling`), an increasing function of `u1`, the
+/// first (van der Corput, digit-scrambled) coordinate of the gather point, from `g(0) = 0` to
+/// `g(1) = 1 / (1 + a)`, with `integral_0^1 g du = 1/2`. 256 samples put exactly one `u1` in
+/// each interval `[j/256, (j+1)/256)`, so their mean of `g` is within `g(1) / 256` of `1/2` and
+/// `E_N / (pi L)` within `2 / (256 (1 + a)) = 0.52%` of 1 (`a = 1/2`), at every texel, for any
+/// scramble. The SH's L2 irradiance at the normal is the same integral with the cosine
+/// truncated to L2 (0.1% here, the kernel's L4 term), from the same samples: the two agree
+/// within 0.5%.
 #[test]
 fn uniform_sky_gives_pi_l_and_matches_the_sh() {
     let lv = level(&open_quad(8), "quad");
@@ -42,8 +45,9 @@ fn uniform_sky_gives_pi_l_and_matches_the_sh() {
         let sh = texel_sh(&page, t).eval_irradiance(Vec3::Y);
         for c in 0..3 {
             let exact = PI * sky[c];
+            let a = bake::integrator::GATHER_COSINE_WEIGHT;
             assert!(
-                (e[c] / exact - 1.0).abs() <= 1.0 / 256.0,
+                (e[c] / exact - 1.0).abs() <= 2.0 / (256.0 * (1.0 + a)),
                 "texel {t}: E_N {e:?} vs pi L = {exact}"
             );
             assert!(
@@ -65,8 +69,8 @@ fn uniform_sky_gives_pi_l_and_matches_the_sh() {
 /// normal is `E = E_sun cos 60 + pi L_sky = 1 + 0.05 pi = 1.1571`: the sun's NEE deposits
 /// `E_sun max(N . l, 0)` at a uniform point `l` of the disc, whose mean is
 /// `cos 60 (1 + cos 0.27) / 2` (the mean of a unit vector on a cap), 6e-6 relative under
-/// `cos 60`; the sky part is within `1/256` of `pi L_sky` (the stratification bound of the
-/// uniform-sky test), 5e-4 of `E`. So `E_N` is within 0.1% of `E`; asserted at 0.2%.
+/// `cos 60`; the sky part is within 0.52% of `pi L_sky` (the stratification bound of the
+/// uniform-sky test), 7e-4 of `E`. So `E_N` is within 0.1% of `E`; asserted at 0.2%.
 ///
 /// The SH cannot carry the sun: its L2 irradiance at the normal of a delta light at angle
 /// `theta` is `1/4 + cos(theta)/2 + 5/32 (3 cos^2(theta) - 1) = 0.4609` at 60 degrees (computed

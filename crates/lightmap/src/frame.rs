@@ -230,6 +230,7 @@ mod tests {
             geometric_normal: n,
             triangle: 0,
             weight: w,
+            footprint: [glam::Vec2::ZERO; 3],
         };
         assert_eq!(mean_normal(&[s(Vec3::X, 0.5), s(-Vec3::X, 0.5)]), Vec3::X);
         assert_eq!(mean_normal(&[]), Vec3::Y);

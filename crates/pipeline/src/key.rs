@@ -257,7 +257,7 @@ mod tests {
         let key = job.key(&[Digest::of(b"scene"), Digest::of(b"{}")]).unwrap();
         assert_eq!(
             key.to_hex(),
-            "23d8e07bf2972234dce0a389fa0522ceaac5816be98df03da3defcc55ce56b2a"
+            "54a4281bca5fece2ef9f995faf76625879e8a7dfe3110d8524930de9e8892fc7"
         );
     }
 

@@ -28,8 +28,10 @@ use crate::error::{Error, ErrorKind};
 pub const IMPORT_VERSION: u32 = 2;
 /// Version of the [`JobKind::Layout`] stage (the lightmap atlas of a scene).
 pub const LAYOUT_VERSION: u32 = 1;
-/// Version of the [`JobKind::Raster`] stage (one page's texels and sample points).
-pub const RASTER_VERSION: u32 = 1;
+/// Version of the [`JobKind::Raster`] stage (one page's texels and sample points). 2: each
+/// sample point carries its triangle's corners in the texel's square (`footprint`), where the
+/// bake spreads its samples (issue 12).
+pub const RASTER_VERSION: u32 = 2;
 /// Version of the [`JobKind::Seams`] stage (a level's seam edges).
 pub const SEAMS_VERSION: u32 = 1;
 /// Version of the [`JobKind::NodeMesh`] stage (one node's world-space triangles).
@@ -43,8 +45,10 @@ pub const BAKE_TILE_VERSION: u32 = 1;
 /// 2: the job also writes `irradiance` (the exact-cosine irradiance at each texel's normal,
 /// issue 12), and adaptive sampling stops on `E_N`'s batch-means standard error at its 99%
 /// bound, a texel that has seen no light never stopping early (issue 12, step 5). 3: and
-/// `light`, each texel's dominant baked light (issue 12, step 2).
-pub const BAKE_VERSION: u32 = 3;
+/// `light`, each texel's dominant baked light (issue 12, step 2). 4: the gather draws from a
+/// defensive mixture of cosine and uniform directions, and a texel's samples start all over
+/// its area instead of at its centroid (issues 12 and 13).
+pub const BAKE_VERSION: u32 = 4;
 /// Version of the [`JobKind::Project`] stage (filter and project one page to the stored basis).
 /// 2: the fit holds the bake's irradiance at the normal (`[project] anchor`, issue 12). 3: the
 /// dominant baked light is kept exact in the pair (`[project] lights`, issue 12, step 2).

@@ -102,6 +102,38 @@ pub fn invert_cosine_hemisphere_sample(w: Vec3) -> Vec2 {
     Vec2::new((w.x * w.x + w.y * w.y).clamp(0.0, 1.0), phi_unit(w))
 }
 
+/// Direction on the hemisphere `z >= 0` from the defensive mixture of cosine and uniform
+/// sampling with cosine weight `a` in `[0, 1]`: density
+/// [`mixture_hemisphere_pdf`] `= (1 - a) / (2 pi) + a cos(theta) / pi`, so `1 / pdf` is at most
+/// `2 pi / (1 - a)`. One monotone map of `u` (not a choice between the two), so a stratified
+/// `u` stays stratified: `cos(theta)` has density `(1 - a) + 2 a z` on `[0, 1]` and is the root
+/// of its CDF `(1 - a) z + a z^2 = u.x`, taken in the cancellation-free form
+/// `2 u.x / ((1 - a) + sqrt((1 - a)^2 + 4 a u.x))`.
+pub fn sample_mixture_hemisphere(u: Vec2, a: f32) -> Vec3 {
+    let b = 1.0 - a;
+    let den = b + (b * b + 4.0 * a * u.x).sqrt();
+    let z = if den > 0.0 { 2.0 * u.x / den } else { 0.0 };
+    from_polar(z.min(1.0), TAU * u.y)
+}
+
+/// Density of [`sample_mixture_hemisphere`] per unit solid angle, 0 below the horizon.
+pub fn mixture_hemisphere_pdf(cos_theta: f32, a: f32) -> f32 {
+    if cos_theta >= 0.0 {
+        (1.0 - a) / TAU + a * cos_theta / PI
+    } else {
+        0.0
+    }
+}
+
+/// The `u` that [`sample_mixture_hemisphere`] maps to `w`.
+pub fn invert_mixture_hemisphere_sample(w: Vec3, a: f32) -> Vec2 {
+    let z = w.z.clamp(0.0, 1.0);
+    Vec2::new(
+        ((1.0 - a) * z + a * z * z).min(ONE_MINUS_EPSILON),
+        phi_unit(w),
+    )
+}
+
 /// Uniform direction in the cone of half-angle `theta_max` about +Z (`cos_max = cos(theta_max)`).
 pub fn sample_uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
     from_polar(1.0 - u.x * (1.0 - cos_max), TAU * u.y)
@@ -194,6 +226,11 @@ mod tests {
             let w = sample_cosine_hemisphere(u);
             prop_assert!((w.length() - 1.0).abs() < 1e-5 && w.z >= 0.0);
             prop_assert!(close(invert_cosine_hemisphere_sample(w), u));
+            for a in [0.0, 0.5, 1.0] {
+                let w = sample_mixture_hemisphere(u, a);
+                prop_assert!((w.length() - 1.0).abs() < 1e-5 && w.z >= 0.0);
+                prop_assert!(close(invert_mixture_hemisphere_sample(w, a), u), "a {a}");
+            }
             let w = sample_uniform_cone(u, c);
             prop_assert!(w.z >= c - 1e-5);
             prop_assert!(close(invert_uniform_cone_sample(w, c), u));
@@ -231,6 +268,9 @@ mod tests {
         assert!((integrate(&uniform_hemisphere_pdf) - 1.0).abs() < 0.01);
         assert!((integrate(&cosine_hemisphere_pdf) - 1.0).abs() < 0.01);
         assert!((integrate(&|c| uniform_cone_pdf(c, 0.5)) - 1.0).abs() < 0.01);
+        for a in [0.0, 0.5, 1.0] {
+            assert!((integrate(&|c| mixture_hemisphere_pdf(c, a)) - 1.0).abs() < 0.01);
+        }
     }
 
     /// CDF sampling skips empty bins and its in-bin position is exact.

@@ -42,6 +42,6 @@ mod raster;
 
 pub use dilate::dilate;
 pub use raster::{
-    ChartOverlap, PageRaster, RasterTriangle, SamplePoint, TOUCH_EPSILON, UNCOVERED, rasterize,
-    rasterize_page,
+    ChartOverlap, PageRaster, RasterTriangle, SamplePoint, TOUCH_EPSILON, UNCOVERED,
+    overlap_polygon, rasterize, rasterize_page,
 };

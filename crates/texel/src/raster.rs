@@ -40,16 +40,24 @@ pub struct SamplePoint {
     pub triangle: u32,
     /// Fraction of the texel's area the triangle covers, in `(0, 1]`.
     pub weight: f32,
+    /// The triangle's corners in texel units relative to this texel's lower corner (the texel
+    /// is the unit square): its overlap with the texel is [`overlap_polygon`] of these, where
+    /// the bake spreads its samples.
+    pub footprint: [Vec2; 3],
 }
 
 impl scene::bulk::Column for SamplePoint {
-    const SIZE: usize = 44;
+    const SIZE: usize = 68;
     fn put(&self, out: &mut Vec<u8>) {
         for v in [self.position, self.normal, self.geometric_normal] {
             v.put(out);
         }
         self.triangle.put(out);
         self.weight.put(out);
+        for v in self.footprint {
+            v.x.put(out);
+            v.y.put(out);
+        }
     }
     fn get(b: &[u8]) -> Self {
         SamplePoint {
@@ -58,6 +66,12 @@ impl scene::bulk::Column for SamplePoint {
             geometric_normal: Vec3::get(&b[24..36]),
             triangle: u32::get(&b[36..40]),
             weight: f32::get(&b[40..44]),
+            footprint: std::array::from_fn(|k| {
+                Vec2::new(
+                    f32::get(&b[44 + 8 * k..48 + 8 * k]),
+                    f32::get(&b[48 + 8 * k..52 + 8 * k]),
+                )
+            }),
         }
     }
 }
@@ -148,6 +162,14 @@ impl PageRaster {
 
 fn cross(a: DVec2, b: DVec2) -> f64 {
     a.x * b.y - a.y * b.x
+}
+
+/// The overlap of a sample point's triangle with the box `[lo, hi]` of its texel's unit square
+/// (`[0, 1]^2` for the whole texel): the convex polygon (counter-clockwise or clockwise as the
+/// triangle's UVs wind; empty when they do not overlap) of [`SamplePoint::footprint`] clipped
+/// to the box.
+pub fn overlap_polygon(footprint: [Vec2; 3], lo: DVec2, hi: DVec2) -> Vec<DVec2> {
+    clip_to_box(&footprint.map(|v| v.as_dvec2()), lo, hi)
 }
 
 /// Clips a convex polygon to the axis-aligned box `[lo, hi]` (Sutherland-Hodgman).
@@ -255,7 +277,7 @@ pub fn rasterize(width: u32, height: u32, triangles: &[RasterTriangle]) -> PageR
         );
         let centroid = (uv[0] + uv[1] + uv[2]) / 3.0;
         let centroid_texel = (centroid.x.floor() as i64, centroid.y.floor() as i64);
-        let make_sample = |at: DVec2, weight: f64| {
+        let make_sample = |at: DVec2, weight: f64, corner: DVec2| {
             let b = bary(at);
             let pos = p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
             let n = tri.normal.map(|v| v.as_dvec3());
@@ -268,6 +290,7 @@ pub fn rasterize(width: u32, height: u32, triangles: &[RasterTriangle]) -> PageR
                 geometric_normal: geometric,
                 triangle: tri.triangle,
                 weight: weight.min(1.0) as f32,
+                footprint: uv.map(|v| (v - corner).as_vec2()),
             }
         };
         for y in y0..y1 {
@@ -284,7 +307,7 @@ pub fn rasterize(width: u32, height: u32, triangles: &[RasterTriangle]) -> PageR
                     cands.push(Candidate {
                         texel,
                         chart: tri.chart,
-                        sample: make_sample(DVec2::new(bx + 0.5, by + 0.5), 1.0),
+                        sample: make_sample(DVec2::new(bx + 0.5, by + 0.5), 1.0, corners[0]),
                     });
                     continue;
                 }
@@ -308,7 +331,7 @@ pub fn rasterize(width: u32, height: u32, triangles: &[RasterTriangle]) -> PageR
                 cands.push(Candidate {
                     texel,
                     chart: tri.chart,
-                    sample: make_sample(c, area),
+                    sample: make_sample(c, area, corners[0]),
                 });
             }
         }

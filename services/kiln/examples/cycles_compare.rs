@@ -6,7 +6,16 @@
 //! ```text
 //! cycles_compare layout LEVEL.gltf          # JSON: every node's Kiln region (size, page, x, y)
 //! cycles_compare compare REF_DIR SCENE...   # the table, markdown on stdout
+//! cycles_compare curve REF_DIR SCENE... [--samples 64,256,1024] [--bake 'KEY = VALUE']...
+//!                                           # time against error at fixed sample counts
 //! ```
+//!
+//! `curve` bakes each scene at the `final` preset's 5 bounces with a fixed sample count per
+//! texel (`[bake] samples = N`, `min_samples = N`, `error_target = 0`: no adaptive stop), and
+//! prints Kiln's `E_N` and pair errors and CPU seconds beside Cycles' at 16 to 1024 samples,
+//! then Kiln's CPU time to each Cycles error, interpolated on the log-log curve (error against
+//! CPU seconds; marked `~` where it is extrapolated from the end segment). `--bake` adds a line
+//! to the `[bake]` section of every run (`denoise_radius = 0` for the raw estimator).
 //!
 //! `compare` reads, per scene, `REF_DIR/SCENE/SCENE.gltf` (the level Blender exported, with its
 //! sidecar) and the Cycles bakes beside it: `seed1`, `seed2` (the reference, twice), `s16`,
@@ -28,12 +37,13 @@
 //! ```
 //!
 //! Compared texels: Kiln-valid texels whose 8 neighbours are valid texels of the same chart.
-//! That skips chart borders, where the two footprints differ: Kiln traces a texel's samples
-//! from the centroid of each triangle's overlap with it (`texel::rasterize`), Cycles 3.4 from a
-//! point jittered over the texel and folded back into the texel's one triangle
-//! (`bake_clamp_mirror_repeat` in `kernel/integrator/init_from_bake.h`); and every texel of a
-//! chart narrower than 3 texels. Inside a chart Kiln's point is the texel centre and Cycles'
-//! jitter covers the texel: the same mean wherever the light is smooth across a texel.
+//! That skips chart borders, where the two footprints differ: Kiln spreads a texel's samples
+//! over the covered part of the texel's central half (`bake::footprint`; the whole texel
+//! where that half is not covered), Cycles 3.4 over the central half too (its jitter is the
+//! filter offset times Blender's differentials, which are half a pixel's) but folded back into
+//! the texel's one triangle (`bake_clamp_mirror_repeat` in
+//! `kernel/integrator/init_from_bake.h`); and every texel of a chart narrower than 3 texels.
+//! Inside a chart the two footprints are the same.
 //!
 //! The texel mapping is checked, not assumed: the `position` bake (Cycles' POSITION, Blender
 //! axes, converted to glTF's `(x, z, -y)`) must land on the mean position of Kiln's sample
@@ -52,7 +62,9 @@ use kiln::level::{BakeOptions, Confine, Level};
 use serde_json::{Value, json};
 
 const USAGE: &str = "usage: cycles_compare layout LEVEL.gltf\n       \
-                     cycles_compare compare REF_DIR SCENE... [--threads N]";
+                     cycles_compare compare REF_DIR SCENE... [--threads N]\n       \
+                     cycles_compare curve REF_DIR SCENE... [--threads N] [--samples A,B,..] \
+                     [--bake 'KEY = VALUE']...";
 
 /// The second seed of Kiln's final bake (the first is the default, 0).
 const KILN_SEED: u64 = 7;
@@ -82,6 +94,30 @@ fn main() -> anyhow::Result<()> {
                 }
             }
             compare(Path::new(&args[1]), &scenes, threads)
+        }
+        Some("curve") if args.len() >= 3 => {
+            let (mut threads, mut samples) = (2, vec![64u32, 256, 1024]);
+            let (mut scenes, mut extra) = (Vec::new(), String::new());
+            let mut it = args[2..].iter();
+            while let Some(a) = it.next() {
+                match a.as_str() {
+                    "--threads" => threads = it.next().context(USAGE)?.parse()?,
+                    "--samples" => {
+                        samples = it
+                            .next()
+                            .context(USAGE)?
+                            .split(',')
+                            .map(str::parse)
+                            .collect::<Result<_, _>>()?
+                    }
+                    "--bake" => {
+                        extra.push('\n');
+                        extra.push_str(it.next().context(USAGE)?);
+                    }
+                    _ => scenes.push(a.clone()),
+                }
+            }
+            curve(Path::new(&args[1]), &scenes, threads, &samples, &extra)
         }
         _ => bail!("{USAGE}"),
     }
@@ -361,18 +397,19 @@ fn loadavg() -> String {
 
 /// `kiln bake LEVEL -o TMP --preset P --threads N` with a fresh cache, its layers read back.
 ///
-/// With `seed`, the level is baked from a copy whose sidecar ends with `[bake] seed = SEED`
-/// (the levels here have no `[bake]` section): Kiln's own noise, from two seeds.
+/// With `bake`, the level is baked from a copy whose sidecar ends with `[bake]` and these lines
+/// (the levels here have no `[bake]` section): `seed = 7` for Kiln's own noise from two seeds,
+/// `samples = N` and `error_target = 0` for the fixed-sample curve.
 fn kiln_run(
     level_path: &Path,
     preset: Preset,
     threads: usize,
-    seed: Option<u64>,
+    bake: Option<&str>,
 ) -> anyhow::Result<KilnRun> {
     let dir = tempfile::tempdir()?;
     let out = dir.path().join("out");
     let mut scene = level_path.to_path_buf();
-    if let Some(seed) = seed {
+    if let Some(bake) = bake {
         let copy = dir.path().join("level");
         std::fs::create_dir(&copy)?;
         let stem = level_path
@@ -390,7 +427,7 @@ fn kiln_run(
         );
         std::fs::write(
             copy.join(format!("{stem}.kiln.toml")),
-            format!("{sidecar}\n[bake]\nseed = {seed}\n"),
+            format!("{sidecar}\n[bake]\n{bake}\n"),
         )?;
         scene = copy.join(format!("{stem}.gltf"));
     }
@@ -561,7 +598,12 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
         let final_run = kiln_run(&level_path, Preset::Final, threads, None)?;
         let texels = compared_texels(&level, &final_run.valid);
         let preview_run = kiln_run(&level_path, Preset::Preview, threads, None)?;
-        let final_seed = kiln_run(&level_path, Preset::Final, threads, Some(KILN_SEED))?;
+        let final_seed = kiln_run(
+            &level_path,
+            Preset::Final,
+            threads,
+            Some(&format!("seed = {KILN_SEED}")),
+        )?;
 
         let seed1 = CyclesBake::read(&dir.join("seed1"))?;
         let seed2 = CyclesBake::read(&dir.join("seed2"))?;
@@ -698,9 +740,8 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
             a / r - 1.0
         };
         // Texels where the reference is smooth: each of the 4 neighbours is compared too and
-        // within 5% of it. Elsewhere (a sun's shadow edge inside a chart) Kiln's texel is the
-        // light at its centre and Cycles' the mean over its area (its samples jitter over the
-        // texel), which differ without either being wrong.
+        // within 5% of it. Elsewhere (a sun's shadow edge inside a chart) both bakers average
+        // the same central half of the texel, but the noise of that average is larger.
         let index: BTreeMap<(&str, usize), usize> = texels
             .iter()
             .enumerate()
@@ -803,4 +844,124 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
         println!("{c}");
     }
     Ok(())
+}
+
+/// Kiln at fixed sample counts against Cycles at 16 to 1024: the `curve` mode (module doc).
+fn curve(
+    root: &Path,
+    scenes: &[String],
+    threads: usize,
+    samples: &[u32],
+    extra: &str,
+) -> anyhow::Result<()> {
+    println!("### Time against error at the normal, fixed samples ({threads} threads)\n");
+    println!("| scene | baker | E_N error | pair error | CPU | load after |");
+    println!("|---|---|---|---|---|---|");
+    let mut to_error = Vec::new();
+    for name in scenes {
+        let dir = root.join(name);
+        let level_path = dir.join(format!("{name}.gltf"));
+        let cache = tempfile::tempdir()?;
+        let store = cas::Store::open(cache.path())?;
+        let level = load(&level_path, Preset::Final, threads, &store)?;
+        let runs = samples
+            .iter()
+            .map(|n| {
+                let bake = format!("samples = {n}\nmin_samples = {n}\nerror_target = 0{extra}");
+                kiln_run(&level_path, Preset::Final, threads, Some(&bake)).map(|r| (*n, r))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        // Texels every run marks valid, so each point of the curve is over the same set.
+        let mut valid = runs[0].1.valid.clone();
+        for (_, r) in &runs[1..] {
+            for (page, v) in valid.iter_mut().zip(&r.valid) {
+                for (a, b) in page.iter_mut().zip(v) {
+                    *a &= *b;
+                }
+            }
+        }
+        let texels = compared_texels(&level, &valid);
+        let (s1, s2) = (
+            CyclesBake::read(&dir.join("seed1"))?,
+            CyclesBake::read(&dir.join("seed2"))?,
+        );
+        let reference: Vec<[f32; 3]> = cycles_values(&s1, &texels)?
+            .iter()
+            .zip(&cycles_values(&s2, &texels)?)
+            .map(|(a, b)| std::array::from_fn(|c| 0.5 * (a[c] + b[c])))
+            .collect();
+        let err = |v: &[[f32; 3]]| rel_rms(v.iter().copied().zip(reference.iter().copied()));
+        let mut cycles = Vec::new();
+        for (n, sub) in CYCLES_RUNS {
+            let b = CyclesBake::read(&dir.join(sub))?;
+            let e = err(&cycles_values(&b, &texels)?);
+            println!(
+                "| {name} | Cycles {n} spp | {} | - | {:.1} s | {} |",
+                pct(e),
+                b.cpu_seconds(),
+                b.load()
+            );
+            cycles.push((n, e, b.cpu_seconds()));
+        }
+        let mut kiln = Vec::new();
+        for (n, r) in &runs {
+            let v = r.at_normal(&texels)?;
+            let e = err(&v.e_n);
+            println!(
+                "| {name} | Kiln {n} spp | {} | {} | {:.1} s | {} |",
+                pct(e),
+                pct(err(&v.pair)),
+                r.cpu_seconds,
+                r.load
+            );
+            kiln.push((e, r.cpu_seconds));
+        }
+        for (n, e, t) in cycles {
+            let (k, extrapolated) = time_to_error(&kiln, e);
+            to_error.push(format!(
+                "| {name} | {n} | {} | {t:.1} s | {}{k:.1} s | {}{:.2} |",
+                pct(e),
+                if extrapolated { "~" } else { "" },
+                if extrapolated { "~" } else { "" },
+                k / t
+            ));
+        }
+    }
+    println!("\n### Kiln's CPU time to Cycles' error\n");
+    println!(
+        "| scene | Cycles spp | Cycles E_N error | Cycles CPU | Kiln CPU to that error | Kiln / Cycles |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for r in &to_error {
+        println!("{r}");
+    }
+    Ok(())
+}
+
+/// The CPU time at which the curve `points` (error, seconds; in increasing seconds) reaches
+/// `error`, interpolated linearly in log error against log seconds; `true` when `error` lies
+/// outside the curve and the end segment's slope was extended.
+fn time_to_error(points: &[(f64, f64)], error: f64) -> (f64, bool) {
+    let logs: Vec<(f64, f64)> = points.iter().map(|(e, t)| (e.ln(), t.ln())).collect();
+    let target = error.ln();
+    let at = |a: (f64, f64), b: (f64, f64)| {
+        let f = (target - a.0) / (b.0 - a.0);
+        (a.1 + f * (b.1 - a.1)).exp()
+    };
+    match logs.len() {
+        0 | 1 => (f64::NAN, true),
+        n => {
+            for w in logs.windows(2) {
+                let (hi, lo) = (w[0].0.max(w[1].0), w[0].0.min(w[1].0));
+                if (lo..=hi).contains(&target) {
+                    return (at(w[0], w[1]), false);
+                }
+            }
+            if target > logs[0].0 {
+                (at(logs[0], logs[1]), true)
+            } else {
+                (at(logs[n - 2], logs[n - 1]), true)
+            }
+        }
+    }
 }

@@ -13,7 +13,7 @@
 //!   | [`SCENE`] `kiln.scene` v1 | `scene::Scene`: meshes, materials with decoded textures, lights, settings, warnings (no file paths) | `import/scene` |
 //!   | [`SKY`] `kiln.sky` v1 | `bake::Sky`: the decoded sky | `import/sky` |
 //!   | [`LAYOUT`] `kiln.layout` v1 | `scene::Layout`: pages, regions, warnings | `layout/layout` |
-//!   | [`RASTER`] `kiln.raster` v1 | `texel::PageRaster`: per texel its chart and sample points | `raster/raster` |
+//!   | [`RASTER`] `kiln.raster` v2 | `texel::PageRaster`: per texel its chart and sample points | `raster/raster` |
 //!   | [`SEAMS`] `kiln.seams` v1 | `stitch::Seams`: page sizes and seam edges | `seams/seams` |
 //!   | [`MESH`] `kiln.mesh` v1 | [`NodeMesh`]: one node's world-space triangles | `node_mesh/mesh` |
 //! - **images and textures** in standard files: EXR (32-bit float, named channels) for the
@@ -63,7 +63,8 @@ pub const LAYOUT: Codec = Codec {
 /// One page's raster (`texel::PageRaster`).
 pub const RASTER: Codec = Codec {
     format: "kiln.raster",
-    version: 1,
+    // 2: sample points carry their triangle's footprint in the texel (68 bytes each).
+    version: 2,
 };
 /// The seam set (`stitch::Seams`).
 pub const SEAMS: Codec = Codec {

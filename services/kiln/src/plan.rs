@@ -257,8 +257,16 @@ pub fn plan(level: &Level) -> Plan {
                 )
             })
             .collect();
+        // The filter across texels runs in the merge: changing it re-merges, never re-bakes.
         let mut merge = JobSpec::new(JobKind::Bake, label.clone())
-            .with_params(page_params.clone().with_u64("charts", page.charts.into()))
+            .with_params(
+                page_params
+                    .clone()
+                    .with_u64("charts", page.charts.into())
+                    .with_u64("denoise_radius", b.denoise.radius.into())
+                    .with_f64("denoise_k", b.denoise.k.into())
+                    .with_u64("bake_version", bake::VERSION.into()),
+            )
             .with_input("raster", r, "raster")
             .with_output("coverage")
             .with_output("irradiance")

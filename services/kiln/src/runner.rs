@@ -140,7 +140,8 @@ fn quality(job: &JobSpec, name: &str) -> Result<bcn::encode::Quality, JobError> 
         .ok_or_else(|| fail(format!("internal: unknown BC6H quality {q:?}")))
 }
 
-/// The effective bake settings of a tile job.
+/// The effective bake settings of a tile job. (The filter across texels is the merge's,
+/// [`denoise_settings`]: a tile does not filter.)
 pub(crate) fn bake_settings(job: &JobSpec) -> Result<bake::BakeSettings, JobError> {
     Ok(bake::BakeSettings {
         min_samples: param_u32(job, "min_samples")?,
@@ -149,6 +150,15 @@ pub(crate) fn bake_settings(job: &JobSpec) -> Result<bake::BakeSettings, JobErro
         seed: param_u64(job, "seed")?,
         error_target: param_f64(job, "error_target")? as f32,
         russian_roulette_after: param_u32(job, "russian_roulette_after")?,
+        denoise: bake::DenoiseSettings::OFF,
+    })
+}
+
+/// The filter of a bake (merge) job.
+pub(crate) fn denoise_settings(job: &JobSpec) -> Result<bake::DenoiseSettings, JobError> {
+    Ok(bake::DenoiseSettings {
+        radius: param_u32(job, "denoise_radius")?,
+        k: param_f64(job, "denoise_k")? as f32,
     })
 }
 
@@ -470,7 +480,7 @@ impl JobRunner<'_> {
             .map_while(|i| inputs.get(&format!("tile{i}")))
             .map(|d| bake::TileBake::from_bytes(&self.store.get(d).map_err(fail)?).map_err(fail))
             .collect::<Result<Vec<_>, JobError>>()?;
-        let baked = bake::merge_tiles(&raster, p, &tiles).map_err(fail)?;
+        let baked = bake::merge_tiles(&raster, p, &tiles, &denoise_settings(job)?).map_err(fail)?;
         let (w, h) = (raster.width as usize, raster.height as usize);
         let names = sh_channels();
         let names: Vec<&str> = names.iter().map(String::as_str).collect();
@@ -521,6 +531,7 @@ impl JobRunner<'_> {
             samples_max: s.samples_max,
             rays_traced: s.rays_traced,
             tiles: tiles.len(),
+            denoised_texels: s.denoised_texels,
         })?;
         Ok(r)
     }

@@ -103,5 +103,6 @@ pub fn fixed(samples: u32, bounces: u32) -> BakeSettings {
         seed: 1,
         error_target: 0.0,
         russian_roulette_after: bounces,
+        denoise: bake::DenoiseSettings::OFF,
     }
 }

@@ -101,5 +101,6 @@ pub fn direct_only(samples: u32) -> bake::BakeSettings {
         seed: 1,
         error_target: 0.0,
         russian_roulette_after: 0,
+        denoise: bake::DenoiseSettings::OFF,
     }
 }
