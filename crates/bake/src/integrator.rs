@@ -12,9 +12,9 @@
 //!
 //! with `w_i` from the defensive mixture of cosine and uniform directions
 //! (`p = (1 - a) / 2 pi + a cos / pi`, `a` = [`GATHER_COSINE_WEIGHT`]; see [`crate::sampling`]
-//! for why neither alone), started at a point `x_i` uniform over the texel's area (see
-//! "The texel's footprint"), and `l_ij` the direction sampled on light `j` (next-event
-//! estimation). Light sources are split so nothing is counted twice:
+//! for why neither alone), started at a point `x_i` uniform over the central half of the
+//! texel (see "The texel's footprint"), and `l_ij` the direction sampled on light `j`
+//! (next-event estimation). Light sources are split so nothing is counted twice:
 //!
 //! | source                | at the texel (its own SH)                | at bounce vertices              |
 //! |-----------------------|------------------------------------------|---------------------------------|
@@ -36,8 +36,8 @@
 //! `w_light / p_light`, and a gather ray that finds the same emitter or sky with
 //! `w_gather / p_gather` (power heuristic, `p_gather` the mixture's density along that
 //! direction): small bright emitters reach the SH through NEE, large ones through the gather,
-//! each counted once. (Emissive triangles
-//! count as emitters whatever their lights' modes: they are geometry, not lights.) A constant
+//! each counted once. (Emissive triangles count as emitters whatever their lights' modes: they
+//! are geometry, not lights.) A constant
 //! sky is gathered only (the mixture is already close to its ideal importance function). A
 //! `baked` punctual light adds its direct part; an `indirect` light is left out of the
 //! texel's direct term but still lights every bounce vertex.
@@ -74,12 +74,12 @@
 //! (the same power-heuristic weights), and each baked light's `v = E` or `I / d^2` times the
 //! falloffs, so a sun of illuminance `E` through a disc deposits `E max(n_i . l, 0)` at a
 //! uniform point `l` of the disc: the disc's exact mean cosine. The gather term is
-//! `mean(L_in(w_i) (n_i . w_i) / p(w_i))`; were the gather cosine-sampled, the
-//! cosine would cancel (`pi mean(L_in(w_i))`), and the mixture's half-cosine gets most of that
-//! (the SH's need for bounded weights, see [`crate::sampling`], keeps the uniform half).
-//! Both estimators see the same hemisphere (the one above each sample point's
-//! shading normal) and the same samples, so on a flat texel `E_N` is the unbiased, not
-//! band-limited twin of the SH's irradiance at `N`: the two agree where the lighting is smooth (a uniform sky: both `pi L`,
+//! `mean(L_in(w_i) (n_i . w_i) / p(w_i))`; were the gather cosine-sampled, the cosine would
+//! cancel (`pi mean(L_in(w_i))`), and the mixture's half-cosine gets most of that (the SH's
+//! need for bounded weights, see [`crate::sampling`], keeps the uniform half). Both estimators
+//! see the same hemisphere (the one above each sample point's shading normal) and the same
+//! samples, so on a flat texel `E_N` is the unbiased, not band-limited twin of the SH's
+//! irradiance at `N`: the two agree where the lighting is smooth (a uniform sky: both `pi L`,
 //! the SH's L2 truncation is 0.1% there) and differ where it is not. A delta light at angle
 //! `theta` from `N` has L2 irradiance `pi/4 Y_0^2 + 2pi/3 Y_1(l).Y_1(N) + pi/4 Y_2(l).Y_2(N)`
 //! = `1/4 + cos(theta)/2 + 5/32 (3 cos^2(theta) - 1)`: 0.461 at 60 degrees, 7.8% under the
@@ -121,6 +121,12 @@
 //! uniform gather), the texel is inside geometry and marked invalid (its value then comes from
 //! dilation). Counting the mixture's rays unweighted would take a texel under a table top for
 //! one inside it.
+//!
+//! # After the bake
+//!
+//! The page of texels is filtered across texels within each chart (`denoise`: each texel
+//! mixes with the neighbours whose difference its noise explains, by the variance that
+//! adaptive sampling measures), then invalid texels are dilated.
 //!
 //! # Adaptive sampling
 //!
