@@ -641,13 +641,10 @@ fn bake_texel(
 /// The variance of the mean of the rounds whose means are `means`: their batch-means variance
 /// over their number (0 with fewer than two rounds, or where it is not finite).
 fn mean_variance(means: &[f64]) -> f32 {
-    let r = means.len();
-    if r < 2 {
-        return 0.0;
+    match batch_means(means) {
+        Some((_, var)) if var.is_finite() => (var / means.len() as f64) as f32,
+        _ => 0.0,
     }
-    let m = means.iter().sum::<f64>() / r as f64;
-    let var = means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / ((r - 1) * r) as f64;
-    if var.is_finite() { var as f32 } else { 0.0 }
 }
 
 /// The stopping test of the module doc: over the round means `means` of a texel's `E_N`
@@ -656,17 +653,27 @@ fn mean_variance(means: &[f64]) -> f32 {
 /// positive has seen no light yet and never passes.
 fn converged(means: &[f64], target: f32) -> bool {
     let r = means.len();
-    if r < 2 {
+    let Some((m, var)) = batch_means(means) else {
         return false;
-    }
-    let m = means.iter().sum::<f64>() / r as f64;
-    let var = means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (r - 1) as f64;
+    };
     if !(m.is_finite() && var.is_finite() && m > 0.0) {
         // No light seen yet: a black texel, or one whose light comes by a path not found yet;
         // only `max_samples` tells them apart.
         return false;
     }
     (var / (r as f64 * chi2_quantile_ratio(r - 1))).sqrt() <= target as f64 * m
+}
+
+/// The mean of round means `means` and their batch-means variance
+/// `sum_r (m_r - m)^2 / (R - 1)`; `None` with fewer than two rounds.
+fn batch_means(means: &[f64]) -> Option<(f64, f64)> {
+    let r = means.len();
+    if r < 2 {
+        return None;
+    }
+    let m = means.iter().sum::<f64>() / r as f64;
+    let var = means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (r - 1) as f64;
+    Some((m, var))
 }
 
 /// `q_k / k` with `q_k` the 1% quantile of a chi-square of `k` degrees of freedom, by

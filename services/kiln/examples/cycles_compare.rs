@@ -581,6 +581,39 @@ fn pct(x: f64) -> String {
     format!("{:.2}%", 100.0 * x)
 }
 
+/// One reference scene: its folder, its level file, and the level loaded at `final` (through a
+/// cache of its own, kept while the scene is in use).
+struct RefScene {
+    dir: std::path::PathBuf,
+    level_path: std::path::PathBuf,
+    level: Level,
+    _cache: tempfile::TempDir,
+}
+
+impl RefScene {
+    fn open(root: &Path, name: &str, threads: usize) -> anyhow::Result<Self> {
+        let dir = root.join(name);
+        let level_path = dir.join(format!("{name}.gltf"));
+        let cache = tempfile::tempdir()?;
+        let store = cas::Store::open(cache.path())?;
+        let level = load(&level_path, Preset::Final, threads, &store)?;
+        Ok(RefScene {
+            dir,
+            level_path,
+            level,
+            _cache: cache,
+        })
+    }
+}
+
+/// The mean of two Cycles bakes' values (pi times theirs) at `texels`.
+fn mean_of(a: &[[f32; 3]], b: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| std::array::from_fn(|c| 0.5 * (a[c] + b[c])))
+        .collect()
+}
+
 fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()> {
     let mut noise_rows = Vec::new();
     let mut bias_rows = Vec::new();
@@ -588,11 +621,12 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
     let mut kiln_rows = Vec::new();
     let mut checks = Vec::new();
     for name in scenes {
-        let dir = root.join(name);
-        let level_path = dir.join(format!("{name}.gltf"));
-        let cache = tempfile::tempdir()?;
-        let store = cas::Store::open(cache.path())?;
-        let level = load(&level_path, Preset::Final, threads, &store)?;
+        let RefScene {
+            dir,
+            level_path,
+            level,
+            _cache,
+        } = RefScene::open(root, name, threads)?;
         let info: Value = serde_json::from_slice(&std::fs::read(dir.join("scene.json"))?)?;
         // Kiln's final bake decides the compared texels (its valid flags); preview must agree.
         let final_run = kiln_run(&level_path, Preset::Final, threads, None)?;
@@ -611,11 +645,7 @@ fn compare(root: &Path, scenes: &[String], threads: usize) -> anyhow::Result<()>
             cycles_values(&seed1, &texels)?,
             cycles_values(&seed2, &texels)?,
         );
-        let reference: Vec<[f32; 3]> = r1
-            .iter()
-            .zip(&r2)
-            .map(|(a, b)| std::array::from_fn(|c| 0.5 * (a[c] + b[c])))
-            .collect();
+        let reference = mean_of(&r1, &r2);
         // |seed1 - mean| = |seed1 - seed2| / 2: `seeds` is the noise of the mean of the two
         // (each seed's own is sqrt(2) times it), `seed_diff` their difference.
         let seeds = rel_rms(r1.iter().copied().zip(reference.iter().copied()));
@@ -859,11 +889,12 @@ fn curve(
     println!("|---|---|---|---|---|---|");
     let mut to_error = Vec::new();
     for name in scenes {
-        let dir = root.join(name);
-        let level_path = dir.join(format!("{name}.gltf"));
-        let cache = tempfile::tempdir()?;
-        let store = cas::Store::open(cache.path())?;
-        let level = load(&level_path, Preset::Final, threads, &store)?;
+        let RefScene {
+            dir,
+            level_path,
+            level,
+            _cache,
+        } = RefScene::open(root, name, threads)?;
         let runs = samples
             .iter()
             .map(|n| {
@@ -885,11 +916,7 @@ fn curve(
             CyclesBake::read(&dir.join("seed1"))?,
             CyclesBake::read(&dir.join("seed2"))?,
         );
-        let reference: Vec<[f32; 3]> = cycles_values(&s1, &texels)?
-            .iter()
-            .zip(&cycles_values(&s2, &texels)?)
-            .map(|(a, b)| std::array::from_fn(|c| 0.5 * (a[c] + b[c])))
-            .collect();
+        let reference = mean_of(&cycles_values(&s1, &texels)?, &cycles_values(&s2, &texels)?);
         let err = |v: &[[f32; 3]]| rel_rms(v.iter().copied().zip(reference.iter().copied()));
         let mut cycles = Vec::new();
         for (n, sub) in CYCLES_RUNS {
