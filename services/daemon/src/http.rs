@@ -61,6 +61,16 @@
 //! Ids, keys and paths taken from the request are echoed shortened to 64 characters (then
 //! `…`), and a whole message to 1024 bytes, so a client cannot make the daemon amplify input.
 //! A full disk (`ENOSPC`, or a quota) while storing an upload is `507` (`insufficient_storage`).
+//! An internal error (`500`, `internal`) is logged with its cause at `error` level, inside the
+//! request's span (method, route template, request number), and the client gets only
+//! `internal error (request N; the daemon's log has the cause)`: causes name files and paths of
+//! the daemon's machine, which are not the client's business.
+//!
+//! # Request spans
+//!
+//! Every request runs in a `request` span with its method, its route template (`/v1/levels/{id}`,
+//! not the id: the span's cardinality stays that of the routes) and a number counted from the
+//! daemon's start; its status and time are logged at `debug` when it ends.
 
 use std::convert::Infallible;
 use std::net::{IpAddr, SocketAddr};
@@ -345,7 +355,19 @@ impl HttpError {
 
 impl IntoResponse for HttpError {
     fn into_response(self) -> Response {
-        let body = serde_json::to_vec(&ApiError::new(self.code, self.message)).unwrap_or_default();
+        let message = if self.status == StatusCode::INTERNAL_SERVER_ERROR {
+            tracing::error!(code = self.code, "internal error: {}", self.message);
+            let n = REQUEST.try_with(|n| *n).ok();
+            match n {
+                Some(n) => {
+                    format!("internal error (request {n}; the daemon's log has the cause)")
+                }
+                None => "internal error (the daemon's log has the cause)".to_owned(),
+            }
+        } else {
+            self.message
+        };
+        let body = serde_json::to_vec(&ApiError::new(self.code, message)).unwrap_or_default();
         let mut response = (self.status, body).into_response();
         let h = response.headers_mut();
         h.insert(
@@ -434,10 +456,39 @@ pub(crate) fn router(app: App) -> Router {
         .route("/v1/events", get(events))
         .fallback(not_found)
         .layer(middleware::from_fn_with_state(app.clone(), host_guard))
+        .layer(middleware::from_fn(request_span))
         .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
             body_timeout,
         ))
         .with_state(app)
+}
+
+tokio::task_local! {
+    /// The number of the request being handled (see "Request spans" in the module doc).
+    static REQUEST: u64;
+}
+
+/// Runs each request in its `request` span (module doc), numbered from the daemon's start.
+async fn request_span(request: Request, next: Next) -> Response {
+    static COUNT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = COUNT.fetch_add(1, Ordering::Relaxed) + 1;
+    let route = request
+        .extensions()
+        .get::<axum::extract::MatchedPath>()
+        .map_or("(no route)", |p| p.as_str())
+        .to_owned();
+    let span = tracing::info_span!("request", method = %request.method(), route, n);
+    let start = std::time::Instant::now();
+    let response =
+        tracing::Instrument::instrument(REQUEST.scope(n, next.run(request)), span.clone()).await;
+    span.in_scope(|| {
+        tracing::debug!(
+            status = response.status().as_u16(),
+            ms = start.elapsed().as_secs_f64() * 1e3,
+            "request done"
+        )
+    });
+    response
 }
 
 async fn not_found(method: Method, uri: axum::http::Uri) -> HttpError {
@@ -1553,6 +1604,39 @@ async fn events(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An internal error is answered without its cause (it names the daemon's files), but with
+    /// the request's number, which the log line of the cause carries too; other errors keep
+    /// their message.
+    #[tokio::test]
+    async fn internal_errors_are_logged_not_sent() {
+        let body = |e: HttpError| async move {
+            let r = e.into_response();
+            let status = r.status();
+            let bytes = axum::body::to_bytes(r.into_body(), 1 << 16).await.unwrap();
+            (status, String::from_utf8(bytes.to_vec()).unwrap())
+        };
+        let (status, text) = REQUEST
+            .scope(
+                7,
+                body(HttpError::internal("reading /home/artist/cache/x: EIO")),
+            )
+            .await;
+        assert_eq!(status, StatusCode::INTERNAL_SERVER_ERROR);
+        assert!(!text.contains("/home/artist"), "{text}");
+        assert!(
+            text.contains("request 7") && text.contains("\"internal\""),
+            "{text}"
+        );
+        let (status, text) = body(HttpError::new(
+            StatusCode::NOT_FOUND,
+            "not_found",
+            "no level x",
+        ))
+        .await;
+        assert_eq!(status, StatusCode::NOT_FOUND);
+        assert!(text.contains("no level x"), "{text}");
+    }
 
     /// Every route of [`router`] is a path of `proto/openapi.yaml` and every path there is a
     /// route (path parameters compared by position: `{digest}` here is `{blake3}` there).
