@@ -73,7 +73,8 @@ struct Piece {
     area_end: f64,
 }
 
-/// A texel's footprint: the overlaps of its sample points' triangles with the texel.
+/// A texel's footprint: the overlaps of its sample points' triangles with its central box (or
+/// the whole texel).
 pub(crate) struct Footprint<'a> {
     triangles: Vec<Triangle<'a>>,
     pieces: Vec<Piece>,
