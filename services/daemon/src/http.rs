@@ -648,8 +648,7 @@ async fn metrics(State(app): State<App>) -> HttpResult<Response> {
     let shared = &app.shared;
     let store = shared.store.clone();
     let stats = tokio::task::spawn_blocking(move || store.stats())
-        .await
-        .map_err(|e| HttpError::internal(e.to_string()))?
+        .await?
         .map_err(|e| HttpError::internal(format!("cache stats: {e}")))?;
     let mut text = String::new();
     text.push_str(
@@ -1000,11 +999,22 @@ async fn texel(
             q.y,
         )
     })
-    .await
-    .map_err(|e| HttpError::internal(e.to_string()))?;
-    match answer {
-        Ok(value) => Ok(json(StatusCode::OK, &value)),
-        Err(e) => Err(match e.kind() {
+    .await?;
+    Ok(json(StatusCode::OK, &answer?))
+}
+
+/// A blocking task that panicked or was cancelled: internal.
+impl From<tokio::task::JoinError> for HttpError {
+    fn from(e: tokio::task::JoinError) -> Self {
+        HttpError::internal(format!("a blocking task failed: {e}"))
+    }
+}
+
+/// A baker's answer to a query: `404` for what is not there, `422` for a level it cannot read,
+/// otherwise internal.
+impl From<crate::baker::BakeError> for HttpError {
+    fn from(e: crate::baker::BakeError) -> Self {
+        match e.kind() {
             BakeErrorKind::NotFound => {
                 HttpError::new(StatusCode::NOT_FOUND, "not_found", e.to_string())
             }
@@ -1014,7 +1024,7 @@ async fn texel(
                 e.to_string(),
             ),
             _ => HttpError::internal(e.to_string()),
-        }),
+        }
     }
 }
 
@@ -1069,8 +1079,7 @@ async fn pixels(
             .baker
             .pixels(&shared.store, &name, &file, width, height)
     })
-    .await
-    .map_err(|e| HttpError::internal(e.to_string()))?;
+    .await?;
     let bytes = answer.map_err(|e| match e.kind() {
         BakeErrorKind::NotFound => {
             HttpError::new(StatusCode::NOT_FOUND, "not_found", e.to_string())
@@ -1107,26 +1116,32 @@ fn parse_digest(text: &str) -> HttpResult<Digest> {
     })
 }
 
-fn cas_error(e: cas::Error) -> HttpError {
-    match e.kind() {
-        CasErrorKind::NotFound => HttpError::new(StatusCode::NOT_FOUND, "not_found", e.to_string()),
-        CasErrorKind::InvalidRange => HttpError::new(
-            StatusCode::RANGE_NOT_SATISFIABLE,
-            "bad_range",
-            e.to_string(),
-        ),
-        CasErrorKind::DigestMismatch => HttpError::new(
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "digest_mismatch",
-            e.to_string(),
-        ),
-        CasErrorKind::Corrupt => HttpError::new(
-            StatusCode::NOT_FOUND,
-            "corrupt",
-            format!("{e} (the blob was quarantined; put it again)"),
-        ),
-        _ if is_storage_full(&e) => HttpError::storage("storing the blob", &e),
-        _ => HttpError::internal(e.to_string()),
+/// A store failure: `404` for a missing or quarantined blob, `416` for a bad range, `422` for a
+/// digest mismatch, `507` for a full disk, otherwise internal.
+impl From<cas::Error> for HttpError {
+    fn from(e: cas::Error) -> Self {
+        match e.kind() {
+            CasErrorKind::NotFound => {
+                HttpError::new(StatusCode::NOT_FOUND, "not_found", e.to_string())
+            }
+            CasErrorKind::InvalidRange => HttpError::new(
+                StatusCode::RANGE_NOT_SATISFIABLE,
+                "bad_range",
+                e.to_string(),
+            ),
+            CasErrorKind::DigestMismatch => HttpError::new(
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "digest_mismatch",
+                e.to_string(),
+            ),
+            CasErrorKind::Corrupt => HttpError::new(
+                StatusCode::NOT_FOUND,
+                "corrupt",
+                format!("{e} (the blob was quarantined; put it again)"),
+            ),
+            _ if is_storage_full(&e) => HttpError::storage("storing the blob", &e),
+            _ => HttpError::internal(e.to_string()),
+        }
     }
 }
 
@@ -1248,9 +1263,8 @@ fn build(builder: axum::http::response::Builder, body: Body) -> HttpResult<Respo
 async fn blob_len(app: &App, digest: Digest) -> HttpResult<u64> {
     let store = app.shared.store.clone();
     tokio::task::spawn_blocking(move || store.len_of(&digest))
-        .await
-        .map_err(|e| HttpError::internal(e.to_string()))?
-        .map_err(cas_error)
+        .await?
+        .map_err(HttpError::from)
 }
 
 async fn head_blob(
@@ -1303,10 +1317,8 @@ async fn get_blob(
         .with_header(header::CONTENT_RANGE, format!("bytes */{len}"))),
         RangeSpec::Single(start, end) => {
             let n = end - start + 1;
-            let bytes = tokio::task::spawn_blocking(move || store.get_range(&digest, start, n))
-                .await
-                .map_err(|e| HttpError::internal(e.to_string()))?
-                .map_err(cas_error)?;
+            let bytes =
+                tokio::task::spawn_blocking(move || store.get_range(&digest, start, n)).await??;
             build(
                 blob_headers(
                     Response::builder().status(StatusCode::PARTIAL_CONTENT),
@@ -1330,7 +1342,7 @@ async fn get_blob(
             let size = file
                 .metadata()
                 .await
-                .map_err(|e| HttpError::internal(e.to_string()))?
+                .map_err(|e| HttpError::internal(format!("reading blob {digest}: {e}")))?
                 .len();
             build(
                 blob_headers(Response::builder().status(StatusCode::OK), &etag)
@@ -1341,10 +1353,7 @@ async fn get_blob(
             )
         }
         RangeSpec::Full => {
-            let reader = tokio::task::spawn_blocking(move || store.reader(&digest))
-                .await
-                .map_err(|e| HttpError::internal(e.to_string()))?
-                .map_err(cas_error)?;
+            let reader = tokio::task::spawn_blocking(move || store.reader(&digest)).await??;
             build(
                 blob_headers(Response::builder().status(StatusCode::OK), &etag)
                     .header(header::CONTENT_TYPE, "application/octet-stream")
@@ -1424,8 +1433,7 @@ async fn put_blob(
     // Spool to an anonymous temp file in the cache folder: bounded memory for any size.
     let root = app.shared.store.root().to_path_buf();
     let spool = tokio::task::spawn_blocking(move || tempfile::tempfile_in(root))
-        .await
-        .map_err(|e| HttpError::internal(e.to_string()))?
+        .await?
         .map_err(|e| HttpError::storage("cannot spool the upload", &e))?;
     let mut spool = tokio::fs::File::from_std(spool);
     let mut stream = body.into_data_stream();
@@ -1464,10 +1472,9 @@ async fn put_blob(
             .map_err(|e| HttpError::internal(e.to_string()))?;
         store
             .put_reader_expecting_outcome(spool, &digest)
-            .map_err(cas_error)
+            .map_err(HttpError::from)
     })
-    .await
-    .map_err(|e| HttpError::internal(e.to_string()))??;
+    .await??;
     let status = match outcome {
         cas::PutOutcome::Created => StatusCode::CREATED,
         cas::PutOutcome::Existed => StatusCode::OK,
