@@ -7,28 +7,13 @@ mod common;
 use bake::{BakeSettings, DenoiseSettings, PageBake, Sky};
 use common::{fixed, level};
 use glam::Vec3;
-use scene::procedural::{GltfBuilder, NodeSpec, hard_box, material, quad};
+use scene::procedural::GltfBuilder;
 use serde_json::json;
 
 /// A white floor of 32^2 texels under a sky of 1 with a white box on it, 2 bounces: smooth
 /// light (the sky, the box's bounce) that 32 samples leave noisy.
 fn floor_with_box(sun: bool) -> GltfBuilder {
-    let mut b = GltfBuilder::default();
-    b.materials
-        .push(material("white", [0.8; 3], [0.0; 3], false));
-    let mut q = quad();
-    q.material = Some(0);
-    let qm = b.add_mesh("floor", q);
-    let mut c = hard_box();
-    c.material = Some(0);
-    let cm = b.add_mesh("box", c);
-    b.nodes.push(NodeSpec::mesh("floor", qm).resolution(32));
-    b.nodes.push(NodeSpec {
-        translation: [-0.2, 0.15, 0.0],
-        scale: [0.3; 3],
-        extras: Some(json!({"kiln": {"receive": false}})),
-        ..NodeSpec::mesh("box", cm)
-    });
+    let mut b = common::quad_with_box(32, [-0.2, 0.15, 0.0], 0.3);
     if sun {
         b.lights
             .push(json!({"type": "directional", "intensity": 3.0, "color": [1.0, 1.0, 1.0]}));
@@ -64,7 +49,7 @@ fn error(page: &PageBake, reference: &PageBake) -> f64 {
 /// 2.6%, filtered 1.2% to 1.5%.
 #[test]
 fn the_filter_lowers_the_error_where_the_light_is_smooth() {
-    let lv = level(&floor_with_box(false), "floor");
+    let lv = level(&floor_with_box(false), "quad");
     let sky = || Sky::Constant([1.0; 3]);
     let reference = lv.bake(sky(), &fixed(2048, 2));
     for seed in 0..3 {
@@ -104,7 +89,7 @@ fn the_filter_lowers_the_error_where_the_light_is_smooth() {
 /// and the filter lowers the error over the page.
 #[test]
 fn no_light_crosses_a_shadow_edge() {
-    let lv = level(&floor_with_box(true), "floor");
+    let lv = level(&floor_with_box(true), "quad");
     let sky = || Sky::Constant([1.0; 3]);
     let reference = lv.bake(sky(), &fixed(2048, 2));
     let raw = lv.bake(sky(), &fixed(64, 2));

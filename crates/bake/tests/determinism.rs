@@ -8,28 +8,11 @@ mod common;
 use bake::{BakeScene, BakeSettings, Sky, bake_page};
 use common::{add_sun, fixed, level, on_threads, texel_sh};
 use glam::Vec3;
-use scene::procedural::{GltfBuilder, NodeSpec, hard_box, material, open_quad, quad};
-use serde_json::json;
+use scene::procedural::{GltfBuilder, open_quad};
 
-/// A quad under a sky with a closed box standing on its middle (cast, not receiving).
+/// A quad of 16^2 texels with a box of side 0.5 on it.
 fn quad_with_box() -> GltfBuilder {
-    let mut b = GltfBuilder::default();
-    b.materials
-        .push(material("white", [0.8; 3], [0.0; 3], false));
-    let mut q = quad();
-    q.material = Some(0);
-    let qm = b.add_mesh("quad", q);
-    let mut c = hard_box();
-    c.material = Some(0);
-    let cm = b.add_mesh("box", c);
-    b.nodes.push(NodeSpec::mesh("quad", qm).resolution(16));
-    b.nodes.push(NodeSpec {
-        translation: [0.0, 0.25, 0.0],
-        scale: [0.5; 3],
-        extras: Some(json!({"kiln": {"receive": false}})),
-        ..NodeSpec::mesh("box", cm)
-    });
-    b
+    common::quad_with_box(16, [0.0, 0.25, 0.0], 0.5)
 }
 
 /// [`quad_with_box`] with a sun under a blue sky, and adaptive preview settings: every light

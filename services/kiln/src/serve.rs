@@ -336,11 +336,20 @@ fn grade_manifest(
 /// Decoded layers of published levels, by digest, for the texel query: a page's EXR layers
 /// decode once (a 1024-squared `sh.exr` is 113 MB of floats and takes a few hundred
 /// milliseconds), and later queries read texels from memory. Bounded by [`Self::CAP_BYTES`]
-/// of decoded data, least recently used out first; a digest names immutable bytes, so an entry
-/// is never stale.
-#[derive(Debug, Default)]
+/// of decoded data, least recently used out first (an [`crate::artifact::Memo`] of its own; a
+/// layer larger than the whole bound is decoded for each query); a digest names immutable
+/// bytes, so an entry is never stale.
+#[derive(Debug)]
 pub struct DecodedLayers {
-    entries: std::sync::Mutex<std::collections::VecDeque<(cas::Digest, Arc<Decoded>)>>,
+    memo: crate::artifact::Memo,
+}
+
+impl Default for DecodedLayers {
+    fn default() -> Self {
+        DecodedLayers {
+            memo: crate::artifact::Memo::new(Self::CAP_BYTES as u64),
+        }
+    }
 }
 
 /// One decoded layer.
@@ -362,6 +371,15 @@ impl Decoded {
 }
 
 impl DecodedLayers {
+    /// The EXR layer `digest`, decoded once (every channel).
+    fn image(&self, store: &cas::Store, digest: &cas::Digest) -> Result<Arc<Decoded>, BakeError> {
+        self.get(store, digest, |b| {
+            formats::exr_from_bytes(b, formats::Channels::All, &formats::ReadLimits::default())
+                .map(Decoded::Image)
+                .map_err(invalid)
+        })
+    }
+
     /// Most decoded bytes kept.
     pub const CAP_BYTES: usize = 512 << 20;
 
@@ -373,28 +391,15 @@ impl DecodedLayers {
         digest: &cas::Digest,
         decode: impl FnOnce(&[u8]) -> Result<Decoded, BakeError>,
     ) -> Result<Arc<Decoded>, BakeError> {
-        let lock = || self.entries.lock().unwrap_or_else(|e| e.into_inner());
-        {
-            let mut entries = lock();
-            if let Some(k) = entries.iter().position(|(d, _)| d == digest) {
-                let hit = entries.remove(k).expect("the position is in range");
-                let value = hit.1.clone();
-                entries.push_back(hit);
-                return Ok(value);
-            }
+        if let Some(hit) = self.memo.get::<Decoded>(digest) {
+            return Ok(hit);
         }
         let bytes = store
             .get(digest)
             .map_err(|e| BakeError::new(BakeErrorKind::Io, e.to_string()))?;
         let value = Arc::new(decode(&bytes)?);
-        let mut entries = lock();
-        entries.push_back((*digest, value.clone()));
-        let mut total: usize = entries.iter().map(|(_, v)| v.bytes()).sum();
-        while total > Self::CAP_BYTES && entries.len() > 1 {
-            if let Some((_, v)) = entries.pop_front() {
-                total -= v.bytes();
-            }
-        }
+        self.memo
+            .insert(*digest, value.clone(), value.bytes() as u64);
         Ok(value)
     }
 }
@@ -443,11 +448,7 @@ pub fn texel_report(
         if kind.map(|k| k.container()) != Some(crate::layer::Container::Exr) {
             continue;
         }
-        let d = decoded.get(store, &digest, |b| {
-            formats::exr_from_bytes(b, formats::Channels::All, &formats::ReadLimits::default())
-                .map(Decoded::Image)
-                .map_err(invalid)
-        })?;
+        let d = decoded.image(store, &digest)?;
         let Decoded::Image(image) = &*d else {
             continue;
         };
@@ -526,11 +527,7 @@ pub fn pixels_of_layer(
             file.file, file.blake3
         )));
     }
-    let d = decoded.get(store, &digest, |b| {
-        formats::exr_from_bytes(b, formats::Channels::All, &formats::ReadLimits::default())
-            .map(Decoded::Image)
-            .map_err(invalid)
-    })?;
+    let d = decoded.image(store, &digest)?;
     let Decoded::Image(image) = &*d else {
         return Err(invalid(format!("layer {name} is not an image")));
     };

@@ -44,6 +44,30 @@ impl Level {
     }
 }
 
+/// A white (albedo 0.8) quad node "quad" of `resolution` texels a side, and on it a white
+/// hard-edged box of side `size` centred at `at` that casts but receives no lightmap.
+pub fn quad_with_box(resolution: u32, at: [f32; 3], size: f32) -> GltfBuilder {
+    use scene::procedural::{NodeSpec, hard_box, material, quad};
+    let mut b = GltfBuilder::default();
+    b.materials
+        .push(material("white", [0.8; 3], [0.0; 3], false));
+    let mut q = quad();
+    q.material = Some(0);
+    let qm = b.add_mesh("quad", q);
+    let mut c = hard_box();
+    c.material = Some(0);
+    let cm = b.add_mesh("box", c);
+    b.nodes
+        .push(NodeSpec::mesh("quad", qm).resolution(resolution));
+    b.nodes.push(NodeSpec {
+        translation: at,
+        scale: [size; 3],
+        extras: Some(serde_json::json!({"kiln": {"receive": false}})),
+        ..NodeSpec::mesh("box", cm)
+    });
+    b
+}
+
 /// Adds a directional sun (intensity 2, warm, towards (-0.3, -1, -0.2)) to `b` as light 0.
 pub fn add_sun(b: &mut GltfBuilder) {
     b.lights.push(
