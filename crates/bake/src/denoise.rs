@@ -59,16 +59,19 @@ impl DenoiseSettings {
     /// | `r`, `k` | sun room | panel room | boxes under a sky |
     /// |---|---|---|---|
     /// | no filter | 4.94%, 2.58% | 2.24%, 1.21% | 0.45%, 0.22% |
-    /// | 3, 0.45 (the paper's `k`) | 2.89%, 1.77% | 2.03%, 1.20% | 0.36%, 0.21% |
-    /// | 3, 1 | 2.22%, 1.52% | 1.89%, 1.18% | 0.33%, 0.21% |
+    /// | 3, 0.45 (the paper's `k`), unpooled variances | 2.89%, 1.77% | 2.03%, 1.20% | 0.36%, 0.21% |
+    /// | 3, 1, unpooled variances | 2.22%, 1.52% | 1.89%, 1.18% | 0.33%, 0.21% |
+    /// | 3, 1 | 2.15%, 1.51% | 1.88%, 1.18% | 0.33%, 0.21% |
     /// | 1, 3 | 2.05%, 1.36% | 1.05%, 0.84% | 0.21%, 0.15% |
     /// | **2, 3** | 1.67%, 1.25% | 1.11%, 0.95% | 0.24%, 0.17% |
     /// | 2, 6 | 1.92%, 1.34% | 0.90%, 0.79% | 0.25%, 0.20% |
     /// | 3, 4 | 1.73%, 1.30% | 1.23%, 1.01% | 0.33%, 0.21% |
     ///
-    /// A small `k` rejects neighbours whose difference is noise; a large one, or a wide
-    /// window, takes in neighbours that see other light (the panel room's light changes fast
-    /// near the panel and the walls' corners).
+    /// (Each row: `cycles_compare curve scripts/cycles/ref sun_room panel_room boxes_sky
+    /// --samples 256,1024 --bake 'denoise_radius = R' --bake 'denoise_k = K'`; "unpooled": a
+    /// build before `pooled_variance`.) A small `k` rejects neighbours whose difference is
+    /// noise; a large one, or a wide window, takes in neighbours that see other light (the panel
+    /// room's light changes fast near the panel and the walls' corners).
     pub const DEFAULT: DenoiseSettings = DenoiseSettings { radius: 2, k: 3.0 };
     /// No filter.
     pub const OFF: DenoiseSettings = DenoiseSettings { radius: 0, k: 0.0 };
