@@ -23,7 +23,7 @@ info:
     `POST`, `PUT` and `DELETE` needs `Authorization: Bearer <token>` (scheme in any case); reads
     are open.
 
-    Against web pages (module docs of `services/daemon/src/http.rs`): every request's `Host` must
+    Against web pages (module docs of `services/daemon/src/http/auth.rs`): every request's `Host` must
     name the daemon (`localhost`, `127.0.0.1` or `[::1]` with the bound port, the bound address,
     or a name given to `kiln serve --allow-host`), else `403 host_not_allowed`. Without a token,
     `POST`, `PUT` and `DELETE` are refused with `403 cross_site` when `Origin` names another

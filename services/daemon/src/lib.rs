@@ -8,7 +8,10 @@
 //!   [`BakeContext`] (cancellation, job reports), [`JobEvent`], [`BakeError`], [`Quality`].
 //! - [`Config`]: project folder, address, cache folder, token, workers, and the HTTP edge's
 //!   limits (connections, timeouts, expensive requests, allowed hosts).
-//! - [`serve`] starts everything and returns a [`RunningServer`] (bound address, shutdown).
+//! - [`start`] binds `Config::addr` and starts everything, [`start_on`] does so on a listener
+//!   the caller bound; both return a [`RunningServer`] (bound address, [`RunningServer::app`]:
+//!   the router over its state, shutdown). [`serve`] is the whole daemon as one future that
+//!   ends when its shutdown signal does.
 //! - [`pinned_digests`]: what the published manifests reference, for `kiln cache gc`.
 //!
 //! How it works: the watcher (module `watcher`) turns file events into level checks; the
@@ -59,7 +62,7 @@
 //! std::fs::write(project.path().join("room.gltf"), b"{}").unwrap();
 //! let mut config = Config::new(project.path());
 //! config.addr = "127.0.0.1:0".parse().unwrap();
-//! let server = daemon::serve(config, Arc::new(CopyBaker)).await.unwrap();
+//! let server = daemon::start(config, Arc::new(CopyBaker)).await.unwrap();
 //! println!("listening on http://{}", server.local_addr());
 //! server.shutdown().await.unwrap();
 //! # });
@@ -210,6 +213,7 @@ pub struct RunningServer {
     server: tokio::task::JoinHandle<std::io::Result<()>>,
     watcher: tokio::task::JoinHandle<()>,
     shared: Arc<Shared>,
+    app: http::App,
 }
 
 impl std::fmt::Debug for Shared {
@@ -224,6 +228,14 @@ impl RunningServer {
     /// The address actually bound.
     pub fn local_addr(&self) -> SocketAddr {
         self.addr
+    }
+
+    /// The daemon's HTTP routes (every route of `proto/openapi.yaml`, with the Host and token
+    /// guards and the request spans) over this daemon's state, as a router of its own: for
+    /// `tower::ServiceExt::oneshot` in tests, or to mount under another server. The listener
+    /// the daemon was started on keeps serving the same state.
+    pub fn app(&self) -> axum::Router {
+        http::router(self.app.clone())
     }
 
     /// Stops watching, cancels running bakes, closes event streams and waits for the HTTP
@@ -254,10 +266,73 @@ impl RunningServer {
     }
 }
 
-/// Starts the daemon: opens the cache, loads published manifests, binds `config.addr`, starts
-/// the watcher (whose first act is a full rescan) and the HTTP server. Must be called inside a
-/// tokio runtime (multi-threaded).
-pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServer> {
+/// Starts the daemon on `config.addr`: binds it, then as [`start_on`]. Must be called inside a
+/// tokio runtime (multi-threaded). This is what `kiln serve` runs.
+pub async fn start(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServer> {
+    check_token_for(config.addr, &config)?;
+    // Before anything reads or writes `.kiln/`: a second daemon stops here (and binds nothing).
+    let (project, lock_file) = lock_project(&config)?;
+    let listener = tokio::net::TcpListener::bind(config.addr)
+        .await
+        .map_err(|e| {
+            Error::new(
+                ErrorKind::Bind,
+                format!("cannot listen on {}: {e}", config.addr),
+            )
+        })?;
+    start_locked(config, baker, listener, project, lock_file).await
+}
+
+/// Starts the daemon on a listener the caller bound (a socket handed over by a supervisor, a
+/// port picked by a test): opens the cache, loads the published manifests, starts the watcher
+/// (whose first act is a full rescan), the HTTP server on `listener` and the background
+/// eviction. `config.addr` is not used; the token rule applies to the listener's address.
+pub async fn start_on(
+    config: Config,
+    baker: Arc<dyn Baker>,
+    listener: tokio::net::TcpListener,
+) -> Result<RunningServer> {
+    let addr = bound_addr(&listener)?;
+    check_token_for(addr, &config)?;
+    let (project, lock_file) = lock_project(&config)?;
+    start_locked(config, baker, listener, project, lock_file).await
+}
+
+/// Runs the daemon on `listener` until `shutdown` completes, then stops it as
+/// [`RunningServer::shutdown`] does: the whole daemon as one future.
+pub async fn serve(
+    config: Config,
+    baker: Arc<dyn Baker>,
+    listener: tokio::net::TcpListener,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> Result<()> {
+    start_on(config, baker, listener)
+        .await?
+        .run_until(shutdown)
+        .await
+}
+
+/// A non-loopback address needs a token (see [`Config::token`]).
+fn check_token_for(addr: SocketAddr, config: &Config) -> Result<()> {
+    if !addr.ip().is_loopback() && config.token.is_none() {
+        return Err(Error::new(
+            ErrorKind::Bind,
+            format!(
+                "refusing to listen on {addr} (not loopback) without a token: pass --token-file"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn bound_addr(listener: &tokio::net::TcpListener) -> Result<SocketAddr> {
+    listener
+        .local_addr()
+        .map_err(|e| Error::new(ErrorKind::Bind, format!("bound address: {e}")))
+}
+
+/// The canonical project folder, with its exclusive lock held.
+fn lock_project(config: &Config) -> Result<(PathBuf, std::fs::File)> {
     let project = config.project_dir.canonicalize().map_err(|e| {
         Error::new(
             ErrorKind::Project,
@@ -272,15 +347,17 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
     }
     // Before anything reads or writes `.kiln/`: a second daemon stops here.
     let lock_file = lockfile::acquire(&project)?;
-    if !config.addr.ip().is_loopback() && config.token.is_none() {
-        return Err(Error::new(
-            ErrorKind::Bind,
-            format!(
-                "refusing to listen on {} (not loopback) without a token: pass --token-file",
-                config.addr
-            ),
-        ));
-    }
+    Ok((project, lock_file))
+}
+
+/// [`start_on`] once the project is locked.
+async fn start_locked(
+    config: Config,
+    baker: Arc<dyn Baker>,
+    listener: tokio::net::TcpListener,
+    project: PathBuf,
+    lock_file: std::fs::File,
+) -> Result<RunningServer> {
     let cache_dir = config
         .cache_dir
         .clone()
@@ -350,21 +427,11 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
             levels.by_id.insert(pointer.id, level);
         }
     }
-    let listener = tokio::net::TcpListener::bind(config.addr)
-        .await
-        .map_err(|e| {
-            Error::new(
-                ErrorKind::Bind,
-                format!("cannot listen on {}: {e}", config.addr),
-            )
-        })?;
-    let addr = listener
-        .local_addr()
-        .map_err(|e| Error::new(ErrorKind::Bind, format!("bound address: {e}")))?;
+    let addr = bound_addr(&listener)?;
     let (shutdown, shutdown_rx) = watch::channel(false);
     let watcher = watcher::start(shared.clone(), config.debounce, shutdown_rx.clone())?;
     let app = http::App::new(shared.clone(), shutdown_rx.clone(), addr, &config);
-    let router = http::router(app);
+    let router = http::router(app.clone());
     let watch_stop = shutdown_rx.clone();
     let limits = listener::Limits {
         max_connections: config.max_connections,
@@ -393,6 +460,7 @@ pub async fn serve(config: Config, baker: Arc<dyn Baker>) -> Result<RunningServe
         server,
         watcher,
         shared,
+        app,
     })
 }
 

@@ -69,7 +69,7 @@ impl Daemon {
         let project = tempfile::tempdir().unwrap();
         let mut config = common::config(project.path());
         tweak(&mut config);
-        let server = daemon::serve(config, baker).await.unwrap();
+        let server = daemon::start(config, baker).await.unwrap();
         Self {
             project,
             server,
@@ -552,10 +552,10 @@ async fn issue_17_error_bodies_truncate_echoed_ids() {
 async fn issue_17_a_second_daemon_on_the_project_is_refused() {
     let project = tempfile::tempdir().unwrap();
     let baker: Arc<dyn Baker> = Arc::new(SlowTexel::default());
-    let first = daemon::serve(common::config(project.path()), baker.clone())
+    let first = daemon::start(common::config(project.path()), baker.clone())
         .await
         .unwrap();
-    let e = daemon::serve(common::config(project.path()), baker.clone())
+    let e = daemon::start(common::config(project.path()), baker.clone())
         .await
         .unwrap_err();
     assert_eq!(e.kind(), &daemon::ErrorKind::Locked);
@@ -571,7 +571,7 @@ async fn issue_17_a_second_daemon_on_the_project_is_refused() {
         .unwrap();
     assert_eq!(r.status(), 200);
     first.shutdown().await.unwrap();
-    let again = daemon::serve(common::config(project.path()), baker)
+    let again = daemon::start(common::config(project.path()), baker)
         .await
         .unwrap();
     again.shutdown().await.unwrap();

@@ -117,7 +117,7 @@ struct Running {
 impl Running {
     async fn start(project: tempfile::TempDir) -> Self {
         let baker = Arc::new(GradeBaker::default());
-        let server = daemon::serve(common::config(project.path()), baker.clone())
+        let server = daemon::start(common::config(project.path()), baker.clone())
             .await
             .unwrap();
         let base = format!("http://{}", server.local_addr());

@@ -591,7 +591,7 @@ pub fn serve(req: &ServeRequest) -> anyhow::Result<()> {
         .enable_all()
         .build()?;
     let served = runtime.block_on(async move {
-        let server = daemon::serve(config, baker).await?;
+        let server = daemon::start(config, baker).await?;
         println!("listening on {}", server.local_addr());
         use std::io::Write as _;
         let _ = std::io::stdout().flush();

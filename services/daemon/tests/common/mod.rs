@@ -244,7 +244,7 @@ impl Harness {
         let baker = Arc::new(baker);
         let mut config = config(project.path());
         tweak(&mut config);
-        let server = daemon::serve(config, baker.clone()).await.unwrap();
+        let server = daemon::start(config, baker.clone()).await.unwrap();
         let base = format!("http://{}", server.local_addr());
         Self {
             project,
