@@ -143,30 +143,9 @@ pub struct JobEvent {
     pub kind: String,
     /// Human-readable label (`bake page 0`).
     pub label: String,
-    /// What happened.
-    pub state: JobEventState,
-}
-
-/// A state change of a pipeline job.
-#[derive(Debug, Clone, PartialEq)]
-#[non_exhaustive]
-pub enum JobEventState {
-    /// The job started running.
-    Started,
-    /// Progress in `[0, 1]` (values outside are clamped).
-    Progress(f64),
-    /// The job finished; `cache_hit` when it was answered from the cache without running.
-    Finished {
-        /// Whether it was a cache hit.
-        cache_hit: bool,
-    },
-    /// The job failed.
-    Failed {
-        /// Why.
-        message: String,
-    },
-    /// The job stopped because the bake was cancelled.
-    Cancelled,
+    /// What happened: the pipeline's own vocabulary of a job's life, which the daemon turns
+    /// into the wire's `JobState` and events in one place (`scheduler::job_context`).
+    pub state: pipeline::EventState,
 }
 
 type Sink = dyn Fn(&JobEvent) + Send + Sync;

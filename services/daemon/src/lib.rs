@@ -90,10 +90,12 @@ use std::time::Duration;
 use tokio::sync::watch;
 use tracing::info;
 
-pub use baker::{BakeContext, BakeError, BakeErrorKind, Baker, JobEvent, JobEventState, Quality};
+pub use baker::{BakeContext, BakeError, BakeErrorKind, Baker, JobEvent, Quality};
 pub use error::{Error, ErrorKind, Result};
 pub use grades::GRADE_JOB_VERSION;
 pub use http::IMMUTABLE;
+/// The pipeline's vocabulary of a job's life, which [`JobEvent::state`] carries.
+pub use pipeline::EventState;
 pub use scheduler::BAKE_JOB_VERSION;
 
 use crate::state::{LevelState, Published, Shared, lock};

@@ -37,9 +37,10 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use tracing::{Instrument, debug, info, info_span, warn};
 
-use crate::baker::{BakeContext, BakeError, BakeErrorKind, Baker, JobEvent, JobEventState};
+use crate::baker::{BakeContext, BakeError, BakeErrorKind, Baker, JobEvent};
 use crate::level;
 use crate::state::{JobUpdate, LevelState, Published, Shared, lock};
+use pipeline::EventState;
 
 /// Version of the daemon's whole-level bake job; bump when what it stores changes.
 pub const BAKE_JOB_VERSION: u32 = 1;
@@ -503,14 +504,19 @@ pub(crate) fn job_context(
         let Some(shared) = shared.upgrade() else {
             return;
         };
+        // The one translation from the pipeline's events to the wire's job states.
         let (state, progress, cache_hit, error) = match &event.state {
-            JobEventState::Started => (JobState::Running, None, false, None),
-            JobEventState::Progress(p) => (JobState::Running, Some(*p), false, None),
-            JobEventState::Finished { cache_hit } => (JobState::Finished, None, *cache_hit, None),
-            JobEventState::Failed { message } => {
-                (JobState::Failed, None, false, Some(message.clone()))
-            }
-            JobEventState::Cancelled => (JobState::Cancelled, None, false, None),
+            EventState::Started => (JobState::Running, None, false, None),
+            EventState::Progress(p) => (JobState::Running, Some(f64::from(*p)), false, None),
+            EventState::Finished { cache_hit } => (JobState::Finished, None, *cache_hit, None),
+            EventState::Failed(message) => (JobState::Failed, None, false, Some(message.clone())),
+            EventState::Skipped => (
+                JobState::Failed,
+                None,
+                false,
+                Some("not run: a job it depends on failed".to_owned()),
+            ),
+            EventState::Cancelled => (JobState::Cancelled, None, false, None),
         };
         shared.job_update(
             run,

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use daemon::{BakeContext, BakeError, BakeErrorKind, JobEvent, JobEventState, Quality};
+use daemon::{BakeContext, BakeError, BakeErrorKind, JobEvent, Quality};
 use serde_json::{Map, Value, json};
 
 use crate::grade_file::GradeFile;
@@ -95,21 +95,11 @@ impl pipeline::EventSink for Forward<'_> {
             // no key and never reached the daemon's job list.
             return;
         };
-        let state = match e.state {
-            pipeline::EventState::Started => JobEventState::Started,
-            pipeline::EventState::Progress(f) => JobEventState::Progress(f.into()),
-            pipeline::EventState::Finished { cache_hit } => JobEventState::Finished { cache_hit },
-            pipeline::EventState::Failed(message) => JobEventState::Failed { message },
-            pipeline::EventState::Cancelled => JobEventState::Cancelled,
-            pipeline::EventState::Skipped => JobEventState::Failed {
-                message: "not run: a job it depends on failed".into(),
-            },
-        };
         self.0.job(JobEvent {
             key: key.to_hex(),
             kind: e.kind.as_str().to_owned(),
             label: e.label,
-            state,
+            state: e.state,
         });
     }
 }

@@ -8,9 +8,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use daemon::{
-    BakeContext, BakeError, BakeErrorKind, Baker, Config, JobEvent, JobEventState, Quality,
-};
+use daemon::{BakeContext, BakeError, BakeErrorKind, Baker, Config, EventState, JobEvent, Quality};
 
 /// A level starting with these bytes does not parse: the test baker's `dependencies` fails.
 pub const BROKEN: &[u8] = b"BROKEN";
@@ -99,17 +97,17 @@ impl Baker for TestBaker {
                 state,
             })
         };
-        job(JobEventState::Started);
+        job(EventState::Started);
         let start = Instant::now();
         while start.elapsed() < self.delay {
             if ctx.is_cancelled() {
                 self.cancelled.fetch_add(1, Ordering::SeqCst);
-                job(JobEventState::Cancelled);
+                job(EventState::Cancelled);
                 return Err(BakeError::cancelled());
             }
             std::thread::sleep(Duration::from_millis(5));
         }
-        job(JobEventState::Progress(0.5));
+        job(EventState::Progress(0.5));
         let sidecar = std::fs::read(Self::sidecar(level)).unwrap_or_default();
         let mut hasher = blake3::Hasher::new();
         hasher
@@ -131,7 +129,7 @@ impl Baker for TestBaker {
                 },
             );
         }
-        job(JobEventState::Finished { cache_hit: false });
+        job(EventState::Finished { cache_hit: false });
         Ok(proto::Manifest {
             scene: level.file_name().unwrap().to_string_lossy().into_owned(),
             scene_digest,
