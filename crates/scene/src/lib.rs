@@ -47,6 +47,7 @@ pub mod files;
 mod image;
 mod import;
 pub mod layout;
+mod mesh;
 mod model;
 mod parse;
 pub mod procedural;

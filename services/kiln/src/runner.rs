@@ -781,11 +781,7 @@ impl JobRunner<'_> {
         // A thumbnail for editors: the runtime model's irradiance at each texel's normal.
         let frame = lightmap::TexelFrame::from_raster(&raster, &valid);
         let preview: Vec<f32> = (0..w * h)
-            .flat_map(|i| {
-                let cos = frame.normals[i].dot(maps.direction[i]).max(0.0);
-                let (a, d) = (maps.ambient[i], maps.directional[i]);
-                [a[0] + d[0] * cos, a[1] + d[1] * cos, a[2] + d[2] * cos]
-            })
+            .flat_map(|i| maps.texel(i).map_or([0.0; 3], |t| t.eval(frame.normals[i])))
             .collect();
         let preview = formats::Image::from_data(w, h, &["R", "G", "B"], preview).map_err(fail)?;
         files.push((
