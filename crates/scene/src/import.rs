@@ -112,44 +112,8 @@ fn import_slice(
         files: Default::default(),
         access,
     };
-    if doc.animations().len() > 0 {
-        cx.warnings.push(
-            "/animations",
-            format!(
-                "{} animation(s) ignored: lightmaps are baked in the rest pose",
-                doc.animations().len()
-            ),
-        );
-    }
-    if doc.skins().len() > 0 {
-        cx.warnings.push(
-            "/skins",
-            format!(
-                "{} skin(s) ignored: skinned meshes are baked in their bind pose",
-                doc.skins().len()
-            ),
-        );
-    }
-
-    // Which nodes to instantiate: the default scene, else the first, else every root node.
-    let roots: Vec<gltf::Node<'_>> = match doc.default_scene().or_else(|| doc.scenes().next()) {
-        Some(s) => s.nodes().collect(),
-        None => {
-            let mut is_child = vec![false; doc.nodes().len()];
-            for n in doc.nodes() {
-                for c in n.children() {
-                    is_child[c.index()] = true;
-                }
-            }
-            if doc.nodes().len() > 0 {
-                cx.warnings.push(
-                    "/scenes",
-                    "the file has no scene: importing every root node",
-                );
-            }
-            doc.nodes().filter(|n| !is_child[n.index()]).collect()
-        }
-    };
+    warn_ignored(doc, &mut cx);
+    let roots = root_nodes(doc, &mut cx);
 
     let mut materials: Vec<Material> = Vec::new();
     let mut material_slots: BTreeMap<Option<usize>, u32> = BTreeMap::new();
@@ -224,8 +188,75 @@ fn import_slice(
         }
     }
 
+    warn_names_and_overrides(&nodes, &lights, &settings, &mut cx);
+    crate::unwrap::generate(&mut nodes, &local_positions, &settings, &mut cx.warnings);
+    crate::validate::check(&mut cx, &value);
+    Ok(Scene {
+        nodes,
+        materials,
+        textures: cx.out_textures,
+        lights,
+        mesh_count: meshes_seen.len(),
+        settings,
+        warnings: cx.warnings.0,
+        files: cx.files.into_inner().into_iter().collect(),
+    })
+}
+
+/// Warns about what the bake ignores: animations and skins.
+fn warn_ignored(doc: &gltf::Document, cx: &mut Context<'_>) {
+    if doc.animations().len() > 0 {
+        cx.warnings.push(
+            "/animations",
+            format!(
+                "{} animation(s) ignored: lightmaps are baked in the rest pose",
+                doc.animations().len()
+            ),
+        );
+    }
+    if doc.skins().len() > 0 {
+        cx.warnings.push(
+            "/skins",
+            format!(
+                "{} skin(s) ignored: skinned meshes are baked in their bind pose",
+                doc.skins().len()
+            ),
+        );
+    }
+}
+
+/// Which nodes to instantiate: the default scene's, else the first scene's, else every root
+/// node (with a warning).
+fn root_nodes<'a>(doc: &'a gltf::Document, cx: &mut Context<'_>) -> Vec<gltf::Node<'a>> {
+    match doc.default_scene().or_else(|| doc.scenes().next()) {
+        Some(s) => s.nodes().collect(),
+        None => {
+            let mut is_child = vec![false; doc.nodes().len()];
+            for n in doc.nodes() {
+                for c in n.children() {
+                    is_child[c.index()] = true;
+                }
+            }
+            if doc.nodes().len() > 0 {
+                cx.warnings.push(
+                    "/scenes",
+                    "the file has no scene: importing every root node",
+                );
+            }
+            doc.nodes().filter(|n| !is_child[n.index()]).collect()
+        }
+    }
+}
+
+/// Warns about node names used twice and `[lights]` overrides that match no light.
+fn warn_names_and_overrides(
+    nodes: &[Node],
+    lights: &[Light],
+    settings: &LevelSettings,
+    cx: &mut Context<'_>,
+) {
     let mut names = BTreeMap::<&str, usize>::new();
-    for n in &nodes {
+    for n in nodes {
         *names.entry(n.name.as_str()).or_default() += 1;
     }
     let duplicated: Vec<String> = names
@@ -245,25 +276,13 @@ fn import_slice(
     for (name, _) in settings
         .lights
         .iter()
-        .filter(|(n, _)| !lights.iter().any(|l: &Light| &l.name == *n))
+        .filter(|(n, _)| !lights.iter().any(|l| &l.name == *n))
     {
         cx.warnings.push(
             "[lights]",
             format!("override for {name:?} matches no light"),
         );
     }
-    crate::unwrap::generate(&mut nodes, &local_positions, &settings, &mut cx.warnings);
-    crate::validate::check(&mut cx, &value);
-    Ok(Scene {
-        nodes,
-        materials,
-        textures: cx.out_textures,
-        lights,
-        mesh_count: meshes_seen.len(),
-        settings,
-        warnings: cx.warnings.0,
-        files: cx.files.into_inner().into_iter().collect(),
-    })
 }
 
 fn read_light(
