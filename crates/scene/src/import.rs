@@ -6,10 +6,10 @@ use std::path::Path;
 use glam::{DMat4, DVec3};
 
 use crate::context::Context;
-use crate::mesh::{Instance, read_mesh_instance};
 use crate::error::{Error, ErrorKind, Warnings};
 use crate::files::FileAccess;
 use crate::image;
+use crate::mesh::{Instance, read_mesh_instance};
 use crate::model::*;
 use crate::settings::{LevelSettings, NodeSettings};
 

@@ -246,7 +246,10 @@ fn read_attribute<const N: usize>(
 /// counter-clockwise when the world transform mirrors.
 fn triangles(mode: Mode, indices: &[u32], mirrored: bool) -> Vec<[u32; 3]> {
     let mut tris: Vec<[u32; 3]> = match mode {
-        Mode::Triangles => indices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        Mode::Triangles => indices
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect(),
         Mode::TriangleStrip => (2..indices.len())
             .map(|i| {
                 if i % 2 == 0 {
