@@ -136,14 +136,16 @@
 //!
 //! - M. Iwanicki, "Lighting Technology of The Last of Us", SIGGRAPH 2013.
 
+pub use crate::anchor::{AnchorStats, FitErrors};
+use crate::anchor::{TexelAnchor, anchor_stats};
 use crate::error::{Error, ErrorKind};
 use crate::filter::filter_directions;
 use crate::frame::TexelFrame;
 use crate::settings::{Anchor, Lights, ProjectSettings};
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use rayon::prelude::*;
 use sh::direction::{L1_THRESHOLD, luminance_l1};
-use sh::{AmbientDirectional, Bound, FitDomain, FitFlags, FitReport, Fitter, Refinement, ShRgb};
+use sh::{AmbientDirectional, Bound, FitFlags, FitReport, Fitter, Refinement, ShRgb};
 
 use std::time::Instant;
 
@@ -216,35 +218,6 @@ pub struct LightStats {
     pub blended_texels: u64,
 }
 
-/// The fit's errors against E_N and the SH (see the module docs, "Anchored at the normal").
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct AnchorStats {
-    /// The setting the layers were fitted with.
-    pub anchor: Anchor,
-    /// Texels in the error at the normal (valid, finite E_N >= 0 above the floor).
-    pub measured_texels: u64,
-    /// The unanchored fit at the filtered direction.
-    pub before: FitErrors,
-    /// The fit written to the layers (equal to `before` with [`Anchor::None`]).
-    pub after: FitErrors,
-    /// Valid texels whose anchor was rejected in some channel because E_N was negative there
-    /// (that channel fitted unanchored). Only counted with [`Anchor::Normal`].
-    pub rejected_negative: u64,
-    /// Valid texels whose anchor was rejected because some channel of E_N was NaN or infinite.
-    pub rejected_non_finite: u64,
-}
-
-/// Errors of one fit over a page.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct FitErrors {
-    /// Mean over the measured texels of err_N (relative error at the normal).
-    pub normal_mean: f64,
-    /// Largest err_N.
-    pub normal_max: f64,
-    /// err_H: relative RMS against the SH irradiance over the texels' hemispheres.
-    pub hemisphere: f64,
-}
-
 impl Projected {
     /// The runtime model of texel `t`, `None` outside the page.
     pub fn texel(&self, t: usize) -> Option<AmbientDirectional> {
@@ -315,6 +288,23 @@ struct TexelOut {
     light_weight: Option<f32>,
 }
 
+impl TexelOut {
+    /// A texel that is not fitted (uncovered, or its SH not finite): the normal as direction,
+    /// no light, and a dilation target; `degenerate` when it is valid (its input was not).
+    fn unfitted(normal: Vec3, degenerate: bool) -> Self {
+        Self {
+            ambient: [0.0; 3],
+            directional: [0.0; 3],
+            direction: normal,
+            source: false,
+            bounded: 0,
+            degenerate,
+            anchor: None,
+            light_weight: None,
+        }
+    }
+}
+
 /// A texel's dominant baked light as the bake recorded it, with its part of the SH.
 #[derive(Debug, Clone, Copy)]
 struct TexelLight {
@@ -348,154 +338,6 @@ impl TexelLight {
 fn smoothstep(lo: f32, hi: f32, x: f32) -> f32 {
     let t = ((x - lo) / (hi - lo)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
-}
-
-/// One texel's part of [`AnchorStats`].
-#[derive(Debug, Clone, Copy, Default)]
-struct TexelAnchor {
-    /// E_N is finite and >= 0 in every channel: the texel can be measured.
-    measurable: bool,
-    /// |E_N| (RGB norm).
-    e_norm: f64,
-    /// |I(N) - E_N| of the unanchored and of the written fit.
-    normal_before: f64,
-    normal_after: f64,
-    /// sum_c int_H (I - E)^2 of both fits, and sum_c int_H E^2.
-    hemi_before: f64,
-    hemi_after: f64,
-    hemi_den: f64,
-    rejected_negative: bool,
-    rejected_non_finite: bool,
-}
-
-/// int_H(N) E_c^2 per channel for the irradiance SH `irradiance` (exact: see the module docs).
-fn hemisphere_square_integral(irradiance: &ShRgb, normal: DVec3) -> [f64; 3] {
-    // Gauss-Legendre on t = n . N in [0, 1], 3 nodes: exact for degree 5.
-    let r = 0.5 * (0.6f64).sqrt();
-    let nodes = [
-        (0.5 - r, 5.0 / 18.0),
-        (0.5, 8.0 / 18.0),
-        (0.5 + r, 5.0 / 18.0),
-    ];
-    const AZIMUTHS: usize = 5;
-    let (u, v) = normal.any_orthonormal_pair();
-    let w_phi = std::f64::consts::TAU / AZIMUTHS as f64;
-    let mut out = [0.0f64; 3];
-    for (t, w) in nodes {
-        let s = (1.0 - t * t).sqrt();
-        for j in 0..AZIMUTHS {
-            let (sp, cp) = (w_phi * j as f64).sin_cos();
-            let n = t * normal + s * (cp * u + sp * v);
-            let e = irradiance.eval(n.as_vec3());
-            for c in 0..3 {
-                out[c] += w * w_phi * f64::from(e[c]).powi(2);
-            }
-        }
-    }
-    out
-}
-
-impl TexelAnchor {
-    fn new(
-        fitter: &Fitter,
-        sh: &ShRgb,
-        normal: Vec3,
-        e: [f32; 3],
-        before: &FitReport,
-        after: &FitReport,
-        anchored: bool,
-    ) -> Self {
-        let finite = e.iter().all(|v| v.is_finite());
-        let negative = finite && e.iter().any(|&v| v < 0.0);
-        let rejected = anchored && after.flags.contains(FitFlags::ANCHOR_REJECTED);
-        let at_normal = |r: &FitReport| -> f64 {
-            let i = r.value.eval(normal);
-            (0..3)
-                .map(|c| (f64::from(i[c]) - f64::from(e[c])).powi(2))
-                .sum::<f64>()
-                .sqrt()
-        };
-        // Both fits share L (the anchor changes the terms, not the direction).
-        let (clean, _) = sh.sanitized();
-        let irradiance = clean.convolve_irradiance();
-        let m = fitter.moments(normal, before.value.direction, FitDomain::Hemisphere);
-        let e2 = hemisphere_square_integral(&irradiance, normal.as_dvec3().normalize());
-        let (mut hemi_before, mut hemi_after, mut hemi_den) = (0.0, 0.0, 0.0);
-        for (c, &e2c) in e2.iter().enumerate() {
-            let (mut r0, mut r1) = (0.0f64, 0.0f64);
-            for ((coeff, b0), b1) in irradiance.coeffs.iter().zip(&m.b0).zip(&m.b1) {
-                let ek = f64::from(coeff[c]);
-                r0 += ek * b0;
-                r1 += ek * b1;
-            }
-            let objective = |r: &FitReport| -> f64 {
-                let (a, b) = (
-                    f64::from(r.value.ambient[c]),
-                    f64::from(r.value.directional[c]),
-                );
-                let f =
-                    a * a * m.m0 + 2.0 * a * b * m.m1 + b * b * m.m2 - 2.0 * a * r0 - 2.0 * b * r1
-                        + e2c;
-                f.max(0.0)
-            };
-            hemi_before += objective(before);
-            hemi_after += objective(after);
-            hemi_den += e2c;
-        }
-        TexelAnchor {
-            measurable: finite && !negative,
-            e_norm: e.iter().map(|&v| f64::from(v).powi(2)).sum::<f64>().sqrt(),
-            normal_before: at_normal(before),
-            normal_after: at_normal(after),
-            hemi_before,
-            hemi_after,
-            hemi_den,
-            rejected_negative: rejected && negative,
-            rejected_non_finite: rejected && !finite,
-        }
-    }
-}
-
-/// Sums the texels' diagnostics in texel order (see the module docs).
-fn anchor_stats(anchor: Anchor, texels: &[TexelAnchor]) -> AnchorStats {
-    let mut stats = AnchorStats {
-        anchor,
-        ..AnchorStats::default()
-    };
-    let (mut sum_e, mut count) = (0.0f64, 0u64);
-    for t in texels.iter().filter(|t| t.measurable) {
-        sum_e += t.e_norm;
-        count += 1;
-    }
-    let floor = if count > 0 {
-        NORMAL_ERROR_FLOOR * sum_e / count as f64
-    } else {
-        0.0
-    };
-    let (mut hb, mut ha, mut hd) = (0.0f64, 0.0f64, 0.0f64);
-    for t in texels {
-        stats.rejected_negative += t.rejected_negative as u64;
-        stats.rejected_non_finite += t.rejected_non_finite as u64;
-        hb += t.hemi_before;
-        ha += t.hemi_after;
-        hd += t.hemi_den;
-        if t.measurable && t.e_norm > floor {
-            stats.measured_texels += 1;
-            let (b, a) = (t.normal_before / t.e_norm, t.normal_after / t.e_norm);
-            stats.before.normal_mean += b;
-            stats.after.normal_mean += a;
-            stats.before.normal_max = stats.before.normal_max.max(b);
-            stats.after.normal_max = stats.after.normal_max.max(a);
-        }
-    }
-    if stats.measured_texels > 0 {
-        stats.before.normal_mean /= stats.measured_texels as f64;
-        stats.after.normal_mean /= stats.measured_texels as f64;
-    }
-    let rel = |num: f64| if hd > 0.0 { (num / hd).sqrt() } else { 0.0 };
-    stats.before.hemisphere = rel(hb);
-    stats.after.hemisphere = rel(ha);
-    stats
 }
 
 /// Projects a page of SH to ambient + directional layers (see the module docs), unanchored
@@ -547,6 +389,93 @@ pub fn project_with_lights(
         )
     })?;
     settings.validate()?;
+    check_lengths(sh, irradiance, lights, frame)?;
+    let n = frame.texels();
+    let lights = lights.filter(|_| settings.lights == Lights::Exact);
+    // Each texel's recorded light, read once for the direction pass and the fit.
+    let texel_lights: Vec<Option<TexelLight>> = match lights {
+        Some(l) => (0..n)
+            .into_par_iter()
+            .map(|t| TexelLight::of(l, t))
+            .collect(),
+        None => vec![None; n],
+    };
+    let texel_sh = |t: usize| -> (ShRgb, bool) {
+        let s = &sh[t * SH_FLOATS..(t + 1) * SH_FLOATS];
+        let finite = s.iter().all(|v| v.is_finite());
+        // The slice has 27 floats, so this cannot fail; zero is the documented fallback anyway.
+        (ShRgb::from_slice(s).unwrap_or(ShRgb::ZERO), finite)
+    };
+    let usable = |t: usize, finite: bool| frame.valid[t] && finite;
+
+    // 1. Unfiltered directions and strengths (of the rest, where a light is kept exact).
+    let (directions, strength): (Vec<Vec3>, Vec<f32>) = (0..n)
+        .into_par_iter()
+        .map(|t| {
+            let (s, finite) = texel_sh(t);
+            if !usable(t, finite) {
+                return (frame.normals[t], 0.0);
+            }
+            match &texel_lights[t] {
+                Some(l) => direction_and_strength(&s.add(&l.sh.scaled(-1.0)), frame.normals[t]),
+                None => direction_and_strength(&s, frame.normals[t]),
+            }
+        })
+        .unzip();
+
+    // 2. Filter within charts.
+    let filtered = if settings.filter_radius > 0.0 {
+        filter_directions(&directions, &strength, frame, settings.filter_radius)
+    } else {
+        directions
+    };
+
+    // 3. Refine and fit.
+    let fit = TexelFit {
+        fitter: Fitter::new(),
+        refinement: settings.refine_direction.then(Refinement::standard),
+        settings,
+    };
+    let outs: Vec<TexelOut> = (0..n)
+        .into_par_iter()
+        .map(|t| {
+            let (s, finite) = texel_sh(t);
+            let normal = frame.normals[t];
+            if !usable(t, finite) {
+                return TexelOut::unfitted(normal, frame.valid[t]);
+            }
+            let e_n = irradiance.map(|e| {
+                let e = &e[t * IRRADIANCE_FLOATS..(t + 1) * IRRADIANCE_FLOATS];
+                [e[0], e[1], e[2]]
+            });
+            let guess = (filtered[t], strength[t]);
+            fit.texel(&s, normal, e_n, texel_lights[t], guess)
+        })
+        .collect();
+
+    // 4. Split into layers and count, in texel order.
+    let (mut stats, values, source) =
+        layers_and_counts(&outs, frame, settings, (irradiance, lights));
+    drop(outs);
+
+    // 5. Dilate the layers (a copy of the charts: coverage stays the frame's).
+    let (ambient, directional, direction) = dilated(values, source, frame, &mut stats);
+    stats.seconds = start.elapsed().as_secs_f64();
+    Ok(Projected {
+        ambient,
+        directional,
+        direction,
+        stats,
+    })
+}
+
+/// The page's buffers hold exactly one texel record per texel of `frame`.
+fn check_lengths(
+    sh: &[f32],
+    irradiance: Option<&[f32]>,
+    lights: Option<&[f32]>,
+    frame: &TexelFrame,
+) -> Result<(), Error> {
     let n = frame.texels();
     if n.checked_mul(SH_FLOATS) != Some(sh.len()) {
         return Err(Error::new(
@@ -591,143 +520,116 @@ pub fn project_with_lights(
             ),
         ));
     }
-    let lights = lights.filter(|_| settings.lights == Lights::Exact);
-    // Each texel's recorded light, read once for the direction pass and the fit.
-    let texel_lights: Vec<Option<TexelLight>> = match lights {
-        Some(l) => (0..n)
-            .into_par_iter()
-            .map(|t| TexelLight::of(l, t))
-            .collect(),
-        None => vec![None; n],
-    };
-    let texel_sh = |t: usize| -> (ShRgb, bool) {
-        let s = &sh[t * SH_FLOATS..(t + 1) * SH_FLOATS];
-        let finite = s.iter().all(|v| v.is_finite());
-        // The slice has 27 floats, so this cannot fail; zero is the documented fallback anyway.
-        (ShRgb::from_slice(s).unwrap_or(ShRgb::ZERO), finite)
-    };
-    let usable = |t: usize, finite: bool| frame.valid[t] && finite;
+    Ok(())
+}
 
-    // 1. Unfiltered directions and strengths (of the rest, where a light is kept exact).
-    let (directions, strength): (Vec<Vec3>, Vec<f32>) = (0..n)
-        .into_par_iter()
-        .map(|t| {
-            let (s, finite) = texel_sh(t);
-            if !usable(t, finite) {
-                return (frame.normals[t], 0.0);
-            }
-            match &texel_lights[t] {
-                Some(l) => direction_and_strength(&s.add(&l.sh.scaled(-1.0)), frame.normals[t]),
-                None => direction_and_strength(&s, frame.normals[t]),
-            }
-        })
-        .unzip();
+/// The fit of one texel, shared by all texels of a page.
+struct TexelFit<'a> {
+    fitter: Fitter,
+    refinement: Option<Refinement>,
+    settings: &'a ProjectSettings,
+}
 
-    // 2. Filter within charts.
-    let filtered = if settings.filter_radius > 0.0 {
-        filter_directions(&directions, &strength, frame, settings.filter_radius)
-    } else {
-        directions
-    };
-
-    // 3. Refine and fit.
-    let fitter = Fitter::new();
-    let refinement = settings.refine_direction.then(Refinement::standard);
-    let outs: Vec<TexelOut> = (0..n)
-        .into_par_iter()
-        .map(|t| {
-            let (s, finite) = texel_sh(t);
-            let normal = frame.normals[t];
-            if !usable(t, finite) {
-                return TexelOut {
-                    ambient: [0.0; 3],
-                    directional: [0.0; 3],
-                    direction: normal,
-                    source: false,
-                    bounded: 0,
-                    degenerate: frame.valid[t],
-                    anchor: None,
-                    light_weight: None,
+impl TexelFit<'_> {
+    /// Fits the texel of SH `s` at `normal`, with E_N `e_n` (the anchor, when anchored), its
+    /// recorded light (kept exact), and `guess`: the filtered direction and its strength.
+    fn texel(
+        &self,
+        s: &ShRgb,
+        normal: Vec3,
+        e_n: Option<[f32; 3]>,
+        light: Option<TexelLight>,
+        guess: (Vec3, f32),
+    ) -> TexelOut {
+        let (fitter, settings) = (&self.fitter, self.settings);
+        let anchored = settings.anchor == Anchor::Normal;
+        let anchor_value = e_n.filter(|_| anchored);
+        let (unanchored, report, light_weight) = match light {
+            None => {
+                let l = match self.refinement {
+                    Some(r) => fitter.refine_direction(s, normal, guess.0, settings.domain, r),
+                    None => guess.0,
                 };
+                let unanchored = fitter.fit_report(s, normal, l, settings.domain);
+                let report = match anchor_value {
+                    Some(e) => fitter.fit_anchored(s, normal, l, settings.domain, e),
+                    None => unanchored,
+                };
+                (unanchored, report, None)
             }
-            let e_n = irradiance.map(|e| {
-                let e = &e[t * IRRADIANCE_FLOATS..(t + 1) * IRRADIANCE_FLOATS];
-                [e[0], e[1], e[2]]
-            });
-            let anchored = settings.anchor == Anchor::Normal;
-            let anchor_value = e_n.filter(|_| anchored);
-            let light = texel_lights[t];
-            let (unanchored, report, light_weight) = match light {
-                None => {
-                    let l = match refinement {
-                        Some(r) => {
-                            fitter.refine_direction(&s, normal, filtered[t], settings.domain, r)
-                        }
-                        None => filtered[t],
-                    };
-                    let unanchored = fitter.fit_report(&s, normal, l, settings.domain);
-                    let report = match anchor_value {
-                        Some(e) => fitter.fit_anchored(&s, normal, l, settings.domain, e),
-                        None => unanchored,
-                    };
-                    (unanchored, report, None)
-                }
-                Some(light) => {
-                    let rest = s.add(&light.sh.scaled(-1.0));
-                    // The light's share of the value at the normal (E_N, or the SH's own).
-                    let total = e_n
-                        .filter(|e| e.iter().all(|v| v.is_finite()))
-                        .unwrap_or_else(|| s.eval_irradiance(normal));
-                    let part = sh::luminance(light.strength) * normal.dot(light.direction).max(0.0);
-                    let total = sh::luminance(total);
-                    let share = if total > 0.0 {
-                        (part / total).min(1.0)
-                    } else {
-                        0.0
-                    };
-                    let w = smoothstep(LIGHT_SHARE_LOW, LIGHT_SHARE_HIGH, share);
-                    let l = if w >= 1.0 {
-                        light.direction
-                    } else {
-                        let v = luminance_l1(&light.sh).length() * light.direction
-                            + (1.0 - w) * strength[t] * filtered[t];
-                        v.try_normalize().unwrap_or(light.direction)
-                    };
-                    let lobe = sh::Lobe {
-                        direction: light.direction,
-                        strength: light.strength,
-                    };
-                    let fit = |anchor| {
-                        fitter.fit_with_lobe(&rest, lobe, normal, l, settings.domain, anchor)
-                    };
-                    let unanchored = fit(None);
-                    let report = match anchor_value {
-                        Some(e) => fit(Some(e)),
-                        None => unanchored,
-                    };
-                    (unanchored, report, Some(w))
-                }
-            };
-            let anchor = e_n
-                .map(|e| TexelAnchor::new(&fitter, &s, normal, e, &unanchored, &report, anchored));
-            let zero = s.coeffs.iter().flatten().all(|&v| v == 0.0);
-            let none_positive = report.bounds.iter().all(|&b| b == Bound::BothZero);
-            TexelOut {
-                ambient: report.value.ambient,
-                directional: report.value.directional,
-                direction: report.value.direction,
-                source: true,
-                bounded: report.bounds.iter().filter(|&&b| b != Bound::Free).count() as u8,
-                degenerate: zero
-                    || none_positive
-                    || report.flags.contains(FitFlags::OUTPUT_CLAMPED),
-                anchor,
-                light_weight,
-            }
-        })
-        .collect();
+            Some(light) => self.with_light(s, normal, e_n, anchor_value, light, guess),
+        };
+        let anchor =
+            e_n.map(|e| TexelAnchor::new(fitter, s, normal, e, &unanchored, &report, anchored));
+        let zero = s.coeffs.iter().flatten().all(|&v| v == 0.0);
+        let none_positive = report.bounds.iter().all(|&b| b == Bound::BothZero);
+        TexelOut {
+            ambient: report.value.ambient,
+            directional: report.value.directional,
+            direction: report.value.direction,
+            source: true,
+            bounded: report.bounds.iter().filter(|&&b| b != Bound::Free).count() as u8,
+            degenerate: zero || none_positive || report.flags.contains(FitFlags::OUTPUT_CLAMPED),
+            anchor,
+            light_weight,
+        }
+    }
 
-    // 4. Split into layers and count, in texel order.
+    /// [`TexelFit::texel`] where a baked light is kept exact: the fits without and with the
+    /// anchor, and the light's weight `w` (see "Baked lights kept exact").
+    fn with_light(
+        &self,
+        s: &ShRgb,
+        normal: Vec3,
+        e_n: Option<[f32; 3]>,
+        anchor_value: Option<[f32; 3]>,
+        light: TexelLight,
+        (filtered, strength): (Vec3, f32),
+    ) -> (FitReport, FitReport, Option<f32>) {
+        let (fitter, settings) = (&self.fitter, self.settings);
+        let rest = s.add(&light.sh.scaled(-1.0));
+        // The light's share of the value at the normal (E_N, or the SH's own).
+        let total = e_n
+            .filter(|e| e.iter().all(|v| v.is_finite()))
+            .unwrap_or_else(|| s.eval_irradiance(normal));
+        let part = sh::luminance(light.strength) * normal.dot(light.direction).max(0.0);
+        let total = sh::luminance(total);
+        let share = if total > 0.0 {
+            (part / total).min(1.0)
+        } else {
+            0.0
+        };
+        let w = smoothstep(LIGHT_SHARE_LOW, LIGHT_SHARE_HIGH, share);
+        let l = if w >= 1.0 {
+            light.direction
+        } else {
+            let v = luminance_l1(&light.sh).length() * light.direction
+                + (1.0 - w) * strength * filtered;
+            v.try_normalize().unwrap_or(light.direction)
+        };
+        let lobe = sh::Lobe {
+            direction: light.direction,
+            strength: light.strength,
+        };
+        let fit = |anchor| fitter.fit_with_lobe(&rest, lobe, normal, l, settings.domain, anchor);
+        let unanchored = fit(None);
+        let report = match anchor_value {
+            Some(e) => fit(Some(e)),
+            None => unanchored,
+        };
+        (unanchored, report, Some(w))
+    }
+}
+
+/// The fitted texels as interleaved layers (ambient, directional, direction: 9 floats per
+/// texel), which of them hold a value, and the counts, in texel order.
+fn layers_and_counts(
+    outs: &[TexelOut],
+    frame: &TexelFrame,
+    settings: &ProjectSettings,
+    (irradiance, lights): (Option<&[f32]>, Option<&[f32]>),
+) -> (ProjectStats, Vec<f32>, Vec<bool>) {
+    let n = outs.len();
     let mut stats = ProjectStats::default();
     let mut values = Vec::with_capacity(n * 9);
     let mut source = Vec::with_capacity(n);
@@ -753,9 +655,18 @@ pub fn project_with_lights(
         }
         stats.lights = Some(l);
     }
-    drop(outs);
+    (stats, values, source)
+}
 
-    // 5. Dilate the layers (a copy of the charts: coverage stays the frame's).
+/// The interleaved `values` dilated [`DILATION_RINGS`] rings past the texels that hold one
+/// (`source`), split into the three layers; counts the filled texels in `stats`.
+fn dilated(
+    mut values: Vec<f32>,
+    mut source: Vec<bool>,
+    frame: &TexelFrame,
+    stats: &mut ProjectStats,
+) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<Vec3>) {
+    let n = frame.texels();
     let mut chart = frame.chart.clone();
     let was_source = source.clone();
     let filled = texel::dilate(
@@ -768,7 +679,6 @@ pub fn project_with_lights(
         DILATION_RINGS,
     );
     stats.dilated_texels = filled as u64;
-
     let mut ambient = Vec::with_capacity(n);
     let mut directional = Vec::with_capacity(n);
     let mut direction = Vec::with_capacity(n);
@@ -784,11 +694,5 @@ pub fn project_with_lights(
             d.try_normalize().unwrap_or(frame.normals[t])
         });
     }
-    stats.seconds = start.elapsed().as_secs_f64();
-    Ok(Projected {
-        ambient,
-        directional,
-        direction,
-        stats,
-    })
+    (ambient, directional, direction)
 }
