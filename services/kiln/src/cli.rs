@@ -304,17 +304,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             allow_outside,
             cache,
         } => {
-            let report = crate::inspect::inspect(
+            let inspected = crate::inspect::inspect(
                 &scene,
                 &crate::level::Confine::cli(allow_outside),
                 cache.as_deref(),
             )?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print!("{}", crate::inspect::render(&report));
-            }
-            Ok(())
+            report(json, &inspected, || {
+                print!("{}", crate::inspect::render(&inspected))
+            })
         }
         Command::Bake {
             scene,
@@ -346,9 +343,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 progress: !json,
             };
             let manifest = crate::bake::bake_on(&req, farm.as_ref())?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&manifest)?);
-            } else {
+            report(json, &manifest, || {
                 for l in &manifest.lightmaps {
                     eprintln!(
                         "{}: {}x{}, {} covered texels, {:.1} s",
@@ -360,8 +355,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                     );
                 }
                 eprintln!("wrote {}", req.out.join("manifest.json").display());
-            }
-            Ok(())
+            })
         }
         Command::Worker {
             nats,
@@ -396,18 +390,15 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 cache,
             };
             let stats = crate::stitching::stitch_map(&req)?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&stats)?);
-            } else {
+            report(json, &stats, || {
                 eprintln!(
                     "{} seam edges, seam error {:.3e} -> {:.3e}; wrote {}",
                     stats["seam_edges"],
                     stats["error_before"].as_f64().unwrap_or(0.0),
                     stats["error_after"].as_f64().unwrap_or(0.0),
                     req.out.display()
-                );
-            }
-            Ok(())
+                )
+            })
         }
         Command::Serve {
             project,
@@ -447,40 +438,18 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 error,
                 cache: cache.unwrap_or_else(|| crate::cache::default_dir(Path::new("."))),
             };
-            let report = crate::occlusion::table_command(&req)?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                for f in report["files"].as_array().into_iter().flatten() {
+            let written = crate::occlusion::table_command(&req)?;
+            report(json, &written, || {
+                for f in written["files"].as_array().into_iter().flatten() {
                     eprintln!("wrote {}", f.as_str().unwrap_or_default());
                 }
-            }
-            Ok(())
+            })
         }
         Command::Cache {
             action,
             project,
             cache,
-        } => {
-            let dir = cache.unwrap_or_else(|| crate::cache::default_dir(&project));
-            let store = cas::Store::open(&dir)?;
-            let report = match action {
-                CacheAction::Stats => crate::cache::stats(&store)?,
-                CacheAction::Verify => {
-                    let (report, clean) = crate::cache::verify(&store)?;
-                    if !clean {
-                        println!("{}", serde_json::to_string_pretty(&report)?);
-                        anyhow::bail!("{}: corrupt entries were quarantined", dir.display());
-                    }
-                    report
-                }
-                CacheAction::Gc { max_bytes } => {
-                    crate::cache::gc(&store, &project, max_bytes.unwrap_or(u64::MAX))?
-                }
-            };
-            println!("{}", serde_json::to_string_pretty(&report)?);
-            Ok(())
-        }
+        } => cache_command(action, &project, cache),
         Command::Job {
             action:
                 JobAction::Run {
@@ -490,27 +459,24 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                     json,
                 },
         } => {
-            let report = crate::job::run(&crate::job::RunRequest {
+            let ran = crate::job::run(&crate::job::RunRequest {
                 key,
                 cache,
                 threads,
             })?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
+            report(json, &ran, || {
                 eprintln!(
                     "{} {} {}: {}",
-                    report["kind"].as_str().unwrap_or_default(),
-                    report["label"],
-                    report["key"].as_str().unwrap_or_default(),
-                    if report["cache_hit"] == true {
+                    ran["kind"].as_str().unwrap_or_default(),
+                    ran["label"],
+                    ran["key"].as_str().unwrap_or_default(),
+                    if ran["cache_hit"] == true {
                         "answered by the cache"
                     } else {
                         "ran"
                     }
-                );
-            }
-            Ok(())
+                )
+            })
         }
         Command::Grade { action } => crate::grade::run(action),
         Command::Example { dir } => {
@@ -519,4 +485,40 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// A command's result: as one pretty JSON object on stdout with `--json`, else `human`'s lines.
+fn report<T: serde::Serialize>(json: bool, value: &T, human: impl FnOnce()) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(value)?);
+    } else {
+        human();
+    }
+    Ok(())
+}
+
+/// `kiln cache stats | verify | gc` on the cache of `project` (or `cache`).
+fn cache_command(
+    action: CacheAction,
+    project: &Path,
+    cache: Option<std::path::PathBuf>,
+) -> anyhow::Result<()> {
+    let dir = cache.unwrap_or_else(|| crate::cache::default_dir(project));
+    let store = cas::Store::open(&dir)?;
+    let report = match action {
+        CacheAction::Stats => crate::cache::stats(&store)?,
+        CacheAction::Verify => {
+            let (report, clean) = crate::cache::verify(&store)?;
+            if !clean {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+                anyhow::bail!("{}: corrupt entries were quarantined", dir.display());
+            }
+            report
+        }
+        CacheAction::Gc { max_bytes } => {
+            crate::cache::gc(&store, project, max_bytes.unwrap_or(u64::MAX))?
+        }
+    };
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
 }
