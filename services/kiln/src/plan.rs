@@ -196,104 +196,16 @@ pub fn plan(level: &Level) -> Plan {
         &level.inputs,
         &section(level, "stitch"),
     );
-    let b = &level.bake;
     let pages = &level.layout.pages;
-    let mut raster = Vec::new();
-    let mut tiles = Vec::new();
-    let mut bake = Vec::new();
-    let mut project = Vec::new();
-    for (p, page) in pages.iter().enumerate() {
-        let label = format!("{name}/{}", page.id);
-        let page_params = Params::new().with_u64("page", p as u64);
-        let r = g.add(
-            JobSpec::new(JobKind::Raster, label.clone())
-                .with_params(page_params.clone())
-                .with_input("scene", import, "scene")
-                .with_input("layout", layout, "layout"),
-        );
-        raster.push(r);
-        // Everything a texel's bake depends on besides the scene and the raster: a tile's key
-        // changes when its texels (the range), the level (the scene, sky and raster inputs) or
-        // these change, and only then.
-        let tile_params = page_params
-            .clone()
-            .with_u64("min_samples", b.min_samples.into())
-            .with_u64("max_samples", b.max_samples.into())
-            .with_u64("bounces", b.bounces.into())
-            .with_u64("russian_roulette_after", b.russian_roulette_after.into())
-            .with_u64("seed", b.seed)
-            .with_f64("error_target", b.error_target.into())
-            .with_u64("bake_version", bake::VERSION.into());
-        let regions = level
-            .layout
-            .regions
-            .iter()
-            .flatten()
-            .filter(|r| r.page == p)
-            .map(|r| (r.x, r.y, r.size));
-        let bands = bake::plan_tiles(
-            page.width,
-            page.height,
-            regions,
-            b.max_samples,
-            &level.tiles,
-        );
-        let count = bands.len();
-        let page_tiles: Vec<JobId> = bands
-            .into_iter()
-            .enumerate()
-            .map(|(i, band)| {
-                g.add(
-                    JobSpec::new(JobKind::BakeTile, format!("{label} tile {}/{count}", i + 1))
-                        .with_params(
-                            tile_params
-                                .clone()
-                                .with_u64("start", band.start.into())
-                                .with_u64("end", band.end.into()),
-                        )
-                        .with_input("scene", import, "scene")
-                        .with_input("sky", import, "sky")
-                        .with_input("raster", r, "raster"),
-                )
-            })
-            .collect();
-        // The filter across texels runs in the merge: changing it re-merges, never re-bakes.
-        let mut merge = JobSpec::new(JobKind::Bake, label.clone())
-            .with_params(
-                page_params
-                    .clone()
-                    .with_u64("charts", page.charts.into())
-                    .with_u64("denoise_radius", b.denoise.radius.into())
-                    .with_f64("denoise_k", b.denoise.k.into())
-                    .with_u64("bake_version", bake::VERSION.into()),
-            )
-            .with_input("raster", r, "raster")
-            .with_output("coverage")
-            .with_output("irradiance")
-            .with_output("light");
-        for (i, &t) in page_tiles.iter().enumerate() {
-            merge = merge.with_input(format!("tile{i}"), t, "tile");
-        }
-        let job = g.add(merge);
-        tiles.push(page_tiles);
-        bake.push(job);
-        project.push(
-            g.add(
-                JobSpec::new(JobKind::Project, label)
-                    .with_params(
-                        page_params
-                            .with_str("project", section(level, "project"))
-                            .with_str("anchor", level.project.anchor.as_str())
-                            .with_str("lights", level.project.lights.as_str()),
-                    )
-                    .with_input("raster", r, "raster")
-                    .with_input("radiance", job, "radiance")
-                    .with_input("coverage", job, "coverage")
-                    .with_input("irradiance", job, "irradiance")
-                    .with_input("light", job, "light"),
-            ),
-        );
-    }
+    let per_page: Vec<PageJobs> = pages
+        .iter()
+        .enumerate()
+        .map(|(p, page)| page_jobs(&mut g, level, (p, page), import, layout))
+        .collect();
+    let raster: Vec<JobId> = per_page.iter().map(|j| j.raster).collect();
+    let bake: Vec<JobId> = per_page.iter().map(|j| j.bake).collect();
+    let project: Vec<JobId> = per_page.iter().map(|j| j.project).collect();
+    let tiles: Vec<Vec<JobId>> = per_page.into_iter().map(|j| j.tiles).collect();
     // What each page's final maps are: the stitch job's, or the projection's.
     let mut maps: Vec<(JobId, String)> = project.iter().map(|&j| (j, "projected".into())).collect();
     let stitch = stitch_skipped(level).map_or(Ok(()), Err).map(|()| {
@@ -346,44 +258,21 @@ pub fn plan(level: &Level) -> Plan {
         g.add(spec)
     });
     let layers = package_layers(level);
-    let mut package = Vec::new();
-    for (p, page) in pages.iter().enumerate() {
-        let mut spec = JobSpec::new(JobKind::Package, format!("{name}/{}", page.id))
-            .with_params(
-                Params::new().with_u64("page", p as u64).with_str(
-                    "layers",
-                    layers
-                        .iter()
-                        .map(|l| l.name())
-                        .collect::<Vec<_>>()
-                        .join(","),
-                ),
+    let package = pages
+        .iter()
+        .enumerate()
+        .map(|(p, page)| {
+            let bc = compress.get(p).map(|&c| (c, restitch));
+            package_job(
+                &mut g,
+                &name,
+                (p, page),
+                &layers,
+                (raster[p], &maps[p], bake[p]),
+                bc,
             )
-            .with_input("raster", raster[p], "raster")
-            .with_input("maps", maps[p].0, maps[p].1.clone())
-            .with_input("coverage", bake[p], "coverage");
-        if let Some(&c) = compress.get(p) {
-            spec = spec.with_input("direction_bc", c, "direction");
-            match restitch {
-                Ok(r) => {
-                    spec = spec
-                        .with_input("ambient_bc6h", r, format!("a{p}"))
-                        .with_input("directional_bc6h", r, format!("d{p}"));
-                }
-                Err(_) => {
-                    spec = spec.with_input("ambient_bc6h", c, "compressed").with_input(
-                        "directional_bc6h",
-                        c,
-                        "directional",
-                    );
-                }
-            }
-        }
-        for l in &layers {
-            spec = spec.with_output(l.name());
-        }
-        package.push(g.add(spec));
-    }
+        })
+        .collect();
     let volumes = (0..level.scene.nodes.len())
         .filter_map(|n| {
             let s = crate::occlusion::volume_settings(level, n)?;
@@ -408,6 +297,165 @@ pub fn plan(level: &Level) -> Plan {
         restitch,
         package,
     }
+}
+
+/// A page's jobs up to its projection.
+struct PageJobs {
+    raster: JobId,
+    tiles: Vec<JobId>,
+    bake: JobId,
+    project: JobId,
+}
+
+/// Page `p`'s raster, bake tiles, merge (the `bake` job) and projection.
+fn page_jobs(
+    g: &mut Graph,
+    level: &Level,
+    (p, page): (usize, &scene::Page),
+    import: JobId,
+    layout: JobId,
+) -> PageJobs {
+    let name = level.name();
+    let b = &level.bake;
+    let label = format!("{name}/{}", page.id);
+    let page_params = Params::new().with_u64("page", p as u64);
+    let r = g.add(
+        JobSpec::new(JobKind::Raster, label.clone())
+            .with_params(page_params.clone())
+            .with_input("scene", import, "scene")
+            .with_input("layout", layout, "layout"),
+    );
+    // Everything a texel's bake depends on besides the scene and the raster: a tile's key
+    // changes when its texels (the range), the level (the scene, sky and raster inputs) or
+    // these change, and only then.
+    let tile_params = page_params
+        .clone()
+        .with_u64("min_samples", b.min_samples.into())
+        .with_u64("max_samples", b.max_samples.into())
+        .with_u64("bounces", b.bounces.into())
+        .with_u64("russian_roulette_after", b.russian_roulette_after.into())
+        .with_u64("seed", b.seed)
+        .with_f64("error_target", b.error_target.into())
+        .with_u64("bake_version", bake::VERSION.into());
+    let regions = level
+        .layout
+        .regions
+        .iter()
+        .flatten()
+        .filter(|r| r.page == p)
+        .map(|r| (r.x, r.y, r.size));
+    let bands = bake::plan_tiles(
+        page.width,
+        page.height,
+        regions,
+        b.max_samples,
+        &level.tiles,
+    );
+    let count = bands.len();
+    let page_tiles: Vec<JobId> = bands
+        .into_iter()
+        .enumerate()
+        .map(|(i, band)| {
+            g.add(
+                JobSpec::new(JobKind::BakeTile, format!("{label} tile {}/{count}", i + 1))
+                    .with_params(
+                        tile_params
+                            .clone()
+                            .with_u64("start", band.start.into())
+                            .with_u64("end", band.end.into()),
+                    )
+                    .with_input("scene", import, "scene")
+                    .with_input("sky", import, "sky")
+                    .with_input("raster", r, "raster"),
+            )
+        })
+        .collect();
+    // The filter across texels runs in the merge: changing it re-merges, never re-bakes.
+    let mut merge = JobSpec::new(JobKind::Bake, label.clone())
+        .with_params(
+            page_params
+                .clone()
+                .with_u64("charts", page.charts.into())
+                .with_u64("denoise_radius", b.denoise.radius.into())
+                .with_f64("denoise_k", b.denoise.k.into())
+                .with_u64("bake_version", bake::VERSION.into()),
+        )
+        .with_input("raster", r, "raster")
+        .with_output("coverage")
+        .with_output("irradiance")
+        .with_output("light");
+    for (i, &t) in page_tiles.iter().enumerate() {
+        merge = merge.with_input(format!("tile{i}"), t, "tile");
+    }
+    let job = g.add(merge);
+    let project = g.add(
+        JobSpec::new(JobKind::Project, label)
+            .with_params(
+                page_params
+                    .with_str("project", section(level, "project"))
+                    .with_str("anchor", level.project.anchor.as_str())
+                    .with_str("lights", level.project.lights.as_str()),
+            )
+            .with_input("raster", r, "raster")
+            .with_input("radiance", job, "radiance")
+            .with_input("coverage", job, "coverage")
+            .with_input("irradiance", job, "irradiance")
+            .with_input("light", job, "light"),
+    );
+    PageJobs {
+        raster: r,
+        tiles: page_tiles,
+        bake: job,
+        project,
+    }
+}
+
+/// Page `p`'s package job: its layers from the raster, the final maps (`maps`: the job and
+/// output), the merge's coverage and, when compressed, the BC layers (`bc`: the compress job
+/// and the re-stitch job, or why there is none).
+fn package_job(
+    g: &mut Graph,
+    name: &str,
+    (p, page): (usize, &scene::Page),
+    layers: &[Layer],
+    (raster, maps, bake): (JobId, &(JobId, String), JobId),
+    bc: Option<(JobId, Result<JobId, &'static str>)>,
+) -> JobId {
+    let mut spec = JobSpec::new(JobKind::Package, format!("{name}/{}", page.id))
+        .with_params(
+            Params::new().with_u64("page", p as u64).with_str(
+                "layers",
+                layers
+                    .iter()
+                    .map(|l| l.name())
+                    .collect::<Vec<_>>()
+                    .join(","),
+            ),
+        )
+        .with_input("raster", raster, "raster")
+        .with_input("maps", maps.0, maps.1.clone())
+        .with_input("coverage", bake, "coverage");
+    if let Some((c, restitch)) = bc {
+        spec = spec.with_input("direction_bc", c, "direction");
+        match restitch {
+            Ok(r) => {
+                spec = spec
+                    .with_input("ambient_bc6h", r, format!("a{p}"))
+                    .with_input("directional_bc6h", r, format!("d{p}"));
+            }
+            Err(_) => {
+                spec = spec.with_input("ambient_bc6h", c, "compressed").with_input(
+                    "directional_bc6h",
+                    c,
+                    "directional",
+                );
+            }
+        }
+    }
+    for l in layers {
+        spec = spec.with_output(l.name());
+    }
+    g.add(spec)
 }
 
 /// How far the bake of a level is, in tiles: reported while tile `tile` (of `tiles`, numbered
