@@ -137,8 +137,68 @@ pub fn run_plan(
     // The texels each page's stitching reads (the `seam_texels` layer: the texel query's seam
     // membership, without importing the level again).
     let seam_texels = crate::stitching::seam_texels(&level.seams, &level.stitch);
-    let mut lightmaps = Vec::new();
-    for (p, page) in level.layout.pages.iter().enumerate() {
+    let published = Published {
+        level,
+        store,
+        plan,
+        report: &report,
+        stitch_pages,
+        restitch,
+        seam_texels,
+    };
+    let lightmaps = (level.layout.pages.iter().enumerate())
+        .map(|(p, page)| published.lightmap(p, page))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let occlusion_volumes = published.occlusion_volumes()?;
+    let lightmap_uvs = match crate::lightmap_uvs::to_bytes(&level.scene)? {
+        Some(bytes) => Some(LayerFile {
+            file: crate::lightmap_uvs::FILE_NAME.to_owned(),
+            blake3: store.put(&bytes)?.to_hex(),
+            bytes: bytes.len() as u64,
+        }),
+        None => None,
+    };
+    timings.insert("run".to_owned(), t0.elapsed().as_secs_f64());
+    let manifest = Manifest {
+        lightmap_uvs,
+        occlusion_volumes,
+        scene: level.path.display().to_string(),
+        scene_digest: level.digests.level.clone(),
+        lightmaps,
+        nodes_layout: crate::inspect::nodes_layout(&level.scene, &level.layout),
+        timings,
+    };
+    Ok((manifest, report))
+}
+
+/// What a finished run publishes, read from its outcomes: one manifest entry per page and per
+/// occlusion volume.
+struct Published<'a> {
+    level: &'a Level,
+    store: &'a cas::Store,
+    plan: &'a crate::plan::Plan,
+    report: &'a RunReport,
+    /// Per page: the stitch job's stats, or why it was not scheduled.
+    stitch_pages: Result<Vec<Value>, Vec<serde_json::Map<String, Value>>>,
+    /// The re-stitch job's stats, or why it was not scheduled.
+    restitch: Result<serde_json::Map<String, Value>, &'static str>,
+    /// The texels each page's stitching reads.
+    seam_texels: Vec<Vec<(u32, u32)>>,
+}
+
+impl Published<'_> {
+    fn outcome(&self, id: pipeline::JobId) -> &pipeline::JobOutcome {
+        &self.report.jobs[id.index()]
+    }
+
+    /// Page `p`'s manifest entry: its stats (bake, projection, stitch, compression, re-stitch)
+    /// and its layers.
+    fn lightmap(&self, p: usize, page: &scene::Page) -> anyhow::Result<LightmapEntry> {
+        let (plan, store) = (self.plan, self.store);
+        let outcome = |id| self.outcome(id);
+        let stitch_pages = &self.stitch_pages;
+        let restitch = &self.restitch;
+        let seam_texels = &self.seam_texels;
         let bake = outcome(plan.bake[p]);
         let mut stats = bake.stats.clone();
         // The page's bake time: its tiles' and their merge's (0 for what came from the cache).
@@ -204,55 +264,42 @@ pub fn run_plan(
                 add(layer, d)?;
             }
         }
-        lightmaps.push(LightmapEntry {
+        Ok(LightmapEntry {
             id: page.id.clone(),
             width: page.width,
             height: page.height,
             layers,
             stats,
-        });
+        })
     }
-    let mut occlusion_volumes = Vec::new();
-    for &(n, id) in &plan.volumes {
-        let o = outcome(id);
-        let dir = crate::occlusion::volume_dir(level, n);
-        let mut files = BTreeMap::new();
-        for (name, digest) in &o.outputs {
-            files.insert(
-                name.clone(),
-                LayerFile {
-                    file: format!("{dir}/{}", crate::occlusion::volume_file(name)),
-                    blake3: digest.to_hex(),
-                    bytes: store.len_of(digest)?,
-                },
-            );
+
+    /// The manifest entries of the level's occlusion volumes.
+    fn occlusion_volumes(&self) -> anyhow::Result<Vec<proto::OcclusionVolumeEntry>> {
+        let (level, store) = (self.level, self.store);
+        let mut occlusion_volumes = Vec::new();
+        for &(n, id) in &self.plan.volumes {
+            let o = self.outcome(id);
+            let dir = crate::occlusion::volume_dir(level, n);
+            let mut files = BTreeMap::new();
+            for (name, digest) in &o.outputs {
+                files.insert(
+                    name.clone(),
+                    LayerFile {
+                        file: format!("{dir}/{}", crate::occlusion::volume_file(name)),
+                        blake3: digest.to_hex(),
+                        bytes: store.len_of(digest)?,
+                    },
+                );
+            }
+            occlusion_volumes.push(proto::OcclusionVolumeEntry {
+                node: n,
+                name: level.scene.nodes[n].name.clone(),
+                files,
+                stats: o.stats.clone(),
+            });
         }
-        occlusion_volumes.push(proto::OcclusionVolumeEntry {
-            node: n,
-            name: level.scene.nodes[n].name.clone(),
-            files,
-            stats: o.stats.clone(),
-        });
+        Ok(occlusion_volumes)
     }
-    let lightmap_uvs = match crate::lightmap_uvs::to_bytes(&level.scene)? {
-        Some(bytes) => Some(LayerFile {
-            file: crate::lightmap_uvs::FILE_NAME.to_owned(),
-            blake3: store.put(&bytes)?.to_hex(),
-            bytes: bytes.len() as u64,
-        }),
-        None => None,
-    };
-    timings.insert("run".to_owned(), t0.elapsed().as_secs_f64());
-    let manifest = Manifest {
-        lightmap_uvs,
-        occlusion_volumes,
-        scene: level.path.display().to_string(),
-        scene_digest: level.digests.level.clone(),
-        lightmaps,
-        nodes_layout: crate::inspect::nodes_layout(&level.scene, &level.layout),
-        timings,
-    };
-    Ok((manifest, report))
 }
 
 /// Writes every layer of `manifest` from `store` into `out` (each by temp file and rename). Write
