@@ -206,77 +206,13 @@ impl Level {
     ) -> anyhow::Result<Self> {
         LOADS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let access = options.confine.access(path)?;
-        let (deps, on_disk) = dependencies(path, &access)?;
-        access.set_max_level_bytes(on_disk.limits.max_level_bytes);
-        // Names relative to the level's folder, the way the import resolves them: lexically
-        // from the folder the access resolved against (its canonical form when confined).
-        let dir = match path.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        let base = if access.root().is_some() {
-            dir.canonicalize()
-                .with_context(|| format!("cannot resolve {}", dir.display()))?
-        } else {
-            scene::files::normalize(&std::path::absolute(&dir)?)
-        };
-        let level_file = path
-            .file_name()
-            .with_context(|| format!("{}: not a file name", path.display()))?
-            .to_string_lossy()
-            .into_owned();
-        let sidecar = scene::settings::sidecar_path(path);
-        let mut files = Vec::new();
-        let mut inputs = Vec::new();
-        let mut sidecar_bytes = None;
-        for f in deps {
-            let own = f == path || f == sidecar;
-            if own && access.is_absent(&f) {
-                continue;
-            }
-            let name = if f == path {
-                level_file.clone()
-            } else if f == sidecar {
-                sidecar
-                    .file_name()
-                    .unwrap_or_default()
-                    .to_string_lossy()
-                    .into_owned()
-            } else {
-                let f = scene::files::normalize(&std::path::absolute(&f)?);
-                let rel = scene::files::relative_to(&f, &base);
-                // Outside the level's tree without confinement (`--allow-outside`): by its
-                // absolute path, which a relative one could not name from another machine.
-                let climbs = rel.components().next() == Some(std::path::Component::ParentDir);
-                if access.root().is_none() && climbs {
-                    f
-                } else {
-                    rel
-                }
-                .display()
-                .to_string()
-            };
-            let what = if own {
-                name.clone()
-            } else {
-                format!("{name:?}")
-            };
-            let bytes = access.read(&f, path, &what, own)?;
-            if f == sidecar {
-                sidecar_bytes = Some((PathBuf::from(&name), bytes.clone()));
-            }
-            inputs.push((name, store.put(&bytes)?));
-            files.push(f);
-        }
-        // The settings of the sidecar as stored (the import reads these bytes, not the file
-        // again, which may have been saved since).
-        let settings = scene::LevelSettings::load_with(
-            &base.join(&level_file),
-            &scene::FileAccess::in_memory(&base, sidecar_bytes),
-            &mut Vec::new(),
-        )?;
-        inputs.sort();
-        files.sort();
+        let Inputs {
+            base,
+            level_file,
+            files,
+            inputs,
+            settings,
+        } = read_inputs(path, &access, store)?;
         let threads = options
             .threads
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -286,54 +222,11 @@ impl Level {
         let name = path
             .file_stem()
             .map_or_else(|| "level".to_owned(), |s| s.to_string_lossy().into_owned());
-        let mut g = pipeline::Graph::new();
-        let stitch_section = crate::plan::section_of(&settings, "stitch");
-        let [import, layout, seams] =
-            crate::plan::front(&mut g, &name, &level_file, &inputs, &stitch_section);
-        let runner = crate::runner::JobRunner {
-            store,
-            pool: &pool,
-            memo: &memo,
-            level_dir: Some(&base),
-            progress: &|_, _, _| {},
-        };
-        let front = pipeline::LocalExecutor::new(1)
-            .execute(
-                &g,
-                &runner,
-                &crate::cache::StoreCache { store },
-                &pipeline::RunControl::new(),
-                &pipeline::NoEvents,
-            )
-            .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
-        for o in &front.jobs {
-            if let pipeline::JobStatus::Failed(m) = &o.status {
-                bail!("{m}");
-            }
-        }
-        let artifact = |id, output: &str| -> anyhow::Result<Digest> {
-            outputs(&front, id)?
-                .get(output)
-                .copied()
-                .with_context(|| format!("internal: job {id} has no output {output}"))
-        };
-        let scene: Arc<scene::Scene> = memo_or_store(
-            &memo,
-            store,
-            artifact(import, "scene")?,
-            crate::artifact::SCENE,
-        )?;
-        let layout: Arc<scene::Layout> = memo_or_store(
-            &memo,
-            store,
-            artifact(layout, "layout")?,
-            crate::artifact::LAYOUT,
-        )?;
-        let seams: Arc<stitch::Seams> = memo_or_store(
-            &memo,
-            store,
-            artifact(seams, "seams")?,
-            crate::artifact::SEAMS,
+        let (front, (scene, layout, seams)) = run_front(
+            &name,
+            (&level_file, &inputs),
+            &settings,
+            (store, &pool, &memo, &base),
         )?;
         let digests = scene::digest_with(&scene, &settings);
         let bake = bake_settings(path, &settings, options)?;
@@ -478,4 +371,170 @@ fn bake_settings(
         s.bounces = b;
     }
     Ok(s)
+}
+
+/// A level's files as the bake reads them.
+struct Inputs {
+    /// The folder names are relative to (canonical when confined).
+    base: PathBuf,
+    /// The level's file name.
+    level_file: String,
+    /// Every file it depends on, sorted.
+    files: Vec<PathBuf>,
+    /// Each file by its name relative to `base`, with its digest in the store, sorted.
+    inputs: Vec<(String, Digest)>,
+    /// The sidecar's settings, from the bytes stored.
+    settings: scene::LevelSettings,
+}
+
+/// Reads the level at `path` and every file it depends on through `access` into `store`.
+fn read_inputs(
+    path: &Path,
+    access: &scene::FileAccess,
+    store: &cas::Store,
+) -> anyhow::Result<Inputs> {
+    let (deps, on_disk) = dependencies(path, access)?;
+    access.set_max_level_bytes(on_disk.limits.max_level_bytes);
+    // Names relative to the level's folder, the way the import resolves them: lexically
+    // from the folder the access resolved against (its canonical form when confined).
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let base = if access.root().is_some() {
+        dir.canonicalize()
+            .with_context(|| format!("cannot resolve {}", dir.display()))?
+    } else {
+        scene::files::normalize(&std::path::absolute(&dir)?)
+    };
+    let level_file = path
+        .file_name()
+        .with_context(|| format!("{}: not a file name", path.display()))?
+        .to_string_lossy()
+        .into_owned();
+    let sidecar = scene::settings::sidecar_path(path);
+    let mut files = Vec::new();
+    let mut inputs = Vec::new();
+    let mut sidecar_bytes = None;
+    for f in deps {
+        let own = f == path || f == sidecar;
+        if own && access.is_absent(&f) {
+            continue;
+        }
+        let name = if f == path {
+            level_file.clone()
+        } else if f == sidecar {
+            sidecar
+                .file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned()
+        } else {
+            let f = scene::files::normalize(&std::path::absolute(&f)?);
+            let rel = scene::files::relative_to(&f, &base);
+            // Outside the level's tree without confinement (`--allow-outside`): by its
+            // absolute path, which a relative one could not name from another machine.
+            let climbs = rel.components().next() == Some(std::path::Component::ParentDir);
+            if access.root().is_none() && climbs {
+                f
+            } else {
+                rel
+            }
+            .display()
+            .to_string()
+        };
+        let what = if own {
+            name.clone()
+        } else {
+            format!("{name:?}")
+        };
+        let bytes = access.read(&f, path, &what, own)?;
+        if f == sidecar {
+            sidecar_bytes = Some((PathBuf::from(&name), bytes.clone()));
+        }
+        inputs.push((name, store.put(&bytes)?));
+        files.push(f);
+    }
+    // The settings of the sidecar as stored (the import reads these bytes, not the file
+    // again, which may have been saved since).
+    let settings = scene::LevelSettings::load_with(
+        &base.join(&level_file),
+        &scene::FileAccess::in_memory(&base, sidecar_bytes),
+        &mut Vec::new(),
+    )?;
+    inputs.sort();
+    files.sort();
+    inputs.sort();
+    files.sort();
+    Ok(Inputs {
+        base,
+        level_file,
+        files,
+        inputs,
+        settings,
+    })
+}
+
+/// Runs (or answers from the cache) the level's front jobs, import, layout and seams, and
+/// returns their outcomes with the three artifacts decoded.
+#[allow(clippy::type_complexity)]
+fn run_front(
+    name: &str,
+    (level_file, inputs): (&str, &[(String, Digest)]),
+    settings: &scene::LevelSettings,
+    (store, pool, memo, base): (&cas::Store, &rayon::ThreadPool, &Arc<Memo>, &Path),
+) -> anyhow::Result<(
+    pipeline::RunReport,
+    (Arc<scene::Scene>, Arc<scene::Layout>, Arc<stitch::Seams>),
+)> {
+    let mut g = pipeline::Graph::new();
+    let stitch_section = crate::plan::section_of(settings, "stitch");
+    let [import, layout, seams] =
+        crate::plan::front(&mut g, name, level_file, inputs, &stitch_section);
+    let runner = crate::runner::JobRunner {
+        store,
+        pool,
+        memo,
+        level_dir: Some(base),
+        progress: &|_, _, _| {},
+    };
+    let front = pipeline::LocalExecutor::new(1)
+        .execute(
+            &g,
+            &runner,
+            &crate::cache::StoreCache { store },
+            &pipeline::RunControl::new(),
+            &pipeline::NoEvents,
+        )
+        .map_err(|e| anyhow::anyhow!("internal: {}", e.message()))?;
+    for o in &front.jobs {
+        if let pipeline::JobStatus::Failed(m) = &o.status {
+            bail!("{m}");
+        }
+    }
+    let artifact = |id, output: &str| -> anyhow::Result<Digest> {
+        outputs(&front, id)?
+            .get(output)
+            .copied()
+            .with_context(|| format!("internal: job {id} has no output {output}"))
+    };
+    let scene: Arc<scene::Scene> = memo_or_store(
+        memo,
+        store,
+        artifact(import, "scene")?,
+        crate::artifact::SCENE,
+    )?;
+    let layout: Arc<scene::Layout> = memo_or_store(
+        memo,
+        store,
+        artifact(layout, "layout")?,
+        crate::artifact::LAYOUT,
+    )?;
+    let seams: Arc<stitch::Seams> = memo_or_store(
+        memo,
+        store,
+        artifact(seams, "seams")?,
+        crate::artifact::SEAMS,
+    )?;
+    Ok((front, (scene, layout, seams)))
 }
