@@ -48,6 +48,7 @@ mod denoise;
 mod error;
 mod footprint;
 pub mod integrator;
+mod path;
 pub mod sampling;
 pub mod scenes;
 mod settings;
