@@ -51,6 +51,7 @@
 //! ```
 
 mod batch;
+mod build;
 mod error;
 pub mod intersect;
 pub mod procedural;
@@ -63,6 +64,7 @@ mod wide;
 mod tests;
 
 pub use batch::BatchOrder;
+pub use build::{BuildQuality, BuildStats};
 pub use error::{Error, ErrorKind};
 pub use ray::{Hit, Ray};
-pub use scene::{BuildQuality, BuildStats, SahCost, Scene, TraversalCost, accept_all};
+pub use scene::{SahCost, Scene, TraversalCost, accept_all};
