@@ -121,13 +121,19 @@
 //! - C. L. Lawson, R. J. Hanson, "Solving Least Squares Problems", 1974, ch. 23 (NNLS / KKT).
 
 use crate::basis::{COEFFS, K00, K1, K2A, K20, K22, basis_f64, rotate_zonal, unit_or_zero};
-use crate::coeffs::{REC709_LUMINANCE, ShRgb, convolve, dot9};
+use crate::coeffs::{REC709_LUMINANCE, ShRgb, convolve};
 use crate::error::Error;
 use crate::irradiance;
 use crate::lobes::{cap_zonal, clamped_cosine_zonal};
 use crate::quadrature::GaussLegendre;
 use glam::{DVec3, Vec3};
-use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+mod channel;
+mod lune;
+
+use channel::{ChannelFit, solve_anchored, solve_channel, target_moments, to_output};
+use lune::{Lune, clamped_sin2_integral};
 
 /// Where the fit measures its error.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -747,73 +753,6 @@ impl Prepared {
     }
 }
 
-struct ChannelFit {
-    a: f64,
-    b: f64,
-    bound: Bound,
-    unsupported: bool,
-    /// F(a, b) - integral_D E^2 = a^2 m0 + 2ab m1 + b^2 m2 - 2 (a r0 + b r1).
-    objective: f64,
-}
-
-/// r0 and r1 of irradiance coefficients `e` (see the module docs).
-fn target_moments(m: &Moments, e: &[f64; COEFFS]) -> (f64, f64) {
-    (dot9(e, &m.b0), dot9(e, &m.b1))
-}
-
-fn solve_channel(m: &Moments, (r0, r1): (f64, f64)) -> ChannelFit {
-    let f =
-        |a: f64, b: f64| a * a * m.m0 + 2.0 * a * b * m.m1 + b * b * m.m2 - 2.0 * (a * r0 + b * r1);
-    let det = m.m0 * m.m2 - m.m1 * m.m1;
-    let unsupported = !(m.m2 > 1e-12 * m.m0 && det > 1e-12 * m.m0 * m.m2);
-    let amb_only = (r0 / m.m0).max(0.0);
-    if unsupported {
-        let bound = if amb_only > 0.0 {
-            Bound::Free
-        } else {
-            Bound::BothZero
-        };
-        return ChannelFit {
-            a: amb_only,
-            b: 0.0,
-            bound,
-            unsupported,
-            objective: f(amb_only, 0.0),
-        };
-    }
-    let a = (m.m2 * r0 - m.m1 * r1) / det;
-    let b = (m.m0 * r1 - m.m1 * r0) / det;
-    if a >= 0.0 && b >= 0.0 {
-        return ChannelFit {
-            a,
-            b,
-            bound: Bound::Free,
-            unsupported,
-            objective: f(a, b),
-        };
-    }
-    let dir_only = (r1 / m.m2).max(0.0);
-    let fa = f(amb_only, 0.0);
-    let fb = f(0.0, dir_only);
-    let (a, b, objective) = if fa <= fb {
-        (amb_only, 0.0, fa)
-    } else {
-        (0.0, dir_only, fb)
-    };
-    let bound = match (a > 0.0, b > 0.0) {
-        (true, _) => Bound::DirectionalZero,
-        (false, true) => Bound::AmbientZero,
-        (false, false) => Bound::BothZero,
-    };
-    ChannelFit {
-        a,
-        b,
-        bound,
-        unsupported,
-        objective,
-    }
-}
-
 /// The report of a fit whose channel `c` is solved by `solve(c)`: bounds and flags collected,
 /// outputs made finite f32.
 fn assemble(
@@ -843,103 +782,4 @@ fn assemble(
     };
     report.flags = flags;
     report
-}
-
-/// The frame of the lune H(N) ∩ H(L) (module docs, "Hemisphere"): the angle g from N to L
-/// (its cosine and sine), V the unit direction of L's part perpendicular to N (any, when L is
-/// along N), the pole A = N x V, and the lune's width pi - g in phi.
-struct Lune {
-    cos_g: f64,
-    sin_g: f64,
-    g: f64,
-    v: DVec3,
-    a: DVec3,
-    width: f64,
-}
-
-impl Lune {
-    fn new(n: DVec3, l: DVec3) -> Self {
-        let cos_g = n.dot(l).clamp(-1.0, 1.0);
-        let perp = l - cos_g * n;
-        let sin_g = perp.length();
-        let v = if sin_g > 1e-12 {
-            perp / sin_g
-        } else {
-            n.any_orthonormal_vector()
-        };
-        let g = sin_g.atan2(cos_g);
-        Self {
-            cos_g,
-            sin_g,
-            g,
-            v,
-            a: n.cross(v),
-            width: PI - g,
-        }
-    }
-}
-
-/// integral over beta in [0, pi] of sin(beta)^2 max(p cos(beta) + q sin(beta), 0), exactly: the
-/// inner integral of J along a meridian of the lune (n = cos(beta) A + sin(beta) u, n . l =
-/// p cos(beta) + q sin(beta), and sin(beta)^2 = the area element times h's sin(beta)). The
-/// positive part is where |beta - beta0| < pi/2 with beta0 = atan2(q, p) (mod 2 pi); on it the
-/// antiderivatives are sin^3 / 3 (of sin^2 cos) and cos^3 / 3 - cos (of sin^3).
-fn clamped_sin2_integral(p: f64, q: f64) -> f64 {
-    let beta0 = q.atan2(p);
-    let f = |b: f64| {
-        let (s, c) = b.sin_cos();
-        p * s * s * s / 3.0 + q * (c * c * c / 3.0 - c)
-    };
-    let mut total = 0.0;
-    for shift in [-TAU, 0.0, TAU] {
-        let lo = (beta0 - FRAC_PI_2 + shift).max(0.0);
-        let hi = (beta0 + FRAC_PI_2 + shift).min(PI);
-        if hi > lo {
-            total += f(hi) - f(lo);
-        }
-    }
-    total.max(0.0)
-}
-
-/// One channel of the anchored fit: a + b c = e exactly, b in [0, e / c] (see the module docs).
-fn solve_anchored(m: &Moments, (r0, r1): (f64, f64), c: f64, e: f64) -> ChannelFit {
-    let f =
-        |a: f64, b: f64| a * a * m.m0 + 2.0 * a * b * m.m1 + b * b * m.m2 - 2.0 * (a * r0 + b * r1);
-    let d = m.m2 - 2.0 * c * m.m1 + c * c * m.m0;
-    let unsupported = m.m2 <= 1e-12 * m.m0;
-    let hi = if c > 0.0 { e / c } else { f64::INFINITY };
-    let b = if d > 1e-12 * m.m0 {
-        ((r1 - c * r0 - e * (m.m1 - c * m.m0)) / d).clamp(0.0, hi)
-    } else {
-        0.0
-    };
-    // At the upper end a is exactly 0 (not a rounding residue of e - (e / c) c).
-    let a = if b >= hi { 0.0 } else { (e - b * c).max(0.0) };
-    let bound = match (a > 0.0, b > 0.0) {
-        (true, true) => Bound::Free,
-        (true, false) => Bound::DirectionalZero,
-        (false, true) => Bound::AmbientZero,
-        (false, false) => Bound::BothZero,
-    };
-    // An all-zero anchor is not a bound that was hit: the pair is simply zero.
-    let bound = if e == 0.0 { Bound::Free } else { bound };
-    ChannelFit {
-        a,
-        b,
-        bound,
-        unsupported,
-        objective: f(a, b),
-    }
-}
-
-fn to_output(v: f64, flags: &mut FitFlags) -> f32 {
-    if !v.is_finite() {
-        *flags |= FitFlags::OUTPUT_CLAMPED;
-        return if v == f64::INFINITY { f32::MAX } else { 0.0 };
-    }
-    if v > f32::MAX as f64 {
-        *flags |= FitFlags::OUTPUT_CLAMPED;
-        return f32::MAX;
-    }
-    (v as f32).max(0.0)
 }
