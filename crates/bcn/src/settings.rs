@@ -69,12 +69,7 @@ pub struct CompressSettings {
 
 impl Default for CompressSettings {
     fn default() -> Self {
-        Self {
-            enabled: true,
-            quality: Quality::basic(),
-            restitch: true,
-            container: Container::Both,
-        }
+        Self::DEFAULT
     }
 }
 
@@ -84,25 +79,43 @@ pub fn quality_by_name(name: &str) -> Option<Quality> {
 }
 
 impl CompressSettings {
+    /// The defaults: compression and re-stitching on, the `basic` preset, both containers.
+    pub const DEFAULT: Self = Self {
+        enabled: true,
+        quality: Quality::basic(),
+        restitch: true,
+        container: Container::Both,
+    };
+
     /// The defaults with a different preset: for previews, e.g.
     /// `CompressSettings::with_quality(Quality::very_fast())`.
-    pub fn with_quality(quality: Quality) -> Self {
+    pub const fn with_quality(quality: Quality) -> Self {
         Self {
             quality,
-            ..Self::default()
+            ..Self::DEFAULT
         }
     }
 
     /// Preview bakes: the fastest preset (10x faster than `basic` through the wrapper, RMSLE
     /// about 10% higher in `QUALITY.md`), re-stitching still on since it is cheap.
-    pub fn preview() -> Self {
+    pub const fn preview() -> Self {
         Self::with_quality(Quality::very_fast())
     }
 
-    /// Reads the sidecar's `[compress]` table; `None` gives the defaults and missing keys keep
-    /// theirs. Unknown keys and wrong types are errors naming the key.
-    pub fn from_stage_table(table: Option<&toml::Value>) -> Result<Self> {
-        let mut s = Self::default();
+    /// Draft bakes: the defaults.
+    pub const fn draft() -> Self {
+        Self::DEFAULT
+    }
+
+    /// Final bakes: the defaults (slower presets gain under 1% of RMSLE, `QUALITY.md`).
+    pub const fn final_quality() -> Self {
+        Self::DEFAULT
+    }
+
+    /// Reads the sidecar's `[compress]` table over `base` (a preset); `None` gives `base` and
+    /// missing keys keep its values. Unknown keys and wrong types are errors naming the key.
+    pub fn from_stage_table(base: Self, table: Option<&toml::Value>) -> Result<Self> {
+        let mut s = base;
         let Some(v) = table else { return Ok(s) };
         let t = v.as_table().ok_or_else(|| {
             Error::new(
@@ -181,14 +194,14 @@ mod tests {
 
     fn parse(text: &str) -> Result<CompressSettings> {
         let v: toml::Value = toml::from_str(text).unwrap();
-        CompressSettings::from_stage_table(v.get("compress"))
+        CompressSettings::from_stage_table(CompressSettings::DEFAULT, v.get("compress"))
     }
 
     /// No table gives the defaults; every key is read; every preset name round-trips.
     #[test]
     fn reads_defaults_and_keys() {
         assert_eq!(
-            CompressSettings::from_stage_table(None).unwrap(),
+            CompressSettings::from_stage_table(CompressSettings::DEFAULT, None).unwrap(),
             CompressSettings::default()
         );
         let s = parse(
@@ -221,7 +234,7 @@ mod tests {
             assert!(e.message().contains(key), "{text}: {}", e.message());
         }
         let v = toml::Value::Integer(3);
-        assert!(CompressSettings::from_stage_table(Some(&v)).is_err());
+        assert!(CompressSettings::from_stage_table(CompressSettings::DEFAULT, Some(&v)).is_err());
         let mut q = Quality::basic();
         q.fast_skip_threshold = 7;
         assert!(CompressSettings::with_quality(q).validate().is_err());

@@ -124,8 +124,16 @@ pub struct VolumeSettings {
 }
 
 impl Default for VolumeSettings {
-    /// 16 voxels along the longest side, half the largest extent of margin, 256 rays per voxel.
+    /// [`VolumeSettings::draft`].
     fn default() -> Self {
+        Self::draft()
+    }
+}
+
+impl VolumeSettings {
+    /// 16 voxels along the longest side, half the largest extent of margin, 256 rays per voxel:
+    /// the draft preset, and the default.
+    pub const fn draft() -> Self {
         Self {
             resolution: 16,
             margin: 0.5,
@@ -133,9 +141,23 @@ impl Default for VolumeSettings {
             seed: 0x766f_6c75,
         }
     }
-}
 
-impl VolumeSettings {
+    /// The draft's volume with 64 rays per voxel (twice the noise, a quarter of the time).
+    pub const fn preview() -> Self {
+        Self {
+            rays_per_voxel: 64,
+            ..Self::draft()
+        }
+    }
+
+    /// The draft's volume with 1024 rays per voxel (half the noise, four times the time).
+    pub const fn final_quality() -> Self {
+        Self {
+            rays_per_voxel: 1024,
+            ..Self::draft()
+        }
+    }
+
     /// Checks the ranges documented on each field.
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::new(ErrorKind::InvalidVolumeSettings, m));

@@ -32,19 +32,23 @@ pub struct StitchSettings {
 
 impl Default for StitchSettings {
     fn default() -> Self {
-        StitchSettings {
-            enabled: true,
-            strength: 0.1,
-            normal_angle_degrees: 45.0,
-            points_per_texel: 3,
-            max_factor_bytes: 2 << 30,
-            cg_tolerance: 1e-10,
-            cg_max_iterations: 20_000,
-        }
+        Self::DEFAULT
     }
 }
 
 impl StitchSettings {
+    /// The defaults of every field's doc, the same at every quality preset: the solve is exact
+    /// (a direct factorization, or CG to `1e-10`), so there is no quality to trade for time.
+    pub const DEFAULT: Self = StitchSettings {
+        enabled: true,
+        strength: 0.1,
+        normal_angle_degrees: 45.0,
+        points_per_texel: 3,
+        max_factor_bytes: 2 << 30,
+        cg_tolerance: 1e-10,
+        cg_max_iterations: 20_000,
+    };
+
     /// Reads the sidecar's `[stitch]` table; `None` gives the defaults, missing keys keep theirs.
     pub fn from_stage_table(table: Option<&toml::Value>) -> Result<Self, Error> {
         let mut s = StitchSettings::default();

@@ -16,7 +16,8 @@
 
 use std::time::Instant;
 
-use kiln::level::{BakeOptions, Confine, Level, Preset};
+use kiln::level::{BakeOptions, Confine, Level};
+use kiln::preset::Preset;
 use kiln::serve::{DecodedLayers, texel_report};
 
 fn median_max(mut v: Vec<f64>) -> (f64, f64) {

@@ -10,7 +10,8 @@
 
 use std::time::Instant;
 
-use kiln::level::{BakeOptions, Confine, Level, Preset};
+use kiln::level::{BakeOptions, Confine, Level};
+use kiln::preset::Preset;
 
 fn cpu_seconds() -> f64 {
     // utime + stime of this process, from /proc (Linux), in clock ticks of 100 Hz.

@@ -21,9 +21,9 @@ use proto::{LayerFile, LightmapEntry, Manifest};
 use serde_json::{Value, json};
 
 use crate::layer::Layer;
-pub use crate::level::Preset;
 use crate::level::{BakeOptions, Level};
 use crate::plan::TileProgress;
+pub use crate::preset::Preset;
 
 /// What `kiln bake` was asked to do.
 #[derive(Debug, Clone)]

@@ -18,7 +18,7 @@ pub fn inspect(
 ) -> anyhow::Result<InspectReport> {
     let (store, _temporary) = crate::cache::open_for_reading(path, cache)?;
     let options = crate::level::BakeOptions {
-        preset: crate::level::Preset::Draft,
+        preset: crate::preset::Preset::Draft,
         samples: None,
         bounces: None,
         threads: None,

@@ -11,28 +11,7 @@ use cas::Digest;
 use pipeline::Executor as _;
 
 use crate::artifact::Memo;
-
-/// Quality presets of `--preset` (and the daemon's preview and final passes).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Preset {
-    /// Seconds: for the first look after a save.
-    Preview,
-    /// Minutes: iteration.
-    Draft,
-    /// Converged: what ships.
-    Final,
-}
-
-impl Preset {
-    /// The lower-case name, as on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Preset::Preview => "preview",
-            Preset::Draft => "draft",
-            Preset::Final => "final",
-        }
-    }
-}
+use crate::preset::Preset;
 
 /// How a bake is run, beyond the level's own settings.
 #[derive(Debug, Clone)]
@@ -229,26 +208,20 @@ impl Level {
             (store, &pool, &memo, &base),
         )?;
         let digests = scene::digest_with(&scene, &settings);
-        let bake = bake_settings(path, &settings, options)?;
+        let stages = options.preset.stages();
+        let bake = bake_settings(path, &settings, options, stages.bake)?;
         let tiles = bake::TileSettings::from_stage_table(settings.stages.get("bake"))
             .with_context(|| sidecar_context(path, "bake"))?;
         let project = lightmap::ProjectSettings::from_stage_table(settings.stages.get("project"))
             .with_context(|| sidecar_context(path, "project"))?;
         let stitch = crate::stitching::settings(&settings, path)?;
-        let table = settings.stages.get("compress");
-        let mut compress = bcn::settings::CompressSettings::from_stage_table(table)
-            .map_err(|e| anyhow::anyhow!("{}", e.message()))
-            .with_context(|| sidecar_context(path, "compress"))?;
-        let quality_given = table
-            .and_then(|t| t.as_table())
-            .is_some_and(|t| t.contains_key("quality"));
-        if options.preset == Preset::Preview && !quality_given {
-            compress.quality = bcn::settings::CompressSettings::preview().quality;
-        }
-        let mut restitch = bcn::restitch::RestitchSettings::default();
-        if options.preset == Preset::Preview {
-            restitch.reencode = false;
-        }
+        let compress = bcn::settings::CompressSettings::from_stage_table(
+            stages.compress,
+            settings.stages.get("compress"),
+        )
+        .map_err(|e| anyhow::anyhow!("{}", e.message()))
+        .with_context(|| sidecar_context(path, "compress"))?;
+        let restitch = stages.restitch;
         Ok(Level {
             path: path.to_path_buf(),
             level_file,
@@ -352,12 +325,8 @@ fn bake_settings(
     path: &Path,
     level: &scene::LevelSettings,
     options: &BakeOptions,
+    base: bake::BakeSettings,
 ) -> anyhow::Result<bake::BakeSettings> {
-    let base = match options.preset {
-        Preset::Preview => bake::BakeSettings::preview(),
-        Preset::Draft => bake::BakeSettings::draft(),
-        Preset::Final => bake::BakeSettings::final_quality(),
-    };
     let mut s = bake::BakeSettings::from_stage_table(base, level.stages.get("bake"))
         .with_context(|| sidecar_context(path, "bake"))?;
     if let Some(n) = options.samples {

@@ -28,6 +28,7 @@ pub mod level;
 pub mod lightmap_uvs;
 pub mod occlusion;
 pub mod plan;
+pub mod preset;
 mod progress;
 pub mod runner;
 pub mod serve;

@@ -13,7 +13,7 @@ use cas::Digest;
 use pipeline::{Graph, JobContext, JobError, JobKind, JobResult, JobSpec, Params};
 use serde_json::{Value, json};
 
-use crate::level::{Level, Preset};
+use crate::level::Level;
 use crate::runner::{fail, obj};
 
 /// What `kiln occlusion table` was asked to do.
@@ -166,7 +166,7 @@ pub fn table_command(req: &TableRequest) -> anyhow::Result<Value> {
 /// The volume settings of node `n`, if it is flagged.
 pub fn volume_settings(level: &Level, n: usize) -> Option<occlusion::VolumeSettings> {
     use scene::settings::OcclusionVolumeFlag;
-    let mut s = occlusion::VolumeSettings::default();
+    let mut s = level.preset.stages().volume;
     match level.scene.nodes[n].settings.occlusion_volume.as_ref()? {
         OcclusionVolumeFlag::Enabled(false) => return None,
         OcclusionVolumeFlag::Enabled(true) => {}
@@ -175,11 +175,6 @@ pub fn volume_settings(level: &Level, n: usize) -> Option<occlusion::VolumeSetti
             s.margin = *margin;
         }
     }
-    s.rays_per_voxel = match level.preset {
-        Preset::Preview => 64,
-        Preset::Draft => 256,
-        Preset::Final => 1024,
-    };
     Some(s)
 }
 

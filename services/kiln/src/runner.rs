@@ -172,9 +172,11 @@ pub(crate) fn stitch_settings(job: &JobSpec) -> Result<stitch::StitchSettings, J
 pub(crate) fn compress_settings(
     job: &JobSpec,
 ) -> Result<bcn::settings::CompressSettings, JobError> {
-    let mut c =
-        bcn::settings::CompressSettings::from_stage_table(section(job, "compress")?.as_ref())
-            .map_err(|e| fail(format!("[compress]: {}", e.message())))?;
+    let mut c = bcn::settings::CompressSettings::from_stage_table(
+        bcn::settings::CompressSettings::DEFAULT,
+        section(job, "compress")?.as_ref(),
+    )
+    .map_err(|e| fail(format!("[compress]: {}", e.message())))?;
     c.quality = quality(job, "quality")?;
     Ok(c)
 }

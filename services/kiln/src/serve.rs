@@ -13,7 +13,8 @@ use daemon::{BakeContext, BakeError, BakeErrorKind, JobEvent, Quality};
 use serde_json::{Map, Value, json};
 
 use crate::grade_file::GradeFile;
-use crate::level::{BakeOptions, Level, Preset};
+use crate::level::{BakeOptions, Level};
+use crate::preset::Preset;
 
 /// The pipeline as the daemon sees it.
 #[derive(Debug, Clone, Default)]

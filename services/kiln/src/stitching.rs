@@ -321,7 +321,7 @@ pub struct StitchMapRequest {
 pub fn stitch_map(req: &StitchMapRequest) -> anyhow::Result<Value> {
     let (store, _temporary) = crate::cache::open_for_reading(&req.scene, req.cache.as_deref())?;
     let options = crate::level::BakeOptions {
-        preset: crate::level::Preset::Draft,
+        preset: crate::preset::Preset::Draft,
         samples: None,
         bounces: None,
         threads: None,

@@ -7,7 +7,8 @@ use std::path::Path;
 use std::process::Command;
 
 use cas::Digest;
-use kiln::level::{BakeOptions, Confine, Level, Preset};
+use kiln::level::{BakeOptions, Confine, Level};
+use kiln::preset::Preset;
 use pipeline::{JobKind, JobStatus};
 
 /// The example Cornell box with a cut cylinder in it (a seam) that has an occlusion volume, its

@@ -3,7 +3,8 @@
 
 use std::path::Path;
 
-use kiln::level::{BakeOptions, Confine, Level, Preset};
+use kiln::level::{BakeOptions, Confine, Level};
+use kiln::preset::Preset;
 use kiln::serve::{DecodedLayers, texel_report};
 use scene::procedural::{GltfBuilder, NodeSpec, material};
 

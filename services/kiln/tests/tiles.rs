@@ -5,7 +5,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use kiln::level::{BakeOptions, Confine, Level, Preset};
+use kiln::level::{BakeOptions, Confine, Level};
+use kiln::preset::Preset;
 use pipeline::{JobKey, JobKind};
 
 /// The example Cornell box in `dir` with its sidecar's settings and `bake` added to its
