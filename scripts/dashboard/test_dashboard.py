@@ -432,6 +432,21 @@ def main():
             page.screenshot(path=str(out / "dashboard-1024x768.png"), full_page=True)
             for o in ["seams", "bc6h_ambient"]:
                 page.uncheck(f'input[data-overlay="{o}"]')
+            # The bake's samples layer as a heat map: its mean is the page's samples_mean.
+            page.check('input[data-overlay="samples"]')
+            page.wait_for_function("() => document.querySelectorAll('#legend > div').length === 1", timeout=30_000)
+            legend = page.text_content("#legend")
+            m = re.search(r"samples per texel: mean (\d+)", legend or "")
+            layers = manifest["lightmaps"][0]["layers"]
+            samples = read_exr(http(base, f"/v1/cas/{layers['samples']['blake3']}")[2])["samples"]
+            cov = read_exr(http(base, f"/v1/cas/{layers['coverage']['blake3']}")[2])["Y"]
+            want = float(samples[cov > 0.5].mean())
+            checks.check(
+                "the samples overlay draws the bake's samples per texel (the EXR layer's mean)",
+                m is not None and abs(int(m.group(1)) - want) <= 0.5,
+                f"{legend!r}, the layer's mean over covered texels {want:.2f}",
+            )
+            page.uncheck('input[data-overlay="samples"]')
             page.set_viewport_size({"width": 1440, "height": 900})
             page.click("#fit")
 

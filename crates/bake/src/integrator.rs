@@ -217,6 +217,14 @@ pub struct PageBake {
     /// Per texel: covered and not inside geometry. Dilated texels stay `false`, so the coverage
     /// layer says 0 for them.
     pub valid: Vec<bool>,
+    /// Per texel: samples taken (0 where uncovered).
+    pub samples: Vec<u32>,
+    /// Per texel: the standard error of the `E_N` luminance estimate before the filter across
+    /// texels (the square root of [`TexelBake::variance`]; 0 where invalid or uncovered).
+    pub std_error: Vec<f32>,
+    /// Per texel: [`PageBake::std_error`] over the estimate's own `E_N` luminance (before the
+    /// filter), the quantity adaptive sampling stops on; 0 where that luminance is 0.
+    pub relative_error: Vec<f32>,
     /// What the bake did.
     pub stats: PageStats,
 }
@@ -424,6 +432,9 @@ pub(crate) fn assemble(
     let mut light = vec![0.0f32; n * LIGHT_FLOATS];
     let mut variance = vec![0.0f32; n];
     let mut valid = vec![false; n];
+    let mut samples = vec![0u32; n];
+    let mut std_error = vec![0.0f32; n];
+    let mut relative_error = vec![0.0f32; n];
     let mut stats = PageStats::default();
     let mut samples_sum = 0u64;
     for r in texels.iter().filter(|r| (r.texel as usize) < n) {
@@ -434,6 +445,12 @@ pub(crate) fn assemble(
         light[t * LIGHT_FLOATS..(t + 1) * LIGHT_FLOATS].copy_from_slice(&r.light);
         variance[t] = r.variance;
         valid[t] = r.valid;
+        samples[t] = r.samples;
+        std_error[t] = r.variance.max(0.0).sqrt();
+        let lum = luminance(r.irradiance.map(f64::from));
+        if lum > 0.0 {
+            relative_error[t] = (f64::from(std_error[t]) / lum) as f32;
+        }
         stats.covered_texels += 1;
         stats.invalid_texels += u64::from(!r.valid);
         stats.samples_max = stats.samples_max.max(r.samples);
@@ -465,6 +482,9 @@ pub(crate) fn assemble(
         irradiance,
         light,
         valid,
+        samples,
+        std_error,
+        relative_error,
         stats,
     }
 }

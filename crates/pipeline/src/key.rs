@@ -257,7 +257,7 @@ mod tests {
         let key = job.key(&[Digest::of(b"scene"), Digest::of(b"{}")]).unwrap();
         assert_eq!(
             key.to_hex(),
-            "54a4281bca5fece2ef9f995faf76625879e8a7dfe3110d8524930de9e8892fc7"
+            "7c2c66ded56bba15dc5e2d62c863157bae4e70b3e16026bdf2cad9c7309ab7e1"
         );
     }
 

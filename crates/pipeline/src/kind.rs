@@ -47,8 +47,9 @@ pub const BAKE_TILE_VERSION: u32 = 1;
 /// bound, a texel that has seen no light never stopping early (issue 12, step 5). 3: and
 /// `light`, each texel's dominant baked light (issue 12, step 2). 4: the gather draws from a
 /// defensive mixture of cosine and uniform directions, and a texel's samples start all over
-/// its area instead of at its centroid (issues 12 and 13).
-pub const BAKE_VERSION: u32 = 4;
+/// its area instead of at its centroid (issues 12 and 13). 5: and `samples`, each texel's
+/// sample count and the standard error of its `E_N` (issue 18).
+pub const BAKE_VERSION: u32 = 5;
 /// Version of the [`JobKind::Project`] stage (filter and project one page to the stored basis).
 /// 2: the fit holds the bake's irradiance at the normal (`[project] anchor`, issue 12). 3: the
 /// dominant baked light is kept exact in the pair (`[project] lights`, issue 12, step 2).

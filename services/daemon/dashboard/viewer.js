@@ -24,6 +24,13 @@ const OVERLAYS = [
     id: 'bc6h_directional', label: 'BC6H error, directional',
     needs: ['directional', 'directional_bc6h_exr'],
   },
+  // From the bake's `samples` layer: where adaptive sampling spent its rays, and how far each
+  // texel's E_N is from converged (its standard error over the estimate, before the filter).
+  { id: 'samples', label: 'samples per texel', needs: ['samples'], channel: 'samples' },
+  {
+    id: 'relative_error', label: 'relative standard error of E_N', needs: ['samples'],
+    channel: 'relative_error',
+  },
 ];
 
 const SH_L0 = Math.PI * 0.28209479177387814;
@@ -305,6 +312,31 @@ export class Viewer {
           }
         }
         legends.push({ swatch: 'rgb(255, 0, 200)', text: `seam texels: ${count}` });
+        continue;
+      }
+      if (o.channel) {
+        const s = layers.samples;
+        const k = s.channels.indexOf(o.channel);
+        if (k < 0 || s.width !== w || s.height !== h) continue;
+        const nc = s.channels.length;
+        const values = [];
+        let top = 0;
+        for (let t = 0; t < w * h; t++) {
+          if (covered && !covered[t]) continue;
+          const v = Math.max(0, HALF[s.halves[t * nc + k]]) || 0;
+          values.push(v);
+          top = Math.max(top, v);
+        }
+        const mean = values.length ? values.reduce((a, v) => a + v, 0) / values.length : 0;
+        for (let t = 0; t < w * h; t++) {
+          if (covered && !covered[t]) continue;
+          if (d[t * 4 + 3]) continue;
+          const v = Math.max(0, HALF[s.halves[t * nc + k]]) || 0;
+          const [r, g, bl] = heat(top > 0 ? v / top : 0);
+          d.set([r, g, bl, 215], t * 4);
+        }
+        const fmt = o.channel === 'samples' ? (v) => v.toFixed(0) : (v) => v.toExponential(2);
+        legends.push({ ramp: true, text: `${o.label}: mean ${fmt(mean)}, ramp 0 to ${fmt(top)}` });
         continue;
       }
       const [a, b] = o.needs.map((n) => layers[n]);

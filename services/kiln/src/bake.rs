@@ -247,6 +247,7 @@ impl Published<'_> {
         add(Layer::Sh, &bake.outputs["radiance"])?;
         add(Layer::Coverage, &bake.outputs["coverage"])?;
         add(Layer::Irradiance, &bake.outputs["irradiance"])?;
+        add(Layer::Samples, &bake.outputs["samples"])?;
         let texels = seam_texels.get(p).map_or(&[][..], Vec::as_slice);
         add(
             Layer::SeamTexels,

@@ -6,6 +6,7 @@
 //! | `sh` | `sh.exr` | L2 SH of incoming radiance, 27 float channels |
 //! | `coverage` | `coverage.exr` | Y = 1 for valid texels |
 //! | `irradiance` | `irradiance.exr` | `E_N` at the normal, R G B A (A = coverage) |
+//! | `samples` | `samples.exr` | per texel: `samples` taken, `std_error` of `E_N`'s luminance before the filter across texels, `relative_error` (that over the estimate) |
 //! | `seam_texels` | `seam_texels.json` | the texels stitching reads (`kiln.seam-texels/1`) |
 //! | `ambient`, `directional` | `ambient.exr`, `directional.exr` | the pair, R G B A |
 //! | `direction` | `direction.exr` | unit directions, X Y Z |
@@ -26,6 +27,8 @@ pub enum Layer {
     Coverage,
     /// `irradiance.exr`.
     Irradiance,
+    /// `samples.exr`.
+    Samples,
     /// `seam_texels.json`.
     SeamTexels,
     /// `ambient.exr`.
@@ -71,10 +74,11 @@ pub enum Container {
 
 impl Layer {
     /// Every layer, in the order of the module doc.
-    pub const ALL: [Layer; 16] = [
+    pub const ALL: [Layer; 17] = [
         Layer::Sh,
         Layer::Coverage,
         Layer::Irradiance,
+        Layer::Samples,
         Layer::SeamTexels,
         Layer::Ambient,
         Layer::Directional,
@@ -96,6 +100,7 @@ impl Layer {
             Layer::Sh => "sh",
             Layer::Coverage => "coverage",
             Layer::Irradiance => "irradiance",
+            Layer::Samples => "samples",
             Layer::SeamTexels => "seam_texels",
             Layer::Ambient => "ambient",
             Layer::Directional => "directional",
@@ -123,6 +128,7 @@ impl Layer {
             Layer::Sh => "sh.exr",
             Layer::Coverage => "coverage.exr",
             Layer::Irradiance => "irradiance.exr",
+            Layer::Samples => "samples.exr",
             Layer::SeamTexels => "seam_texels.json",
             Layer::Ambient => "ambient.exr",
             Layer::Directional => "directional.exr",

@@ -383,7 +383,8 @@ fn page_jobs(
         .with_input("raster", r, "raster")
         .with_output("coverage")
         .with_output("irradiance")
-        .with_output("light");
+        .with_output("light")
+        .with_output("samples");
     for (i, &t) in page_tiles.iter().enumerate() {
         merge = merge.with_input(format!("tile{i}"), t, "tile");
     }

@@ -32,6 +32,11 @@ pub const LIGHT_CHANNELS: [&str; 6] = [
     "direction.Z",
 ];
 
+/// The channels of a page's `samples` layer: samples taken per texel, the standard error of
+/// its `E_N` luminance before the filter across texels, and that error relative to the
+/// estimate (what adaptive sampling stops on).
+pub const SAMPLES_CHANNELS: [&str; 3] = ["samples", "std_error", "relative_error"];
+
 /// The channels of a `projected` blob, in order.
 pub const PROJECTED_CHANNELS: [&str; 9] = [
     "ambient.R",
@@ -513,6 +518,22 @@ impl JobRunner<'_> {
         .map_err(fail)?;
         // The dominant baked light: visible strength R G B, direction X Y Z (bake's doc).
         let light = formats::Image::from_data(w, h, &LIGHT_CHANNELS, baked.light).map_err(fail)?;
+        // How well each texel converged: its samples and the standard error of its E_N.
+        let samples = formats::Image::from_data(
+            w,
+            h,
+            &SAMPLES_CHANNELS,
+            (0..w * h)
+                .flat_map(|t| {
+                    [
+                        baked.samples[t] as f32,
+                        baked.std_error[t],
+                        baked.relative_error[t],
+                    ]
+                })
+                .collect(),
+        )
+        .map_err(fail)?;
         let f32 = formats::ExrOptions::f32();
         let mut r = JobResult::default();
         for (name, img) in [
@@ -520,6 +541,7 @@ impl JobRunner<'_> {
             ("irradiance", &irradiance),
             ("radiance", &sh),
             ("coverage", &coverage),
+            ("samples", &samples),
         ] {
             let bytes = formats::exr_to_bytes(img, &f32).map_err(fail)?;
             r.outputs.insert(name.into(), self.put(&bytes)?);

@@ -498,3 +498,70 @@ fn issue_16_a_sky_map_with_nan_or_inf_is_refused_naming_the_texel() {
         assert!(!out.join("manifest.json").exists());
     }
 }
+
+/// Issue 18: the `samples` layer says how each texel converged. Uncovered texels took no
+/// sample; covered ones took whole rounds between the minimum and the maximum; a texel that
+/// stopped before the maximum did so because its relative standard error was under the target
+/// (the stopping rule asks that of a 99% upper bound, so of the estimate too); and the layer's
+/// mean is the page's `samples_mean`.
+#[test]
+fn issue_18_the_samples_layer_says_how_each_texel_converged() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_quad_level(dir.path());
+    std::fs::write(
+        dir.path().join("quad.kiln.toml"),
+        "[sky]\nradiance = [1.0, 0.8, 0.6]\n\
+         [bake]\nsamples = 256\nmin_samples = 32\nerror_target = 0.05\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let m: serde_json::Value =
+        serde_json::from_slice(&bake_json(&scene, &out, &["--preset", "preview"])).unwrap();
+    let lm = &m["lightmaps"][0];
+    let read = |layer: &str, channels: &[&str]| {
+        let file = lm["layers"][layer]["file"].as_str().unwrap();
+        formats::read_exr(
+            out.join(file),
+            formats::Channels::Named(channels),
+            &formats::ReadLimits::default(),
+        )
+        .unwrap()
+        .data
+    };
+    let s = read("samples", &["samples", "std_error", "relative_error"]);
+    let coverage = read("coverage", &["Y"]);
+    let (mut sum, mut covered, mut stopped) = (0.0f64, 0u64, 0u64);
+    for (t, px) in s.chunks_exact(3).enumerate() {
+        let (n, se, rel) = (px[0], px[1], px[2]);
+        assert!(
+            se >= 0.0 && rel >= 0.0 && se.is_finite() && rel.is_finite(),
+            "{t}: {px:?}"
+        );
+        if coverage[t] == 0.0 {
+            continue;
+        }
+        covered += 1;
+        sum += f64::from(n);
+        assert!(
+            (32.0..=256.0).contains(&n) && n % 16.0 == 0.0,
+            "texel {t}: {n} samples"
+        );
+        if n < 256.0 {
+            stopped += 1;
+            assert!(
+                rel < 0.05,
+                "texel {t} stopped at {n} samples with error {rel}"
+            );
+        }
+    }
+    assert!(
+        covered > 0 && stopped > 0,
+        "{covered} covered, {stopped} stopped early"
+    );
+    let mean = lm["stats"]["samples_mean"].as_f64().unwrap();
+    assert!(
+        (sum / covered as f64 - mean).abs() < 1e-9,
+        "{} against {mean}",
+        sum / covered as f64
+    );
+}
