@@ -58,8 +58,11 @@ export function renderTexel(root, t, page) {
   }
   parts.push(seam);
   const samples = t.samples || {};
-  parts.push(el('div', 'muted',
-    `samples: page mean ${samples.page_mean != null ? fmt(samples.page_mean) : '–'}, page max ${samples.page_max != null ? fmt(samples.page_max) : '–'} (per-texel counts are not published)`));
+  const own = samples.texel != null
+    ? `this texel ${fmt(samples.texel)} (relative standard error of E_N ${fmt(samples.relative_error)}), `
+    : '';
+  parts.push(el('div', 'texel-samples muted',
+    `samples: ${own}page mean ${samples.page_mean != null ? fmt(samples.page_mean) : '–'}, page max ${samples.page_max != null ? fmt(samples.page_max) : '–'}`));
   const stages = t.stages || {};
   const names = Object.keys(stages).sort((a, b) => {
     const ia = ORDER.indexOf(a);

@@ -455,15 +455,19 @@ pub fn texel_report(
         stages.insert(name.clone(), Value::Object(values));
     }
     let stats = &entry.stats;
+    // This texel's own count and error, from the `samples` layer (absent in older manifests).
+    let own = |c: &str| stages.get("samples").and_then(|s| s.get(c)).cloned();
     Ok(json!({
         "lightmap": lightmap,
         "x": x,
         "y": y,
-        "stages": stages,
         "samples": {
             "page_mean": stats.get("samples_mean"),
             "page_max": stats.get("samples_max"),
+            "texel": own("samples"),
+            "relative_error": own("relative_error"),
         },
+        "stages": stages,
         "seam": seam,
     }))
 }

@@ -89,8 +89,24 @@ fn issue_14_texel_query_reads_the_published_layers_only() {
             let n = expected[(y * w + x) as usize];
             assert_eq!(r["seam"]["stitching_points"], n, "texel ({x}, {y}): {r}");
             assert_eq!(r["seam"]["member"], n > 0, "texel ({x}, {y})");
-            for stage in ["sh", "coverage", "irradiance", "ambient", "direction"] {
+            for stage in [
+                "sh",
+                "coverage",
+                "irradiance",
+                "ambient",
+                "direction",
+                "samples",
+            ] {
                 assert!(r["stages"][stage].is_object(), "{stage}: {r}");
+            }
+            // The texel's own sample count is the samples layer's, and a covered texel has some.
+            let s = &r["samples"];
+            assert_eq!(
+                s["texel"], r["stages"]["samples"]["samples"],
+                "({x}, {y}): {r}"
+            );
+            if r["stages"]["coverage"]["Y"].as_f64() == Some(1.0) {
+                assert!(s["texel"].as_f64().unwrap() > 0.0, "({x}, {y}): {r}");
             }
         }
     }
