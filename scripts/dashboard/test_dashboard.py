@@ -410,6 +410,15 @@ def main():
                 if f"{stage}.{c}" in shown or stage != "sh"
             }
             seam_text = page.text_content("#texel .texel-seam")
+            position_text = page.text_content("#texel .texel-position") or ""
+            checks.check(
+                "the texel panel shows the texel's position and normal (the frame layer)",
+                answer.get("position") is not None
+                and answer.get("normal") is not None
+                and position_text.startswith("position (")
+                and "not published" not in position_text,
+                f"{position_text!r}, query position {answer.get('position')}, normal {answer.get('normal')}",
+            )
             checks.check(
                 "a texel click shows the texel query's values",
                 expected

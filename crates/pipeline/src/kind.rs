@@ -63,8 +63,9 @@ pub const COMPRESS_VERSION: u32 = 1;
 /// 2: the refinement holds the pages' RMSLE within `max_rmsle_rise` (5%) of plain compression
 /// (issue 12, step 6). 3: the `restitched` stats blob leaves out timings.
 pub const RESTITCH_VERSION: u32 = 3;
-/// Version of the [`JobKind::Package`] stage (the level manifest and its layers).
-pub const PACKAGE_VERSION: u32 = 1;
+/// Version of the [`JobKind::Package`] stage (the level manifest and its layers). 2: and
+/// `frame`, each texel's position and normal (issue 18).
+pub const PACKAGE_VERSION: u32 = 2;
 /// Version of the [`JobKind::OcclusionTable`] stage (the shared occluder table), also written in
 /// the table's JSON description (`occlusion::TABLE_VERSION` is this constant). Bump it whenever
 /// the same parameters would give other bytes (a change of estimator, layout or encoding).

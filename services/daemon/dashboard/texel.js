@@ -47,6 +47,8 @@ export function renderTexel(root, t, page) {
     const v = (t.y + 0.5) / page.height;
     parts.push(el('div', 'muted', `uv centre (${u.toFixed(5)}, ${v.toFixed(5)})`));
   }
+  const vec = (v) => (v ? `(${v.map((c) => fmt(c)).join(', ')})` : 'not published');
+  parts.push(el('div', 'texel-position muted', `position ${vec(t.position)}, normal ${vec(t.normal)}`));
   const seam = el('div', 'texel-seam');
   if (t.seam) {
     seam.textContent = t.seam.member

@@ -14,6 +14,7 @@ const KNOWN = [
   ['ambient_bc6h_exr', 'ambient, BC6H as the GPU decodes it'],
   ['directional_bc6h_exr', 'directional, BC6H as the GPU decodes it'],
   ['sh', 'SH L0 band (mean irradiance)'],
+  ['frame', 'normal (xyz as rgb)'],
 ];
 
 /** Overlays: id, label, the layers they need, how to compute per-texel values. */
@@ -244,6 +245,7 @@ export class Viewer {
     let idx;
     let mode;
     if ((idx = channelIndex(px, ['X', 'Y', 'Z'])).every((i) => i >= 0)) mode = 'unit';
+    else if ((idx = channelIndex(px, ['N.X', 'N.Y', 'N.Z'])).every((i) => i >= 0)) mode = 'unit';
     else if ((idx = channelIndex(px, ['R', 'G', 'B'])).every((i) => i >= 0)) mode = 'hdr';
     else if ((idx = channelIndex(px, ['c0.R', 'c0.G', 'c0.B'])).every((i) => i >= 0)) mode = 'sh';
     else {

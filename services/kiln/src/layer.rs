@@ -11,6 +11,7 @@
 //! | `ambient`, `directional` | `ambient.exr`, `directional.exr` | the pair, R G B A |
 //! | `direction` | `direction.exr` | unit directions, X Y Z |
 //! | `preview` | `preview.png` | the runtime model at the normal, tone-mapped |
+//! | `frame` | `frame.exr` | each texel's mean position `P.X P.Y P.Z` and normal `N.X N.Y N.Z`, half float |
 //! | `ambient_bc6h`, `directional_bc6h` | `*.dds` | BC6H_UF16 blocks, re-stitched |
 //! | `direction_bc` | `direction_bc.dds` | BC7 blocks |
 //! | `*_ktx2` | `ambient_bc6h.ktx2`, ... | the same blocks in KTX2 |
@@ -39,6 +40,8 @@ pub enum Layer {
     Direction,
     /// `preview.png`.
     Preview,
+    /// `frame.exr`.
+    Frame,
     /// `ambient_bc6h.dds`.
     AmbientBc6h,
     /// `directional_bc6h.dds`.
@@ -74,7 +77,7 @@ pub enum Container {
 
 impl Layer {
     /// Every layer, in the order of the module doc.
-    pub const ALL: [Layer; 17] = [
+    pub const ALL: [Layer; 18] = [
         Layer::Sh,
         Layer::Coverage,
         Layer::Irradiance,
@@ -84,6 +87,7 @@ impl Layer {
         Layer::Directional,
         Layer::Direction,
         Layer::Preview,
+        Layer::Frame,
         Layer::AmbientBc6h,
         Layer::DirectionalBc6h,
         Layer::DirectionBc,
@@ -106,6 +110,7 @@ impl Layer {
             Layer::Directional => "directional",
             Layer::Direction => "direction",
             Layer::Preview => "preview",
+            Layer::Frame => "frame",
             Layer::AmbientBc6h => "ambient_bc6h",
             Layer::DirectionalBc6h => "directional_bc6h",
             Layer::DirectionBc => "direction_bc",
@@ -134,6 +139,7 @@ impl Layer {
             Layer::Directional => "directional.exr",
             Layer::Direction => "direction.exr",
             Layer::Preview => "preview.png",
+            Layer::Frame => "frame.exr",
             Layer::AmbientBc6h => "ambient_bc6h.dds",
             Layer::DirectionalBc6h => "directional_bc6h.dds",
             Layer::DirectionBc => "direction_bc.dds",

@@ -133,6 +133,7 @@ fn package_layers(level: &Level) -> Vec<Layer> {
         Layer::Directional,
         Layer::Direction,
         Layer::Preview,
+        Layer::Frame,
     ];
     let c = &level.compress;
     if c.enabled {

@@ -817,6 +817,9 @@ impl JobRunner<'_> {
             )
             .map_err(fail)?,
         ));
+        if job.declares_output(Layer::Frame.name()) {
+            files.push((Layer::Frame, frame_bytes(&raster, &frame)?));
+        }
         if inputs.contains_key(Layer::AmbientBc6h.name()) {
             // The containers and decoded copies the plan asked for (its declared outputs).
             for (layer, format) in COMPRESSED {
@@ -952,6 +955,39 @@ fn anchor_stats(a: &lightmap::AnchorStats) -> st::AnchorStats {
             non_finite_irradiance: a.rejected_non_finite,
         },
     }
+}
+
+/// The channels of a page's `frame` layer: each texel's mean position (its sample points'
+/// weighted mean, world space) and the normal the projection fits at (`lightmap::TexelFrame`).
+pub const FRAME_CHANNELS: [&str; 6] = ["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z"];
+
+/// A page's `frame` layer: [`FRAME_CHANNELS`] per texel as half floats (positions to 11
+/// significant bits, enough to find a texel in the level; 0 where uncovered).
+fn frame_bytes(
+    raster: &texel::PageRaster,
+    frame: &lightmap::TexelFrame,
+) -> Result<Vec<u8>, JobError> {
+    let (w, h) = (raster.width, raster.height);
+    let mut data = Vec::with_capacity(w as usize * h as usize * FRAME_CHANNELS.len());
+    for y in 0..h {
+        for x in 0..w {
+            let t = (y * w + x) as usize;
+            let samples = raster.samples_of(x, y);
+            let weight: f64 = samples.iter().map(|s| f64::from(s.weight)).sum();
+            if samples.is_empty() || weight <= 0.0 {
+                data.extend([0.0; 6]);
+                continue;
+            }
+            let p = samples.iter().fold(glam::DVec3::ZERO, |acc, s| {
+                acc + s.position.as_dvec3() * f64::from(s.weight)
+            }) / weight;
+            data.extend(p.as_vec3().to_array());
+            data.extend(frame.normals[t].to_array());
+        }
+    }
+    let img =
+        formats::Image::from_data(w as usize, h as usize, &FRAME_CHANNELS, data).map_err(fail)?;
+    formats::exr_to_bytes(&img, &formats::ExrOptions::f16()).map_err(fail)
 }
 
 /// A projected page as a `projected` blob.

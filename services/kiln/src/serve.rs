@@ -457,10 +457,20 @@ pub fn texel_report(
     let stats = &entry.stats;
     // This texel's own count and error, from the `samples` layer (absent in older manifests).
     let own = |c: &str| stages.get("samples").and_then(|s| s.get(c)).cloned();
+    let frame = |p: &str| -> Value {
+        let f = stages.get("frame");
+        let c = |a: &str| f.and_then(|f| f.get(format!("{p}.{a}"))).cloned();
+        match (c("X"), c("Y"), c("Z")) {
+            (Some(x), Some(y), Some(z)) => json!([x, y, z]),
+            _ => Value::Null,
+        }
+    };
     Ok(json!({
         "lightmap": lightmap,
         "x": x,
         "y": y,
+        "position": frame("P"),
+        "normal": frame("N"),
         "samples": {
             "page_mean": stats.get("samples_mean"),
             "page_max": stats.get("samples_max"),

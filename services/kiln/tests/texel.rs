@@ -96,6 +96,7 @@ fn issue_14_texel_query_reads_the_published_layers_only() {
                 "ambient",
                 "direction",
                 "samples",
+                "frame",
             ] {
                 assert!(r["stages"][stage].is_object(), "{stage}: {r}");
             }
@@ -107,6 +108,14 @@ fn issue_14_texel_query_reads_the_published_layers_only() {
             );
             if r["stages"]["coverage"]["Y"].as_f64() == Some(1.0) {
                 assert!(s["texel"].as_f64().unwrap() > 0.0, "({x}, {y}): {r}");
+                // The frame layer: a finite position and a unit normal (to half precision).
+                let v = |k: &str| -> Vec<f64> {
+                    let a = r[k].as_array().unwrap_or_else(|| panic!("{k}: {r}"));
+                    a.iter().map(|c| c.as_f64().unwrap()).collect()
+                };
+                assert!(v("position").iter().all(|c| c.is_finite()), "{r}");
+                let len = v("normal").iter().map(|c| c * c).sum::<f64>().sqrt();
+                assert!((len - 1.0).abs() < 2e-3, "({x}, {y}): |normal| {len}");
             }
         }
     }
