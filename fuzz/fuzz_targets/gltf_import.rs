@@ -30,7 +30,7 @@ fuzz_target!(|data: &[u8]| {
     let Ok(level) = scene::import_bytes(data, level_path(), scene::LevelSettings::default()) else {
         return;
     };
-    let layout = scene::layout(&level);
+    let layout = atlas::layout(&level);
     let _ = scene::digest(&level);
     let _ = stitch::find_seams(&level, &layout, &stitch::StitchSettings::default());
 });

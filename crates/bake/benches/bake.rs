@@ -24,7 +24,7 @@ fn fixed(samples: u32) -> BakeSettings {
 #[divan::bench(sample_count = 10)]
 fn cornell_page_16spp(bencher: divan::Bencher) {
     let level = bake::scenes::import(&bake::scenes::cornell_box(16)).unwrap();
-    let layout = scene::layout(&level);
+    let layout = atlas::layout(&level);
     let raster = texel::rasterize_page(&level, &layout, 0);
     let scene = BakeScene::new(&level, Sky::Constant([0.0; 3])).unwrap();
     let s = fixed(16);

@@ -97,7 +97,7 @@ fn main() {
         ),
     ];
     for (name, level, sky) in cases {
-        let layout = scene::layout(&level);
+        let layout = atlas::layout(&level);
         let raster = texel::rasterize_page(&level, &layout, 0);
         let scene = BakeScene::new(&level, sky).unwrap();
         let normals = normals(&raster);

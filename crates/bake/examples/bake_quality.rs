@@ -80,7 +80,7 @@ fn main() {
          stated.\n"
     );
     for case in cases {
-        let layout = scene::layout(&case.level);
+        let layout = atlas::layout(&case.level);
         let raster = texel::rasterize_page(&case.level, &layout, case.page);
         let scene = BakeScene::new(&case.level, case.sky.clone()).unwrap();
         let normals = common::normals(&raster);

@@ -66,7 +66,7 @@ fn main() {
     b.nodes
         .push(bake::scenes::light_node("sun", 0, Vec3::Y, -towards));
     let level = bake::scenes::import(&b).unwrap();
-    let layout = scene::layout(&level);
+    let layout = atlas::layout(&level);
     let raster = texel::rasterize_page(&level, &layout, 0);
     let scene = BakeScene::new(&level, Sky::Constant([l_sky; 3])).unwrap();
     let exact = e_sun * a.cos() + PI * l_sky;
@@ -83,7 +83,7 @@ fn main() {
     table(&scene, &raster, &|_| Some([exact; 3]));
 
     let level = bake::scenes::import(&bake::scenes::courtyard(4, 32)).unwrap();
-    let layout = scene::layout(&level);
+    let layout = atlas::layout(&level);
     let raster = texel::rasterize_page(&level, &layout, 0);
     let scene = BakeScene::new(&level, Sky::Constant([0.25, 0.3, 0.4])).unwrap();
     let (reference, ref_time) = bake_timed(&scene, &raster, &settings(REFERENCE, 1000));

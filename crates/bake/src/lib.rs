@@ -22,7 +22,7 @@
 //! use bake::{BakeScene, BakeSettings, Sky, bake_page};
 //! // An open quad facing +Y under a uniform sky of radiance 1: irradiance pi everywhere.
 //! let level = bake::scenes::import(&scene::procedural::open_quad(8)).unwrap();
-//! let layout = scene::layout(&level);
+//! let layout = atlas::layout(&level);
 //! let raster = texel::rasterize_page(&level, &layout, 0);
 //! let scene = BakeScene::new(&level, Sky::Constant([1.0; 3])).unwrap();
 //! let settings = BakeSettings { min_samples: 256, max_samples: 256, ..BakeSettings::preview() };

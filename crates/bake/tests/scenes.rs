@@ -11,7 +11,7 @@ use bake::{BakeScene, BakeSettings, Sky, bake_page};
 #[test]
 fn cornell_box_is_closed_and_lit() {
     let level = bake::scenes::import(&bake::scenes::cornell_box(8)).unwrap();
-    let layout = scene::layout(&level);
+    let layout = atlas::layout(&level);
     assert_eq!(layout.pages.len(), 1);
     let raster = texel::rasterize_page(&level, &layout, 0);
     raster.validate().unwrap();

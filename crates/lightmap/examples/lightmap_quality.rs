@@ -268,7 +268,7 @@ fn table(name: &str, field: &fields::Field, irradiance: Option<&BakedIrradiance>
 /// [`REFERENCE_SPP`] (the clean SH, seed 1000); valid = valid in both bakes. Also returns the
 /// page's size and the valid texel count for the table's caption.
 fn baked(level: &scene::Scene, sky: Sky) -> (fields::Field, BakedIrradiance, String) {
-    let layout = scene::layout(level);
+    let layout = atlas::layout(level);
     let raster = texel::rasterize_page(level, &layout, 0);
     let scene = BakeScene::new(level, sky).expect("procedural level bakes");
     let fixed = |spp: u32, seed: u64| BakeSettings {

@@ -4,7 +4,8 @@
 //! `gltf` crate and turns it into a [`Scene`]: every mesh instance in world space with its
 //! materials, decoded textures and punctual lights, plus the level's sidecar settings. Nothing of
 //! glTF leaks past it. It also generates lightmap UVs where a mesh has none ([`unwrap`]), and
-//! computes the level's canonical content [`digest`] and its lightmap atlas [`layout`].
+//! computes the level's canonical content [`digest`]. The lightmap atlas of the level is the
+//! next stage, crate `atlas`.
 //!
 //! Kiln owns the parse (GLB split, JSON, normalization of what the spec allows but `gltf-json`
 //! rejects, `gltf-json`'s schema checks minus its known false positives), so that no file, valid
@@ -13,17 +14,16 @@
 //! decode, extensions are declared and placed where they apply, the node graph is a forest) and
 //! what is wrong is a [`Warning`] naming its JSON pointer.
 //!
-//! Main types: [`Scene`] (and its [`Node`], [`Material`], [`Light`]), [`Layout`] (pages and
-//! per-node regions), [`Error`] (names the file and JSON pointer).
+//! Main types: [`Scene`] (and its [`Node`], [`Material`], [`Light`]), [`LevelSettings`] (the
+//! sidecar, `[layout]` included), [`Error`] (names the file and JSON pointer).
 //!
 //! ```
 //! let dir = tempfile::tempdir().unwrap();
 //! let path = dir.path().join("quad.gltf");
 //! scene::procedural::open_quad(16).write(&path).unwrap();
 //! let level = scene::import(&path).unwrap();
-//! let layout = scene::layout(&level);
 //! assert_eq!(level.nodes.len(), 1);
-//! assert_eq!(layout.pages[0].width, 16);
+//! assert!(level.nodes[0].lightmap_uvs.is_some());
 //! assert_eq!(scene::digest(&level).level.len(), 64);
 //! ```
 //!
@@ -46,7 +46,6 @@ mod error;
 pub mod files;
 mod image;
 mod import;
-pub mod layout;
 mod model;
 mod parse;
 pub mod procedural;
@@ -62,6 +61,5 @@ pub use error::{Error, ErrorKind, Warning};
 pub use files::FileAccess;
 pub use image::{MAX_TEXTURE_SIDE, srgb_to_linear};
 pub use import::{import, import_bytes, import_with};
-pub use layout::{Layout, Page, Region, layout};
 pub use model::*;
 pub use settings::{GenerateLightmapUvs, LevelSettings, NodeSettings};

@@ -20,7 +20,7 @@
 //! S = max(W, H),   uv1 = uv_uvunwrap * (W / S, H / S)   in [0, 1]^2
 //! ```
 //!
-//! The layout ([`crate::layout`]) then maps `uv1` into the node's square region
+//! The layout (crate `atlas`) then maps `uv1` into the node's square region
 //! (`uv_atlas = uv1 * scale + offset`) of side `size = t * sqrt(world_area / uv_area)`. The atlas
 //! is packed at the density that region will have, so that uvunwrap's padding, counted in texels,
 //! is the padding in the baked page:
@@ -104,7 +104,7 @@
 //! b.write(&dir.path().join("box.gltf")).unwrap();
 //! let level = scene::import(&dir.path().join("box.gltf")).unwrap();
 //! assert!(level.nodes[0].generated_lightmap_uvs);
-//! assert!(scene::layout(&level).regions[0].is_some());
+//! assert!(level.nodes[0].lightmap_uvs.is_some());
 //! let uvs = scene::unwrap::generated_uvs(&level);
 //! assert_eq!(uvs.nodes[0].primitives[0].indices.len(), 36);
 //! ```

@@ -120,7 +120,7 @@ fn khronos_samples_import() {
         }
         let level = result.unwrap_or_else(|e| panic!("{e}"));
         imported += 1;
-        let layout = scene::layout(&level);
+        let layout = atlas::layout(&level);
         layout
             .validate(
                 level.settings.layout.max_page_size,

@@ -250,7 +250,7 @@ fn bad_geometry_gets_named_warnings() {
     // By default a node without lightmap UVs gets them generated (issue 16; `tests/unwrap.rs`
     // has `"never"`, which keeps the warning and bakes no region).
     assert!(level.nodes[1].generated_lightmap_uvs);
-    let layout = scene::layout(&level);
+    let layout = atlas::layout(&level);
     assert!(
         layout.regions[1].is_some(),
         "a node without lightmap UVs gets them generated and is baked"
@@ -398,7 +398,7 @@ fn layout_gives_each_instance_its_own_region() {
     lonely.extras = Some(json!({"kiln": {"resolution": 50, "lightmap": "hero"}}));
     b.nodes.push(lonely);
     let level = import(&write(dir.path(), "l.gltf", &b.to_gltf_embedded())).unwrap();
-    let layout = scene::layout(&level);
+    let layout = atlas::layout(&level);
     layout
         .validate(
             level.settings.layout.max_page_size,
@@ -441,7 +441,7 @@ fn texel_density_sets_region_size() {
     b.nodes[0].scale = [3.0, 1.0, 3.0];
     b.nodes[0].extras = Some(json!({"kiln": {"texels_per_unit": 10.0}}));
     let level = import(&write(dir.path(), "d.gltf", &b.to_gltf_embedded())).unwrap();
-    assert_eq!(scene::layout(&level).regions[0].as_ref().unwrap().size, 32);
+    assert_eq!(atlas::layout(&level).regions[0].as_ref().unwrap().size, 32);
 }
 
 /// Issue 16: `KHR_texture_transform`, even as a required extension, is read and applied: on

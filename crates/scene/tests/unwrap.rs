@@ -94,7 +94,7 @@ fn touches(t: [glam::DVec2; 3], x: f64, y: f64) -> bool {
 /// chart count.
 fn assert_charts_apart(node: &scene::Node, size: u32) -> u32 {
     let uvs = node.lightmap_uvs.as_ref().unwrap();
-    let (charts, count) = scene::layout::charts(&node.indices, uvs);
+    let (charts, count) = atlas::charts(&node.indices, uvs);
     let side = size as usize;
     let mut owner = vec![u32::MAX; side * side];
     let mut clash = BTreeSet::new();
@@ -160,7 +160,7 @@ fn check_generated(level: &scene::Scene, node: usize, prim: &Primitive) -> (u32,
             assert!((n.normals[v] - want).length() < 1e-6);
         }
     }
-    let layout = scene::layout(level);
+    let layout = atlas::layout(level);
     layout
         .validate(
             level.settings.layout.max_page_size,
@@ -229,7 +229,7 @@ fn never_keeps_the_warning_and_no_region() {
         "{:?}",
         level.warnings
     );
-    assert!(scene::layout(&level).regions[0].is_none());
+    assert!(atlas::layout(&level).regions[0].is_none());
     assert!(scene::unwrap::generated_uvs(&level).nodes.is_empty());
 }
 
@@ -385,7 +385,7 @@ fn instances_share_uvs_and_the_blob_is_in_gltf_numbering() {
             "the mirrored node keeps its reversed winding"
         );
     }
-    let layout = scene::layout(&level);
+    let layout = atlas::layout(&level);
     let region = |i: usize| layout.regions[i].as_ref().unwrap().size;
     assert!(region(1) > region(0), "{} vs {}", region(1), region(0));
     assert_charts_apart(a, region(0));

@@ -15,7 +15,7 @@ fn setup(res: u32) -> (Seams, Vec<PageMap>) {
     let path = dir.path().join("cyl.gltf");
     b.write(&path).expect("write glTF");
     let s = scene::import(&path).expect("import");
-    let l = scene::layout(&s);
+    let l = atlas::layout(&s);
     let seams = find_seams(&s, &l, &StitchSettings::default());
     let maps = l
         .pages

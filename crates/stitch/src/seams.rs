@@ -85,7 +85,7 @@ const UV_EPS: f32 = 1e-6;
 /// Finds the seam edges of `scene` as laid out by `layout`.
 pub fn find_seams(
     scene: &scene::Scene,
-    layout: &scene::Layout,
+    layout: &atlas::Layout,
     settings: &StitchSettings,
 ) -> Seams {
     let page_sizes = layout.pages.iter().map(|p| [p.width, p.height]).collect();

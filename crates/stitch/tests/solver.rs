@@ -10,12 +10,12 @@ use stitch::{
     renormalize_directions, stitch, stitching_points,
 };
 
-fn load(b: &GltfBuilder) -> (scene::Scene, scene::Layout) {
+fn load(b: &GltfBuilder) -> (scene::Scene, atlas::Layout) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("level.gltf");
     b.write(&path).unwrap();
     let s = scene::import(&path).unwrap();
-    let l = scene::layout(&s);
+    let l = atlas::layout(&s);
     (s, l)
 }
 

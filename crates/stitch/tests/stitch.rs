@@ -10,12 +10,12 @@ use stitch::{
     stitch, stitching_points,
 };
 
-fn load(b: &GltfBuilder) -> (scene::Scene, scene::Layout) {
+fn load(b: &GltfBuilder) -> (scene::Scene, atlas::Layout) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("level.gltf");
     b.write(&path).unwrap();
     let s = scene::import(&path).unwrap();
-    let l = scene::layout(&s);
+    let l = atlas::layout(&s);
     (s, l)
 }
 
@@ -27,7 +27,7 @@ fn single(name: &str, prim: scene::procedural::Primitive, res: u32) -> GltfBuild
 }
 
 /// Each page filled with its atlas u at the texel centre: discontinuous across a UV cut.
-fn u_maps(layout: &scene::Layout) -> Vec<PageMap> {
+fn u_maps(layout: &atlas::Layout) -> Vec<PageMap> {
     layout
         .pages
         .iter()

@@ -1,6 +1,6 @@
 //! Conservative UV-space rasterization of lightmap charts into texel sample points.
 //!
-//! Given a page of the atlas [`scene::Layout`], every triangle of every node in the page is
+//! Given a page of the atlas [`atlas::Layout`], every triangle of every node in the page is
 //! rasterized in texel space: a texel that the triangle touches is *covered*, and gets one
 //! [`SamplePoint`] per touching triangle, at the centroid of the triangle-texel overlap, with its
 //! world position, interpolated shading normal, geometric normal and triangle id. The bake traces

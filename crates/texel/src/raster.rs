@@ -426,7 +426,7 @@ pub fn rasterize(width: u32, height: u32, triangles: &[RasterTriangle]) -> PageR
 
 /// Rasterizes page `page` of `layout`: every triangle of every node placed there, in texel space
 /// through the node's `scale_offset`, clipped to the node's region.
-pub fn rasterize_page(scene: &scene::Scene, layout: &scene::Layout, page: usize) -> PageRaster {
+pub fn rasterize_page(scene: &scene::Scene, layout: &atlas::Layout, page: usize) -> PageRaster {
     let p = &layout.pages[page];
     let triangle_base = scene.triangle_offsets();
     let mut tris = Vec::new();

@@ -3,12 +3,12 @@
 
 use scene::procedural::{self, GltfBuilder, NodeSpec};
 
-fn raster_of(b: &GltfBuilder) -> (scene::Scene, scene::Layout, Vec<texel::PageRaster>) {
+fn raster_of(b: &GltfBuilder) -> (scene::Scene, atlas::Layout, Vec<texel::PageRaster>) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("level.gltf");
     b.write(&path).unwrap();
     let level = scene::import(&path).unwrap();
-    let layout = scene::layout(&level);
+    let layout = atlas::layout(&level);
     layout
         .validate(
             level.settings.layout.max_page_size,

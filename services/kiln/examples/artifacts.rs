@@ -7,7 +7,7 @@
 //! the bundled Cornell box), one row per artifact:
 //! - `scene`: `scene::import_with` of the glTF (parse, accessors, textures, and lightmap UV
 //!   generation where the level has none) against `kiln.scene` encode and decode;
-//! - `layout`: `scene::layout` against `kiln.layout` encode and decode;
+//! - `layout`: `atlas::layout` against `kiln.layout` encode and decode;
 //! - `raster`: `texel::rasterize_page` of the largest page against `kiln.raster` encode and
 //!   decode.
 //!
@@ -121,7 +121,7 @@ fn main() -> anyhow::Result<()> {
         level.settings.stages.clear();
         let name = format!("{name} ({} triangles)", level.triangle_count());
         row(&name, "scene", SCENE, import_s, &level, &store)?;
-        let (layout_s, layout) = median(|| scene::layout(&level));
+        let (layout_s, layout) = median(|| atlas::layout(&level));
         row(&name, "layout", LAYOUT, layout_s, &layout, &store)?;
         if let Some(p) = (0..layout.pages.len())
             .max_by_key(|&p| layout.pages[p].width as u64 * layout.pages[p].height as u64)

@@ -12,7 +12,7 @@
 //!   |---|---|---|
 //!   | [`SCENE`] `kiln.scene` v1 | `scene::Scene`: meshes, materials with decoded textures, lights, settings, warnings (no file paths) | `import/scene` |
 //!   | [`SKY`] `kiln.sky` v1 | `bake::Sky`: the decoded sky | `import/sky` |
-//!   | [`LAYOUT`] `kiln.layout` v1 | `scene::Layout`: pages, regions, warnings | `layout/layout` |
+//!   | [`LAYOUT`] `kiln.layout` v1 | `atlas::Layout`: pages, regions, warnings | `layout/layout` |
 //!   | [`RASTER`] `kiln.raster` v2 | `texel::PageRaster`: per texel its chart and sample points | `raster/raster` |
 //!   | [`SEAMS`] `kiln.seams` v1 | `stitch::Seams`: page sizes and seam edges | `seams/seams` |
 //!   | [`MESH`] `kiln.mesh` v1 | [`NodeMesh`]: one node's world-space triangles | `node_mesh/mesh` |
@@ -55,7 +55,7 @@ pub const SKY: Codec = Codec {
     format: "kiln.sky",
     version: 1,
 };
-/// The atlas layout (`scene::Layout`).
+/// The atlas layout (`atlas::Layout`).
 pub const LAYOUT: Codec = Codec {
     format: "kiln.layout",
     version: 1,

@@ -94,7 +94,7 @@ pub fn inspect(
 
 /// Where each baked node's region is, in scene order (the manifest's and the report's
 /// `nodes_layout`).
-pub fn nodes_layout(level: &scene::Scene, layout: &scene::Layout) -> Vec<NodeLayout> {
+pub fn nodes_layout(level: &scene::Scene, layout: &atlas::Layout) -> Vec<NodeLayout> {
     level
         .nodes
         .iter()

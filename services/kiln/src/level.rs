@@ -110,7 +110,7 @@ pub struct Level {
     /// Its canonical digests.
     pub digests: scene::SceneDigests,
     /// Its atlas layout (the layout job's artifact).
-    pub layout: Arc<scene::Layout>,
+    pub layout: Arc<atlas::Layout>,
     /// Every file the level reads that exists (scene, sidecar, buffers, images, sky), sorted.
     pub files: Vec<PathBuf>,
     /// The import job's inputs: each file's name relative to the level's folder, and its
@@ -323,7 +323,7 @@ impl Level {
             artifact(import, "scene")?,
             crate::artifact::SCENE,
         )?;
-        let layout: Arc<scene::Layout> = memo_or_store(
+        let layout: Arc<atlas::Layout> = memo_or_store(
             &memo,
             store,
             artifact(layout, "layout")?,

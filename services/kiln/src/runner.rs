@@ -353,7 +353,7 @@ impl JobRunner<'_> {
 
     fn layout(&self, inputs: &Inputs) -> Result<JobResult, JobError> {
         let scene = self.scene(inputs)?;
-        let layout = scene::layout(&scene);
+        let layout = atlas::layout(&scene);
         let s = &scene.settings.layout;
         layout
             .validate(s.max_page_size, s.padding)
@@ -368,7 +368,7 @@ impl JobRunner<'_> {
 
     fn raster_job(&self, job: &JobSpec, inputs: &Inputs) -> Result<JobResult, JobError> {
         let scene = self.scene(inputs)?;
-        let layout: Arc<scene::Layout> = self.artifact(inputs, "layout", artifact::LAYOUT)?;
+        let layout: Arc<atlas::Layout> = self.artifact(inputs, "layout", artifact::LAYOUT)?;
         let p = param_u64(job, "page")? as usize;
         if p >= layout.pages.len() {
             return Err(fail(format!("internal: page {p} out of range")));
@@ -386,7 +386,7 @@ impl JobRunner<'_> {
 
     fn seams(&self, job: &JobSpec, inputs: &Inputs) -> Result<JobResult, JobError> {
         let scene = self.scene(inputs)?;
-        let layout: Arc<scene::Layout> = self.artifact(inputs, "layout", artifact::LAYOUT)?;
+        let layout: Arc<atlas::Layout> = self.artifact(inputs, "layout", artifact::LAYOUT)?;
         let settings = stitch_settings(job)?;
         let seams = self
             .pool

@@ -10,7 +10,7 @@ use scene::procedural::GltfBuilder;
 /// holds node `node`.
 pub struct Level {
     pub scene: scene::Scene,
-    pub layout: scene::Layout,
+    pub layout: atlas::Layout,
     pub page: usize,
     pub raster: texel::PageRaster,
     _dir: tempfile::TempDir,
@@ -22,7 +22,7 @@ pub fn level(builder: &GltfBuilder, node: &str) -> Level {
     let path = dir.path().join("level.gltf");
     builder.write(&path).unwrap();
     let scene = scene::import(&path).unwrap();
-    let layout = scene::layout(&scene);
+    let layout = atlas::layout(&scene);
     let n = scene.nodes.iter().position(|n| n.name == node).unwrap();
     let page = layout.regions[n].as_ref().unwrap().page;
     let raster = texel::rasterize_page(&scene, &layout, page);

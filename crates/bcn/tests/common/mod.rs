@@ -95,7 +95,7 @@ pub fn seam_scene_of(
     let path = dir.path().join("level.gltf");
     b.write(&path).unwrap();
     let scene = scene::import(&path).unwrap();
-    let layout = scene::layout(&scene);
+    let layout = atlas::layout(&scene);
     let stitch_settings = stitch::StitchSettings::default();
     let seams = stitch::find_seams(&scene, &layout, &stitch_settings);
     let unstitched: Vec<stitch::PageMap> = layout

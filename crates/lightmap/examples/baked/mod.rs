@@ -38,7 +38,7 @@ pub fn shadow_edge_page(samples: u32) -> ShadowEdge {
     let towards = Vec3::new(-1.0, 1.0, 0.0).normalize();
     add_sun(&mut b, 2.0, towards);
     let level = bake::scenes::import(&b).unwrap();
-    let layout = scene::layout(&level);
+    let layout = atlas::layout(&level);
     let floor_page = layout.regions[0].as_ref().unwrap().page;
     let raster = texel::rasterize_page(&level, &layout, floor_page);
     let scene = bake::BakeScene::new(&level, bake::Sky::Constant([0.1; 3])).unwrap();
@@ -84,7 +84,7 @@ pub fn baked_page(
     samples: u32,
 ) -> (TexelFrame, bake::PageBake) {
     let level = bake::scenes::import(builder).unwrap();
-    let layout = scene::layout(&level);
+    let layout = atlas::layout(&level);
     let raster = texel::rasterize_page(&level, &layout, 0);
     let scene = bake::BakeScene::new(&level, sky).unwrap();
     let settings = direct_only(samples);

@@ -26,8 +26,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use crate::error::Warning;
-use crate::model::Scene;
+use scene::{Scene, Warning};
 
 /// A lightmap atlas page.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -58,7 +57,7 @@ pub struct Region {
     /// `[scale_u, scale_v, offset_u, offset_v]`: `uv_atlas = uv1 * scale + offset`.
     pub scale_offset: [f32; 4],
     /// Chart of each triangle, numbered within the page (from `first_chart`).
-    #[serde(with = "crate::bulk")]
+    #[serde(with = "scene::bulk")]
     pub triangle_charts: Vec<u32>,
     /// The first chart id of this node within its page.
     pub first_chart: u32,
