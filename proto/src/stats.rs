@@ -176,7 +176,7 @@ pub struct CompressStats {
     pub encode_seconds: f64,
 }
 
-/// One layer's re-stitch (`bcn::restitch::RestitchStats`).
+/// One layer's re-stitch (`restitch::RestitchStats`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RestitchLayerStats {
     /// Seam error of the stitched source.

@@ -1,8 +1,7 @@
 //! Prints the quality table in QUALITY.md: run time against error for every BC6H preset
 //! (our wrapper on 1 and 2 threads, the ISPC kernels called directly, and the pure-Rust port
 //! `block_compression`), and the direction-map format comparison (octahedral BC5 against BC7 on
-//! `xyz * 0.5 + 0.5`), and the re-stitch tables (time and seam error against the number of
-//! seam blocks and against the solver's iteration counts).
+//! `xyz * 0.5 + 0.5`). The re-stitch tables are crate `restitch`'s `restitch_quality`.
 //!
 //! `cargo run --release -p bcn --example bcn_quality > crates/bcn/QUALITY.md`
 
@@ -16,11 +15,6 @@ use bcn::synth::{direction_field, lightmap};
 use ctt_intel_texture_compressor as ctt;
 use half::f16;
 use std::time::Instant;
-
-use bcn::restitch::RestitchSettings;
-
-#[path = "../tests/common/mod.rs"]
-mod common;
 
 const W: usize = 512;
 const H: usize = 512;
@@ -60,11 +54,6 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 }
 
 fn main() {
-    // `bcn_quality sun`: only the sun-lit cylinder table (issue 12 step 6), for quick checks.
-    if std::env::args().nth(1).as_deref() == Some("sun") {
-        sun_lit_table();
-        return;
-    }
     let src = lightmap(W, H);
     let rgba16: Vec<f16> = src
         .iter()
@@ -227,151 +216,6 @@ fn main() {
         println!(
             "| BC7 xyz, ispc {name} | {:.2} | {m:.3} | {x:.3} |",
             mpix(t)
-        );
-    }
-    restitch_tables();
-    sun_lit_table();
-}
-
-/// Issue 12 step 6: plain BC6H against re-stitched on the sun-lit cut cylinder
-/// (`common::sun_lit_seam_scene` and its full-sky variant), without the RMSLE bound
-/// (`max_rmsle_rise = inf`: the objective alone, the re-stitcher before the bound) and with its
-/// default.
-fn sun_lit_table() {
-    println!("\n## Re-stitching the sun-lit cut cylinder (issue 12, step 6)\n");
-    println!(
-        "`tests/common::sun_lit_cylinder(sky_share, noise)` on a 64x64 page, `cut_cylinder(16, 4)`: \
-         in closed form, a sun travelling along (0, -0.4, -1) (illuminance 3, `3 max(N . L, 0)`) \
-         plus `sky_share` of the sky irradiance `pi L_sky` (L_sky = 0.2, 0.25, 0.3), with a \
-         hashed relative noise of standard deviation `noise / sqrt(128)` for 128 samples; the \
-         terminator lies on the cut. `sun layer` = `sun_lit_seam_scene` (sky_share 0.02, noise \
-         1: the layer that carries the sun, dark on the shadowed side), `full sky` = \
-         `sun_lit_full_sky_seam_scene` (1.0, 0.25). Stitched, compressed with `basic`, \
-         re-stitched with default `RestitchSettings` but `max_rmsle_rise`: `inf` = no bound (the \
-         objective alone, the re-stitcher before this step), `0.05` = the default. Times are the \
-         mean of repeated calls (at least 0.3 s), current rayon pool.\n"
-    );
-    println!(
-        "| scene | max_rmsle_rise | re-stitch ms | seam source | seam plain | seam restitched | seam restitched / plain | RMSLE plain | RMSLE restitched | RMSLE rise | changed | reverted |"
-    );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for (name, scene) in [
-        ("sun layer", common::sun_lit_seam_scene()),
-        ("full sky", common::sun_lit_full_sky_seam_scene()),
-    ] {
-        for rise in [f64::INFINITY, RestitchSettings::default().max_rmsle_rise] {
-            let settings = RestitchSettings {
-                max_rmsle_rise: rise,
-                ..RestitchSettings::default()
-            };
-            let (s, t) = time(|| scene.restitch(&settings).1);
-            println!(
-                "| {name} | {rise} | {:.2} | {:.5} | {:.5} | {:.5} | {:.3} | {:.5} | {:.5} | {:+.1}% | {} | {} |",
-                t * 1e3,
-                s.seam_error_source,
-                s.seam_error_plain,
-                s.seam_error_restitched,
-                s.seam_error_restitched / s.seam_error_plain,
-                s.rmsle_plain,
-                s.rmsle_restitched,
-                100.0 * (s.rmsle_restitched / s.rmsle_plain - 1.0),
-                s.blocks_changed,
-                s.blocks_reverted
-            );
-        }
-    }
-}
-
-/// The re-stitch tables: time and seam error against the number of seam blocks, and against
-/// the Gauss-Newton iteration count.
-fn restitch_tables() {
-    let run = |scene: &common::SeamScene, settings: &RestitchSettings| {
-        time(|| scene.restitch(settings).1)
-    };
-    println!("\n## Re-stitching BC6H on the block endpoints (`bcn::restitch`)\n");
-    println!(
-        "Cut-cylinder seam scene (`tests/common`: `scene::procedural::cut_cylinder`, glTF import, \
-         layout, `stitch::find_seams`; a smooth HDR map, range 0.05..12, discontinuous across the \
-         cut, stitched with `stitch::stitch`, compressed with `encode_bc6h` `basic`), default \
-         `RestitchSettings`, current rayon pool (2 threads). Seam errors are RMS over stitching \
-         points and channels of the two sides' difference over the mean footprint value \
-         (`stitch`'s definition): `source` = the stitched uncompressed map, `plain` = after \
-         compression, `restitched` = after `restitch_bc6h`. RMSLE over the whole page against \
-         the source.\n"
-    );
-    println!(
-        "| page | segments x rings | points | seam blocks | unknowns/channel | re-stitch ms | seam source | seam plain | seam restitched | RMSLE plain | RMSLE restitched | changed | re-encoded | clamped |"
-    );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for (res, seg, rings) in [
-        (32, 16, 4),
-        (64, 16, 4),
-        (128, 32, 8),
-        (256, 32, 16),
-        (512, 64, 32),
-    ] {
-        let scene = common::seam_scene(res, seg, rings);
-        let (s, t) = run(&scene, &RestitchSettings::default());
-        println!(
-            "| {res}x{res} | {seg}x{rings} | {} | {} | {} | {:.2} | {:.5} | {:.5} | {:.5} | {:.5} | {:.5} | {} | {} | {} |",
-            s.points,
-            s.seam_blocks,
-            s.unknowns,
-            t * 1e3,
-            s.seam_error_source,
-            s.seam_error_plain,
-            s.seam_error_restitched,
-            s.rmsle_plain,
-            s.rmsle_restitched,
-            s.blocks_changed,
-            s.blocks_reencoded,
-            s.blocks_clamped
-        );
-    }
-    println!(
-        "\nTime against error on the 128x128 page: Gauss-Newton iterations of the continuous \
-         solve (0 = quantize the encoder's endpoints back and search only), sweeps of the \
-         exact block-local refinement (index and endpoint-integer descent), whether each \
-         sweep also starts from ISPC re-encodings of a seam-closing target, and the source \
-         weight `lambda_s` (default 0.2). Plain: seam 0.03455, RMSLE 0.00533. All rows keep the \
-         default RMSLE bound (`max_rmsle_rise` 0.05): without sweeps the continuous solve alone \
-         raises RMSLE past it (+7%) and the backstop's reverts end at plain; a low source weight \
-         no longer buys seam error with RMSLE.\n"
-    );
-    println!(
-        "| iterations | search sweeps | ISPC re-encode starts | source weight | re-stitch ms | seam restitched | RMSLE restitched | objective / plain | new indices |"
-    );
-    println!("|---|---|---|---|---|---|---|---|---|");
-    let scene = common::seam_scene(128, 32, 8);
-    for (iterations, search_sweeps, reencode, source_weight) in [
-        (0, 2, true, 0.2),
-        (1, 0, true, 0.2),
-        (4, 0, true, 0.2),
-        (4, 1, false, 0.2),
-        (4, 2, false, 0.2),
-        (4, 1, true, 0.2),
-        (4, 2, true, 0.2),
-        (4, 3, true, 0.2),
-        (8, 2, true, 0.2),
-        (4, 2, true, 0.04),
-        (4, 2, true, 0.1),
-        (0, 2, true, 0.04),
-    ] {
-        let settings = RestitchSettings {
-            iterations,
-            search_sweeps,
-            reencode,
-            source_weight,
-            ..RestitchSettings::default()
-        };
-        let (s, t) = run(&scene, &settings);
-        println!(
-            "| {iterations} | {search_sweeps} | {reencode} | {source_weight} | {:.2} | {:.5} | {:.5} | {:.4} | {} |",
-            t * 1e3,
-            s.seam_error_restitched,
-            s.rmsle_restitched,
-            s.objective_restitched / s.objective_plain,
-            s.blocks_reencoded
         );
     }
 }

@@ -319,7 +319,7 @@ pub fn constant_block(h: [u16; 3]) -> Option<[u8; 16]> {
 
 /// `ln(1 + h)` for every non-negative finite half `h` (bits 0..=0x7BFF), computed once: the
 /// decoded side of the RMSLE without a conversion and a logarithm per channel value.
-pub(crate) fn ln_1p_of_halves() -> &'static [f64] {
+pub fn ln_1p_of_halves() -> &'static [f64] {
     static TABLE: OnceLock<Vec<f64>> = OnceLock::new();
     TABLE.get_or_init(|| {
         (0..=0x7BFFu16)

@@ -23,12 +23,8 @@ pub enum ErrorKind {
     ImageSize,
     /// A byte buffer is not a whole number of blocks for the given image size.
     BlockBuffer,
-    /// A `[compress]` or re-stitch setting has an unknown key, a wrong type or a bad value.
+    /// A `[compress]` setting has an unknown key, a wrong type or a bad value.
     Settings,
-    /// Compressed pages, source maps and seams disagree (count, size, channels or length).
-    PageMismatch,
-    /// The sparse least-squares solve of the re-stitch failed.
-    Solve,
 }
 
 /// An error from this crate: a [`ErrorKind`] plus a message naming the value and where it came

@@ -1,7 +1,8 @@
 //! Block compression for Kiln's lightmaps: BC6H for colour, BC7 for directions.
 //!
-//! The crate has its own complete BC6H codec, so that a re-stitcher can read the blocks a
-//! production encoder wrote, move their endpoints and write them back:
+//! The crate has its own complete BC6H codec, so that a re-stitcher (crate `restitch`) can read
+//! the blocks a production encoder wrote, move their endpoints and write them back. It is a
+//! codec only: it knows no scene, seams or stitching.
 //!
 //! - [`bc6h::Bc6hBlock`]: a parsed BC6H block (any of the 14 modes, unsigned or signed) with its
 //!   fields as stored; [`bc6h::Bc6hBlock::parse`] and [`bc6h::Bc6hBlock::pack`] are bit-exact
@@ -14,11 +15,7 @@
 //! - [`encode::encode_directions`] / [`encode::decode_directions`]: unit vectors in BC7
 //!   ([`bc7`] has our decoder), chosen over octahedral BC5 ([`bc5`], [`direction`]) by measured
 //!   angular error (`QUALITY.md`).
-//! - [`restitch::restitch_bc6h`]: the talk's re-stitch on block endpoints: move the endpoints of
-//!   the blocks along seams (sparse Gauss-Newton least squares with indices held, faer), then
-//!   refine each seam block's indices and endpoint integers in exact arithmetic (with ISPC
-//!   re-encodings of a seam-closing target as extra starts) so compressed seams stay closed;
-//!   [`restitch::RestitchStats`] reports seam errors and RMSLE before and after.
+//! - [`CompressedPage`]: a page of BC6H blocks as the pipeline stores it, and its decode.
 //! - [`settings::CompressSettings`]: the sidecar's `[compress]` table.
 //! - [`stats::rmsle`]: the project's BC6H error measure.
 //!
@@ -37,6 +34,11 @@
 //! let as_f32 = texel.map(|h| half::f16::from_bits(h).to_f32());
 //! assert_eq!(as_f32, [0.5, 1.0, 2.0]);
 //! ```
+//!
+//! Why these dependencies: `ctt-intel-texture-compressor` (the ISPC BC6H/BC7 kernels, the
+//! production encoder), `half` (BC6H's half floats), `rayon` (blocks encoded in parallel, bytes
+//! independent of the thread count), `toml` (the sidecar's `[compress]` table). No `stitch`,
+//! `scene` or `faer`: the seam-aware re-stitcher is the crate `restitch`.
 
 pub mod bc5;
 pub mod bc6h;
@@ -44,9 +46,10 @@ pub mod bc7;
 pub mod direction;
 pub mod encode;
 pub mod error;
-pub mod restitch;
+mod page;
 pub mod settings;
 pub mod stats;
 pub mod synth;
 
 pub use error::{Error, ErrorKind, Result};
+pub use page::CompressedPage;

@@ -132,7 +132,7 @@ pub struct Level {
     pub compress: bcn::settings::CompressSettings,
     /// Re-stitch settings: a preview bake skips the ISPC restarts (about 5x faster, seam error
     /// still within the bound in `crates/bcn/QUALITY.md`).
-    pub restitch: bcn::restitch::RestitchSettings,
+    pub restitch: restitch::RestitchSettings,
     /// The pool every data-parallel stage runs on.
     pub pool: rayon::ThreadPool,
     /// Decoded artifacts, shared by this level's jobs (and, in the daemon, by every bake).
@@ -352,7 +352,7 @@ impl Level {
         if options.preset == Preset::Preview && !quality_given {
             compress.quality = bcn::settings::CompressSettings::preview().quality;
         }
-        let mut restitch = bcn::restitch::RestitchSettings::default();
+        let mut restitch = restitch::RestitchSettings::default();
         if options.preset == Preset::Preview {
             restitch.reencode = false;
         }

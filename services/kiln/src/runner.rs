@@ -180,10 +180,8 @@ pub(crate) fn compress_settings(
 }
 
 /// The re-stitch settings of a restitch job.
-pub(crate) fn restitch_settings(
-    job: &JobSpec,
-) -> Result<bcn::restitch::RestitchSettings, JobError> {
-    Ok(bcn::restitch::RestitchSettings {
+pub(crate) fn restitch_settings(job: &JobSpec) -> Result<restitch::RestitchSettings, JobError> {
+    Ok(restitch::RestitchSettings {
         endpoint_weight: param_f64(job, "endpoint_weight")?,
         source_weight: param_f64(job, "source_weight")?,
         iterations: param_u32(job, "iterations")?,
@@ -693,7 +691,7 @@ impl JobRunner<'_> {
             let mut pages = Vec::with_capacity(n);
             let mut source = Vec::with_capacity(n);
             for (p, (s, [width, height])) in sources.iter().enumerate() {
-                pages.push(bcn::restitch::CompressedPage {
+                pages.push(bcn::CompressedPage {
                     width: *width,
                     height: *height,
                     blocks: self.get(inputs, &format!("{prefix}{p}"))?,
@@ -706,7 +704,7 @@ impl JobRunner<'_> {
                     data: texels.iter().flatten().copied().collect(),
                 });
             }
-            let s = bcn::restitch::restitch_bc6h(&mut pages, &source, &seams, &stitch, &settings)
+            let s = restitch::restitch_bc6h(&mut pages, &source, &seams, &stitch, &settings)
                 .map_err(fail)?;
             Ok((pages, s))
         };
@@ -814,7 +812,7 @@ impl JobRunner<'_> {
                 }
                 if let Some(name) = layer.decoded().filter(|d| job.declares_output(d.name())) {
                     // What the GPU will sample, as a half-float EXR any tool opens.
-                    let decoded = bcn::restitch::CompressedPage {
+                    let decoded = bcn::CompressedPage {
                         width,
                         height,
                         blocks,

@@ -5,8 +5,8 @@
 
 #![allow(dead_code)]
 
+use bcn::CompressedPage;
 use bcn::encode::{Quality, encode_bc6h};
-use bcn::restitch::CompressedPage;
 use scene::procedural::{GltfBuilder, NodeSpec, cut_cylinder};
 
 /// The scene, ready to re-stitch.
@@ -27,10 +27,10 @@ impl SeamScene {
     /// Re-stitches a copy of the plain pages with `settings`: the pages and the stats.
     pub fn restitch(
         &self,
-        settings: &bcn::restitch::RestitchSettings,
-    ) -> (Vec<CompressedPage>, bcn::restitch::RestitchStats) {
+        settings: &restitch::RestitchSettings,
+    ) -> (Vec<CompressedPage>, restitch::RestitchStats) {
         let mut pages = self.plain.clone();
-        let stats = bcn::restitch::restitch_bc6h(
+        let stats = restitch::restitch_bc6h(
             &mut pages,
             &self.source,
             &self.seams,

@@ -1,7 +1,7 @@
 //! Benchmark of re-stitching BC6H pages on the block endpoints.
 
-use bcn::restitch::RestitchSettings;
 use divan::Bencher;
+use restitch::RestitchSettings;
 
 #[path = "../tests/common/mod.rs"]
 mod common;

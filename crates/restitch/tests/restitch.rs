@@ -3,12 +3,13 @@
 
 mod common;
 
-use bcn::ErrorKind;
+use bcn::CompressedPage;
 use bcn::encode::{Quality, encode_bc6h};
-use bcn::restitch::{CompressedPage, RestitchSettings, RestitchStats, restitch_bc6h};
 use common::{
     radiance, seam_scene, seam_scene_with, sun_lit_full_sky_seam_scene, sun_lit_seam_scene,
 };
+use restitch::ErrorKind;
+use restitch::{RestitchSettings, RestitchStats, restitch_bc6h};
 
 /// The acceptance test. Expected: stitching leaves the source nearly continuous
 /// (`seam_error_source` small), plain compression reopens the seam, and re-stitching brings it

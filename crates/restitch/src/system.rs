@@ -1,0 +1,308 @@
+//! The system the re-stitch works on: the pages as source and current decode, the seam
+//! blocks (every block a stitching point's footprint touches) with their unknowns, and the terms
+//! of the objective `J` (crate docs, "Definition") that a block's change touches.
+
+use std::collections::BTreeMap;
+
+use bcn::CompressedPage;
+use bcn::bc6h::{Bc6hBlock, Signedness, TexelWeight, decode_block, finish_unquantize};
+use bcn::encode::HALF_MAX;
+use half::f16;
+
+use crate::error::{Error, ErrorKind, Result};
+
+pub(crate) fn half_to_f32(h: u16) -> f32 {
+    f16::from_bits(h).to_f32()
+}
+
+/// The encoder's sanitizing: NaN and negatives to 0, above 65504 to 65504.
+pub(crate) fn sanitize(v: f32) -> f32 {
+    if v.is_nan() || v < 0.0 {
+        0.0
+    } else {
+        v.min(HALF_MAX)
+    }
+}
+
+/// The continuous half map: value and slope at a fractional bit pattern `h` in `0..=0x7BFF`.
+pub(crate) fn half_value(h: f64) -> (f64, f64) {
+    let h = h.clamp(0.0, 31743.0);
+    let i = (h.floor() as u16).min(31742);
+    let v0 = f64::from(half_to_f32(i));
+    let v1 = f64::from(half_to_f32(i + 1));
+    (v0 + (h - f64::from(i)) * (v1 - v0), v1 - v0)
+}
+
+/// Fractional half bits of a texel blending `a, b` with weight `w` (the mean of the floors).
+pub(crate) fn texel_bits(a: f64, b: f64, w: f64) -> f64 {
+    (((64.0 - w) * a + w * b + 32.0) / 64.0 - 0.5) * (31.0 / 64.0) - 0.5
+}
+
+pub(crate) const DH_DU: f64 = 31.0 / 64.0;
+
+/// One seam block: where it is, the encoder's block and the current one.
+pub(crate) struct SeamBlock {
+    pub(crate) page: usize,
+    pub(crate) bx: usize,
+    pub(crate) by: usize,
+    pub(crate) original: Bc6hBlock,
+    pub(crate) original_bytes: [u8; 16],
+    pub(crate) current: Bc6hBlock,
+    pub(crate) current_bytes: [u8; 16],
+    pub(crate) weights: [TexelWeight; 16],
+    /// The encoder's endpoints as decoded values, `[region][end][channel]`.
+    pub(crate) original_values: [[[f64; 3]; 2]; 2],
+    /// Points whose footprints touch this block.
+    pub(crate) points: Vec<usize>,
+    /// First unknown; the block has `2 * regions` per channel.
+    pub(crate) first: usize,
+    pub(crate) regions: usize,
+    pub(crate) reencoded: bool,
+    /// Whether the quantized solution needed range or delta clamping.
+    pub(crate) clamped: bool,
+}
+
+/// Everything the local objective reads.
+pub(crate) struct State<'a> {
+    pub(crate) pages: Vec<PageState>,
+    pub(crate) points: &'a [stitch::StitchPoint],
+    pub(crate) norm: f64,
+    pub(crate) le2: f64,
+    pub(crate) ls2: f64,
+}
+
+pub(crate) struct PageState {
+    pub(crate) width: usize,
+    pub(crate) height: usize,
+    pub(crate) bw: usize,
+    pub(crate) src: Vec<[f32; 3]>,
+    pub(crate) dec: Vec<[f32; 3]>,
+}
+
+impl State<'_> {
+    pub(crate) fn sample(&self, page: usize, fp: &stitch::Footprint) -> [f64; 3] {
+        let d = &self.pages[page].dec;
+        let mut s = [0.0f64; 3];
+        for &(t, w) in fp {
+            for (c, sc) in s.iter_mut().enumerate() {
+                *sc += w * f64::from(d[t as usize][c]);
+            }
+        }
+        s
+    }
+
+    pub(crate) fn seam_term(&self, p: usize) -> f64 {
+        let pt = &self.points[p];
+        let a = self.sample(pt.page_a, &pt.a);
+        let b = self.sample(pt.page_b, &pt.b);
+        (0..3).map(|c| ((a[c] - b[c]) / self.norm).powi(2)).sum()
+    }
+
+    pub(crate) fn write_block(&mut self, page: usize, bx: usize, by: usize, bytes: &[u8; 16]) {
+        let p = &mut self.pages[page];
+        let texels = decode_block(bytes, Signedness::Unsigned);
+        for (t, texel) in texels.iter().enumerate() {
+            let (x, y) = (bx * 4 + t % 4, by * 4 + t / 4);
+            if x < p.width && y < p.height {
+                p.dec[y * p.width + x] = texel.map(half_to_f32);
+            }
+        }
+    }
+
+    /// The terms of `J` that depend on block `sb` when it holds `block` (already written).
+    pub(crate) fn local(&self, sb: &SeamBlock, block: &Bc6hBlock) -> f64 {
+        let mut j = 0.0f64;
+        for &p in &sb.points {
+            j += self.seam_term(p);
+        }
+        j += self.le2 * endpoint_term(block, sb);
+        let p = &self.pages[sb.page];
+        for t in 0..16 {
+            let (x, y) = (sb.bx * 4 + t % 4, sb.by * 4 + t / 4);
+            if x < p.width && y < p.height {
+                let i = y * p.width + x;
+                for c in 0..3 {
+                    let d = f64::from(p.dec[i][c]).ln_1p() - f64::from(p.src[i][c]).ln_1p();
+                    j += self.ls2 * d * d;
+                }
+            }
+        }
+        j
+    }
+}
+
+pub(crate) fn endpoint_values(block: &Bc6hBlock) -> [[[f64; 3]; 2]; 2] {
+    let u = block.unquantized_endpoints(Signedness::Unsigned);
+    u.map(|r| {
+        r.map(|e| e.map(|v| f64::from(half_to_f32(finish_unquantize(v, Signedness::Unsigned)))))
+    })
+}
+
+/// `sum (ln(1 + v_e) - ln(1 + v_e^enc))^2` over the block's endpoints, each endpoint against the
+/// nearest of the encoder's (the anchor rule may swap a region's endpoints when indices change,
+/// and a re-encoded block's endpoints have no slot correspondence at all).
+pub(crate) fn endpoint_term(block: &Bc6hBlock, sb: &SeamBlock) -> f64 {
+    let v = endpoint_values(block);
+    let o = &sb.original_values;
+    let dist = |a: &[f64; 3], b: &[f64; 3]| -> f64 {
+        (0..3).map(|c| (a[c].ln_1p() - b[c].ln_1p()).powi(2)).sum()
+    };
+    v.iter()
+        .take(block.mode.regions())
+        .flatten()
+        .map(|ve| {
+            o.iter()
+                .take(sb.regions)
+                .flatten()
+                .map(|oe| dist(ve, oe))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .sum()
+}
+
+/// The pages as the re-stitch reads them: each page's source (sanitized as the encoder does)
+/// and its current decode. Checks that pages, sources and seams match, one of each per atlas
+/// page.
+pub(crate) fn page_states(
+    pages: &[CompressedPage],
+    source: &[stitch::PageMap],
+    seams: &stitch::Seams,
+) -> Result<Vec<PageState>> {
+    if pages.len() != source.len() || pages.len() != seams.page_sizes.len() {
+        return Err(Error::new(
+            ErrorKind::PageMismatch,
+            format!(
+                "{} compressed pages, {} source maps and {} seam pages given; pass one of each \
+                 per atlas page",
+                pages.len(),
+                source.len(),
+                seams.page_sizes.len()
+            ),
+        ));
+    }
+    let mut states = Vec::with_capacity(pages.len());
+    for (i, ((pg, src), size)) in pages.iter().zip(source).zip(&seams.page_sizes).enumerate() {
+        pg.validate()?;
+        let n = pg.width as usize * pg.height as usize;
+        if [pg.width, pg.height] != *size
+            || [src.width, src.height] != *size
+            || src.channels != 3
+            || src.data.len() != n * 3
+        {
+            return Err(Error::new(
+                ErrorKind::PageMismatch,
+                format!(
+                    "page {i}: blocks are {}x{}, source is {}x{}x{} with {} values, seams expect \
+                     {}x{}; the source must be the 3-channel map that was compressed",
+                    pg.width,
+                    pg.height,
+                    src.width,
+                    src.height,
+                    src.channels,
+                    src.data.len(),
+                    size[0],
+                    size[1]
+                ),
+            ));
+        }
+        let srcv: Vec<[f32; 3]> = src
+            .data
+            .chunks_exact(3)
+            .map(|c| [sanitize(c[0]), sanitize(c[1]), sanitize(c[2])])
+            .collect();
+        states.push(PageState {
+            width: pg.width as usize,
+            height: pg.height as usize,
+            bw: pg.blocks_wide(),
+            src: srcv,
+            dec: pg.decode()?,
+        });
+    }
+    Ok(states)
+}
+
+/// The seam errors' normalization: the mean absolute source value over footprint texels (`1`
+/// where that is zero).
+pub(crate) fn seam_norm(points: &[stitch::StitchPoint], states: &[PageState]) -> f64 {
+    let mut abs_sum = 0.0f64;
+    let mut abs_n = 0usize;
+    for p in points {
+        for (page, fp) in [(p.page_a, &p.a), (p.page_b, &p.b)] {
+            for &(t, _) in fp {
+                for c in 0..3 {
+                    abs_sum += f64::from(states[page].src[t as usize][c]);
+                    abs_n += 1;
+                }
+            }
+        }
+    }
+    let mean = abs_sum / abs_n.max(1) as f64;
+    if mean > 0.0 { mean } else { 1.0 }
+}
+
+/// The seam blocks in first-touch order of the points (deterministic): the map from
+/// `(page, block index)` to seam block, the blocks, and the unknowns per channel.
+pub(crate) fn seam_blocks(
+    state: &State,
+    pages: &[CompressedPage],
+) -> (BTreeMap<(usize, usize), usize>, Vec<SeamBlock>, usize) {
+    let mut ids: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+    let mut blocks: Vec<SeamBlock> = Vec::new();
+    let mut unknowns = 0usize;
+    for (pi, p) in state.points.iter().enumerate() {
+        for (page, fp) in [(p.page_a, &p.a), (p.page_b, &p.b)] {
+            for &(t, _) in fp {
+                let ps = &state.pages[page];
+                let (x, y) = (t as usize % ps.width, t as usize / ps.width);
+                let bi = (y / 4) * ps.bw + x / 4;
+                let id = match ids.get(&(page, bi)) {
+                    Some(&id) => id,
+                    None => {
+                        let bytes: [u8; 16] = pages[page].blocks[bi * 16..bi * 16 + 16]
+                            .try_into()
+                            .expect("16 bytes");
+                        // Reserved-mode blocks (never written by the encoder) decode to zero and
+                        // are left alone: they get no unknowns.
+                        let Ok(block) = Bc6hBlock::parse(&bytes) else {
+                            continue;
+                        };
+                        let regions = block.mode.regions();
+                        blocks.push(SeamBlock {
+                            page,
+                            bx: x / 4,
+                            by: y / 4,
+                            original: block,
+                            original_bytes: bytes,
+                            current: block,
+                            current_bytes: bytes,
+                            weights: block.texel_weights(),
+                            original_values: endpoint_values(&block),
+                            points: Vec::new(),
+                            first: unknowns,
+                            regions,
+                            reencoded: false,
+                            clamped: false,
+                        });
+                        unknowns += 2 * regions;
+                        ids.insert((page, bi), blocks.len() - 1);
+                        blocks.len() - 1
+                    }
+                };
+                if blocks[id].points.last() != Some(&pi) {
+                    blocks[id].points.push(pi);
+                }
+            }
+        }
+    }
+    (ids, blocks, unknowns)
+}
+
+/// The objective `J` of the pages as they are: every seam term once, plus each block's endpoint
+/// and source terms.
+pub(crate) fn objective(st: &State, blocks: &[SeamBlock]) -> f64 {
+    let mut j: f64 = (0..st.points.len()).map(|p| st.seam_term(p)).sum();
+    for sb in blocks {
+        j += st.local(sb, &sb.current) - sb.points.iter().map(|&p| st.seam_term(p)).sum::<f64>();
+    }
+    j
+}
