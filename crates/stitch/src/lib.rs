@@ -18,8 +18,11 @@
 //! gradient warm-started from the input. Components run in parallel (rayon) and are written
 //! back in a fixed order: the output bytes do not depend on the thread count.
 //!
-//! Why these dependencies: `scene` (the scene and layout seams are found on), `glam` (UVs),
-//! `faer` (sparse Cholesky and CG), `rayon` (components in parallel), `toml` (the sidecar).
+//! Why these dependencies: `scene` and `atlas` (the imported level and its layout, on which
+//! seams are found), `lsq` (the per-component normal equations: assembly, COLAMD, sparse
+//! Cholesky within the memory budget, CG past it), `faer` (the `Mat` the solutions come in),
+//! `glam` (UVs), `rayon` (components in parallel), `serde` (seams are the `kiln.seams`
+//! artifact), `toml` (the sidecar).
 //!
 //! ```
 //! use glam::Vec2;
@@ -44,7 +47,6 @@
 mod seams;
 mod settings;
 mod solve;
-mod sparse;
 
 pub use seams::{EdgeSide, SeamEdge, Seams, find_seams};
 pub use settings::StitchSettings;

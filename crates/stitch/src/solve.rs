@@ -13,7 +13,7 @@
 //! Why this representation? The matrix is symmetric positive definite for any `lambda > 0` and
 //! as sparse as the seams, so one sparse Cholesky factorization (faer, COLAMD ordering) per
 //! connected component of the seam graph solves every channel of that component at once (see
-//! the `sparse` module for the assembly, the memory budget and the CG fallback). Unknowns are
+//! crate `lsq` for the assembly, the memory budget and the CG fallback). Unknowns are
 //! the texels with a nonzero bilinear weight in some footprint, numbered in ascending
 //! `(page, texel)` order; sums are assembled in f64 in a fixed order.
 //!
@@ -26,8 +26,8 @@ use rayon::prelude::*;
 
 use crate::seams::Seams;
 use crate::settings::StitchSettings;
-use crate::sparse::{self, Limits, Method, Rows};
 use crate::{Error, ErrorKind};
+use lsq::{Limits, Method, Rows};
 
 /// One lightmap page of texels: row-major, channels interleaved.
 #[derive(Debug, Clone, PartialEq)]
@@ -488,7 +488,7 @@ pub fn stitch_timed(
         cg_tolerance: settings.cg_tolerance,
         cg_max_iterations: settings.cg_max_iterations as usize,
     };
-    let comps = sparse::components(&rows, n);
+    let comps = lsq::components(&rows, n);
     let mut local_of = vec![0u32; n];
     for c in &comps {
         for (i, &u) in c.unknowns.iter().enumerate() {
@@ -496,17 +496,17 @@ pub fn stitch_timed(
         }
     }
     ph.components = lap(&mut clock);
-    let solved: Vec<(f64, f64, Result<sparse::Solved, Error>)> = comps
+    let solved: Vec<(f64, f64, Result<lsq::Solved, Error>)> = comps
         .par_iter()
         .enumerate()
         .map(|(ci, comp)| {
             let t = Instant::now();
-            let (mat, ordering) = sparse::assemble(&rows, comp, &local_of, l2);
+            let (mat, ordering) = lsq::assemble(&rows, comp, &local_of, l2);
             let assembly = t.elapsed().as_secs_f64() - ordering;
             let cx0 = faer::Mat::<f64>::from_fn(comp.unknowns.len(), channels, |i, c| {
                 x0[(comp.unknowns[i] as usize, c)]
             });
-            let solved = sparse::solve(&mat, &cx0, l2, limits).map_err(|e| {
+            let solved = lsq::solve(&mat, &cx0, l2, limits).map_err(|e| {
                 let u = comp.unknowns[0] as usize;
                 let (page, t) = (page_of(u), texel_of(u));
                 let w = maps[page].width;

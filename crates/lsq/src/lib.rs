@@ -1,18 +1,20 @@
-//! Per-component sparse solve of the stitching normal equations.
+//! Sparse linear least squares: the normal equations of rows `r_k = sum_i c_ki x_i`, split
+//! into independent components, each solved by sparse Cholesky within a memory budget or by
+//! conjugate gradient past it.
 //!
-//! Definition: the seam rows `r_k = sum_i c_ki x_i` (one per stitching point) couple the
-//! unknown texels; two unknowns belong to the same connected component when a chain of rows
-//! joins them (union-find over the rows). Each component `C` is an independent problem
+//! Definition: the rows couple the unknowns; two unknowns belong to the same connected
+//! component when a chain of rows joins them (union-find over the rows, [`components`]). Each
+//! component `C` is an independent problem
 //!
 //! ```text
 //! N_C = A_C^T A_C + lambda^2 I          (symmetric positive definite for lambda > 0)
-//! N_C X_C = lambda^2 X0_C               (X: one column per channel)
+//! N_C X_C = B_C                         (X: one column per right-hand side)
 //! ```
 //!
-//! assembled in f64 from row blocks: every run of consecutive rows with the same columns gives
-//! one block of summed products `sum c_i c_j`; each column is gathered from the blocks that
-//! contain it, in block order, through a dense scatter map, with the regularization first.
-//! Every sum therefore happens in the same order on any thread count, and memory stays
+//! ([`assemble`]) assembled in f64 from row blocks: every run of consecutive rows with the same
+//! columns gives one block of summed products `sum c_i c_j`; each column is gathered from the
+//! blocks that contain it, in block order, through a dense scatter map, with the regularization
+//! first. Every sum therefore happens in the same order on any thread count, and memory stays
 //! proportional to the block entries (a million unknowns take a few hundred MB, not a map node
 //! per entry).
 //!
@@ -20,20 +22,46 @@
 //! `pattern(N_C) = pattern(B^T B)`), and the permuted upper triangle of `P N_C P^T` is assembled
 //! directly, so faer's sparse Cholesky runs with the identity ordering and copies nothing.
 //! After the symbolic phase its memory is known exactly (`len_val` factor values plus the numeric
-//! scratch); when that exceeds `max_factor_bytes`, or the numeric factorization fails, the
-//! component falls back to faer's conjugate gradient with a Jacobi (diagonal) preconditioner,
-//! warm-started from `X0` (the baked values are already close to the answer away from the seam
-//! jump), one channel at a time.
+//! scratch); when that exceeds [`Limits::max_factor_bytes`], or the numeric factorization fails,
+//! [`solve`] falls back to faer's conjugate gradient with a Jacobi (diagonal) preconditioner,
+//! warm-started from the caller's `X0` (for a regularized problem `B = lambda^2 X0`, the start
+//! is usually close to the answer), one column at a time; [`Solved::fallback`] says why.
 //!
 //! Why per component? Components are independent blocks: a small one is factorized in
-//! microseconds, a pathological one (huge fill) falls back alone, and components run in
-//! parallel with rayon while each solve is sequential (`Par::Seq`), so the bytes do not depend
-//! on the thread count.
+//! microseconds, a pathological one (huge fill) falls back alone, and a caller can run them in
+//! parallel while each solve is sequential (`Par::Seq`), so the bytes do not depend on the
+//! thread count.
 //!
-//! Reference: Iwanicki, "Lighting Technology of The Last of Us", SIGGRAPH 2013; Davis, "Direct
-//! Methods for Sparse Linear Systems" (SIAM 2006) for the symbolic factorization; Davis,
-//! Gilbert, Larimore and Ng, "A column approximate minimum degree ordering algorithm" (ACM TOMS
-//! 2004) for COLAMD.
+//! Main items: [`Rows`] (the rows in compressed form), [`Component`] and [`components`],
+//! [`assemble`] into a [`Csc`], [`solve`] with its [`Limits`], returning [`Solved`] (the
+//! solution, the [`Method`] used and the [`Fallback`] reason).
+//!
+//! ```
+//! use faer::Mat;
+//!
+//! // Two unknowns tied by the row x0 - x1 (= 0), pulled toward 0 and 1 with lambda^2 = 1.
+//! let rows = lsq::Rows { ptr: vec![0, 2], cols: vec![0, 1], vals: vec![1.0, -1.0] };
+//! let comps = lsq::components(&rows, 2);
+//! assert_eq!(comps.len(), 1);
+//! let (mat, _) = lsq::assemble(&rows, &comps[0], &[0, 1], 1.0);
+//! let x0 = Mat::<f64>::from_fn(2, 1, |i, _| i as f64);
+//! let limits = lsq::Limits { max_factor_bytes: 1 << 20, cg_tolerance: 1e-12, cg_max_iterations: 100 };
+//! let s = lsq::solve(&mat, &x0, 1.0, limits).unwrap();
+//! assert_eq!((s.method, s.fallback), (lsq::Method::Cholesky, None));
+//! // (N x = x0 with N = [[2, -1], [-1, 2]]: x = (1/3, 2/3).)
+//! assert!((s.x[(0, 0)] - 1.0 / 3.0).abs() < 1e-12 && (s.x[(1, 0)] - 2.0 / 3.0).abs() < 1e-12);
+//! ```
+//!
+//! `lsq` knows no seams, texels or images: rows and matrices in, solutions and a fallback
+//! reason out. Its first user is `stitch` (the seam rows of a lightmap). `restitch` and the
+//! grading fit keep their own solvers, for reasons given in their docs (bytes would change).
+//!
+//! Why these dependencies: `faer` (COLAMD, the sparse Cholesky, CG), and nothing else.
+//!
+//! Reference: Davis, "Direct Methods for Sparse Linear Systems" (SIAM 2006) for the symbolic
+//! factorization; Davis, Gilbert, Larimore and Ng, "A column approximate minimum degree ordering
+//! algorithm" (ACM TOMS 2004) for COLAMD. Built for the seam stitching of Iwanicki, "Lighting
+//! Technology of The Last of Us", SIGGRAPH 2013.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -43,19 +71,30 @@ use faer::sparse::linalg::cholesky::{SymmetricOrdering, factorize_symbolic_chole
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Col, Conj, Mat, Par, Side};
 
-/// The seam rows in compressed form: row `k` is `cols[ptr[k]..ptr[k+1]]` with `vals` alongside.
+/// The rows in compressed form: row `k` is `cols[ptr[k]..ptr[k+1]]` with `vals` alongside
+/// (columns ascending and distinct within a row).
 #[derive(Debug, Default)]
-pub(crate) struct Rows {
+pub struct Rows {
+    /// Row starts: `len() + 1` offsets into `cols` and `vals`, from 0.
     pub ptr: Vec<usize>,
+    /// The column (unknown) of each entry.
     pub cols: Vec<u32>,
+    /// The coefficient of each entry.
     pub vals: Vec<f64>,
 }
 
 impl Rows {
+    /// Number of rows.
     pub fn len(&self) -> usize {
         self.ptr.len().saturating_sub(1)
     }
 
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Row `k`: its columns and coefficients.
     pub fn row(&self, k: usize) -> (&[u32], &[f64]) {
         let r = self.ptr[k]..self.ptr[k + 1];
         (&self.cols[r.clone()], &self.vals[r])
@@ -64,8 +103,10 @@ impl Rows {
 
 /// One connected component: its unknowns (global ids, ascending) and rows (ascending).
 #[derive(Debug)]
-pub(crate) struct Component {
+pub struct Component {
+    /// The unknowns, global ids, ascending.
     pub unknowns: Vec<u32>,
+    /// The rows, ascending.
     pub rows: Vec<u32>,
 }
 
@@ -80,7 +121,7 @@ fn find(parent: &mut [u32], mut a: u32) -> u32 {
 
 /// The connected components of the rows over `n` unknowns, ordered by their smallest unknown.
 /// Unknowns that no (nonzero) row touches belong to no component: they keep their value.
-pub(crate) fn components(rows: &Rows, n: usize) -> Vec<Component> {
+pub fn components(rows: &Rows, n: usize) -> Vec<Component> {
     let mut parent: Vec<u32> = (0..n as u32).collect();
     for k in 0..rows.len() {
         let (cols, _) = rows.row(k);
@@ -130,18 +171,40 @@ pub(crate) fn components(rows: &Rows, n: usize) -> Vec<Component> {
 
 /// Which solver a component used.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Method {
+pub enum Method {
+    /// Sparse Cholesky (faer, the ordering of [`assemble`]).
     Cholesky,
+    /// Jacobi-preconditioned conjugate gradient, warm-started from `X0`.
     Cg,
 }
 
-/// The solution of one component: `x` is `unknowns x channels`.
+/// Why [`solve`] fell back from Cholesky to conjugate gradient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fallback {
+    /// The symbolic factorization failed (its index arithmetic overflowed).
+    Symbolic,
+    /// The factor and its scratch would take more than [`Limits::max_factor_bytes`].
+    OverBudget,
+    /// The factor's values or scratch could not be allocated.
+    OutOfMemory,
+    /// The numeric factorization failed (the matrix is not numerically positive definite).
+    Factorization,
+    /// The triangular solves gave a value that is not finite.
+    NonFinite,
+}
+
+/// The solution of one component: `x` is `unknowns x columns`.
 #[derive(Debug)]
-pub(crate) struct Solved {
+pub struct Solved {
+    /// The solution, in component-local order (not permuted).
     pub x: Mat<f64>,
+    /// The solver that produced it.
     pub method: Method,
+    /// Why Cholesky was not used (`None` with [`Method::Cholesky`]).
+    pub fallback: Option<Fallback>,
     /// Estimated factor memory (values plus numeric scratch), also when over budget.
     pub factor_bytes: u64,
+    /// CG iterations (the most over the columns; 0 with Cholesky).
     pub cg_iterations: usize,
     /// Seconds in the symbolic factorization (ordering included).
     pub symbolic_seconds: f64,
@@ -153,9 +216,12 @@ pub(crate) struct Solved {
 
 /// Solver limits.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Limits {
+pub struct Limits {
+    /// The most bytes the factor values plus the numeric scratch may take; past it, CG.
     pub max_factor_bytes: u64,
+    /// Relative residual `|b - N x| / |b|` at which CG stops.
     pub cg_tolerance: f64,
+    /// Iteration cap of CG per column; not converging by then is an error.
     pub cg_max_iterations: usize,
 }
 
@@ -163,10 +229,14 @@ pub(crate) struct Limits {
 /// the upper triangle only (rows ascending per column, the diagonal last), which is all the
 /// Cholesky factorization reads.
 #[derive(Debug)]
-pub(crate) struct Csc {
+pub struct Csc {
+    /// Order of the matrix (the component's unknowns).
     pub n: usize,
+    /// Column starts into `row_idx` and `vals` (`n + 1` offsets).
     pub col_ptr: Vec<usize>,
+    /// Row of each entry (ascending per column, the diagonal last).
     pub row_idx: Vec<usize>,
+    /// Value of each entry.
     pub vals: Vec<f64>,
     /// `fwd[k]`: the component-local unknown at position `k` of the ordering.
     pub fwd: Vec<usize>,
@@ -234,8 +304,9 @@ impl Csc {
 /// Calls `f(cols, block)` for each run of consecutive rows of `comp` with the same columns
 /// (local indices, ascending): `block` is the `m x m` row-major sum of their outer products
 /// `c c^T`, accumulated in row order (the upper half, then mirrored: the two halves are the same
-/// products in the same order). Neighbouring stitching points usually share their footprints,
-/// so this cuts the assembled entries by about the points-per-texel factor.
+/// products in the same order). Consecutive rows often share their columns (in `stitch`,
+/// neighbouring stitching points share their footprints), which cuts the assembled entries by
+/// about the rows-per-block factor.
 fn for_each_block(
     rows: &Rows,
     comp: &Component,
@@ -292,7 +363,7 @@ fn for_each_block(
 /// block entries.
 ///
 /// Returns the matrix and the seconds spent in COLAMD.
-pub(crate) fn assemble(rows: &Rows, comp: &Component, local_of: &[u32], l2: f64) -> (Csc, f64) {
+pub fn assemble(rows: &Rows, comp: &Component, local_of: &[u32], l2: f64) -> (Csc, f64) {
     let n = comp.unknowns.len();
     // The blocks, stored once: columns, and where each block's values start.
     // Capacity for one block per row (an upper bound; usually a third of it is used).
@@ -395,10 +466,10 @@ pub(crate) fn assemble(rows: &Rows, comp: &Component, local_of: &[u32], l2: f64)
 /// ordering for `B^T B`); the identity if COLAMD cannot get its scratch memory (the symbolic
 /// factorization then measures the fill, and the memory budget decides as usual).
 ///
-/// Columns with identical block lists (a bilinear footprint's two texels side by side, when
-/// the seam runs along a texel column) are indistinguishable for the elimination: they are
+/// Columns with identical block lists (in `stitch`, a bilinear footprint's two texels side by
+/// side, when the seam runs along a texel column) are indistinguishable for the elimination: they are
 /// merged into one column before COLAMD and placed consecutively after it, which halves its
-/// input on typical seams. Such columns share their first block, so the groups are found by
+/// input on typical stitching systems. Such columns share their first block, so the groups are found by
 /// comparing, block by block, the few columns whose list starts there (no hashing, linear
 /// time, the same groups in the same order on every run).
 fn column_ordering(
@@ -487,7 +558,7 @@ fn column_ordering(
 
 /// Solves `mat X = l2 X0` (Cholesky within the memory budget, else Jacobi CG from `X0`).
 /// `x0` and the returned `x` are in component-local order (not permuted).
-pub(crate) fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result<Solved, String> {
+pub fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result<Solved, String> {
     let a = mat.upper();
     let t0 = std::time::Instant::now();
     let mut numeric_seconds = 0.0;
@@ -503,7 +574,10 @@ pub(crate) fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result
     );
     let mut factor_bytes = u64::MAX;
     let symbolic_seconds = t0.elapsed().as_secs_f64();
+    // Why the Cholesky path below did not return (set before each step that can fail).
+    let mut fallback = Fallback::Symbolic;
     if let Ok(sym) = symbolic {
+        fallback = Fallback::OverBudget;
         let scratch = sym
             .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
             .or(sym.solve_in_place_scratch::<f64>(x0.ncols(), Par::Seq));
@@ -511,10 +585,12 @@ pub(crate) fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result
             .saturating_mul(8)
             .saturating_add(scratch.size_bytes() as u64);
         if factor_bytes <= limits.max_factor_bytes {
+            fallback = Fallback::OutOfMemory;
             let mut values: Vec<f64> = Vec::new();
             if values.try_reserve_exact(sym.len_val()).is_ok()
                 && let Ok(mut buf) = MemBuffer::try_new(scratch)
             {
+                fallback = Fallback::Factorization;
                 values.resize(sym.len_val(), 0.0);
                 let stack = MemStack::new(&mut buf);
                 let llt = sym.factorize_numeric_llt(
@@ -528,6 +604,7 @@ pub(crate) fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result
                 );
                 numeric_seconds = t0.elapsed().as_secs_f64() - symbolic_seconds;
                 if let Ok(llt) = llt {
+                    fallback = Fallback::NonFinite;
                     let mut x = rhs.clone();
                     llt.solve_in_place_with_conj(
                         Conj::No,
@@ -539,6 +616,7 @@ pub(crate) fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result
                         return Ok(Solved {
                             x: unpermute(&x),
                             method: Method::Cholesky,
+                            fallback: None,
                             factor_bytes,
                             cg_iterations: 0,
                             symbolic_seconds,
@@ -552,7 +630,7 @@ pub(crate) fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result
             }
         }
     }
-    // Fallback: Jacobi-preconditioned CG on the full matrix, warm-started from the baked values.
+    // Fallback: Jacobi-preconditioned CG on the full matrix, warm-started from `X0`.
     let n = mat.n;
     let mut inv_diag = Col::<f64>::zeros(n);
     for j in 0..n {
@@ -616,6 +694,7 @@ pub(crate) fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result
     Ok(Solved {
         x: unpermute(&x),
         method: Method::Cg,
+        fallback: Some(fallback),
         factor_bytes: if factor_bytes == u64::MAX {
             0
         } else {
