@@ -23,7 +23,7 @@ fn fixed(samples: u32) -> BakeSettings {
 /// closest-hit and shadow rays with MIS emitter sampling.
 #[divan::bench(sample_count = 10)]
 fn cornell_page_16spp(bencher: divan::Bencher) {
-    let level = bake::scenes::import(&bake::scenes::cornell_box(16)).unwrap();
+    let level = fixtures::import(&fixtures::cornell_box(16)).unwrap();
     let layout = atlas::layout(&level);
     let raster = texel::rasterize_page(&level, &layout, 0);
     let scene = BakeScene::new(&level, Sky::Constant([0.0; 3])).unwrap();
@@ -35,6 +35,6 @@ fn cornell_page_16spp(bencher: divan::Bencher) {
 /// once per level before any page is baked.
 #[divan::bench(sample_count = 10)]
 fn courtyard_prepare(bencher: divan::Bencher) {
-    let level = bake::scenes::import(&bake::scenes::courtyard(4, 64)).unwrap();
+    let level = fixtures::import(&fixtures::courtyard(4, 64)).unwrap();
     bencher.bench(|| BakeScene::new(&level, Sky::Constant([0.3; 3])).unwrap());
 }

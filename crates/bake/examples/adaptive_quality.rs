@@ -87,12 +87,12 @@ fn main() {
     let cases = [
         (
             "Cornell box (5 walls 16^2, 2 boxes, emissive patch)",
-            bake::scenes::import(&bake::scenes::cornell_box(16)).unwrap(),
+            fixtures::import(&fixtures::cornell_box(16)).unwrap(),
             Sky::Constant([0.0; 3]),
         ),
         (
             "Courtyard (ground 32^2, 16 boxes at 16^2, sun + sky)",
-            bake::scenes::import(&bake::scenes::courtyard(4, 32)).unwrap(),
+            fixtures::import(&fixtures::courtyard(4, 32)).unwrap(),
             Sky::Constant([0.25, 0.3, 0.4]),
         ),
     ];

@@ -55,8 +55,8 @@ fn run(
 }
 
 fn main() {
-    let cornell = bake::scenes::import(&bake::scenes::cornell_box(16)).unwrap();
-    let courtyard = bake::scenes::import(&bake::scenes::courtyard(4, 32)).unwrap();
+    let cornell = fixtures::import(&fixtures::cornell_box(16)).unwrap();
+    let courtyard = fixtures::import(&fixtures::courtyard(4, 32)).unwrap();
     let cases = [
         Case {
             name: "Cornell box (5 walls 16^2, 2 boxes, emissive patch)",

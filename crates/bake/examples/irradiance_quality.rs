@@ -64,8 +64,8 @@ fn main() {
     let a = 60f32.to_radians();
     let towards = Vec3::new(a.sin(), a.cos(), 0.0);
     b.nodes
-        .push(bake::scenes::light_node("sun", 0, Vec3::Y, -towards));
-    let level = bake::scenes::import(&b).unwrap();
+        .push(fixtures::light_node("sun", 0, Vec3::Y, -towards));
+    let level = fixtures::import(&b).unwrap();
     let layout = atlas::layout(&level);
     let raster = texel::rasterize_page(&level, &layout, 0);
     let scene = BakeScene::new(&level, Sky::Constant([l_sky; 3])).unwrap();
@@ -82,7 +82,7 @@ fn main() {
     );
     table(&scene, &raster, &|_| Some([exact; 3]));
 
-    let level = bake::scenes::import(&bake::scenes::courtyard(4, 32)).unwrap();
+    let level = fixtures::import(&fixtures::courtyard(4, 32)).unwrap();
     let layout = atlas::layout(&level);
     let raster = texel::rasterize_page(&level, &layout, 0);
     let scene = BakeScene::new(&level, Sky::Constant([0.25, 0.3, 0.4])).unwrap();

@@ -21,7 +21,7 @@
 //! ```
 //! use bake::{BakeScene, BakeSettings, Sky, bake_page};
 //! // An open quad facing +Y under a uniform sky of radiance 1: irradiance pi everywhere.
-//! let level = bake::scenes::import(&scene::procedural::open_quad(8)).unwrap();
+//! let level = fixtures::import(&scene::procedural::open_quad(8)).unwrap();
 //! let layout = atlas::layout(&level);
 //! let raster = texel::rasterize_page(&level, &layout, 0);
 //! let scene = BakeScene::new(&level, Sky::Constant([1.0; 3])).unwrap();
@@ -37,7 +37,9 @@
 //!
 //! Why these dependencies: `scene`, `texel`, `trace`, `sh` (the pipeline's own stages),
 //! `glam` (vectors, shared with them), `rayon` (texel parallelism), `toml` (the sidecar's
-//! `[bake]` and `[sky]` tables), `serde_json` (glTF extras of the procedural [`scenes`]).
+//! `[bake]` and `[sky]` tables), `serde` (the `kiln.sky` artifact, `sky.rs`), `pipeline` (the stage's
+//! version constant), `sampling` (the sampling routines). Test levels are the dev-only crate
+//! `fixtures`.
 
 // Index loops over coefficient k and channel c mirror the formulas and the coefficient-major
 // layout (as in `sh`).
@@ -49,7 +51,6 @@ mod error;
 mod footprint;
 pub mod integrator;
 pub mod sampling;
-pub mod scenes;
 mod settings;
 pub mod sky;
 pub mod tile;

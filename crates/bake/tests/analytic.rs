@@ -90,7 +90,7 @@ fn quad_with_sun(angle_degrees: f32) -> (GltfBuilder, Vec3) {
     let a = angle_degrees.to_radians();
     let towards = Vec3::new(a.sin(), a.cos(), 0.0);
     b.nodes
-        .push(bake::scenes::light_node("sun", 0, Vec3::Y, -towards));
+        .push(fixtures::light_node("sun", 0, Vec3::Y, -towards));
     (b, towards)
 }
 
@@ -210,7 +210,7 @@ fn point_light_inverse_square_and_range() {
         .push(json!({"type": "point", "intensity": 2.0, "range": 1.0, "color": [1.0, 1.0, 1.0]}));
     let light = Vec3::new(0.0, 0.5, 0.0);
     b.nodes
-        .push(bake::scenes::light_node("bulb", 0, light, Vec3::NEG_Y));
+        .push(fixtures::light_node("bulb", 0, light, Vec3::NEG_Y));
     let lv = level(&b, "quad");
     let page = lv.bake(Sky::Constant([0.0; 3]), &fixed(16, 0));
     let points = |t: usize| {
@@ -305,7 +305,7 @@ fn a_texel_is_the_mean_over_its_footprint() {
     });
     b.lights
         .push(json!({"type": "directional", "intensity": 1.0, "color": [1.0, 1.0, 1.0]}));
-    b.nodes.push(bake::scenes::light_node(
+    b.nodes.push(fixtures::light_node(
         "sun",
         0,
         Vec3::new(0.0, 2.0, 0.0),

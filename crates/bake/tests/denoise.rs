@@ -17,7 +17,7 @@ fn floor_with_box(sun: bool) -> GltfBuilder {
     if sun {
         b.lights
             .push(json!({"type": "directional", "intensity": 3.0, "color": [1.0, 1.0, 1.0]}));
-        b.nodes.push(bake::scenes::light_node(
+        b.nodes.push(fixtures::light_node(
             "sun",
             0,
             Vec3::Y,

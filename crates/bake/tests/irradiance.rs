@@ -86,7 +86,7 @@ fn sun_at_60_degrees_exact_where_the_sh_is_band_limited() {
     let a = 60f32.to_radians();
     let towards = Vec3::new(a.sin(), a.cos(), 0.0);
     b.nodes
-        .push(bake::scenes::light_node("sun", 0, Vec3::Y, -towards));
+        .push(fixtures::light_node("sun", 0, Vec3::Y, -towards));
     let lv = level(&b, "quad");
     let page = lv.bake(Sky::Constant([l_sky; 3]), &fixed(256, 0));
 

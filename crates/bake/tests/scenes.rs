@@ -10,7 +10,7 @@ use bake::{BakeScene, BakeSettings, Sky, bake_page};
 /// it lights at least 90% of the valid texels; the output is finite.
 #[test]
 fn cornell_box_is_closed_and_lit() {
-    let level = bake::scenes::import(&bake::scenes::cornell_box(8)).unwrap();
+    let level = fixtures::import(&fixtures::cornell_box(8)).unwrap();
     let layout = atlas::layout(&level);
     assert_eq!(layout.pages.len(), 1);
     let raster = texel::rasterize_page(&level, &layout, 0);
@@ -37,7 +37,7 @@ fn cornell_box_is_closed_and_lit() {
 /// The courtyard imports with its sun and one region per node.
 #[test]
 fn courtyard_is_well_formed() {
-    let level = bake::scenes::import(&bake::scenes::courtyard(2, 16)).unwrap();
+    let level = fixtures::import(&fixtures::courtyard(2, 16)).unwrap();
     assert_eq!(level.nodes.len(), 5);
     assert_eq!(level.lights.len(), 1);
     let scene = BakeScene::new(&level, Sky::Constant([0.3; 3])).unwrap();

@@ -3,7 +3,7 @@
 //!
 //! Pages: a sun-lit scene with a shadow edge and an interior of broad lobes (synthetic SH, each
 //! without and with Monte Carlo-like noise), then the Cornell box and the sun-lit courtyard of
-//! `bake::scenes`, baked by `bake::bake_page` at [`BAKED_SPP`] samples per texel (the input) and
+//! `fixtures`, baked by `bake::bake_page` at [`BAKED_SPP`] samples per texel (the input) and
 //! at [`REFERENCE_SPP`] with another seed (the clean SH), with the skies and bounce settings of
 //! `bake`'s quality example. For each page and each representation, prints:
 //! - the page's relative RMS irradiance error over the hemisphere of normals of every valid
@@ -264,7 +264,7 @@ fn table(name: &str, field: &fields::Field, irradiance: Option<&BakedIrradiance>
     }
 }
 
-/// A page of a `bake::scenes` level baked twice: at [`BAKED_SPP`] (the input, seed 1) and at
+/// A page of a `fixtures` level baked twice: at [`BAKED_SPP`] (the input, seed 1) and at
 /// [`REFERENCE_SPP`] (the clean SH, seed 1000); valid = valid in both bakes. Also returns the
 /// page's size and the valid texel count for the table's caption.
 fn baked(level: &scene::Scene, sky: Sky) -> (fields::Field, BakedIrradiance, String) {
@@ -365,8 +365,8 @@ fn main() {
         );
     }
     // The scenes and skies of `bake`'s quality example (crates/bake/QUALITY.md).
-    let cornell = bake::scenes::import(&bake::scenes::cornell_box(16)).expect("imports");
-    let courtyard = bake::scenes::import(&bake::scenes::courtyard(4, 32)).expect("imports");
+    let cornell = fixtures::import(&fixtures::cornell_box(16)).expect("imports");
+    let courtyard = fixtures::import(&fixtures::courtyard(4, 32)).expect("imports");
     for (name, level, sky) in [
         (
             "Baked Cornell box (5 walls 16^2, 2 boxes, emissive patch, no sky)",

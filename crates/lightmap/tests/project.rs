@@ -434,14 +434,14 @@ fn issue_12_anchor_holds_the_sun_at_60_degrees() {
     let mut b = scene::procedural::open_quad(4);
     // The courtyard's sun, made white with illuminance E_sun (this crate has no JSON
     // dependency of its own to write one).
-    let mut sun = bake::scenes::courtyard(1, 4).lights[0].clone();
+    let mut sun = fixtures::courtyard(1, 4).lights[0].clone();
     sun["intensity"] = e_sun.into();
     sun["color"] = vec![1.0f32; 3].into();
     b.lights.push(sun);
     let a = 60f32.to_radians();
     let towards = Vec3::new(a.sin(), a.cos(), 0.0);
     b.nodes
-        .push(bake::scenes::light_node("sun", 0, Vec3::Y, -towards));
+        .push(fixtures::light_node("sun", 0, Vec3::Y, -towards));
     let (frame, page) = baked_page(&b, bake::Sky::Constant([l_sky; 3]), 256);
     let exact = e_sun * a.cos() + PI * l_sky;
     let l1 = (e_sun * towards + PI * l_sky * Vec3::Y).normalize();

@@ -111,7 +111,7 @@ fn strength_baked() {
     let mut b = GltfBuilder::default();
     let m = b.add_mesh("cyl", cut_cylinder(64, 16));
     b.nodes.push(NodeSpec::mesh("cyl", m).resolution(res));
-    let level = bake::scenes::import(&b).expect("import");
+    let level = fixtures::import(&b).expect("import");
     let layout = atlas::layout(&level);
     let scene = BakeScene::new(&level, Sky::Constant([1.0, 0.8, 0.6])).expect("bake scene");
     let settings = BakeSettings {

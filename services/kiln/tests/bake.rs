@@ -297,7 +297,7 @@ fn write_sun_quad(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
     let a = 60f32.to_radians();
     let towards = glam::Vec3::new(a.sin(), a.cos(), 0.0);
     b.nodes
-        .push(bake::scenes::light_node("sun", 0, glam::Vec3::Y, -towards));
+        .push(fixtures::light_node("sun", 0, glam::Vec3::Y, -towards));
     b.write(&scene).unwrap();
     let sidecar = dir.join("sun.kiln.toml");
     std::fs::write(&sidecar, SUN_QUAD_SIDECAR).unwrap();

@@ -73,7 +73,7 @@ pub fn add_sun(b: &mut GltfBuilder) {
     b.lights.push(
         serde_json::json!({"type": "directional", "intensity": 2.0, "color": [1.0, 0.9, 0.8]}),
     );
-    b.nodes.push(bake::scenes::light_node(
+    b.nodes.push(fixtures::light_node(
         "sun",
         0,
         glam::Vec3::Y,

@@ -10,13 +10,13 @@ use texel::UNCOVERED;
 /// The courtyard's sun, white, of illuminance `e_sun`, shining along `-towards` (this crate has
 /// no JSON dependency of its own to write one).
 pub fn add_sun(b: &mut scene::procedural::GltfBuilder, e_sun: f32, towards: Vec3) {
-    let mut sun = bake::scenes::courtyard(1, 4).lights[0].clone();
+    let mut sun = fixtures::courtyard(1, 4).lights[0].clone();
     sun["intensity"] = e_sun.into();
     sun["color"] = vec![1.0f32; 3].into();
     b.lights.push(sun);
     let light = b.lights.len() - 1;
     b.nodes
-        .push(bake::scenes::light_node("sun", light, Vec3::Y, -towards));
+        .push(fixtures::light_node("sun", light, Vec3::Y, -towards));
 }
 
 /// A floor (4 x 4 units, 32 texels a side) and a wall 2 units high along its -X edge, a sun at
@@ -37,7 +37,7 @@ pub fn shadow_edge_page(samples: u32) -> ShadowEdge {
     b.nodes.push(w);
     let towards = Vec3::new(-1.0, 1.0, 0.0).normalize();
     add_sun(&mut b, 2.0, towards);
-    let level = bake::scenes::import(&b).unwrap();
+    let level = fixtures::import(&b).unwrap();
     let layout = atlas::layout(&level);
     let floor_page = layout.regions[0].as_ref().unwrap().page;
     let raster = texel::rasterize_page(&level, &layout, floor_page);
@@ -83,7 +83,7 @@ pub fn baked_page(
     sky: bake::Sky,
     samples: u32,
 ) -> (TexelFrame, bake::PageBake) {
-    let level = bake::scenes::import(builder).unwrap();
+    let level = fixtures::import(builder).unwrap();
     let layout = atlas::layout(&level);
     let raster = texel::rasterize_page(&level, &layout, 0);
     let scene = bake::BakeScene::new(&level, sky).unwrap();
