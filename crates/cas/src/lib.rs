@@ -56,6 +56,10 @@
 //! assert_eq!(store.get_action(&key)?, None); // its output is gone: a miss
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+//!
+//! Why these dependencies: `digest` (the blob names, a leaf shared with the job graph), `blake3`
+//! (hashing on write and read), `zstd` (blobs compressed on disk), `tempfile` (temp file and
+//! rename inside the store), `serde` and `serde_json` (action records).
 
 mod action;
 mod error;

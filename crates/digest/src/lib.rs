@@ -39,6 +39,9 @@
 //! assert_eq!(d.to_hex().parse::<Digest>().unwrap(), d);
 //! assert!("AF13".parse::<Digest>().is_err());
 //! ```
+//!
+//! Why these dependencies: `blake3` (the hash), `serde` (digests in artifacts and job
+//! descriptions); nothing else, so that the job graph can name content without the store.
 
 use std::fmt;
 use std::str::FromStr;

@@ -30,6 +30,9 @@
 //! assert_eq!(back.data, vec![1.0, 1.0, 0.5, 1.0]);
 //! # Ok::<(), formats::Error>(())
 //! ```
+//!
+//! Why these dependencies: `exr` (OpenEXR, prescribed), `png` (previews), `half` (f16 channels
+//! and BC6H's half floats), `tempfile` (the temp file of `write_atomic`).
 
 mod atomic;
 pub mod dds;

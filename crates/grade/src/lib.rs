@@ -35,7 +35,11 @@
 //! # Ok::<(), grade::Error>(())
 //! ```
 //!
-//! Dependencies: `faer` (the sparse Cholesky), `formats` (atomic writes, the RGBA16F DDS/KTX2
+//! Dependencies: `faer` (the sparse Cholesky and CG of the fit; its own, not crate `lsq`'s:
+//! the fit factorizes its upper triangle with faer's AMD ordering and refuses past its memory
+//! budget, while `lsq` orders by COLAMD on row blocks and falls back to CG; another ordering is
+//! another factor with other roundings, which the quantization to LUT codes would turn into
+//! other bytes, so the fit keeps its solver to keep its output bit for bit), `formats` (atomic writes, the RGBA16F DDS/KTX2
 //! writers), `png` (the workspace's PNG codec), `half` (RGBA16F values), `rayon` (the three
 //! channels are polished in parallel; each is deterministic alone, so the bytes do not depend
 //! on the thread count), `serde`/`serde_json` (the report).

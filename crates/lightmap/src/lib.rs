@@ -36,6 +36,11 @@
 //! assert_eq!(out.stats.texels, 16);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+//!
+//! Why these dependencies: `sh` (the SH maths and the ambient + directional fit), `texel` (the
+//! page raster's charts, which filtering never mixes, and dilation), `glam` (vectors), `rayon`
+//! (texels in parallel, bytes independent of the thread count), `toml` (the sidecar's
+//! `[project]` table).
 
 mod error;
 pub mod filter;

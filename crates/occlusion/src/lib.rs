@@ -60,6 +60,12 @@
 //! assert!(files.json.contains("\"cone_angles\""));
 //! # Ok::<(), occlusion::Error>(())
 //! ```
+//!
+//! Why these dependencies: `trace` (rays against a node's triangles for the volumes), `sampling`
+//! (its `f64` Monte Carlo maps), `pipeline` (the stage's version constants and keys), `formats`
+//! (the 3D DDS/KTX2 and EXR files), `glam` (vectors), `rayon` (voxels and table cells in
+//! parallel, bytes independent of the thread count), `rand` (a portable seeded generator),
+//! `serde`/`serde_json` (the JSON description).
 
 pub mod cap;
 pub mod cone;

@@ -42,6 +42,8 @@
 //! assert!(rgb.iter().all(|v| v.is_finite()));
 //! # Ok::<(), sh::Error>(())
 //! ```
+//!
+//! Why these dependencies: `glam` (vectors); nothing else (no images, files or threads).
 
 // Index loops over coefficient k and channel c mirror the formulas (sum_k e_k b_k, ...) and the
 // coefficient-major layout; iterator chains over zipped arrays read worse here.

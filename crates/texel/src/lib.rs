@@ -36,6 +36,10 @@
 //! assert_eq!(raster.covered_texels(), 10);
 //! raster.validate().unwrap();
 //! ```
+//!
+//! Why these dependencies: `scene` (the imported level's triangles and normals), `atlas` (the
+//! pages and regions it rasterizes), `glam` (vectors), `serde` (the page raster is the
+//! `kiln.raster` job artifact).
 
 mod dilate;
 mod raster;

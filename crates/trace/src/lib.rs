@@ -49,6 +49,9 @@
 //! assert!(!scene.occluded_opaque(&ray, 1.5));
 //! # Ok::<(), trace::Error>(())
 //! ```
+//!
+//! Why these dependencies: `obvhs` (prescribed: the PLOC build and the collapse into wide
+//! nodes), `glam` (vectors); no glTF, scene or bake.
 
 mod batch;
 mod error;

@@ -12,6 +12,16 @@
 //! it. The binary in
 //! `main.rs` only parses flags and calls [`cli::run`]. Exit status: 0 on success, 1 when the
 //! input is bad (the message names the file and object), 2 for a command-line mistake (clap).
+//!
+//! Why these dependencies: every stage crate (`scene`, `atlas`, `texel`, `bake`, `lightmap`,
+//! `stitch`, `bcn`, `restitch`, `formats`, `occlusion`, `grade`), the job graph (`pipeline`),
+//! the store (`cas`), the daemon (`daemon`, on `tokio`) and the wire types (`proto`): the
+//! binary runs them all; `clap` (flags), `anyhow` (errors of a binary), `tracing` and
+//! `tracing-subscriber` (logs), `indicatif` (progress), `rayon` (the worker pool), `serde`,
+//! `serde_json`, `toml`, `base64` (artifacts, job descriptions, sidecars), `blake3` (digests),
+//! `glam` and `half` (values of layers), `tempfile` (temporary stores), `async-nats` and
+//! `futures-util` (the farm's queue, reasons in `farm/mod.rs`), `reqwest` (the worker's CAS
+//! client).
 
 pub mod artifact;
 pub mod bake;
