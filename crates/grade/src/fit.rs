@@ -31,7 +31,8 @@
 //! merged first (sorted 48-bit keys, with counts), and `M` and `B` accumulated over them in key
 //! order in f64: the same pixels give the same bits, in any order and on any machine.
 //!
-//! Solving: up to [`DIRECT_MAX_SIZE`] (17) by faer's sparse Cholesky (AMD ordering), one
+//! Solving: up to [`DIRECT_MAX_SIZE`] (17) by sparse Cholesky (`lsq::cholesky`, faer with the
+//! AMD ordering), one
 //! factorization for the three channels. Above, a direct solve does not scale (the 3D lattice
 //! fills in: at N = 33 the factor had 59 million nonzeros and took 12 s, at 65 it would need
 //! gigabytes), so the fit at about half the size (`ceil(N / 2)`, at least 17; for N = 33 that is
@@ -74,10 +75,8 @@
 use std::time::Instant;
 
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::sparse::linalg::cholesky::{SymmetricOrdering, factorize_symbolic_cholesky};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, Mat, Par, Side};
+use faer::{Mat, Par};
 use rayon::prelude::*;
 
 use crate::error::{Error, ErrorKind, Result};
@@ -471,7 +470,7 @@ fn build_system(eq: &Data, n: usize, smoothness: f64) -> System {
     }
 }
 
-/// Solves `M X = B` (upper triangle of `M` in CSC, faer sparse Cholesky, AMD ordering).
+/// Solves `M X = B` (upper triangle of `M` in CSC, `lsq`'s sparse Cholesky, AMD ordering).
 /// Returns the solution and the factor's nonzeros.
 fn solve_direct(sys: &System, max_factor_bytes: u64) -> Result<(Mat<f64>, usize)> {
     let n3 = sys.m.len();
@@ -505,49 +504,23 @@ fn solve_direct(sys: &System, max_factor_bytes: u64) -> Result<(Mat<f64>, usize)
     let a = SparseColMatRef::new(symbolic, &vals);
     let solve_err =
         |what: &str| Error::new(ErrorKind::Solve, format!("the LUT solve failed: {what}"));
-    let sym = factorize_symbolic_cholesky(
-        a.symbolic(),
-        Side::Upper,
-        SymmetricOrdering::Amd,
-        Default::default(),
-    )
-    .map_err(|e| solve_err(&format!("symbolic factorization: {e:?}")))?;
-    let scratch = sym
-        .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
-        .or(sym.solve_in_place_scratch::<f64>(3, Par::Seq));
-    let factor_bytes = (sym.len_val() as u64)
-        .saturating_mul(8)
-        .saturating_add(scratch.size_bytes() as u64);
-    if factor_bytes > max_factor_bytes {
-        return Err(solve_err(&format!(
-            "the factor would take {:.1} GiB, over the budget of {:.1} GiB; use a smaller LUT",
-            factor_bytes as f64 / (1u64 << 30) as f64,
-            max_factor_bytes as f64 / (1u64 << 30) as f64
-        )));
+    let b = Mat::<f64>::from_fn(n3, 3, |e, c| sys.b[e][c]);
+    // lsq's direct path with faer's AMD ordering: no CG fallback here (sizes above
+    // DIRECT_MAX_SIZE are CG from the coarse fit instead), so past the budget the fit refuses.
+    match lsq::cholesky(a, &b, lsq::Ordering::Amd, max_factor_bytes) {
+        Ok(c) => Ok((c.x, c.factor_nonzeros)),
+        Err(f) => Err(solve_err(&match f.reason {
+            lsq::Fallback::Symbolic => format!("symbolic factorization: {}", f.detail),
+            lsq::Fallback::OverBudget => format!(
+                "the factor would take {:.1} GiB, over the budget of {:.1} GiB; use a smaller LUT",
+                f.factor_bytes as f64 / (1u64 << 30) as f64,
+                max_factor_bytes as f64 / (1u64 << 30) as f64
+            ),
+            lsq::Fallback::OutOfMemory => f.detail,
+            lsq::Fallback::Factorization => format!("numeric factorization: {}", f.detail),
+            lsq::Fallback::NonFinite => "the solution is not finite".to_string(),
+        })),
     }
-    let mut values = Vec::new();
-    values
-        .try_reserve_exact(sym.len_val())
-        .map_err(|_| solve_err("out of memory for the factor"))?;
-    values.resize(sym.len_val(), 0.0f64);
-    let mut buf = MemBuffer::try_new(scratch).map_err(|_| solve_err("out of memory"))?;
-    let llt = sym
-        .factorize_numeric_llt(
-            &mut values,
-            a,
-            Side::Upper,
-            LltRegularization::default(),
-            Par::Seq,
-            MemStack::new(&mut buf),
-            Default::default(),
-        )
-        .map_err(|e| solve_err(&format!("numeric factorization: {e:?}")))?;
-    let mut x = Mat::<f64>::from_fn(n3, 3, |e, c| sys.b[e][c]);
-    llt.solve_in_place_with_conj(Conj::No, x.as_mut(), Par::Seq, MemStack::new(&mut buf));
-    if !x.col_iter().all(|c| c.iter().all(|v| v.is_finite())) {
-        return Err(solve_err("the solution is not finite"));
-    }
-    Ok((x, sym.len_val()))
 }
 
 /// The distinct (source, target) pixels with their counts, grouped by the source's cell.

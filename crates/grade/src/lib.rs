@@ -35,11 +35,9 @@
 //! # Ok::<(), grade::Error>(())
 //! ```
 //!
-//! Dependencies: `faer` (the sparse Cholesky and CG of the fit; its own, not crate `lsq`'s:
-//! the fit factorizes its upper triangle with faer's AMD ordering and refuses past its memory
-//! budget, while `lsq` orders by COLAMD on row blocks and falls back to CG; another ordering is
-//! another factor with other roundings, which the quantization to LUT codes would turn into
-//! other bytes, so the fit keeps its solver to keep its output bit for bit), `formats` (atomic writes, the RGBA16F DDS/KTX2
+//! Dependencies: `lsq` (the sparse Cholesky of the direct solve, `lsq::cholesky` with faer's
+//! AMD ordering: the same faer calls the fit made itself, so the same bytes), `faer` (the
+//! matrices, and the conjugate gradient warm-started from the coarse fit), `formats` (atomic writes, the RGBA16F DDS/KTX2
 //! writers), `png` (the workspace's PNG codec), `half` (RGBA16F values), `rayon` (the three
 //! channels are polished in parallel; each is deterministic alone, so the bytes do not depend
 //! on the thread count), `serde`/`serde_json` (the report).

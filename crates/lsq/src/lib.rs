@@ -34,7 +34,8 @@
 //!
 //! Main items: [`Rows`] (the rows in compressed form), [`Component`] and [`components`],
 //! [`assemble`] into a [`Csc`], [`solve`] with its [`Limits`], returning [`Solved`] (the
-//! solution, the [`Method`] used and the [`Fallback`] reason).
+//! solution, the [`Method`] used and the [`Fallback`] reason); [`cholesky`], the direct path
+//! alone, on any upper triangle with a chosen [`Ordering`].
 //!
 //! ```
 //! use faer::Mat;
@@ -53,8 +54,10 @@
 //! ```
 //!
 //! `lsq` knows no seams, texels or images: rows and matrices in, solutions and a fallback
-//! reason out. Its first user is `stitch` (the seam rows of a lightmap). `restitch` and the
-//! grading fit keep their own solvers, for reasons given in their docs (bytes would change).
+//! reason out. Its users: `stitch` ([`solve`] on the seam rows of a lightmap) and the grading
+//! fit ([`cholesky`] with [`Ordering::Amd`] on its LUT lattice, no CG fallback: it refuses past
+//! its budget), each with the same bytes as its own faer calls before. `restitch` keeps its own
+//! solver, for the reason in its crate docs (its bytes would change).
 //!
 //! Why these dependencies: `faer` (COLAMD, the sparse Cholesky, CG), and nothing else.
 //!
@@ -556,80 +559,160 @@ fn column_ordering(
     (fwd, inv)
 }
 
+/// The fill-reducing ordering of [`cholesky`]'s factorization.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ordering {
+    /// The matrix as given (already permuted: [`assemble`]'s COLAMD order).
+    Identity,
+    /// faer's approximate minimum degree ordering of the matrix's pattern.
+    Amd,
+}
+
+/// A successful [`cholesky`]: the solution and what the factor took.
+#[derive(Debug)]
+pub struct Cholesky {
+    /// The solution, one column per right-hand side, in the matrix's order.
+    pub x: Mat<f64>,
+    /// Values (nonzeros) of the factor.
+    pub factor_nonzeros: usize,
+    /// Factor values plus numeric scratch, in bytes.
+    pub factor_bytes: u64,
+    /// Seconds in the symbolic factorization (the ordering included).
+    pub symbolic_seconds: f64,
+    /// Seconds in the numeric factorization.
+    pub numeric_seconds: f64,
+}
+
+/// Why [`cholesky`] gave no solution.
+#[derive(Debug, Clone)]
+pub struct CholeskyFailure {
+    /// The step that failed.
+    pub reason: Fallback,
+    /// faer's error (symbolic or numeric factorization), or which allocation failed (`"out of
+    /// memory for the factor"`, `"out of memory"`); empty otherwise.
+    pub detail: String,
+    /// Factor values plus numeric scratch, in bytes (`u64::MAX` when the symbolic factorization
+    /// failed); also when over the budget.
+    pub factor_bytes: u64,
+    /// Seconds in the symbolic factorization.
+    pub symbolic_seconds: f64,
+    /// Seconds in the numeric factorization (0 when it did not run).
+    pub numeric_seconds: f64,
+}
+
+/// Solves `A X = B` by sparse Cholesky (faer, sequential), `upper` the upper triangle of the
+/// symmetric positive definite `A`, when the factor and its scratch take at most
+/// `max_factor_bytes`; the memory is known exactly after the symbolic factorization, before any
+/// numeric work. This is [`solve`]'s direct path, and the whole solve of a caller that has no
+/// use for the CG fallback (the grading fit refuses past its budget instead).
+pub fn cholesky(
+    upper: SparseColMatRef<'_, usize, f64>,
+    rhs: &Mat<f64>,
+    ordering: Ordering,
+    max_factor_bytes: u64,
+) -> Result<Cholesky, CholeskyFailure> {
+    let t0 = std::time::Instant::now();
+    let ordering = match ordering {
+        Ordering::Identity => SymmetricOrdering::Identity,
+        Ordering::Amd => SymmetricOrdering::Amd,
+    };
+    let symbolic =
+        factorize_symbolic_cholesky(upper.symbolic(), Side::Upper, ordering, Default::default());
+    let symbolic_seconds = t0.elapsed().as_secs_f64();
+    let fail = |reason, detail: String, factor_bytes, numeric_seconds| CholeskyFailure {
+        reason,
+        detail,
+        factor_bytes,
+        symbolic_seconds,
+        numeric_seconds,
+    };
+    let sym = symbolic.map_err(|e| fail(Fallback::Symbolic, format!("{e:?}"), u64::MAX, 0.0))?;
+    let scratch = sym
+        .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+        .or(sym.solve_in_place_scratch::<f64>(rhs.ncols(), Par::Seq));
+    let factor_bytes = (sym.len_val() as u64)
+        .saturating_mul(8)
+        .saturating_add(scratch.size_bytes() as u64);
+    if factor_bytes > max_factor_bytes {
+        return Err(fail(Fallback::OverBudget, String::new(), factor_bytes, 0.0));
+    }
+    let mut values: Vec<f64> = Vec::new();
+    if values.try_reserve_exact(sym.len_val()).is_err() {
+        let detail = "out of memory for the factor".to_string();
+        return Err(fail(Fallback::OutOfMemory, detail, factor_bytes, 0.0));
+    }
+    let Ok(mut buf) = MemBuffer::try_new(scratch) else {
+        let detail = "out of memory".to_string();
+        return Err(fail(Fallback::OutOfMemory, detail, factor_bytes, 0.0));
+    };
+    values.resize(sym.len_val(), 0.0);
+    let llt = sym.factorize_numeric_llt(
+        &mut values,
+        upper,
+        Side::Upper,
+        LltRegularization::default(),
+        Par::Seq,
+        MemStack::new(&mut buf),
+        Default::default(),
+    );
+    let numeric_seconds = t0.elapsed().as_secs_f64() - symbolic_seconds;
+    let llt = llt.map_err(|e| {
+        fail(
+            Fallback::Factorization,
+            format!("{e:?}"),
+            factor_bytes,
+            numeric_seconds,
+        )
+    })?;
+    let mut x = rhs.clone();
+    llt.solve_in_place_with_conj(Conj::No, x.as_mut(), Par::Seq, MemStack::new(&mut buf));
+    if !x.col_iter().all(|c| c.iter().all(|v| v.is_finite())) {
+        return Err(fail(
+            Fallback::NonFinite,
+            String::new(),
+            factor_bytes,
+            numeric_seconds,
+        ));
+    }
+    Ok(Cholesky {
+        x,
+        factor_nonzeros: sym.len_val(),
+        factor_bytes,
+        symbolic_seconds,
+        numeric_seconds,
+    })
+}
+
 /// Solves `mat X = l2 X0` (Cholesky within the memory budget, else Jacobi CG from `X0`).
 /// `x0` and the returned `x` are in component-local order (not permuted).
 pub fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result<Solved, String> {
     let a = mat.upper();
     let t0 = std::time::Instant::now();
-    let mut numeric_seconds = 0.0;
     // Right-hand side and warm start in the permuted order.
     let rhs = Mat::<f64>::from_fn(x0.nrows(), x0.ncols(), |k, c| l2 * x0[(mat.fwd[k], c)]);
     let unpermute =
         |x: &Mat<f64>| Mat::<f64>::from_fn(x.nrows(), x.ncols(), |u, c| x[(mat.inv[u], c)]);
-    let symbolic = factorize_symbolic_cholesky(
-        a.symbolic(),
-        Side::Upper,
-        SymmetricOrdering::Identity,
-        Default::default(),
-    );
-    let mut factor_bytes = u64::MAX;
-    let symbolic_seconds = t0.elapsed().as_secs_f64();
-    // Why the Cholesky path below did not return (set before each step that can fail).
-    let mut fallback = Fallback::Symbolic;
-    if let Ok(sym) = symbolic {
-        fallback = Fallback::OverBudget;
-        let scratch = sym
-            .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
-            .or(sym.solve_in_place_scratch::<f64>(x0.ncols(), Par::Seq));
-        factor_bytes = (sym.len_val() as u64)
-            .saturating_mul(8)
-            .saturating_add(scratch.size_bytes() as u64);
-        if factor_bytes <= limits.max_factor_bytes {
-            fallback = Fallback::OutOfMemory;
-            let mut values: Vec<f64> = Vec::new();
-            if values.try_reserve_exact(sym.len_val()).is_ok()
-                && let Ok(mut buf) = MemBuffer::try_new(scratch)
-            {
-                fallback = Fallback::Factorization;
-                values.resize(sym.len_val(), 0.0);
-                let stack = MemStack::new(&mut buf);
-                let llt = sym.factorize_numeric_llt(
-                    &mut values,
-                    a,
-                    Side::Upper,
-                    LltRegularization::default(),
-                    Par::Seq,
-                    stack,
-                    Default::default(),
-                );
-                numeric_seconds = t0.elapsed().as_secs_f64() - symbolic_seconds;
-                if let Ok(llt) = llt {
-                    fallback = Fallback::NonFinite;
-                    let mut x = rhs.clone();
-                    llt.solve_in_place_with_conj(
-                        Conj::No,
-                        x.as_mut(),
-                        Par::Seq,
-                        MemStack::new(&mut buf),
-                    );
-                    if x.col_iter().all(|c| c.iter().all(|v| v.is_finite())) {
-                        return Ok(Solved {
-                            x: unpermute(&x),
-                            method: Method::Cholesky,
-                            fallback: None,
-                            factor_bytes,
-                            cg_iterations: 0,
-                            symbolic_seconds,
-                            numeric_seconds,
-                            solve_seconds: t0.elapsed().as_secs_f64()
-                                - symbolic_seconds
-                                - numeric_seconds,
-                        });
-                    }
-                }
-            }
+    let failed = match cholesky(a, &rhs, Ordering::Identity, limits.max_factor_bytes) {
+        Ok(c) => {
+            return Ok(Solved {
+                x: unpermute(&c.x),
+                method: Method::Cholesky,
+                fallback: None,
+                factor_bytes: c.factor_bytes,
+                cg_iterations: 0,
+                symbolic_seconds: c.symbolic_seconds,
+                numeric_seconds: c.numeric_seconds,
+                solve_seconds: t0.elapsed().as_secs_f64() - c.symbolic_seconds - c.numeric_seconds,
+            });
         }
-    }
+        Err(f) => f,
+    };
+    let (factor_bytes, symbolic_seconds, numeric_seconds, fallback) = (
+        failed.factor_bytes,
+        failed.symbolic_seconds,
+        failed.numeric_seconds,
+        failed.reason,
+    );
     // Fallback: Jacobi-preconditioned CG on the full matrix, warm-started from `X0`.
     let n = mat.n;
     let mut inv_diag = Col::<f64>::zeros(n);

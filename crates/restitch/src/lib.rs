@@ -173,15 +173,20 @@
 //!
 //! # Why its own solver
 //!
-//! `lsq` (the solver `stitch` uses) factorizes one matrix per connected component, ordered by
-//! COLAMD on the row blocks, with the identity ordering in faer, sequentially, and falls back to
-//! CG past a memory budget. The continuous solve here factorizes one pattern with faer's AMD
-//! ordering in `SymbolicLlt` (the lower triangle, faer's global parallelism), reused over three
-//! channels and every iteration. Another ordering is another factor `L` and other roundings:
+//! `lsq` (the solver `stitch` and the grading fit use) factorizes sequentially (`Par::Seq`),
+//! the upper triangle, with a fresh symbolic factorization per call: COLAMD on the row blocks
+//! then the identity ordering in faer for `stitch`, faer's AMD for the grading fit; past a
+//! memory budget `lsq::solve` falls back to CG. The continuous solve here factorizes one pattern with faer's AMD
+//! ordering in `SymbolicLlt` (the lower triangle, faer's global parallelism, a rayon pool of
+//! the machine's size), reused over three channels and every iteration. `lsq::cholesky` with
+//! the AMD ordering would factor the upper triangle sequentially: faer does not promise the same
+//! roundings for another side or another parallelism, and another ordering is another factor
+//! `L` altogether:
 //! the step changes in its last bits, the endpoints are then rounded to integers and the
 //! refinement is discrete, so a last-bit change can flip a rounding and change block bytes
-//! (and the `QUALITY.md` tables). Putting it on `lsq` keeps bytes only if `lsq` takes AMD,
-//! the lower triangle and a reused symbolic factorization as options: not done in this step.
+//! (and the `QUALITY.md` tables). Putting it on `lsq` keeps bytes only if `lsq` takes the
+//! lower triangle, faer's global parallelism and a reused symbolic factorization as options,
+//! and a byte comparison then shows faer's roundings equal: not done in this step.
 //! The system is small (the seam blocks' endpoints, a few thousand unknowns on a level), so
 //! the memory budget has nothing to guard; a failed factorization already degrades to the
 //! refinement alone ([`RestitchStats::continuous_fallback`]).
