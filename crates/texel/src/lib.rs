@@ -1,6 +1,6 @@
 //! Conservative UV-space rasterization of lightmap charts into texel sample points.
 //!
-//! Given a page of the atlas [`scene::Layout`], every triangle of every node in the page is
+//! Given a page of the atlas [`atlas::Layout`], every triangle of every node in the page is
 //! rasterized in texel space: a texel that the triangle touches is *covered*, and gets one
 //! [`SamplePoint`] per touching triangle, at the centroid of the triangle-texel overlap, with its
 //! world position, interpolated shading normal, geometric normal and triangle id. The bake traces
@@ -36,6 +36,10 @@
 //! assert_eq!(raster.covered_texels(), 10);
 //! raster.validate().unwrap();
 //! ```
+//!
+//! Why these dependencies: `scene` (the imported level's triangles and normals), `atlas` (the
+//! pages and regions it rasterizes), `glam` (vectors), `serde` (the page raster is the
+//! `kiln.raster` job artifact).
 
 mod dilate;
 mod raster;

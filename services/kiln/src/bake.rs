@@ -193,7 +193,7 @@ impl Published<'_> {
 
     /// Page `p`'s manifest entry: its stats (bake, projection, stitch, compression, re-stitch)
     /// and its layers.
-    fn lightmap(&self, p: usize, page: &scene::Page) -> anyhow::Result<LightmapEntry> {
+    fn lightmap(&self, p: usize, page: &atlas::Page) -> anyhow::Result<LightmapEntry> {
         let (plan, store) = (self.plan, self.store);
         let outcome = |id| self.outcome(id);
         let stitch_pages = &self.stitch_pages;

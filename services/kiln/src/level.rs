@@ -89,7 +89,7 @@ pub struct Level {
     /// Its canonical digests.
     pub digests: scene::SceneDigests,
     /// Its atlas layout (the layout job's artifact).
-    pub layout: Arc<scene::Layout>,
+    pub layout: Arc<atlas::Layout>,
     /// Every file the level reads that exists (scene, sidecar, buffers, images, sky), sorted.
     pub files: Vec<PathBuf>,
     /// The import job's inputs: each file's name relative to the level's folder, and its
@@ -111,7 +111,7 @@ pub struct Level {
     pub compress: bcn::settings::CompressSettings,
     /// Re-stitch settings: a preview bake skips the ISPC restarts (about 5x faster, seam error
     /// still within the bound in `crates/bcn/QUALITY.md`).
-    pub restitch: bcn::restitch::RestitchSettings,
+    pub restitch: restitch::RestitchSettings,
     /// The pool every data-parallel stage runs on.
     pub pool: rayon::ThreadPool,
     /// Decoded artifacts, shared by this level's jobs (and, in the daemon, by every bake).
@@ -454,7 +454,7 @@ fn run_front(
     (store, pool, memo, base): (&cas::Store, &rayon::ThreadPool, &Arc<Memo>, &Path),
 ) -> anyhow::Result<(
     pipeline::RunReport,
-    (Arc<scene::Scene>, Arc<scene::Layout>, Arc<stitch::Seams>),
+    (Arc<scene::Scene>, Arc<atlas::Layout>, Arc<stitch::Seams>),
 )> {
     let mut g = pipeline::Graph::new();
     let stitch_section = crate::plan::section_of(settings, "stitch");
@@ -493,7 +493,7 @@ fn run_front(
         artifact(import, "scene")?,
         crate::artifact::SCENE,
     )?;
-    let layout: Arc<scene::Layout> = memo_or_store(
+    let layout: Arc<atlas::Layout> = memo_or_store(
         memo,
         store,
         artifact(layout, "layout")?,

@@ -312,7 +312,7 @@ struct PageJobs {
 fn page_jobs(
     g: &mut Graph,
     level: &Level,
-    (p, page): (usize, &scene::Page),
+    (p, page): (usize, &atlas::Page),
     import: JobId,
     layout: JobId,
 ) -> PageJobs {
@@ -418,7 +418,7 @@ fn page_jobs(
 fn package_job(
     g: &mut Graph,
     name: &str,
-    (p, page): (usize, &scene::Page),
+    (p, page): (usize, &atlas::Page),
     layers: &[Layer],
     (raster, maps, bake): (JobId, &(JobId, String), JobId),
     bc: Option<(JobId, Result<JobId, &'static str>)>,

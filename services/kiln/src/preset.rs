@@ -38,7 +38,7 @@ pub struct Stages {
     /// Block compression (`[compress]`).
     pub compress: bcn::settings::CompressSettings,
     /// Re-stitching on the block endpoints.
-    pub restitch: bcn::restitch::RestitchSettings,
+    pub restitch: restitch::RestitchSettings,
     /// Occlusion volumes of flagged nodes (their resolution and margin come from the node).
     pub volume: occlusion::VolumeSettings,
 }
@@ -54,17 +54,14 @@ impl Preset {
     }
 
     /// Every stage's settings at this preset (the table of the module docs).
-    pub fn stages(self) -> Stages {
+    pub const fn stages(self) -> Stages {
         match self {
             Preset::Preview => Stages {
                 bake: bake::BakeSettings::preview(),
                 project: lightmap::ProjectSettings::default_settings(),
                 stitch: stitch::StitchSettings::DEFAULT,
                 compress: bcn::settings::CompressSettings::preview(),
-                restitch: bcn::restitch::RestitchSettings {
-                    reencode: false,
-                    ..Default::default()
-                },
+                restitch: restitch::RestitchSettings::preview(),
                 volume: occlusion::VolumeSettings::preview(),
             },
             Preset::Draft => Stages {
@@ -72,7 +69,7 @@ impl Preset {
                 project: lightmap::ProjectSettings::default_settings(),
                 stitch: stitch::StitchSettings::DEFAULT,
                 compress: bcn::settings::CompressSettings::draft(),
-                restitch: Default::default(),
+                restitch: restitch::RestitchSettings::draft(),
                 volume: occlusion::VolumeSettings::draft(),
             },
             Preset::Final => Stages {
@@ -80,7 +77,7 @@ impl Preset {
                 project: lightmap::ProjectSettings::default_settings(),
                 stitch: stitch::StitchSettings::DEFAULT,
                 compress: bcn::settings::CompressSettings::final_quality(),
-                restitch: Default::default(),
+                restitch: restitch::RestitchSettings::final_quality(),
                 volume: occlusion::VolumeSettings::final_quality(),
             },
         }

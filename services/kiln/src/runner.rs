@@ -187,10 +187,8 @@ pub(crate) fn compress_settings(
 }
 
 /// The re-stitch settings of a restitch job.
-pub(crate) fn restitch_settings(
-    job: &JobSpec,
-) -> Result<bcn::restitch::RestitchSettings, JobError> {
-    Ok(bcn::restitch::RestitchSettings {
+pub(crate) fn restitch_settings(job: &JobSpec) -> Result<restitch::RestitchSettings, JobError> {
+    Ok(restitch::RestitchSettings {
         endpoint_weight: param_f64(job, "endpoint_weight")?,
         source_weight: param_f64(job, "source_weight")?,
         iterations: param_u32(job, "iterations")?,
@@ -360,7 +358,7 @@ impl JobRunner<'_> {
 
     fn layout(&self, inputs: &Inputs) -> Result<JobResult, JobError> {
         let scene = self.scene(inputs)?;
-        let layout = scene::layout(&scene);
+        let layout = atlas::layout(&scene);
         let s = &scene.settings.layout;
         layout
             .validate(s.max_page_size, s.padding)
@@ -375,7 +373,7 @@ impl JobRunner<'_> {
 
     fn raster_job(&self, job: &JobSpec, inputs: &Inputs) -> Result<JobResult, JobError> {
         let scene = self.scene(inputs)?;
-        let layout: Arc<scene::Layout> = self.artifact(inputs, "layout", artifact::LAYOUT)?;
+        let layout: Arc<atlas::Layout> = self.artifact(inputs, "layout", artifact::LAYOUT)?;
         let p = param_u64(job, "page")? as usize;
         if p >= layout.pages.len() {
             return Err(fail(format!("internal: page {p} out of range")));
@@ -393,7 +391,7 @@ impl JobRunner<'_> {
 
     fn seams(&self, job: &JobSpec, inputs: &Inputs) -> Result<JobResult, JobError> {
         let scene = self.scene(inputs)?;
-        let layout: Arc<scene::Layout> = self.artifact(inputs, "layout", artifact::LAYOUT)?;
+        let layout: Arc<atlas::Layout> = self.artifact(inputs, "layout", artifact::LAYOUT)?;
         let settings = stitch_settings(job)?;
         let seams = self
             .pool
@@ -717,7 +715,7 @@ impl JobRunner<'_> {
             let mut pages = Vec::with_capacity(n);
             let mut source = Vec::with_capacity(n);
             for (p, (s, [width, height])) in sources.iter().enumerate() {
-                pages.push(bcn::restitch::CompressedPage {
+                pages.push(bcn::CompressedPage {
                     width: *width,
                     height: *height,
                     blocks: self.get(inputs, &format!("{prefix}{p}"))?,
@@ -730,7 +728,7 @@ impl JobRunner<'_> {
                     data: texels.iter().flatten().copied().collect(),
                 });
             }
-            let s = bcn::restitch::restitch_bc6h(&mut pages, &source, &seams, &stitch, &settings)
+            let s = restitch::restitch_bc6h(&mut pages, &source, &seams, &stitch, &settings)
                 .map_err(fail)?;
             Ok((pages, s))
         };
@@ -837,7 +835,7 @@ impl JobRunner<'_> {
                 }
                 if let Some(name) = layer.decoded().filter(|d| job.declares_output(d.name())) {
                     // What the GPU will sample, as a half-float EXR any tool opens.
-                    let decoded = bcn::restitch::CompressedPage {
+                    let decoded = bcn::CompressedPage {
                         width,
                         height,
                         blocks,

@@ -10,7 +10,7 @@ use scene::procedural::GltfBuilder;
 /// holds node `node`.
 pub struct Level {
     pub scene: scene::Scene,
-    pub layout: scene::Layout,
+    pub layout: atlas::Layout,
     pub page: usize,
     pub raster: texel::PageRaster,
     _dir: tempfile::TempDir,
@@ -22,7 +22,7 @@ pub fn level(builder: &GltfBuilder, node: &str) -> Level {
     let path = dir.path().join("level.gltf");
     builder.write(&path).unwrap();
     let scene = scene::import(&path).unwrap();
-    let layout = scene::layout(&scene);
+    let layout = atlas::layout(&scene);
     let n = scene.nodes.iter().position(|n| n.name == node).unwrap();
     let page = layout.regions[n].as_ref().unwrap().page;
     let raster = texel::rasterize_page(&scene, &layout, page);
@@ -73,7 +73,7 @@ pub fn add_sun(b: &mut GltfBuilder) {
     b.lights.push(
         serde_json::json!({"type": "directional", "intensity": 2.0, "color": [1.0, 0.9, 0.8]}),
     );
-    b.nodes.push(bake::scenes::light_node(
+    b.nodes.push(fixtures::light_node(
         "sun",
         0,
         glam::Vec3::Y,

@@ -1,18 +1,20 @@
-//! Per-component sparse solve of the stitching normal equations.
+//! Sparse linear least squares: the normal equations of rows `r_k = sum_i c_ki x_i`, split
+//! into independent components, each solved by sparse Cholesky within a memory budget or by
+//! conjugate gradient past it.
 //!
-//! Definition: the seam rows `r_k = sum_i c_ki x_i` (one per stitching point) couple the
-//! unknown texels; two unknowns belong to the same connected component when a chain of rows
-//! joins them (union-find over the rows). Each component `C` is an independent problem
+//! Definition: the rows couple the unknowns; two unknowns belong to the same connected
+//! component when a chain of rows joins them (union-find over the rows, [`components`]). Each
+//! component `C` is an independent problem
 //!
 //! ```text
 //! N_C = A_C^T A_C + lambda^2 I          (symmetric positive definite for lambda > 0)
-//! N_C X_C = lambda^2 X0_C               (X: one column per channel)
+//! N_C X_C = B_C                         (X: one column per right-hand side)
 //! ```
 //!
-//! assembled in f64 from row blocks: every run of consecutive rows with the same columns gives
-//! one block of summed products `sum c_i c_j`; each column is gathered from the blocks that
-//! contain it, in block order, through a dense scatter map, with the regularization first.
-//! Every sum therefore happens in the same order on any thread count, and memory stays
+//! ([`assemble`]) assembled in f64 from row blocks: every run of consecutive rows with the same
+//! columns gives one block of summed products `sum c_i c_j`; each column is gathered from the
+//! blocks that contain it, in block order, through a dense scatter map, with the regularization
+//! first. Every sum therefore happens in the same order on any thread count, and memory stays
 //! proportional to the block entries (a million unknowns take a few hundred MB, not a map node
 //! per entry).
 //!
@@ -20,20 +22,49 @@
 //! `pattern(N_C) = pattern(B^T B)`), and the permuted upper triangle of `P N_C P^T` is assembled
 //! directly, so faer's sparse Cholesky runs with the identity ordering and copies nothing.
 //! After the symbolic phase its memory is known exactly (`len_val` factor values plus the numeric
-//! scratch); when that exceeds `max_factor_bytes`, or the numeric factorization fails, the
-//! component falls back to faer's conjugate gradient with a Jacobi (diagonal) preconditioner,
-//! warm-started from `X0` (the baked values are already close to the answer away from the seam
-//! jump), one channel at a time.
+//! scratch); when that exceeds [`Limits::max_factor_bytes`], or the numeric factorization fails,
+//! [`solve`] falls back to faer's conjugate gradient with a Jacobi (diagonal) preconditioner,
+//! warm-started from the caller's `X0` (for a regularized problem `B = lambda^2 X0`, the start
+//! is usually close to the answer), one column at a time; [`Solved::fallback`] says why.
 //!
 //! Why per component? Components are independent blocks: a small one is factorized in
-//! microseconds, a pathological one (huge fill) falls back alone, and components run in
-//! parallel with rayon while each solve is sequential (`Par::Seq`), so the bytes do not depend
-//! on the thread count.
+//! microseconds, a pathological one (huge fill) falls back alone, and a caller can run them in
+//! parallel while each solve is sequential (`Par::Seq`), so the bytes do not depend on the
+//! thread count.
 //!
-//! Reference: Iwanicki, "Lighting Technology of The Last of Us", SIGGRAPH 2013; Davis, "Direct
-//! Methods for Sparse Linear Systems" (SIAM 2006) for the symbolic factorization; Davis,
-//! Gilbert, Larimore and Ng, "A column approximate minimum degree ordering algorithm" (ACM TOMS
-//! 2004) for COLAMD.
+//! Main items: [`Rows`] (the rows in compressed form), [`Component`] and [`components`],
+//! [`assemble`] into a [`Csc`], [`solve`] with its [`Limits`], returning [`Solved`] (the
+//! solution, the [`Method`] used and the [`Fallback`] reason); [`cholesky`], the direct path
+//! alone, on any upper triangle with a chosen [`Ordering`].
+//!
+//! ```
+//! use faer::Mat;
+//!
+//! // Two unknowns tied by the row x0 - x1 (= 0), pulled toward 0 and 1 with lambda^2 = 1.
+//! let rows = lsq::Rows { ptr: vec![0, 2], cols: vec![0, 1], vals: vec![1.0, -1.0] };
+//! let comps = lsq::components(&rows, 2);
+//! assert_eq!(comps.len(), 1);
+//! let (mat, _) = lsq::assemble(&rows, &comps[0], &[0, 1], 1.0);
+//! let x0 = Mat::<f64>::from_fn(2, 1, |i, _| i as f64);
+//! let limits = lsq::Limits { max_factor_bytes: 1 << 20, cg_tolerance: 1e-12, cg_max_iterations: 100 };
+//! let s = lsq::solve(&mat, &x0, 1.0, limits).unwrap();
+//! assert_eq!((s.method, s.fallback), (lsq::Method::Cholesky, None));
+//! // (N x = x0 with N = [[2, -1], [-1, 2]]: x = (1/3, 2/3).)
+//! assert!((s.x[(0, 0)] - 1.0 / 3.0).abs() < 1e-12 && (s.x[(1, 0)] - 2.0 / 3.0).abs() < 1e-12);
+//! ```
+//!
+//! `lsq` knows no seams, texels or images: rows and matrices in, solutions and a fallback
+//! reason out. Its users: `stitch` ([`solve`] on the seam rows of a lightmap) and the grading
+//! fit ([`cholesky`] with [`Ordering::Amd`] on its LUT lattice, no CG fallback: it refuses past
+//! its budget), each with the same bytes as its own faer calls before. `restitch` keeps its own
+//! solver, for the reason in its crate docs (its bytes would change).
+//!
+//! Why these dependencies: `faer` (COLAMD, the sparse Cholesky, CG), and nothing else.
+//!
+//! Reference: Davis, "Direct Methods for Sparse Linear Systems" (SIAM 2006) for the symbolic
+//! factorization; Davis, Gilbert, Larimore and Ng, "A column approximate minimum degree ordering
+//! algorithm" (ACM TOMS 2004) for COLAMD. Built for the seam stitching of Iwanicki, "Lighting
+//! Technology of The Last of Us", SIGGRAPH 2013.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -43,19 +74,30 @@ use faer::sparse::linalg::cholesky::{SymmetricOrdering, factorize_symbolic_chole
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Col, Conj, Mat, Par, Side};
 
-/// The seam rows in compressed form: row `k` is `cols[ptr[k]..ptr[k+1]]` with `vals` alongside.
+/// The rows in compressed form: row `k` is `cols[ptr[k]..ptr[k+1]]` with `vals` alongside
+/// (columns ascending and distinct within a row).
 #[derive(Debug, Default)]
-pub(crate) struct Rows {
+pub struct Rows {
+    /// Row starts: `len() + 1` offsets into `cols` and `vals`, from 0.
     pub ptr: Vec<usize>,
+    /// The column (unknown) of each entry.
     pub cols: Vec<u32>,
+    /// The coefficient of each entry.
     pub vals: Vec<f64>,
 }
 
 impl Rows {
+    /// Number of rows.
     pub fn len(&self) -> usize {
         self.ptr.len().saturating_sub(1)
     }
 
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Row `k`: its columns and coefficients.
     pub fn row(&self, k: usize) -> (&[u32], &[f64]) {
         let r = self.ptr[k]..self.ptr[k + 1];
         (&self.cols[r.clone()], &self.vals[r])
@@ -64,8 +106,10 @@ impl Rows {
 
 /// One connected component: its unknowns (global ids, ascending) and rows (ascending).
 #[derive(Debug)]
-pub(crate) struct Component {
+pub struct Component {
+    /// The unknowns, global ids, ascending.
     pub unknowns: Vec<u32>,
+    /// The rows, ascending.
     pub rows: Vec<u32>,
 }
 
@@ -80,7 +124,7 @@ fn find(parent: &mut [u32], mut a: u32) -> u32 {
 
 /// The connected components of the rows over `n` unknowns, ordered by their smallest unknown.
 /// Unknowns that no (nonzero) row touches belong to no component: they keep their value.
-pub(crate) fn components(rows: &Rows, n: usize) -> Vec<Component> {
+pub fn components(rows: &Rows, n: usize) -> Vec<Component> {
     let mut parent: Vec<u32> = (0..n as u32).collect();
     for k in 0..rows.len() {
         let (cols, _) = rows.row(k);
@@ -130,18 +174,40 @@ pub(crate) fn components(rows: &Rows, n: usize) -> Vec<Component> {
 
 /// Which solver a component used.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Method {
+pub enum Method {
+    /// Sparse Cholesky (faer, the ordering of [`assemble`]).
     Cholesky,
+    /// Jacobi-preconditioned conjugate gradient, warm-started from `X0`.
     Cg,
 }
 
-/// The solution of one component: `x` is `unknowns x channels`.
+/// Why [`solve`] fell back from Cholesky to conjugate gradient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fallback {
+    /// The symbolic factorization failed (its index arithmetic overflowed).
+    Symbolic,
+    /// The factor and its scratch would take more than [`Limits::max_factor_bytes`].
+    OverBudget,
+    /// The factor's values or scratch could not be allocated.
+    OutOfMemory,
+    /// The numeric factorization failed (the matrix is not numerically positive definite).
+    Factorization,
+    /// The triangular solves gave a value that is not finite.
+    NonFinite,
+}
+
+/// The solution of one component: `x` is `unknowns x columns`.
 #[derive(Debug)]
-pub(crate) struct Solved {
+pub struct Solved {
+    /// The solution, in component-local order (not permuted).
     pub x: Mat<f64>,
+    /// The solver that produced it.
     pub method: Method,
+    /// Why Cholesky was not used (`None` with [`Method::Cholesky`]).
+    pub fallback: Option<Fallback>,
     /// Estimated factor memory (values plus numeric scratch), also when over budget.
     pub factor_bytes: u64,
+    /// CG iterations (the most over the columns; 0 with Cholesky).
     pub cg_iterations: usize,
     /// Seconds in the symbolic factorization (ordering included).
     pub symbolic_seconds: f64,
@@ -153,9 +219,12 @@ pub(crate) struct Solved {
 
 /// Solver limits.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Limits {
+pub struct Limits {
+    /// The most bytes the factor values plus the numeric scratch may take; past it, CG.
     pub max_factor_bytes: u64,
+    /// Relative residual `|b - N x| / |b|` at which CG stops.
     pub cg_tolerance: f64,
+    /// Iteration cap of CG per column; not converging by then is an error.
     pub cg_max_iterations: usize,
 }
 
@@ -163,10 +232,14 @@ pub(crate) struct Limits {
 /// the upper triangle only (rows ascending per column, the diagonal last), which is all the
 /// Cholesky factorization reads.
 #[derive(Debug)]
-pub(crate) struct Csc {
+pub struct Csc {
+    /// Order of the matrix (the component's unknowns).
     pub n: usize,
+    /// Column starts into `row_idx` and `vals` (`n + 1` offsets).
     pub col_ptr: Vec<usize>,
+    /// Row of each entry (ascending per column, the diagonal last).
     pub row_idx: Vec<usize>,
+    /// Value of each entry.
     pub vals: Vec<f64>,
     /// `fwd[k]`: the component-local unknown at position `k` of the ordering.
     pub fwd: Vec<usize>,
@@ -234,8 +307,9 @@ impl Csc {
 /// Calls `f(cols, block)` for each run of consecutive rows of `comp` with the same columns
 /// (local indices, ascending): `block` is the `m x m` row-major sum of their outer products
 /// `c c^T`, accumulated in row order (the upper half, then mirrored: the two halves are the same
-/// products in the same order). Neighbouring stitching points usually share their footprints,
-/// so this cuts the assembled entries by about the points-per-texel factor.
+/// products in the same order). Consecutive rows often share their columns (in `stitch`,
+/// neighbouring stitching points share their footprints), which cuts the assembled entries by
+/// about the rows-per-block factor.
 fn for_each_block(
     rows: &Rows,
     comp: &Component,
@@ -292,7 +366,7 @@ fn for_each_block(
 /// block entries.
 ///
 /// Returns the matrix and the seconds spent in COLAMD.
-pub(crate) fn assemble(rows: &Rows, comp: &Component, local_of: &[u32], l2: f64) -> (Csc, f64) {
+pub fn assemble(rows: &Rows, comp: &Component, local_of: &[u32], l2: f64) -> (Csc, f64) {
     let n = comp.unknowns.len();
     // The blocks, stored once: columns, and where each block's values start.
     // Capacity for one block per row (an upper bound; usually a third of it is used).
@@ -395,10 +469,10 @@ pub(crate) fn assemble(rows: &Rows, comp: &Component, local_of: &[u32], l2: f64)
 /// ordering for `B^T B`); the identity if COLAMD cannot get its scratch memory (the symbolic
 /// factorization then measures the fill, and the memory budget decides as usual).
 ///
-/// Columns with identical block lists (a bilinear footprint's two texels side by side, when
-/// the seam runs along a texel column) are indistinguishable for the elimination: they are
+/// Columns with identical block lists (in `stitch`, a bilinear footprint's two texels side by
+/// side, when the seam runs along a texel column) are indistinguishable for the elimination: they are
 /// merged into one column before COLAMD and placed consecutively after it, which halves its
-/// input on typical seams. Such columns share their first block, so the groups are found by
+/// input on typical stitching systems. Such columns share their first block, so the groups are found by
 /// comparing, block by block, the few columns whose list starts there (no hashing, linear
 /// time, the same groups in the same order on every run).
 fn column_ordering(
@@ -485,74 +559,161 @@ fn column_ordering(
     (fwd, inv)
 }
 
+/// The fill-reducing ordering of [`cholesky`]'s factorization.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ordering {
+    /// The matrix as given (already permuted: [`assemble`]'s COLAMD order).
+    Identity,
+    /// faer's approximate minimum degree ordering of the matrix's pattern.
+    Amd,
+}
+
+/// A successful [`cholesky`]: the solution and what the factor took.
+#[derive(Debug)]
+pub struct Cholesky {
+    /// The solution, one column per right-hand side, in the matrix's order.
+    pub x: Mat<f64>,
+    /// Values (nonzeros) of the factor.
+    pub factor_nonzeros: usize,
+    /// Factor values plus numeric scratch, in bytes.
+    pub factor_bytes: u64,
+    /// Seconds in the symbolic factorization (the ordering included).
+    pub symbolic_seconds: f64,
+    /// Seconds in the numeric factorization.
+    pub numeric_seconds: f64,
+}
+
+/// Why [`cholesky`] gave no solution.
+#[derive(Debug, Clone)]
+pub struct CholeskyFailure {
+    /// The step that failed.
+    pub reason: Fallback,
+    /// faer's error (symbolic or numeric factorization), or which allocation failed (`"out of
+    /// memory for the factor"`, `"out of memory"`); empty otherwise.
+    pub detail: String,
+    /// Factor values plus numeric scratch, in bytes (`u64::MAX` when the symbolic factorization
+    /// failed); also when over the budget.
+    pub factor_bytes: u64,
+    /// Seconds in the symbolic factorization.
+    pub symbolic_seconds: f64,
+    /// Seconds in the numeric factorization (0 when it did not run).
+    pub numeric_seconds: f64,
+}
+
+/// Solves `A X = B` by sparse Cholesky (faer, sequential), `upper` the upper triangle of the
+/// symmetric positive definite `A`, when the factor and its scratch take at most
+/// `max_factor_bytes`; the memory is known exactly after the symbolic factorization, before any
+/// numeric work. This is [`solve`]'s direct path, and the whole solve of a caller that has no
+/// use for the CG fallback (the grading fit refuses past its budget instead).
+pub fn cholesky(
+    upper: SparseColMatRef<'_, usize, f64>,
+    rhs: &Mat<f64>,
+    ordering: Ordering,
+    max_factor_bytes: u64,
+) -> Result<Cholesky, CholeskyFailure> {
+    let t0 = std::time::Instant::now();
+    let ordering = match ordering {
+        Ordering::Identity => SymmetricOrdering::Identity,
+        Ordering::Amd => SymmetricOrdering::Amd,
+    };
+    let symbolic =
+        factorize_symbolic_cholesky(upper.symbolic(), Side::Upper, ordering, Default::default());
+    let symbolic_seconds = t0.elapsed().as_secs_f64();
+    let fail = |reason, detail: String, factor_bytes, numeric_seconds| CholeskyFailure {
+        reason,
+        detail,
+        factor_bytes,
+        symbolic_seconds,
+        numeric_seconds,
+    };
+    let sym = symbolic.map_err(|e| fail(Fallback::Symbolic, format!("{e:?}"), u64::MAX, 0.0))?;
+    let scratch = sym
+        .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+        .or(sym.solve_in_place_scratch::<f64>(rhs.ncols(), Par::Seq));
+    let factor_bytes = (sym.len_val() as u64)
+        .saturating_mul(8)
+        .saturating_add(scratch.size_bytes() as u64);
+    if factor_bytes > max_factor_bytes {
+        return Err(fail(Fallback::OverBudget, String::new(), factor_bytes, 0.0));
+    }
+    let mut values: Vec<f64> = Vec::new();
+    if values.try_reserve_exact(sym.len_val()).is_err() {
+        let detail = "out of memory for the factor".to_string();
+        return Err(fail(Fallback::OutOfMemory, detail, factor_bytes, 0.0));
+    }
+    let Ok(mut buf) = MemBuffer::try_new(scratch) else {
+        let detail = "out of memory".to_string();
+        return Err(fail(Fallback::OutOfMemory, detail, factor_bytes, 0.0));
+    };
+    values.resize(sym.len_val(), 0.0);
+    let llt = sym.factorize_numeric_llt(
+        &mut values,
+        upper,
+        Side::Upper,
+        LltRegularization::default(),
+        Par::Seq,
+        MemStack::new(&mut buf),
+        Default::default(),
+    );
+    let numeric_seconds = t0.elapsed().as_secs_f64() - symbolic_seconds;
+    let llt = llt.map_err(|e| {
+        fail(
+            Fallback::Factorization,
+            format!("{e:?}"),
+            factor_bytes,
+            numeric_seconds,
+        )
+    })?;
+    let mut x = rhs.clone();
+    llt.solve_in_place_with_conj(Conj::No, x.as_mut(), Par::Seq, MemStack::new(&mut buf));
+    if !x.col_iter().all(|c| c.iter().all(|v| v.is_finite())) {
+        return Err(fail(
+            Fallback::NonFinite,
+            String::new(),
+            factor_bytes,
+            numeric_seconds,
+        ));
+    }
+    Ok(Cholesky {
+        x,
+        factor_nonzeros: sym.len_val(),
+        factor_bytes,
+        symbolic_seconds,
+        numeric_seconds,
+    })
+}
+
 /// Solves `mat X = l2 X0` (Cholesky within the memory budget, else Jacobi CG from `X0`).
 /// `x0` and the returned `x` are in component-local order (not permuted).
-pub(crate) fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result<Solved, String> {
+pub fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result<Solved, String> {
     let a = mat.upper();
     let t0 = std::time::Instant::now();
-    let mut numeric_seconds = 0.0;
     // Right-hand side and warm start in the permuted order.
     let rhs = Mat::<f64>::from_fn(x0.nrows(), x0.ncols(), |k, c| l2 * x0[(mat.fwd[k], c)]);
     let unpermute =
         |x: &Mat<f64>| Mat::<f64>::from_fn(x.nrows(), x.ncols(), |u, c| x[(mat.inv[u], c)]);
-    let symbolic = factorize_symbolic_cholesky(
-        a.symbolic(),
-        Side::Upper,
-        SymmetricOrdering::Identity,
-        Default::default(),
-    );
-    let mut factor_bytes = u64::MAX;
-    let symbolic_seconds = t0.elapsed().as_secs_f64();
-    if let Ok(sym) = symbolic {
-        let scratch = sym
-            .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
-            .or(sym.solve_in_place_scratch::<f64>(x0.ncols(), Par::Seq));
-        factor_bytes = (sym.len_val() as u64)
-            .saturating_mul(8)
-            .saturating_add(scratch.size_bytes() as u64);
-        if factor_bytes <= limits.max_factor_bytes {
-            let mut values: Vec<f64> = Vec::new();
-            if values.try_reserve_exact(sym.len_val()).is_ok()
-                && let Ok(mut buf) = MemBuffer::try_new(scratch)
-            {
-                values.resize(sym.len_val(), 0.0);
-                let stack = MemStack::new(&mut buf);
-                let llt = sym.factorize_numeric_llt(
-                    &mut values,
-                    a,
-                    Side::Upper,
-                    LltRegularization::default(),
-                    Par::Seq,
-                    stack,
-                    Default::default(),
-                );
-                numeric_seconds = t0.elapsed().as_secs_f64() - symbolic_seconds;
-                if let Ok(llt) = llt {
-                    let mut x = rhs.clone();
-                    llt.solve_in_place_with_conj(
-                        Conj::No,
-                        x.as_mut(),
-                        Par::Seq,
-                        MemStack::new(&mut buf),
-                    );
-                    if x.col_iter().all(|c| c.iter().all(|v| v.is_finite())) {
-                        return Ok(Solved {
-                            x: unpermute(&x),
-                            method: Method::Cholesky,
-                            factor_bytes,
-                            cg_iterations: 0,
-                            symbolic_seconds,
-                            numeric_seconds,
-                            solve_seconds: t0.elapsed().as_secs_f64()
-                                - symbolic_seconds
-                                - numeric_seconds,
-                        });
-                    }
-                }
-            }
+    let failed = match cholesky(a, &rhs, Ordering::Identity, limits.max_factor_bytes) {
+        Ok(c) => {
+            return Ok(Solved {
+                x: unpermute(&c.x),
+                method: Method::Cholesky,
+                fallback: None,
+                factor_bytes: c.factor_bytes,
+                cg_iterations: 0,
+                symbolic_seconds: c.symbolic_seconds,
+                numeric_seconds: c.numeric_seconds,
+                solve_seconds: t0.elapsed().as_secs_f64() - c.symbolic_seconds - c.numeric_seconds,
+            });
         }
-    }
-    // Fallback: Jacobi-preconditioned CG on the full matrix, warm-started from the baked values.
+        Err(f) => f,
+    };
+    let (factor_bytes, symbolic_seconds, numeric_seconds, fallback) = (
+        failed.factor_bytes,
+        failed.symbolic_seconds,
+        failed.numeric_seconds,
+        failed.reason,
+    );
+    // Fallback: Jacobi-preconditioned CG on the full matrix, warm-started from `X0`.
     let n = mat.n;
     let mut inv_diag = Col::<f64>::zeros(n);
     for j in 0..n {
@@ -616,6 +777,7 @@ pub(crate) fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result
     Ok(Solved {
         x: unpermute(&x),
         method: Method::Cg,
+        fallback: Some(fallback),
         factor_bytes: if factor_bytes == u64::MAX {
             0
         } else {
@@ -629,157 +791,4 @@ pub(crate) fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use proptest::prelude::*;
-
-    /// Rows from `(columns, values)` lists (columns ascending and distinct).
-    fn rows_of(list: &[(Vec<u32>, Vec<f64>)]) -> Rows {
-        let mut r = Rows {
-            ptr: vec![0],
-            ..Default::default()
-        };
-        for (c, v) in list {
-            r.cols.extend(c);
-            r.vals.extend(v);
-            r.ptr.push(r.cols.len());
-        }
-        r
-    }
-
-    /// Dense `A^T A + l2 I` over the component's local unknowns, and its structural pattern
-    /// (entries that some row couples, plus the diagonal).
-    fn dense(rows: &Rows, comp: &Component, local_of: &[u32], l2: f64) -> (Vec<f64>, Vec<bool>) {
-        let n = comp.unknowns.len();
-        let mut d = vec![0.0; n * n];
-        let mut pat = vec![false; n * n];
-        for i in 0..n {
-            d[i * n + i] = l2;
-            pat[i * n + i] = true;
-        }
-        for &k in &comp.rows {
-            let (c, v) = rows.row(k as usize);
-            for (&ci, &vi) in c.iter().zip(v) {
-                for (&cj, &vj) in c.iter().zip(v) {
-                    let (i, j) = (
-                        local_of[ci as usize] as usize,
-                        local_of[cj as usize] as usize,
-                    );
-                    d[i * n + j] += vi * vj;
-                    pat[i * n + j] = true;
-                }
-            }
-        }
-        (d, pat)
-    }
-
-    /// Assembles every component of `rows` and checks it against the dense normal equations:
-    /// `fwd`/`inv` are inverse permutations, each column holds exactly the structural upper
-    /// entries of `P N P^T` in ascending row order with the diagonal last, values agree to
-    /// rounding (the sums are the same terms in another order), and `full()` is `P N P^T`.
-    fn check(rows: &Rows, n: usize, l2: f64) {
-        let comps = components(rows, n);
-        let mut local_of = vec![0u32; n];
-        for c in &comps {
-            for (i, &u) in c.unknowns.iter().enumerate() {
-                local_of[u as usize] = i as u32;
-            }
-        }
-        for comp in &comps {
-            let (mat, _) = assemble(rows, comp, &local_of, l2);
-            let m = comp.unknowns.len();
-            let (d, pat) = dense(rows, comp, &local_of, l2);
-            assert_eq!(mat.n, m);
-            for k in 0..m {
-                assert_eq!(
-                    mat.inv[mat.fwd[k]], k,
-                    "fwd and inv are inverse permutations"
-                );
-            }
-            let scale = d.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
-            for j in 0..m {
-                let r = &mat.row_idx[mat.col_ptr[j]..mat.col_ptr[j + 1]];
-                let v = &mat.vals[mat.col_ptr[j]..mat.col_ptr[j + 1]];
-                assert!(r.windows(2).all(|w| w[0] < w[1]), "rows ascending");
-                assert_eq!(r.last(), Some(&j), "diagonal last");
-                let want: Vec<usize> = (0..=j)
-                    .filter(|&i| pat[mat.fwd[i] * m + mat.fwd[j]])
-                    .collect();
-                assert_eq!(r, want.as_slice(), "column {j} pattern");
-                for (&i, &x) in r.iter().zip(v) {
-                    let e = d[mat.fwd[i] * m + mat.fwd[j]];
-                    assert!((x - e).abs() <= 1e-12 * scale, "({i}, {j}): {x} vs {e}");
-                }
-            }
-            let (fp, fr, fv) = mat.full();
-            let mut full = vec![0.0; m * m];
-            for j in 0..m {
-                assert!(fr[fp[j]..fp[j + 1]].windows(2).all(|w| w[0] < w[1]));
-                for p in fp[j]..fp[j + 1] {
-                    full[fr[p] * m + j] = fv[p];
-                }
-            }
-            for i in 0..m {
-                for j in 0..m {
-                    let e = d[mat.fwd[i] * m + mat.fwd[j]];
-                    assert!((full[i * m + j] - e).abs() <= 1e-12 * scale);
-                }
-            }
-        }
-    }
-
-    /// A chain of 2 x 2 bilinear-like rows over unknown pairs, repeated rows (merged into
-    /// blocks) and pairs of unknowns that always appear together (merged for COLAMD).
-    #[test]
-    fn assembly_matches_dense_normal_equations() {
-        let mut list = Vec::new();
-        for s in 0..6u32 {
-            let c = vec![2 * s, 2 * s + 1, 2 * s + 2, 2 * s + 3];
-            for t in [0.25, 0.5, 0.75] {
-                list.push((c.clone(), vec![0.5 * t, 0.5 * (1.0 - t), -0.5 * t, -0.5]));
-            }
-        }
-        // A second component: a single unknown tied to nothing but itself.
-        list.push((vec![20], vec![1.0]));
-        check(&rows_of(&list), 21, 0.01);
-    }
-
-    /// Unknowns 0 and 1 appear in exactly the same rows: they are placed next to each other.
-    #[test]
-    fn indistinguishable_unknowns_are_consecutive() {
-        let list = vec![
-            (vec![0, 1, 2], vec![0.3, 0.7, -1.0]),
-            (vec![2, 3], vec![1.0, -1.0]),
-            (vec![0, 1, 4], vec![0.6, 0.4, -1.0]),
-            (vec![3, 4], vec![0.5, -0.5]),
-        ];
-        let rows = rows_of(&list);
-        let comps = components(&rows, 5);
-        assert_eq!(comps.len(), 1);
-        let local_of: Vec<u32> = (0..5).collect();
-        let (mat, _) = assemble(&rows, &comps[0], &local_of, 0.1);
-        assert_eq!(mat.inv[0].abs_diff(mat.inv[1]), 1, "fwd = {:?}", mat.fwd);
-        check(&rows, 5, 0.1);
-    }
-
-    proptest! {
-        /// Random sparse rows (1 to 8 distinct columns out of 30, random weights): assembly
-        /// agrees with the dense normal equations for every component.
-        #[test]
-        fn assembly_matches_dense_on_random_rows(
-            raw in proptest::collection::vec(
-                (proptest::collection::btree_set(0u32..30, 1..8), -1.0f64..1.0), 1..40),
-            l2 in 1e-4f64..1.0,
-        ) {
-            let list: Vec<(Vec<u32>, Vec<f64>)> = raw
-                .iter()
-                .map(|(set, w)| {
-                    let c: Vec<u32> = set.iter().copied().collect();
-                    let v = (0..c.len()).map(|i| w + 0.1 * i as f64 + 0.05).collect();
-                    (c, v)
-                })
-                .collect();
-            check(&rows_of(&list), 30, l2);
-        }
-    }
-}
+mod tests;
