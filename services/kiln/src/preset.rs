@@ -92,7 +92,7 @@ mod tests {
 
     /// The project and stitch jobs rebuild their settings from their sidecar section over the
     /// stage's defaults, and the compress job from its section and its `quality` parameter
-    /// (`runner.rs`): that is only right while the presets agree on everything else. A preset
+    /// (`runner/params.rs`): that is only right while the presets agree on everything else. A preset
     /// that changes one of them must also put it in those jobs' parameters.
     #[test]
     fn what_the_jobs_do_not_carry_is_the_same_at_every_preset() {

@@ -18,44 +18,23 @@ use serde_json::{Map, Value, json};
 
 use proto::stats as st;
 
+mod channels;
+mod params;
+mod stats;
+
+pub use channels::{
+    FRAME_CHANNELS, LIGHT_CHANNELS, PROJECTED_CHANNELS, SAMPLES_CHANNELS, sh_channels,
+};
+use channels::{frame_bytes, projected_bytes};
+pub(crate) use params::{
+    bake_settings, compress_settings, denoise_settings, restitch_settings, stitch_settings,
+    volume_settings,
+};
+use params::{param_str, param_u32, param_u64, section};
+use stats::{anchor_stats, put_stats, result, stats};
+
 use crate::artifact::{self, Codec, Memo, NodeMesh};
 use crate::layer::Layer;
-
-/// The channels of a bake's `light` blob, in order: the dominant baked light's visible strength
-/// and its direction (`bake::PageBake::light`).
-pub const LIGHT_CHANNELS: [&str; 6] = [
-    "strength.R",
-    "strength.G",
-    "strength.B",
-    "direction.X",
-    "direction.Y",
-    "direction.Z",
-];
-
-/// The channels of a page's `samples` layer: samples taken per texel, the standard error of
-/// its `E_N` luminance before the filter across texels, and that error relative to the
-/// estimate (what adaptive sampling stops on).
-pub const SAMPLES_CHANNELS: [&str; 3] = ["samples", "std_error", "relative_error"];
-
-/// The channels of a `projected` blob, in order.
-pub const PROJECTED_CHANNELS: [&str; 9] = [
-    "ambient.R",
-    "ambient.G",
-    "ambient.B",
-    "directional.R",
-    "directional.G",
-    "directional.B",
-    "direction.X",
-    "direction.Y",
-    "direction.Z",
-];
-
-/// The channel names of the `sh` layer, in the contract's order.
-pub fn sh_channels() -> Vec<String> {
-    (0..9)
-        .flat_map(|c| ["R", "G", "B"].map(|ch| format!("c{c}.{ch}")))
-        .collect()
-}
 
 /// The blocks a package job puts in containers, with their formats.
 pub(crate) const COMPRESSED: [(Layer, formats::TextureFormat); 3] = [
@@ -91,139 +70,6 @@ pub struct JobRunner<'a> {
     pub level_dir: Option<&'a Path>,
     /// Called with (bake tile job, texels done, the tile's covered texels) while a tile bakes.
     pub progress: &'a (dyn Fn(JobId, u64, u64) + Sync),
-}
-
-/// The job's parameter `name` as a string, or an error naming it.
-fn param_str<'j>(job: &'j JobSpec, name: &str) -> Result<&'j str, JobError> {
-    job.params
-        .get_str(name)
-        .ok_or_else(|| fail(format!("internal: {} has no parameter {name:?}", job.kind)))
-}
-
-fn param_u64(job: &JobSpec, name: &str) -> Result<u64, JobError> {
-    job.params
-        .get_u64(name)
-        .ok_or_else(|| fail(format!("internal: {} has no parameter {name:?}", job.kind)))
-}
-
-fn param_u32(job: &JobSpec, name: &str) -> Result<u32, JobError> {
-    u32::try_from(param_u64(job, name)?).map_err(|_| {
-        fail(format!(
-            "internal: {} parameter {name:?} over u32",
-            job.kind
-        ))
-    })
-}
-
-fn param_f64(job: &JobSpec, name: &str) -> Result<f64, JobError> {
-    job.params
-        .get_f64(name)
-        .ok_or_else(|| fail(format!("internal: {} has no parameter {name:?}", job.kind)))
-}
-
-fn param_bool(job: &JobSpec, name: &str) -> Result<bool, JobError> {
-    job.params
-        .get_bool(name)
-        .ok_or_else(|| fail(format!("internal: {} has no parameter {name:?}", job.kind)))
-}
-
-/// The sidecar section a job carries as canonical JSON in parameter `name` (`""`: absent).
-fn section(job: &JobSpec, name: &str) -> Result<Option<toml::Value>, JobError> {
-    match param_str(job, name)? {
-        "" => Ok(None),
-        text => serde_json::from_str(text).map(Some).map_err(|e| {
-            fail(format!(
-                "internal: parameter {name:?} is not a section: {e}"
-            ))
-        }),
-    }
-}
-
-fn quality(job: &JobSpec, name: &str) -> Result<bcn::encode::Quality, JobError> {
-    let q = param_str(job, name)?;
-    bcn::settings::quality_by_name(q)
-        .ok_or_else(|| fail(format!("internal: unknown BC6H quality {q:?}")))
-}
-
-/// The effective bake settings of a tile job. (The filter across texels is the merge's,
-/// [`denoise_settings`]: a tile does not filter.)
-pub(crate) fn bake_settings(job: &JobSpec) -> Result<bake::BakeSettings, JobError> {
-    Ok(bake::BakeSettings {
-        min_samples: param_u32(job, "min_samples")?,
-        max_samples: param_u32(job, "max_samples")?,
-        bounces: param_u32(job, "bounces")?,
-        seed: param_u64(job, "seed")?,
-        error_target: param_f64(job, "error_target")? as f32,
-        russian_roulette_after: param_u32(job, "russian_roulette_after")?,
-        denoise: bake::DenoiseSettings::OFF,
-    })
-}
-
-/// The filter of a bake (merge) job.
-pub(crate) fn denoise_settings(job: &JobSpec) -> Result<bake::DenoiseSettings, JobError> {
-    Ok(bake::DenoiseSettings {
-        radius: param_u32(job, "denoise_radius")?,
-        k: param_f64(job, "denoise_k")? as f32,
-    })
-}
-
-/// The `[stitch]` settings of a job that carries the section as `stitch`.
-pub(crate) fn stitch_settings(job: &JobSpec) -> Result<stitch::StitchSettings, JobError> {
-    stitch::StitchSettings::from_stage_table(section(job, "stitch")?.as_ref())
-        .map_err(|e| fail(format!("[stitch]: {}", e.message)))
-}
-
-/// The `[compress]` settings of a compress or restitch job, with its effective preset.
-pub(crate) fn compress_settings(
-    job: &JobSpec,
-) -> Result<bcn::settings::CompressSettings, JobError> {
-    let mut c = bcn::settings::CompressSettings::from_stage_table(
-        bcn::settings::CompressSettings::DEFAULT,
-        section(job, "compress")?.as_ref(),
-    )
-    .map_err(|e| fail(format!("[compress]: {}", e.message())))?;
-    c.quality = quality(job, "quality")?;
-    Ok(c)
-}
-
-/// The re-stitch settings of a restitch job.
-pub(crate) fn restitch_settings(job: &JobSpec) -> Result<restitch::RestitchSettings, JobError> {
-    Ok(restitch::RestitchSettings {
-        endpoint_weight: param_f64(job, "endpoint_weight")?,
-        source_weight: param_f64(job, "source_weight")?,
-        iterations: param_u32(job, "iterations")?,
-        search_sweeps: param_u32(job, "search_sweeps")?,
-        reencode: param_bool(job, "reencode")?,
-        reencode_quality: quality(job, "reencode_quality")?,
-        max_rmsle_rise: param_f64(job, "max_rmsle_rise")?,
-    })
-}
-
-/// The volume settings of an occlusion volume job.
-pub(crate) fn volume_settings(job: &JobSpec) -> Result<occlusion::VolumeSettings, JobError> {
-    Ok(occlusion::VolumeSettings {
-        resolution: param_u32(job, "resolution")?,
-        margin: param_f64(job, "margin")? as f32,
-        rays_per_voxel: param_u32(job, "rays_per_voxel")?,
-        seed: param_u64(job, "seed")?,
-    })
-}
-
-/// Typed stats (`proto::stats`) as a job result's JSON object.
-fn stats(s: &impl Serialize) -> Result<Map<String, Value>, JobError> {
-    Ok(obj(serde_json::to_value(s).map_err(fail)?))
-}
-
-/// A job's result: its outputs by name, and its stats.
-fn result<const N: usize>(
-    outputs: [(&str, Digest); N],
-    s: &impl Serialize,
-) -> Result<JobResult, JobError> {
-    Ok(JobResult {
-        outputs: outputs.map(|(n, d)| (n.to_owned(), d)).into(),
-        stats: stats(s)?,
-        ..Default::default()
-    })
 }
 
 /// The sky of the sidecar's `[sky]` table, its map read through `access`.
@@ -903,101 +749,6 @@ impl JobRunner<'_> {
         })?;
         Ok(r)
     }
-}
-
-/// A level-wide job's stats: stored as its output `name` (a JSON blob, without the timings,
-/// so that its bytes depend on the inputs alone) and as its stats.
-fn put_stats(
-    runner: &JobRunner<'_>,
-    r: &mut JobResult,
-    name: &str,
-    stats: Value,
-) -> Result<(), JobError> {
-    let bytes = serde_json::to_vec(&without_timings(&stats)).map_err(fail)?;
-    r.outputs.insert(name.to_owned(), runner.put(&bytes)?);
-    r.stats = obj(stats);
-    Ok(())
-}
-
-/// `v` without the fields that are timings (`seconds`, `*_seconds`), at any depth.
-fn without_timings(v: &Value) -> Value {
-    match v {
-        Value::Object(m) => Value::Object(
-            m.iter()
-                .filter(|(k, _)| !(*k == "seconds" || k.ends_with("_seconds")))
-                .map(|(k, v)| (k.clone(), without_timings(v)))
-                .collect(),
-        ),
-        Value::Array(a) => Value::Array(a.iter().map(without_timings).collect()),
-        other => other.clone(),
-    }
-}
-
-/// The `project_anchor` stats of a page: the fit's errors at the normal (against the bake's
-/// E_N) and over the hemisphere (against the SH), before and after the anchor, and the texels
-/// whose anchor was rejected, by reason (see `lightmap::project`).
-fn anchor_stats(a: &lightmap::AnchorStats) -> st::AnchorStats {
-    let errors = |e: &lightmap::FitErrors| st::FitErrors {
-        normal_error_mean: e.normal_mean,
-        normal_error_max: e.normal_max,
-        hemisphere_error: e.hemisphere,
-    };
-    st::AnchorStats {
-        anchor: a.anchor.as_str().to_owned(),
-        measured_texels: a.measured_texels,
-        before: errors(&a.before),
-        after: errors(&a.after),
-        rejected: st::RejectedAnchors {
-            texels: a.rejected_negative + a.rejected_non_finite,
-            negative_irradiance: a.rejected_negative,
-            non_finite_irradiance: a.rejected_non_finite,
-        },
-    }
-}
-
-/// The channels of a page's `frame` layer: each texel's mean position (its sample points'
-/// weighted mean, world space) and the normal the projection fits at (`lightmap::TexelFrame`).
-pub const FRAME_CHANNELS: [&str; 6] = ["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z"];
-
-/// A page's `frame` layer: [`FRAME_CHANNELS`] per texel as half floats (positions to 11
-/// significant bits, enough to find a texel in the level; 0 where uncovered).
-fn frame_bytes(
-    raster: &texel::PageRaster,
-    frame: &lightmap::TexelFrame,
-) -> Result<Vec<u8>, JobError> {
-    let (w, h) = (raster.width, raster.height);
-    let mut data = Vec::with_capacity(w as usize * h as usize * FRAME_CHANNELS.len());
-    for y in 0..h {
-        for x in 0..w {
-            let t = (y * w + x) as usize;
-            let samples = raster.samples_of(x, y);
-            let weight: f64 = samples.iter().map(|s| f64::from(s.weight)).sum();
-            if samples.is_empty() || weight <= 0.0 {
-                data.extend([0.0; 6]);
-                continue;
-            }
-            let p = samples.iter().fold(glam::DVec3::ZERO, |acc, s| {
-                acc + s.position.as_dvec3() * f64::from(s.weight)
-            }) / weight;
-            data.extend(p.as_vec3().to_array());
-            data.extend(frame.normals[t].to_array());
-        }
-    }
-    let img =
-        formats::Image::from_data(w as usize, h as usize, &FRAME_CHANNELS, data).map_err(fail)?;
-    formats::exr_to_bytes(&img, &formats::ExrOptions::f16()).map_err(fail)
-}
-
-/// A projected page as a `projected` blob.
-fn projected_bytes(p: &lightmap::Projected, w: usize, h: usize) -> Result<Vec<u8>, JobError> {
-    let data: Vec<f32> = (0..w * h)
-        .flat_map(|i| {
-            let (a, d, l) = (p.ambient[i], p.directional[i], p.direction[i]);
-            [a[0], a[1], a[2], d[0], d[1], d[2], l.x, l.y, l.z]
-        })
-        .collect();
-    let img = formats::Image::from_data(w, h, &PROJECTED_CHANNELS, data).map_err(fail)?;
-    formats::exr_to_bytes(&img, &formats::ExrOptions::f32()).map_err(fail)
 }
 
 impl pipeline::Runner for JobRunner<'_> {
