@@ -346,38 +346,7 @@ pub fn stitch_timed(
     seams
         .validate()
         .map_err(|m| Error::new(ErrorKind::InvalidSeams, m))?;
-    if maps.len() != seams.page_sizes.len() {
-        return Err(Error::new(
-            ErrorKind::PageMismatch,
-            format!(
-                "{} page maps given for {} pages",
-                maps.len(),
-                seams.page_sizes.len()
-            ),
-        ));
-    }
-    let channels = maps.first().map_or(1, |m| m.channels) as usize;
-    for (i, (m, s)) in maps.iter().zip(&seams.page_sizes).enumerate() {
-        let want = m.width as usize * m.height as usize * m.channels as usize;
-        if [m.width, m.height] != *s
-            || m.channels as usize != channels
-            || m.data.len() != want
-            || channels == 0
-        {
-            return Err(Error::new(
-                ErrorKind::PageMismatch,
-                format!(
-                    "page {i}: map is {}x{}x{} with {} values, seams expect {}x{} with {channels} channels",
-                    m.width,
-                    m.height,
-                    m.channels,
-                    m.data.len(),
-                    s[0],
-                    s[1]
-                ),
-            ));
-        }
-    }
+    let channels = check_maps(maps, seams)?;
     let mut stats = StitchStats {
         seam_edges: seams.edges.len(),
         ..Default::default()
@@ -400,84 +369,12 @@ pub fn stitch_timed(
         ));
     }
     stats.unknowns = n;
-    // Rows: both footprints merged per unknown (a minus b), zero coefficients dropped.
-    let mut rows = Rows {
-        ptr: Vec::with_capacity(points.len() + 1),
-        cols: Vec::with_capacity(points.len() * 8),
-        vals: Vec::with_capacity(points.len() * 8),
-    };
-    rows.ptr.push(0);
-    for p in &points {
-        let mut r = [(0u32, 0.0f64); 8];
-        let mut len = 0usize;
-        for (page, fp, sign) in [(p.page_a, &p.a, 1.0), (p.page_b, &p.b, -1.0)] {
-            for &(t, w) in fp {
-                if w == 0.0 {
-                    continue;
-                }
-                let u = ids.id(page, t);
-                match r[..len].iter_mut().find(|e| e.0 == u) {
-                    Some(e) => e.1 += sign * w,
-                    None => {
-                        r[len] = (u, sign * w);
-                        len += 1;
-                    }
-                }
-            }
-        }
-        let row = &mut r[..len];
-        row.sort_unstable_by_key(|e| e.0);
-        for &(u, v) in row.iter() {
-            if v != 0.0 {
-                rows.cols.push(u);
-                rows.vals.push(v);
-            }
-        }
-        rows.ptr.push(rows.cols.len());
-    }
+    let rows = seam_rows(&points, &ids);
     ph.rows = lap(&mut clock);
     let page_of = |u: usize| ids.page_of(u);
     let texel_of = |u: usize| ids.texel_of(u);
-    let mut x0 = faer::Mat::<f64>::zeros(n, channels);
-    let mut abs_sum = 0.0f64;
-    for u in 0..n {
-        let (page, t) = (page_of(u), texel_of(u));
-        let m = &maps[page];
-        for c in 0..channels {
-            let v = m.data[t as usize * channels + c];
-            if !v.is_finite() {
-                let (x, y) = (t % m.width, t / m.width);
-                return Err(Error::new(
-                    ErrorKind::NonFinite { page, x, y },
-                    format!(
-                        "page {page} texel ({x}, {y}) channel {c} is {v}: fix the bake before stitching"
-                    ),
-                ));
-            }
-            x0[(u, c)] = v as f64;
-            abs_sum += v.abs() as f64;
-        }
-    }
-    let mean = abs_sum / (n.max(1) * channels) as f64;
-    let norm = if mean > 0.0 { mean } else { 1.0 };
-    // Per row and channel, the sum over the row's entries in order, squared and added in
-    // (row, channel) order; each channel read as its contiguous column.
-    let seam_rms = |x: &faer::Mat<f64>| -> f64 {
-        let xc: Vec<&[f64]> = (0..channels).map(|c| x.col_as_slice(c)).collect();
-        let mut s = 0.0f64;
-        for k in 0..rows.len() {
-            let (cols, vals) = rows.row(k);
-            for col in &xc {
-                let d: f64 = cols
-                    .iter()
-                    .zip(vals)
-                    .map(|(&i, &w)| w * col[i as usize])
-                    .sum();
-                s += d * d;
-            }
-        }
-        (s / (rows.len().max(1) * channels) as f64).sqrt() / norm
-    };
+    let (x0, norm) = baked_values(maps, &ids, channels)?;
+    let seam_rms = |x: &faer::Mat<f64>| seam_rms(&rows, x, norm);
     ph.gather = lap(&mut clock);
     stats.error_before = seam_rms(&x0);
     ph.error = lap(&mut clock);
@@ -572,4 +469,137 @@ pub fn stitch_timed(
     stats.solve_seconds = start.elapsed().as_secs_f64();
     ph.total = stats.solve_seconds;
     Ok((stats, ph))
+}
+
+/// Checks that there is one map per page of `seams`, each of its page's size, all with the same
+/// number of channels; returns that number.
+fn check_maps(maps: &[PageMap], seams: &Seams) -> Result<usize, Error> {
+    if maps.len() != seams.page_sizes.len() {
+        return Err(Error::new(
+            ErrorKind::PageMismatch,
+            format!(
+                "{} page maps given for {} pages",
+                maps.len(),
+                seams.page_sizes.len()
+            ),
+        ));
+    }
+    let channels = maps.first().map_or(1, |m| m.channels) as usize;
+    for (i, (m, s)) in maps.iter().zip(&seams.page_sizes).enumerate() {
+        let want = m.width as usize * m.height as usize * m.channels as usize;
+        if [m.width, m.height] != *s
+            || m.channels as usize != channels
+            || m.data.len() != want
+            || channels == 0
+        {
+            return Err(Error::new(
+                ErrorKind::PageMismatch,
+                format!(
+                    "page {i}: map is {}x{}x{} with {} values, seams expect {}x{} with {channels} channels",
+                    m.width,
+                    m.height,
+                    m.channels,
+                    m.data.len(),
+                    s[0],
+                    s[1]
+                ),
+            ));
+        }
+    }
+    Ok(channels)
+}
+
+/// The seam rows: per stitching point, both footprints merged per unknown (a minus b), zero
+/// coefficients dropped, columns in increasing order.
+fn seam_rows(points: &[StitchPoint], ids: &UnknownIds) -> Rows {
+    let mut rows = Rows {
+        ptr: Vec::with_capacity(points.len() + 1),
+        cols: Vec::with_capacity(points.len() * 8),
+        vals: Vec::with_capacity(points.len() * 8),
+    };
+    rows.ptr.push(0);
+    for p in points {
+        let mut r = [(0u32, 0.0f64); 8];
+        let mut len = 0usize;
+        for (page, fp, sign) in [(p.page_a, &p.a, 1.0), (p.page_b, &p.b, -1.0)] {
+            for &(t, w) in fp {
+                if w == 0.0 {
+                    continue;
+                }
+                let u = ids.id(page, t);
+                match r[..len].iter_mut().find(|e| e.0 == u) {
+                    Some(e) => e.1 += sign * w,
+                    None => {
+                        r[len] = (u, sign * w);
+                        len += 1;
+                    }
+                }
+            }
+        }
+        let row = &mut r[..len];
+        row.sort_unstable_by_key(|e| e.0);
+        for &(u, v) in row.iter() {
+            if v != 0.0 {
+                rows.cols.push(u);
+                rows.vals.push(v);
+            }
+        }
+        rows.ptr.push(rows.cols.len());
+    }
+    rows
+}
+
+/// The baked values of the unknowns (one column per channel), and the mean magnitude the
+/// errors are relative to (1 when it is 0). A non-finite value is an error naming its texel.
+fn baked_values(
+    maps: &[PageMap],
+    ids: &UnknownIds,
+    channels: usize,
+) -> Result<(faer::Mat<f64>, f64), Error> {
+    let n = ids.len();
+    let (page_of, texel_of) = (|u: usize| ids.page_of(u), |u: usize| ids.texel_of(u));
+    let mut x0 = faer::Mat::<f64>::zeros(n, channels);
+    let mut abs_sum = 0.0f64;
+    for u in 0..n {
+        let (page, t) = (page_of(u), texel_of(u));
+        let m = &maps[page];
+        for c in 0..channels {
+            let v = m.data[t as usize * channels + c];
+            if !v.is_finite() {
+                let (x, y) = (t % m.width, t / m.width);
+                return Err(Error::new(
+                    ErrorKind::NonFinite { page, x, y },
+                    format!(
+                        "page {page} texel ({x}, {y}) channel {c} is {v}: fix the bake before stitching"
+                    ),
+                ));
+            }
+            x0[(u, c)] = v as f64;
+            abs_sum += v.abs() as f64;
+        }
+    }
+    let mean = abs_sum / (n.max(1) * channels) as f64;
+    let norm = if mean > 0.0 { mean } else { 1.0 };
+    Ok((x0, norm))
+}
+
+/// The RMS over rows and channels of the seam residuals of `x`, over `norm`. Per row and
+/// channel, the sum over the row's entries in order, squared and added in (row, channel)
+/// order; each channel read as its contiguous column.
+fn seam_rms(rows: &Rows, x: &faer::Mat<f64>, norm: f64) -> f64 {
+    let channels = x.ncols();
+    let xc: Vec<&[f64]> = (0..channels).map(|c| x.col_as_slice(c)).collect();
+    let mut s = 0.0f64;
+    for k in 0..rows.len() {
+        let (cols, vals) = rows.row(k);
+        for col in &xc {
+            let d: f64 = cols
+                .iter()
+                .zip(vals)
+                .map(|(&i, &w)| w * col[i as usize])
+                .sum();
+            s += d * d;
+        }
+    }
+    (s / (rows.len().max(1) * channels) as f64).sqrt() / norm
 }
