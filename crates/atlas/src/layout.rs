@@ -88,66 +88,9 @@ pub fn layout(scene: &Scene) -> Layout {
     let settings = &scene.settings.layout;
     let max = settings.max_page_size;
     let mut warnings = Vec::new();
-    let mut warn = |subject: String, message: String| warnings.push(Warning { subject, message });
-    let mut wants = Vec::new();
-    for (i, node) in scene.nodes.iter().enumerate() {
-        let subject = format!("node {:?}", node.name);
-        if !node.settings.receive {
-            continue;
-        }
-        let Some(uvs) = &node.lightmap_uvs else {
-            continue;
-        };
-        let (mut uv_area, mut world_area, mut outside) = (0.0f64, 0.0f64, false);
-        for t in &node.indices {
-            let [a, b, c] = t.map(|i| uvs[i as usize].as_dvec2());
-            uv_area += (b - a).perp_dot(c - a).abs() * 0.5;
-            let [p, q, r] = t.map(|i| node.positions[i as usize].as_dvec3());
-            world_area += (q - p).cross(r - p).length() * 0.5;
-            outside |= [a, b, c]
-                .iter()
-                .any(|uv| uv.x < 0.0 || uv.y < 0.0 || uv.x > 1.0 || uv.y > 1.0);
-        }
-        if outside {
-            warn(
-                subject.clone(),
-                "lightmap UVs outside [0, 1]: texels outside the node's region are not baked"
-                    .into(),
-            );
-        }
-        if uv_area <= 1e-12 {
-            warn(
-                subject,
-                "lightmap UVs have zero area: node not baked".into(),
-            );
-            continue;
-        }
-        let raw = match (node.settings.resolution, node.settings.texels_per_unit) {
-            (Some(r), _) => r as f64,
-            (None, t) => {
-                t.unwrap_or(settings.texels_per_unit) as f64 * (world_area / uv_area).sqrt()
-            }
-        };
-        let mut size =
-            (raw.ceil().max(1.0) as u64).clamp(settings.min_resolution as u64, max as u64) as u32;
-        if raw > max as f64 {
-            warn(
-                subject.clone(),
-                format!(
-                    "wants {} texels per side; clamped to the page size {max}",
-                    raw.ceil()
-                ),
-            );
-        }
-        size = size.div_ceil(4) * 4;
-        size = size.min(max);
-        wants.push(Want {
-            node: i,
-            size,
-            page: node.settings.lightmap.clone(),
-            charts: charts(&node.indices, uvs),
-        });
-    }
+    let wants: Vec<Want> = (scene.nodes.iter().enumerate())
+        .filter_map(|(i, node)| want(i, node, settings, &mut warnings))
+        .collect();
 
     // Named pages in order of first appearance, then automatic pages.
     let mut named: BTreeMap<String, Vec<usize>> = BTreeMap::new();
@@ -280,6 +223,73 @@ pub fn layout(scene: &Scene) -> Layout {
         regions,
         warnings,
     }
+}
+
+/// The region node `i` asks for: its side in texels (from its resolution, or its texel density
+/// times the square root of its world over its UV area, clamped to the page and rounded up to
+/// whole BC blocks), its named page and its charts; `None` when it is not baked (it does not
+/// receive, has no lightmap UVs, or their area is zero). Warnings name the node.
+fn want(
+    i: usize,
+    node: &scene::Node,
+    settings: &scene::settings::LayoutSettings,
+    warnings: &mut Vec<Warning>,
+) -> Option<Want> {
+    let max = settings.max_page_size;
+    let mut warn = |subject: String, message: String| warnings.push(Warning { subject, message });
+    let subject = format!("node {:?}", node.name);
+    if !node.settings.receive {
+        return None;
+    }
+    let Some(uvs) = &node.lightmap_uvs else {
+        return None;
+    };
+    let (mut uv_area, mut world_area, mut outside) = (0.0f64, 0.0f64, false);
+    for t in &node.indices {
+        let [a, b, c] = t.map(|i| uvs[i as usize].as_dvec2());
+        uv_area += (b - a).perp_dot(c - a).abs() * 0.5;
+        let [p, q, r] = t.map(|i| node.positions[i as usize].as_dvec3());
+        world_area += (q - p).cross(r - p).length() * 0.5;
+        outside |= [a, b, c]
+            .iter()
+            .any(|uv| uv.x < 0.0 || uv.y < 0.0 || uv.x > 1.0 || uv.y > 1.0);
+    }
+    if outside {
+        warn(
+            subject.clone(),
+            "lightmap UVs outside [0, 1]: texels outside the node's region are not baked".into(),
+        );
+    }
+    if uv_area <= 1e-12 {
+        warn(
+            subject,
+            "lightmap UVs have zero area: node not baked".into(),
+        );
+        return None;
+    }
+    let raw = match (node.settings.resolution, node.settings.texels_per_unit) {
+        (Some(r), _) => r as f64,
+        (None, t) => t.unwrap_or(settings.texels_per_unit) as f64 * (world_area / uv_area).sqrt(),
+    };
+    let mut size =
+        (raw.ceil().max(1.0) as u64).clamp(settings.min_resolution as u64, max as u64) as u32;
+    if raw > max as f64 {
+        warn(
+            subject.clone(),
+            format!(
+                "wants {} texels per side; clamped to the page size {max}",
+                raw.ceil()
+            ),
+        );
+    }
+    size = size.div_ceil(4) * 4;
+    size = size.min(max);
+    Some(Want {
+        node: i,
+        size,
+        page: node.settings.lightmap.clone(),
+        charts: charts(&node.indices, uvs),
+    })
 }
 
 /// Shelf packing of squares `(key, size)` in the given order into pages of side `max`.
