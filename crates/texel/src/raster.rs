@@ -232,108 +232,117 @@ struct Candidate {
     sample: SamplePoint,
 }
 
+/// Appends triangle `tri`'s sample point candidates to `out`: the texel centre of every texel
+/// it covers whole, and the centroid of its part of every texel it only touches (weighted by
+/// that part's area). Returns `false`, adding nothing, for a triangle with no area in UV.
+fn candidates(tri: &RasterTriangle, width: u32, height: u32, out: &mut Vec<Candidate>) -> bool {
+    let uv = tri.uv;
+    let signed = cross(uv[1] - uv[0], uv[2] - uv[0]);
+    // Written so that a NaN area counts as degenerate.
+    let has_area = signed.abs() > 1e-12;
+    if !has_area || !uv.iter().all(|p| p.is_finite()) {
+        return false;
+    }
+    // Counter-clockwise copy for the inside test.
+    let ccw = if signed > 0.0 {
+        uv
+    } else {
+        [uv[0], uv[2], uv[1]]
+    };
+    let inside = |p: DVec2| (0..3).all(|e| cross(ccw[(e + 1) % 3] - ccw[e], p - ccw[e]) >= 0.0);
+    let bary = |p: DVec2| -> [f64; 3] {
+        let l1 = cross(p - uv[0], uv[2] - uv[0]) / cross(uv[1] - uv[0], uv[2] - uv[0]);
+        let l2 = cross(uv[1] - uv[0], p - uv[0]) / cross(uv[1] - uv[0], uv[2] - uv[0]);
+        [1.0 - l1 - l2, l1, l2]
+    };
+    let p = tri.position.map(|v| v.as_dvec3());
+    let geometric = (p[1] - p[0])
+        .cross(p[2] - p[0])
+        .normalize_or(glam::DVec3::Y)
+        .as_vec3();
+    let [cx0, cy0, cx1, cy1] = tri.clip.map(|v| v as i64);
+    let (cx1, cy1) = (cx1.min(width as i64), cy1.min(height as i64));
+    let lo = uv[0].min(uv[1]).min(uv[2]);
+    let hi = uv[0].max(uv[1]).max(uv[2]);
+    let (x0, y0) = (
+        (lo.x.floor() as i64).max(cx0),
+        (lo.y.floor() as i64).max(cy0),
+    );
+    let (x1, y1) = (
+        (hi.x.floor() as i64 + 1).min(cx1),
+        (hi.y.floor() as i64 + 1).min(cy1),
+    );
+    let centroid = (uv[0] + uv[1] + uv[2]) / 3.0;
+    let centroid_texel = (centroid.x.floor() as i64, centroid.y.floor() as i64);
+    let make_sample = |at: DVec2, weight: f64, corner: DVec2| {
+        let b = bary(at);
+        let pos = p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
+        let n = tri.normal.map(|v| v.as_dvec3());
+        let nrm = (n[0] * b[0] + n[1] * b[1] + n[2] * b[2])
+            .normalize_or(geometric.as_dvec3())
+            .as_vec3();
+        SamplePoint {
+            position: pos.as_vec3(),
+            normal: nrm,
+            geometric_normal: geometric,
+            triangle: tri.triangle,
+            weight: weight.min(1.0) as f32,
+            footprint: uv.map(|v| (v - corner).as_vec2()),
+        }
+    };
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let (bx, by) = (x as f64, y as f64);
+            let corners = [
+                DVec2::new(bx, by),
+                DVec2::new(bx + 1.0, by),
+                DVec2::new(bx, by + 1.0),
+                DVec2::new(bx + 1.0, by + 1.0),
+            ];
+            let texel = (y as u32) * width + x as u32;
+            if corners.iter().all(|&c| inside(c)) {
+                out.push(Candidate {
+                    texel,
+                    chart: tri.chart,
+                    sample: make_sample(DVec2::new(bx + 0.5, by + 0.5), 1.0, corners[0]),
+                });
+                continue;
+            }
+            let e = TOUCH_EPSILON;
+            let shrunk = clip_to_box(
+                &uv,
+                DVec2::new(bx + e, by + e),
+                DVec2::new(bx + 1.0 - e, by + 1.0 - e),
+            );
+            let touches = area_centroid(&shrunk).0 > 0.0 || (x, y) == centroid_texel;
+            if !touches {
+                continue;
+            }
+            let full = clip_to_box(&uv, corners[0], corners[3]);
+            let (area, c) = area_centroid(&full);
+            let (area, c) = if area > 0.0 {
+                (area, c)
+            } else {
+                (1e-9, centroid.clamp(corners[0], corners[3]))
+            };
+            out.push(Candidate {
+                texel,
+                chart: tri.chart,
+                sample: make_sample(c, area, corners[0]),
+            });
+        }
+    }
+    true
+}
+
 /// Rasterizes `triangles` into a `width x height` page. Deterministic: the output depends only
 /// on the input order of triangles.
 pub fn rasterize(width: u32, height: u32, triangles: &[RasterTriangle]) -> PageRaster {
     let mut cands: Vec<Candidate> = Vec::new();
     let mut degenerate = 0;
     for tri in triangles {
-        let uv = tri.uv;
-        let signed = cross(uv[1] - uv[0], uv[2] - uv[0]);
-        // Written so that a NaN area counts as degenerate.
-        let has_area = signed.abs() > 1e-12;
-        if !has_area || !uv.iter().all(|p| p.is_finite()) {
+        if !candidates(tri, width, height, &mut cands) {
             degenerate += 1;
-            continue;
-        }
-        // Counter-clockwise copy for the inside test.
-        let ccw = if signed > 0.0 {
-            uv
-        } else {
-            [uv[0], uv[2], uv[1]]
-        };
-        let inside = |p: DVec2| (0..3).all(|e| cross(ccw[(e + 1) % 3] - ccw[e], p - ccw[e]) >= 0.0);
-        let bary = |p: DVec2| -> [f64; 3] {
-            let l1 = cross(p - uv[0], uv[2] - uv[0]) / cross(uv[1] - uv[0], uv[2] - uv[0]);
-            let l2 = cross(uv[1] - uv[0], p - uv[0]) / cross(uv[1] - uv[0], uv[2] - uv[0]);
-            [1.0 - l1 - l2, l1, l2]
-        };
-        let p = tri.position.map(|v| v.as_dvec3());
-        let geometric = (p[1] - p[0])
-            .cross(p[2] - p[0])
-            .normalize_or(glam::DVec3::Y)
-            .as_vec3();
-        let [cx0, cy0, cx1, cy1] = tri.clip.map(|v| v as i64);
-        let (cx1, cy1) = (cx1.min(width as i64), cy1.min(height as i64));
-        let lo = uv[0].min(uv[1]).min(uv[2]);
-        let hi = uv[0].max(uv[1]).max(uv[2]);
-        let (x0, y0) = (
-            (lo.x.floor() as i64).max(cx0),
-            (lo.y.floor() as i64).max(cy0),
-        );
-        let (x1, y1) = (
-            (hi.x.floor() as i64 + 1).min(cx1),
-            (hi.y.floor() as i64 + 1).min(cy1),
-        );
-        let centroid = (uv[0] + uv[1] + uv[2]) / 3.0;
-        let centroid_texel = (centroid.x.floor() as i64, centroid.y.floor() as i64);
-        let make_sample = |at: DVec2, weight: f64, corner: DVec2| {
-            let b = bary(at);
-            let pos = p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
-            let n = tri.normal.map(|v| v.as_dvec3());
-            let nrm = (n[0] * b[0] + n[1] * b[1] + n[2] * b[2])
-                .normalize_or(geometric.as_dvec3())
-                .as_vec3();
-            SamplePoint {
-                position: pos.as_vec3(),
-                normal: nrm,
-                geometric_normal: geometric,
-                triangle: tri.triangle,
-                weight: weight.min(1.0) as f32,
-                footprint: uv.map(|v| (v - corner).as_vec2()),
-            }
-        };
-        for y in y0..y1 {
-            for x in x0..x1 {
-                let (bx, by) = (x as f64, y as f64);
-                let corners = [
-                    DVec2::new(bx, by),
-                    DVec2::new(bx + 1.0, by),
-                    DVec2::new(bx, by + 1.0),
-                    DVec2::new(bx + 1.0, by + 1.0),
-                ];
-                let texel = (y as u32) * width + x as u32;
-                if corners.iter().all(|&c| inside(c)) {
-                    cands.push(Candidate {
-                        texel,
-                        chart: tri.chart,
-                        sample: make_sample(DVec2::new(bx + 0.5, by + 0.5), 1.0, corners[0]),
-                    });
-                    continue;
-                }
-                let e = TOUCH_EPSILON;
-                let shrunk = clip_to_box(
-                    &uv,
-                    DVec2::new(bx + e, by + e),
-                    DVec2::new(bx + 1.0 - e, by + 1.0 - e),
-                );
-                let touches = area_centroid(&shrunk).0 > 0.0 || (x, y) == centroid_texel;
-                if !touches {
-                    continue;
-                }
-                let full = clip_to_box(&uv, corners[0], corners[3]);
-                let (area, c) = area_centroid(&full);
-                let (area, c) = if area > 0.0 {
-                    (area, c)
-                } else {
-                    (1e-9, centroid.clamp(corners[0], corners[3]))
-                };
-                cands.push(Candidate {
-                    texel,
-                    chart: tri.chart,
-                    sample: make_sample(c, area, corners[0]),
-                });
-            }
         }
     }
     cands.sort_by_key(|c| (c.texel, c.sample.triangle));
