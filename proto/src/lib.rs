@@ -7,6 +7,10 @@
 //! Main types: [`InspectReport`] (what `kiln inspect --json` prints), [`LightmapSummary`],
 //! [`NodeLayout`], [`Manifest`] (a baked level) and [`GradeManifest`] (a fitted colour grade).
 //!
+//! Why these dependencies: `serde` and `serde_json` only, the encoding the contract is written
+//! in; no runtime, HTTP stack or Kiln crate, so a client (an editor plug-in, the farm, a test)
+//! can take the contract without the pipeline (checked in CI).
+//!
 //! ```
 //! let report = proto::InspectReport {
 //!     scene: "level.gltf".into(),

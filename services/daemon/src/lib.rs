@@ -22,6 +22,16 @@
 //! `.kiln/levels/`), so a restart serves the last published manifest at once. The HTTP routes
 //! are in module `http` and specified in `proto/openapi.yaml`.
 //!
+//! Why these dependencies: `tokio`, `axum`, `notify` and `tracing` are prescribed (the runtime,
+//! the HTTP API, the watcher with `notify-debouncer-full`, the logs); `hyper` and `hyper-util`
+//! for the accept loop with a connection limit and a header read timeout that `axum::serve`
+//! lacks, `tower-http` for the body idle timeout; `cas` is the store, `formats` the one atomic
+//! writer, `proto` the wire types, `pipeline` only for its `EventState`; `serde`, `serde_json`
+//! and `blake3` for the bodies and digests; `futures-util` for the SSE and blob streams,
+//! `constant_time_eq` for the bearer token, `tempfile` for uploads spooled before they are
+//! verified, and `libc` (Unix) for `O_NONBLOCK` when hashing inputs. None of them pulls a new
+//! tree: each was already in the workspace's (their lines in `Cargo.toml` say where from).
+//!
 //! ```
 //! use std::path::{Path, PathBuf};
 //! use std::sync::Arc;
