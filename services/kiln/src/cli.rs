@@ -32,46 +32,7 @@ pub enum Command {
         cache: Option<PathBuf>,
     },
     /// Bake a level's lightmaps: writes `OUT/manifest.json` and `OUT/<lightmap>/*.exr`.
-    Bake {
-        /// The level: a `.gltf` or `.glb` file (settings from `<stem>.kiln.toml` beside it).
-        scene: PathBuf,
-        /// The output folder.
-        #[arg(short = 'o', long = "out")]
-        out: PathBuf,
-        /// Quality preset (the sidecar's `[bake]` and the flags below override it).
-        #[arg(long, value_enum, default_value = "draft")]
-        preset: crate::bake::Preset,
-        /// Maximum samples per texel.
-        #[arg(long)]
-        samples: Option<u32>,
-        /// Light bounces.
-        #[arg(long)]
-        bounces: Option<u32>,
-        /// Worker threads (default: every core). Output is identical for any count.
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Print the manifest as JSON on stdout.
-        #[arg(long)]
-        json: bool,
-        /// The cache folder (default: `.kiln/cache` beside the level).
-        #[arg(long)]
-        cache: Option<PathBuf>,
-        /// Read files outside the level's folder tree (buffers, images, sidecar, sky) too.
-        #[arg(long)]
-        allow_outside: bool,
-        /// Run the graph on a build farm: the NATS server (`nats://HOST:4222`) that `kiln
-        /// worker`s pull from. The level is planned and its front jobs run here; the output is
-        /// the same bytes as a local bake.
-        #[arg(long, value_name = "URL", requires = "cas")]
-        farm: Option<String>,
-        /// The farm's CAS: a daemon (`http://HOST:7777`, its `/v1/cas`) or a folder every
-        /// machine shares.
-        #[arg(long, value_name = "URL", requires = "farm")]
-        cas: Option<String>,
-        /// The farm's NATS and CAS authentication and queue settings.
-        #[command(flatten)]
-        farm_args: FarmArgs,
-    },
+    Bake(BakeArgs),
     /// Pull jobs from a build farm's NATS queue and run them (as `kiln job run` does), fetching
     /// descriptions and inputs from the CAS and uploading outputs there. Stops on SIGTERM after
     /// the current job.
@@ -230,6 +191,48 @@ impl FarmArgs {
         })
     }
 }
+/// The arguments of `kiln bake`.
+#[derive(Debug, clap::Args)]
+pub struct BakeArgs {
+    /// The level: a `.gltf` or `.glb` file (settings from `<stem>.kiln.toml` beside it).
+    pub scene: PathBuf,
+    /// The output folder.
+    #[arg(short = 'o', long = "out")]
+    pub out: PathBuf,
+    /// Quality preset (the sidecar's `[bake]` and the flags below override it).
+    #[arg(long, value_enum, default_value = "draft")]
+    pub preset: crate::bake::Preset,
+    /// Maximum samples per texel.
+    #[arg(long)]
+    pub samples: Option<u32>,
+    /// Light bounces.
+    #[arg(long)]
+    pub bounces: Option<u32>,
+    /// Worker threads (default: every core). Output is identical for any count.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print the manifest as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// The cache folder (default: `.kiln/cache` beside the level).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    /// Read files outside the level's folder tree (buffers, images, sidecar, sky) too.
+    #[arg(long)]
+    pub allow_outside: bool,
+    /// Run the graph on a build farm: the NATS server (`nats://HOST:4222`) that `kiln
+    /// worker`s pull from. The level is planned and its front jobs run here; the output is
+    /// the same bytes as a local bake.
+    #[arg(long, value_name = "URL", requires = "cas")]
+    pub farm: Option<String>,
+    /// The farm's CAS: a daemon (`http://HOST:7777`, its `/v1/cas`) or a folder every
+    /// machine shares.
+    #[arg(long, value_name = "URL", requires = "farm")]
+    pub cas: Option<String>,
+    /// The farm's NATS and CAS authentication and queue settings.
+    #[command(flatten)]
+    pub farm_args: FarmArgs,
+}
 
 /// `kiln occlusion` subcommands.
 #[derive(Debug, Subcommand)]
@@ -313,50 +316,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 print!("{}", crate::inspect::render(&inspected))
             })
         }
-        Command::Bake {
-            scene,
-            out,
-            preset,
-            samples,
-            bounces,
-            threads,
-            json,
-            cache,
-            allow_outside,
-            farm,
-            cas,
-            farm_args,
-        } => {
-            let farm = match (farm, cas) {
-                (Some(f), Some(c)) => Some(farm_args.options(f, c)?),
-                _ => None,
-            };
-            let req = crate::bake::BakeRequest {
-                cache,
-                confine: crate::level::Confine::cli(allow_outside),
-                scene,
-                out,
-                preset,
-                samples,
-                bounces,
-                threads,
-                progress: !json,
-            };
-            let manifest = crate::bake::bake_on(&req, farm.as_ref())?;
-            report(json, &manifest, || {
-                for l in &manifest.lightmaps {
-                    eprintln!(
-                        "{}: {}x{}, {} covered texels, {:.1} s",
-                        l.id,
-                        l.width,
-                        l.height,
-                        l.stats["covered_texels"],
-                        l.stats["bake_seconds"].as_f64().unwrap_or(0.0)
-                    );
-                }
-                eprintln!("wrote {}", req.out.join("manifest.json").display());
-            })
-        }
+        Command::Bake(args) => bake_command(args),
         Command::Worker {
             nats,
             cas,
@@ -485,6 +445,53 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// `kiln bake`: locally, or on a farm with `--farm` and `--cas`.
+fn bake_command(args: BakeArgs) -> anyhow::Result<()> {
+    let BakeArgs {
+        scene,
+        out,
+        preset,
+        samples,
+        bounces,
+        threads,
+        json,
+        cache,
+        allow_outside,
+        farm,
+        cas,
+        farm_args,
+    } = args;
+    let farm = match (farm, cas) {
+        (Some(f), Some(c)) => Some(farm_args.options(f, c)?),
+        _ => None,
+    };
+    let req = crate::bake::BakeRequest {
+        cache,
+        confine: crate::level::Confine::cli(allow_outside),
+        scene,
+        out,
+        preset,
+        samples,
+        bounces,
+        threads,
+        progress: !json,
+    };
+    let manifest = crate::bake::bake_on(&req, farm.as_ref())?;
+    report(json, &manifest, || {
+        for l in &manifest.lightmaps {
+            eprintln!(
+                "{}: {}x{}, {} covered texels, {:.1} s",
+                l.id,
+                l.width,
+                l.height,
+                l.stats["covered_texels"],
+                l.stats["bake_seconds"].as_f64().unwrap_or(0.0)
+            );
+        }
+        eprintln!("wrote {}", req.out.join("manifest.json").display());
+    })
 }
 
 /// A command's result: as one pretty JSON object on stdout with `--json`, else `human`'s lines.
