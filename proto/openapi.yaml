@@ -337,7 +337,10 @@ paths:
         lookup table (module docs of `proto/src/pixels.rs`: why this form). Named by the
         source's digest, it never changes: strong `ETag` `"kiln.pixels/1:<digest>"`,
         `Cache-Control: public, max-age=31536000, immutable`, `X-Kiln-Pixels: kiln.pixels/1`;
-        `If-None-Match` gives 304. Decoding shares the texel queries' bounded queue.
+        `If-None-Match` gives 304. With `Accept-Encoding` including `zstd` (q > 0) the body is
+        zstd-compressed (`Content-Encoding: zstd`, level 3: two to three times fewer bytes for
+        smooth lightmaps) under its own ETag `"kiln.pixels/1:<digest>:zstd"`; `Vary:
+        Accept-Encoding` on both. Decoding shares the texel queries' bounded queue.
       responses:
         "200":
           description: The texels.

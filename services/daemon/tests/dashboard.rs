@@ -117,6 +117,33 @@ async fn issue_18_pixels_of_published_layers_only_immutable_by_digest() {
         .unwrap();
     assert_eq!(again.status(), 304);
 
+    // With `Accept-Encoding: zstd`: the same bytes zstd-compressed, under their own ETag.
+    let url = h.url(&format!("/v1/pixels/{}", coverage.blake3));
+    let get = |encoding: &'static str, tag: Option<String>| {
+        let mut r = h.client.get(&url).header("Accept-Encoding", encoding);
+        if let Some(tag) = tag {
+            r = r.header("If-None-Match", tag);
+        }
+        r.send()
+    };
+    let z = get("gzip, zstd", None).await.unwrap();
+    assert_eq!(z.status(), 200);
+    assert_eq!(z.headers()["content-encoding"], "zstd");
+    assert_eq!(z.headers()["vary"], "Accept-Encoding");
+    let zetag = z.headers()["etag"].to_str().unwrap().to_string();
+    assert_eq!(zetag, format!("\"kiln.pixels/1:{}:zstd\"", coverage.blake3));
+    let compressed = z.bytes().await.unwrap();
+    assert_eq!(zstd::decode_all(&compressed[..]).unwrap(), body);
+    assert_eq!(
+        get("zstd", Some(zetag.clone())).await.unwrap().status(),
+        304
+    );
+    // The identity ETag does not revalidate the compressed representation, nor zstd;q=0 ask for it.
+    assert_eq!(get("zstd", Some(etag.clone())).await.unwrap().status(), 200);
+    let plain = get("zstd;q=0", None).await.unwrap();
+    assert!(plain.headers().get("content-encoding").is_none());
+    assert_eq!(plain.bytes().await.unwrap(), body);
+
     // A layer that is no image, a digest no published layer has, and no digest at all.
     let sh = &page.layers["sh"];
     let r = h.get(&format!("/v1/pixels/{}", sh.blake3)).await;

@@ -40,7 +40,13 @@ pub(super) async fn pixels(
     headers: HeaderMap,
 ) -> HttpResult<Response> {
     let digest = parse_digest(&digest)?;
-    let etag = format!("\"{}:{digest}\"", proto::pixels::FORMAT);
+    // Half floats of smooth lightmaps compress two to three times; each encoding is its own
+    // representation, so it has its own ETag (RFC 9110 section 8.8.3).
+    let zstd = accepts_zstd(&headers);
+    let etag = match zstd {
+        true => format!("\"{}:{digest}:zstd\"", proto::pixels::FORMAT),
+        false => format!("\"{}:{digest}\"", proto::pixels::FORMAT),
+    };
     let hex = digest.to_hex();
     let found = {
         let levels = lock(&app.shared.levels);
@@ -69,7 +75,8 @@ pub(super) async fn pixels(
             Response::builder()
                 .status(StatusCode::NOT_MODIFIED)
                 .header(header::ETAG, &etag)
-                .header(header::CACHE_CONTROL, IMMUTABLE),
+                .header(header::CACHE_CONTROL, IMMUTABLE)
+                .header(header::VARY, "Accept-Encoding"),
             Body::empty(),
         );
     }
@@ -77,9 +84,15 @@ pub(super) async fn pixels(
     let shared = app.shared.clone();
     let answer = tokio::task::spawn_blocking(move || {
         let _slot = slot;
-        shared
+        let px = shared
             .baker
-            .pixels(&shared.store, &name, &file, width, height)
+            .pixels(&shared.store, &name, &file, width, height)?;
+        if !zstd {
+            return Ok(px);
+        }
+        zstd::bulk::compress(&px, PIXELS_ZSTD_LEVEL).map_err(|e| {
+            crate::BakeError::new(BakeErrorKind::Io, format!("compressing the pixels: {e}"))
+        })
     })
     .await?;
     let bytes = answer.map_err(|e| match e.kind() {
@@ -93,17 +106,23 @@ pub(super) async fn pixels(
         ),
         _ => HttpError::internal(e.to_string()),
     })?;
-    build(
-        Response::builder()
-            .status(StatusCode::OK)
-            .header(header::CONTENT_TYPE, "application/octet-stream")
-            .header(header::ETAG, &etag)
-            .header(header::CACHE_CONTROL, IMMUTABLE)
-            .header("x-kiln-pixels", proto::pixels::FORMAT)
-            .header(header::CONTENT_LENGTH, bytes.len()),
-        Body::from(bytes),
-    )
+    let mut response = Response::builder()
+        .status(StatusCode::OK)
+        .header(header::CONTENT_TYPE, "application/octet-stream")
+        .header(header::ETAG, &etag)
+        .header(header::CACHE_CONTROL, IMMUTABLE)
+        .header(header::VARY, "Accept-Encoding")
+        .header("x-kiln-pixels", proto::pixels::FORMAT)
+        .header(header::CONTENT_LENGTH, bytes.len());
+    if zstd {
+        response = response.header(header::CONTENT_ENCODING, "zstd");
+    }
+    build(response, Body::from(bytes))
 }
+
+/// zstd level of the pixel route's `Content-Encoding: zstd` answers: zstd's own default, a few
+/// hundred MB/s, so a page's pixels cost milliseconds to compress.
+const PIXELS_ZSTD_LEVEL: i32 = 3;
 
 fn parse_digest(text: &str) -> HttpResult<Digest> {
     text.parse().map_err(|_| {
