@@ -119,6 +119,20 @@ impl PageRaster {
         &self.samples[self.sample_offsets[t] as usize..self.sample_offsets[t + 1] as usize]
     }
 
+    /// The mean position of texel `(x, y)`'s sample points, weighted by their area (summed in
+    /// f64); `None` when the texel has none, or no weight.
+    pub fn mean_position(&self, x: u32, y: u32) -> Option<Vec3> {
+        let samples = self.samples_of(x, y);
+        let weight: f64 = samples.iter().map(|s| f64::from(s.weight)).sum();
+        if samples.is_empty() || weight <= 0.0 {
+            return None;
+        }
+        let sum = samples.iter().fold(glam::DVec3::ZERO, |acc, s| {
+            acc + s.position.as_dvec3() * f64::from(s.weight)
+        });
+        Some((sum / weight).as_vec3())
+    }
+
     /// How many texels are covered.
     pub fn covered_texels(&self) -> usize {
         self.chart.iter().filter(|&&c| c != UNCOVERED).count()

@@ -249,18 +249,17 @@ fn compared_texels(level: &Level, valid: &[Vec<bool>]) -> Vec<Texel> {
                 if !interior {
                     continue;
                 }
-                let samples = raster.samples_of(x as u32, y as u32);
-                let wsum: f64 = samples.iter().map(|s| s.weight as f64).sum();
-                let position = samples.iter().fold(DVec3::ZERO, |acc, s| {
-                    acc + s.position.as_dvec3() * s.weight as f64
-                }) / wsum.max(1e-30);
+                // A valid texel has sample points.
+                let position = raster
+                    .mean_position(x as u32, y as u32)
+                    .unwrap_or(Vec3::ZERO);
                 out.push(Texel {
                     node: level.scene.nodes[n].name.clone(),
                     region_texel: (b * r.size as i64 + a) as usize,
                     page: r.page,
                     page_texel: t,
                     normal: frame.normals[t],
-                    position: position.as_vec3(),
+                    position,
                 });
             }
         }

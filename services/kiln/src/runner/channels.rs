@@ -56,16 +56,11 @@ pub(super) fn frame_bytes(
     for y in 0..h {
         for x in 0..w {
             let t = (y * w + x) as usize;
-            let samples = raster.samples_of(x, y);
-            let weight: f64 = samples.iter().map(|s| f64::from(s.weight)).sum();
-            if samples.is_empty() || weight <= 0.0 {
+            let Some(p) = raster.mean_position(x, y) else {
                 data.extend([0.0; 6]);
                 continue;
-            }
-            let p = samples.iter().fold(glam::DVec3::ZERO, |acc, s| {
-                acc + s.position.as_dvec3() * f64::from(s.weight)
-            }) / weight;
-            data.extend(p.as_vec3().to_array());
+            };
+            data.extend(p.to_array());
             data.extend(frame.normals[t].to_array());
         }
     }
