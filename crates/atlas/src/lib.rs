@@ -4,7 +4,7 @@
 //! sized by its texel density (or its `resolution`), on sides and origins that are multiples of
 //! 4 so that no 4x4 compression block straddles two nodes; the regions are shelf-packed into
 //! power-of-two pages, and each node's triangles are grouped into charts (connected in UV space).
-//! The formulas and the packing rule are in [`layout`]'s docs.
+//! The formulas and the packing rule are in [`layout`](mod@layout)'s docs.
 //!
 //! Main types: [`Layout`] (the pages and each node's region, with what the layout warned about),
 //! [`Page`], [`Region`] (`scale_offset`, the manifest's `lightmapScaleOffset`, and the chart of

@@ -5,7 +5,7 @@
 //! back from the graded strip ([`extract`]). The game then does not reproduce the editor's
 //! image: the strip's colours are 8-bit codes rather than lattice points, the graded strip is 8
 //! bits and the LUT's storage quantizes again, and trilinear filtering between lattice points
-//! is nobody's concern. [`fit`] instead treats the LUT's entries as unknowns and minimizes the
+//! is nobody's concern. [`fit()`] instead treats the LUT's entries as unknowns and minimizes the
 //! squared difference between the graded image and the runtime model's output over every pixel
 //! (sparse least squares with a smoothness term, faer's Cholesky), then quantizes to the storage
 //! format and polishes the quantized entries.
@@ -15,9 +15,10 @@
 //!   [`Lut::apply_linear`] through a [`Shaper`]; [`model`] states the rule), [`Storage`] the
 //!   formats it lives in (RGBA8 UNORM, RGB10A2, RGBA16F).
 //! - [`Pairs`] collects source/graded pixel pairs, [`fit()`] solves them into a [`Fit`]
-//!   ([`fit`] module docs: the objective, the polish, why normal equations).
+//!   ([`fit`](mod@fit) module docs: the objective, the polish, why normal equations).
 //! - [`Rgb8Image`] with PNG in and out ([`read_png`]: what is accepted), [`identity_strip`],
-//!   [`extract`]; [`write`] for `.cube`, strip PNG, 3D DDS and KTX2; [`code_error`] for the report.
+//!   [`extract`]; [`write`](mod@write) for `.cube`, strip PNG, 3D DDS and KTX2; [`code_error`]
+//!   for the report.
 //!
 //! ```
 //! use grade::{FitSettings, Lut, Pairs, Rgb8Image, Storage, fit};

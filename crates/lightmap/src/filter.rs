@@ -49,7 +49,7 @@ pub const VANISHING: f64 = 1e-6;
 ///
 /// Nothing can be filtered safely when `directions` or `strength` does not have one entry per
 /// texel of `frame`, when `frame` fails `validate`, or when `radius` is not a finite positive
-/// number: then `directions` comes back unchanged. [`crate::project`] checks all of that first
+/// number: then `directions` comes back unchanged. [`crate::project()`] checks all of that first
 /// and reports errors instead.
 pub fn filter_directions(
     directions: &[Vec3],

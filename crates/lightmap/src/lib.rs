@@ -11,7 +11,7 @@
 //! - [`TexelFrame`]: per-texel normal, chart and validity, from a [`texel::PageRaster`].
 //! - [`ProjectSettings`]: domain, filter radius, refinement, anchor, lights; from the sidecar's
 //!   `[project]` table.
-//! - [`project`] → [`Projected`] (the layers and [`ProjectStats`]); [`project_with_irradiance`]
+//! - [`project()`] → [`Projected`] (the layers and [`ProjectStats`]); [`project_with_irradiance`]
 //!   with the bake's irradiance at the normal as the fit's anchor; [`project_with_lights`] also
 //!   with the bake's dominant baked light per texel, kept exact; [`filter_directions`] alone.
 //!

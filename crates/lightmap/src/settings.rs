@@ -66,7 +66,7 @@ impl Lights {
     }
 }
 
-/// Settings of [`crate::project`].
+/// Settings of [`crate::project()`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProjectSettings {
     /// Where the fit measures its error (see `sh::fit`).

@@ -35,7 +35,8 @@
 //! Main items: [`Rows`] (the rows in compressed form), [`Component`] and [`components`],
 //! [`assemble`] into a [`Csc`], [`solve`] with its [`Limits`], returning [`Solved`] (the
 //! solution, the [`Method`] used and the [`Fallback`] reason); [`cholesky`], the direct path
-//! alone, on any upper triangle with a chosen [`Ordering`].
+//! alone, on any upper triangle with a chosen [`Ordering`], and [`Symbolic`], its symbolic
+//! phase kept for many matrices of one pattern.
 //!
 //! ```
 //! use faer::Mat;
@@ -54,10 +55,11 @@
 //! ```
 //!
 //! `lsq` knows no seams, texels or images: rows and matrices in, solutions and a fallback
-//! reason out. Its users: `stitch` ([`solve`] on the seam rows of a lightmap) and the grading
-//! fit ([`cholesky`] with [`Ordering::Amd`] on its LUT lattice, no CG fallback: it refuses past
-//! its budget), each with the same bytes as its own faer calls before. `restitch` keeps its own
-//! solver, for the reason in its crate docs (its bytes would change).
+//! reason out. Its users: `stitch` ([`solve`] on the seam rows of a lightmap), the grading fit
+//! ([`cholesky`] with [`Ordering::Amd`] on its LUT lattice, no CG fallback: it refuses past its
+//! budget) and `restitch` ([`Symbolic`], one symbolic factorization reused over the channels
+//! and iterations of its Gauss-Newton solve), each with the same bytes as its own faer calls
+//! before.
 //!
 //! Why these dependencies: `faer` (COLAMD, the sparse Cholesky, CG), and nothing else.
 //!
@@ -66,11 +68,13 @@
 //! algorithm" (ACM TOMS 2004) for COLAMD. Built for the seam stitching of Iwanicki, "Lighting
 //! Technology of The Last of Us", SIGGRAPH 2013.
 
-use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::matrix_free::InitialGuessStatus;
 use faer::matrix_free::conjugate_gradient::{CgError, CgParams, conjugate_gradient};
-use faer::sparse::linalg::cholesky::{SymmetricOrdering, factorize_symbolic_cholesky};
+use faer::sparse::linalg::cholesky::{
+    SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Col, Conj, Mat, Par, Side};
 
@@ -354,7 +358,7 @@ fn for_each_block(
 /// Assembles `P (A_C^T A_C + l2 I) P^T` for one component (upper triangle), `P` the COLAMD
 /// ordering of the block matrix. `local_of[u]` is global unknown `u`'s index in its component.
 ///
-/// The row blocks of [`for_each_block`] are stored once (columns and `m x m` values), and a
+/// The row blocks of `for_each_block` are stored once (columns and `m x m` values), and a
 /// counting sort by column lists, for every unknown, the blocks containing it in block order:
 /// that is the pattern of the block matrix `B` (one row per block) with
 /// `pattern(N_C) = pattern(B^T B)`, on which COLAMD computes the fill-reducing ordering (the
@@ -600,87 +604,157 @@ pub struct CholeskyFailure {
     pub numeric_seconds: f64,
 }
 
+impl std::fmt::Display for CholeskyFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+        match self.reason {
+            Fallback::Symbolic => write!(f, "symbolic factorization: {}", self.detail),
+            Fallback::OverBudget => write!(
+                f,
+                "the factor would take {:.2} GiB, over the memory budget",
+                gib(self.factor_bytes)
+            ),
+            Fallback::OutOfMemory => f.write_str(&self.detail),
+            Fallback::Factorization => write!(f, "numeric factorization: {}", self.detail),
+            Fallback::NonFinite => f.write_str("the solution is not finite"),
+        }
+    }
+}
+
+/// The symbolic phase of a sparse Cholesky factorization (faer, sequential, the upper
+/// triangle) for one sparsity pattern, with its exact memory: kept to factorize many matrices
+/// of that pattern, as a Gauss-Newton solve does over its iterations and channels. The
+/// numbers of [`Symbolic::solve`] do not depend on how often or on which thread it runs.
+#[derive(Debug)]
+pub struct Symbolic {
+    sym: SymbolicCholesky<usize>,
+    scratch: StackReq,
+    factor_bytes: u64,
+    symbolic_seconds: f64,
+}
+
+impl Symbolic {
+    /// The symbolic factorization of the upper-triangle pattern `upper` with `ordering`, for
+    /// `rhs_ncols` right-hand sides, when the factor values and the numeric scratch take at
+    /// most `max_factor_bytes` (known exactly here, before any numeric work).
+    pub fn new(
+        upper: SymbolicSparseColMatRef<'_, usize>,
+        ordering: Ordering,
+        rhs_ncols: usize,
+        max_factor_bytes: u64,
+    ) -> Result<Self, CholeskyFailure> {
+        let t0 = std::time::Instant::now();
+        let ordering = match ordering {
+            Ordering::Identity => SymmetricOrdering::Identity,
+            Ordering::Amd => SymmetricOrdering::Amd,
+        };
+        let symbolic =
+            factorize_symbolic_cholesky(upper, Side::Upper, ordering, Default::default());
+        let symbolic_seconds = t0.elapsed().as_secs_f64();
+        let fail = |reason, detail: String, factor_bytes| CholeskyFailure {
+            reason,
+            detail,
+            factor_bytes,
+            symbolic_seconds,
+            numeric_seconds: 0.0,
+        };
+        let sym = symbolic.map_err(|e| fail(Fallback::Symbolic, format!("{e:?}"), u64::MAX))?;
+        let scratch = sym
+            .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+            .or(sym.solve_in_place_scratch::<f64>(rhs_ncols, Par::Seq));
+        let factor_bytes = (sym.len_val() as u64)
+            .saturating_mul(8)
+            .saturating_add(scratch.size_bytes() as u64);
+        if factor_bytes > max_factor_bytes {
+            return Err(fail(Fallback::OverBudget, String::new(), factor_bytes));
+        }
+        Ok(Self {
+            sym,
+            scratch,
+            factor_bytes,
+            symbolic_seconds,
+        })
+    }
+
+    /// Factor values plus numeric scratch, in bytes.
+    pub fn factor_bytes(&self) -> u64 {
+        self.factor_bytes
+    }
+
+    /// Seconds the symbolic factorization took (the ordering included).
+    pub fn symbolic_seconds(&self) -> f64 {
+        self.symbolic_seconds
+    }
+
+    /// Solves `A X = B`, `upper` the upper triangle of the symmetric positive definite `A`
+    /// with the pattern given to [`Symbolic::new`] (at most `rhs_ncols` columns in `rhs`).
+    /// The result's `symbolic_seconds` are this factorization's.
+    pub fn solve(
+        &self,
+        upper: SparseColMatRef<'_, usize, f64>,
+        rhs: &Mat<f64>,
+    ) -> Result<Cholesky, CholeskyFailure> {
+        let t0 = std::time::Instant::now();
+        let fail = |reason, detail: String, numeric_seconds| CholeskyFailure {
+            reason,
+            detail,
+            factor_bytes: self.factor_bytes,
+            symbolic_seconds: self.symbolic_seconds,
+            numeric_seconds,
+        };
+        let sym = &self.sym;
+        let mut values: Vec<f64> = Vec::new();
+        if values.try_reserve_exact(sym.len_val()).is_err() {
+            let detail = "out of memory for the factor".to_string();
+            return Err(fail(Fallback::OutOfMemory, detail, 0.0));
+        }
+        let Ok(mut buf) = MemBuffer::try_new(self.scratch) else {
+            return Err(fail(
+                Fallback::OutOfMemory,
+                "out of memory".to_string(),
+                0.0,
+            ));
+        };
+        values.resize(sym.len_val(), 0.0);
+        let llt = sym.factorize_numeric_llt(
+            &mut values,
+            upper,
+            Side::Upper,
+            LltRegularization::default(),
+            Par::Seq,
+            MemStack::new(&mut buf),
+            Default::default(),
+        );
+        let numeric_seconds = t0.elapsed().as_secs_f64();
+        let llt =
+            llt.map_err(|e| fail(Fallback::Factorization, format!("{e:?}"), numeric_seconds))?;
+        let mut x = rhs.clone();
+        llt.solve_in_place_with_conj(Conj::No, x.as_mut(), Par::Seq, MemStack::new(&mut buf));
+        if !x.col_iter().all(|c| c.iter().all(|v| v.is_finite())) {
+            return Err(fail(Fallback::NonFinite, String::new(), numeric_seconds));
+        }
+        Ok(Cholesky {
+            x,
+            factor_nonzeros: sym.len_val(),
+            factor_bytes: self.factor_bytes,
+            symbolic_seconds: self.symbolic_seconds,
+            numeric_seconds,
+        })
+    }
+}
+
 /// Solves `A X = B` by sparse Cholesky (faer, sequential), `upper` the upper triangle of the
 /// symmetric positive definite `A`, when the factor and its scratch take at most
-/// `max_factor_bytes`; the memory is known exactly after the symbolic factorization, before any
-/// numeric work. This is [`solve`]'s direct path, and the whole solve of a caller that has no
-/// use for the CG fallback (the grading fit refuses past its budget instead).
+/// `max_factor_bytes`: [`Symbolic::new`] then [`Symbolic::solve`], once. This is [`solve`]'s
+/// direct path, and the whole solve of a caller that has no use for the CG fallback (the
+/// grading fit refuses past its budget instead).
 pub fn cholesky(
     upper: SparseColMatRef<'_, usize, f64>,
     rhs: &Mat<f64>,
     ordering: Ordering,
     max_factor_bytes: u64,
 ) -> Result<Cholesky, CholeskyFailure> {
-    let t0 = std::time::Instant::now();
-    let ordering = match ordering {
-        Ordering::Identity => SymmetricOrdering::Identity,
-        Ordering::Amd => SymmetricOrdering::Amd,
-    };
-    let symbolic =
-        factorize_symbolic_cholesky(upper.symbolic(), Side::Upper, ordering, Default::default());
-    let symbolic_seconds = t0.elapsed().as_secs_f64();
-    let fail = |reason, detail: String, factor_bytes, numeric_seconds| CholeskyFailure {
-        reason,
-        detail,
-        factor_bytes,
-        symbolic_seconds,
-        numeric_seconds,
-    };
-    let sym = symbolic.map_err(|e| fail(Fallback::Symbolic, format!("{e:?}"), u64::MAX, 0.0))?;
-    let scratch = sym
-        .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
-        .or(sym.solve_in_place_scratch::<f64>(rhs.ncols(), Par::Seq));
-    let factor_bytes = (sym.len_val() as u64)
-        .saturating_mul(8)
-        .saturating_add(scratch.size_bytes() as u64);
-    if factor_bytes > max_factor_bytes {
-        return Err(fail(Fallback::OverBudget, String::new(), factor_bytes, 0.0));
-    }
-    let mut values: Vec<f64> = Vec::new();
-    if values.try_reserve_exact(sym.len_val()).is_err() {
-        let detail = "out of memory for the factor".to_string();
-        return Err(fail(Fallback::OutOfMemory, detail, factor_bytes, 0.0));
-    }
-    let Ok(mut buf) = MemBuffer::try_new(scratch) else {
-        let detail = "out of memory".to_string();
-        return Err(fail(Fallback::OutOfMemory, detail, factor_bytes, 0.0));
-    };
-    values.resize(sym.len_val(), 0.0);
-    let llt = sym.factorize_numeric_llt(
-        &mut values,
-        upper,
-        Side::Upper,
-        LltRegularization::default(),
-        Par::Seq,
-        MemStack::new(&mut buf),
-        Default::default(),
-    );
-    let numeric_seconds = t0.elapsed().as_secs_f64() - symbolic_seconds;
-    let llt = llt.map_err(|e| {
-        fail(
-            Fallback::Factorization,
-            format!("{e:?}"),
-            factor_bytes,
-            numeric_seconds,
-        )
-    })?;
-    let mut x = rhs.clone();
-    llt.solve_in_place_with_conj(Conj::No, x.as_mut(), Par::Seq, MemStack::new(&mut buf));
-    if !x.col_iter().all(|c| c.iter().all(|v| v.is_finite())) {
-        return Err(fail(
-            Fallback::NonFinite,
-            String::new(),
-            factor_bytes,
-            numeric_seconds,
-        ));
-    }
-    Ok(Cholesky {
-        x,
-        factor_nonzeros: sym.len_val(),
-        factor_bytes,
-        symbolic_seconds,
-        numeric_seconds,
-    })
+    Symbolic::new(upper.symbolic(), ordering, rhs.ncols(), max_factor_bytes)?.solve(upper, rhs)
 }
 
 /// Solves `mat X = l2 X0` (Cholesky within the memory budget, else Jacobi CG from `X0`).

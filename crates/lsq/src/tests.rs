@@ -152,3 +152,68 @@ proptest! {
         check(&rows_of(&list), 30, l2);
     }
 }
+
+/// One [`Symbolic`] reused over matrices of one pattern (a 1-D Laplacian plus a varying
+/// diagonal, as a Gauss-Newton loop refactorizes): each solve has a residual at rounding level
+/// against the matrix it was given, gives the same bits as a fresh [`cholesky`] of that matrix,
+/// and the same bits on any thread; a too-small budget is refused before numeric work, and a
+/// matrix that is not positive definite fails with its reason.
+#[test]
+fn symbolic_reuse_solves_each_matrix() {
+    let n = 40;
+    let upper = |shift: f64| {
+        let (mut ptr, mut rows, mut vals) = (vec![0usize], Vec::new(), Vec::new());
+        for j in 0..n {
+            if j > 0 {
+                rows.push(j - 1);
+                vals.push(-1.0);
+            }
+            rows.push(j);
+            vals.push(2.0 + shift * (1.0 + (j % 7) as f64));
+            ptr.push(rows.len());
+        }
+        (ptr, rows, vals)
+    };
+    let (p0, r0, _) = upper(0.5);
+    let pattern = SymbolicSparseColMatRef::new_checked(n, n, &p0, None, &r0);
+    let sym = Symbolic::new(pattern, Ordering::Amd, 1, 1 << 20).unwrap();
+    assert!(sym.factor_bytes() > 0);
+    let rhs = Mat::<f64>::from_fn(n, 1, |i, _| (i as f64 * 0.37).sin());
+    for shift in [0.5, 0.01, 3.0] {
+        let (p, r, v) = upper(shift);
+        let a = SparseColMatRef::new(SymbolicSparseColMatRef::new_checked(n, n, &p, None, &r), &v);
+        let x = sym.solve(a, &rhs).unwrap().x;
+        for i in 0..n {
+            let diag = 2.0 + shift * (1.0 + (i % 7) as f64);
+            let mut ax = diag * x[(i, 0)];
+            if i > 0 {
+                ax -= x[(i - 1, 0)];
+            }
+            if i + 1 < n {
+                ax -= x[(i + 1, 0)];
+            }
+            assert!((ax - rhs[(i, 0)]).abs() < 1e-12, "shift {shift}, row {i}");
+        }
+        let fresh = cholesky(a, &rhs, Ordering::Amd, 1 << 20).unwrap().x;
+        let other = std::thread::scope(|s| s.spawn(|| sym.solve(a, &rhs).unwrap().x).join());
+        for i in 0..n {
+            assert_eq!(x[(i, 0)].to_bits(), fresh[(i, 0)].to_bits());
+            assert_eq!(
+                x[(i, 0)].to_bits(),
+                other.as_ref().unwrap()[(i, 0)].to_bits()
+            );
+        }
+    }
+    let refused = Symbolic::new(pattern, Ordering::Amd, 1, 16).unwrap_err();
+    assert_eq!(refused.reason, Fallback::OverBudget);
+    assert_eq!(refused.numeric_seconds, 0.0);
+    // A matrix of the pattern that is not positive definite: the factorization says so.
+    let (p, r, v) = upper(-5.0);
+    let a = SparseColMatRef::new(SymbolicSparseColMatRef::new_checked(n, n, &p, None, &r), &v);
+    let failed = sym.solve(a, &rhs).unwrap_err();
+    assert_eq!(failed.reason, Fallback::Factorization);
+    assert!(
+        failed.to_string().starts_with("numeric factorization"),
+        "{failed}"
+    );
+}

@@ -3,17 +3,15 @@
 //! solution.
 //!
 //! The normal equations `(J^T J) dz = -J^T r` of each iteration share one sparsity pattern (the
-//! lower triangle: each block's endpoints with each other, and the endpoints every stitching
-//! point's two footprints reach), so faer's symbolic sparse Cholesky (AMD ordering) runs once
-//! and is reused over the three channels and every iteration; only the values are assembled
-//! again. Why this is not `lsq`'s solver: the crate docs, "Why its own solver".
+//! upper triangle: each block's endpoints with each other, and the endpoints every stitching
+//! point's two footprints reach), so `lsq`'s symbolic sparse Cholesky (faer's AMD ordering,
+//! sequential) runs once and is reused over the three channels and every iteration; only the
+//! values are assembled again. Past [`MAX_FACTOR_BYTES`] or on a failed factorization the
+//! continuous solve gives up with the reason, and the block refinement runs alone.
 
 use std::collections::BTreeMap;
 
 use bcn::bc6h::{Bc6hBlock, Endpoints, FitPolicy, Signedness, quantize};
-use faer::Side;
-use faer::prelude::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, Triplet};
 use rayon::prelude::*;
 
@@ -41,8 +39,13 @@ fn solve_err(n: usize, what: &str, e: String) -> Error {
     )
 }
 
-/// The sparsity pattern of the normal equations: the lower-triangle entries `(i, j)`, `i >= j`,
-/// in ascending order, and the slot of each.
+/// The most memory one channel's Cholesky factor and its scratch may take (three channels
+/// factorize at once). A level's seam blocks give a few thousand unknowns and a few MB; past
+/// this the system is pathological, and the refinement alone is the better use of the time.
+pub const MAX_FACTOR_BYTES: u64 = 1 << 30;
+
+/// The sparsity pattern of the normal equations: the entries `(i, j)`, `i >= j`, of the lower
+/// triangle (stored transposed, as the upper one), in ascending order, and the slot of each.
 struct Pattern {
     keys: Vec<(usize, usize)>,
     slot: BTreeMap<(usize, usize), usize>,
@@ -85,12 +88,13 @@ fn pattern(state: &State, blocks: &[SeamBlock], ids: &BTreeMap<(usize, usize), u
     Pattern { keys, slot }
 }
 
-/// The `n x n` matrix of the pattern with values `vals` (lower triangle).
+/// The `n x n` matrix of the pattern with values `vals` (the upper triangle: `(i, j)` at row
+/// `j`, column `i`).
 fn build(n: usize, keys: &[(usize, usize)], vals: &[f64]) -> Result<SparseColMat<usize, f64>> {
     let triplets: Vec<Triplet<usize, usize, f64>> = keys
         .iter()
         .zip(vals)
-        .map(|(&(i, j), &v)| Triplet::new(i, j, v))
+        .map(|(&(i, j), &v)| Triplet::new(j, i, v))
         .collect();
     SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
         .map_err(|e| solve_err(n, "assembly", format!("{e:?}")))
@@ -118,8 +122,8 @@ pub(crate) fn solve_continuous(
     }
     let pattern = pattern(state, blocks, ids);
     let zero = build(n, &pattern.keys, &vec![1.0; pattern.keys.len()])?;
-    let symbolic = SymbolicLlt::try_new(zero.symbolic(), Side::Lower)
-        .map_err(|e| solve_err(n, "symbolic factorization", format!("{e:?}")))?;
+    let symbolic = lsq::Symbolic::new(zero.symbolic(), lsq::Ordering::Amd, 1, MAX_FACTOR_BYTES)
+        .map_err(|e| solve_err(n, "Cholesky factorization", e.to_string()))?;
     for _ in 0..settings.iterations {
         let steps: Vec<Result<Vec<f64>>> = (0..3)
             .into_par_iter()
@@ -141,7 +145,7 @@ fn gauss_newton_step(
     blocks: &[SeamBlock],
     ids: &BTreeMap<(usize, usize), usize>,
     pattern: &Pattern,
-    symbolic: &SymbolicLlt<usize>,
+    symbolic: &lsq::Symbolic,
     uc: &[f64],
     c: usize,
     settings: &RestitchSettings,
@@ -219,17 +223,15 @@ fn gauss_newton_step(
         }
     }
     let mat = build(n, keys, &vals)?;
-    let llt = Llt::try_new_with_symbolic(symbolic.clone(), mat.as_ref(), Side::Lower)
-        .map_err(|e| solve_err(n, "Cholesky factorization", format!("{e:?}")))?;
-    let mut x = faer::Mat::<f64>::from_fn(n, 1, |i, _| rhs[i]);
-    llt.solve_in_place(x.as_mut());
+    let rhs = faer::Mat::<f64>::from_fn(n, 1, |i, _| rhs[i]);
+    let x = symbolic
+        .solve(mat.as_ref(), &rhs)
+        .map_err(|e| solve_err(n, "Cholesky factorization", e.to_string()))?
+        .x;
     let mut out = uc.to_vec();
+    // (`lsq` refuses a step that is not finite.)
     for (k, o) in out.iter_mut().enumerate() {
-        let dz = x[(k, 0)];
-        if !dz.is_finite() {
-            return Err(solve_err(n, "solve", "non-finite step".into()));
-        }
-        *o = (*o + dz / g[k]).clamp(0.0, 65535.0);
+        *o = (*o + x[(k, 0)] / g[k]).clamp(0.0, 65535.0);
     }
     Ok(out)
 }

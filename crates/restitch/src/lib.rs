@@ -29,15 +29,16 @@
 //! ```
 //!
 //! Solved by Gauss-Newton: linearize every residual around the current endpoints, solve the
-//! normal equations `(J^T J) dz = -J^T r` with faer's sparse Cholesky (AMD ordering, symbolic
+//! normal equations `(J^T J) dz = -J^T r` with `lsq`'s sparse Cholesky (AMD ordering, symbolic
 //! factorization reused over channels and iterations), step, clamp to `0..=0xFFFF`, repeat
 //! [`RestitchSettings::iterations`] times. Unknowns are scaled to "log value of the endpoint"
 //! (`dz_k = dv_e/du_k / (1 + v_e) du_k`), so the endpoint penalty is the identity times
 //! `lambda_e^2` and the system is well conditioned for dark and bright blocks alike.
 //!
 //! Then each block is quantized to its mode (`quantize` of the rounded solution, ranges and
-//! transformed-delta limits enforced by [`FitPolicy::Nearest`]) and repacked. That solve keeps
-//! the encoder's indices, and they are what limits it: a seam texel can only sit at one of the
+//! transformed-delta limits enforced by
+//! [`FitPolicy::Nearest`](bcn::bc6h::FitPolicy::Nearest)) and repacked. That solve keeps the
+//! encoder's indices, and they are what limits it: a seam texel can only sit at one of the
 //! 8 or 16 levels of its region's segment. So a refinement follows, in exact decoded arithmetic,
 //! sweeping [`RestitchSettings::search_sweeps`] times over the seam blocks in order. Each block
 //! gets several starts: its current block, the encoder's block and, with
@@ -171,31 +172,24 @@
 //! assert_eq!(pages[0].blocks, blocks);
 //! ```
 //!
-//! # Why its own solver
+//! # The solver
 //!
-//! `lsq` (the solver `stitch` and the grading fit use) factorizes sequentially (`Par::Seq`),
-//! the upper triangle, with a fresh symbolic factorization per call: COLAMD on the row blocks
-//! then the identity ordering in faer for `stitch`, faer's AMD for the grading fit; past a
-//! memory budget `lsq::solve` falls back to CG. The continuous solve here factorizes one pattern with faer's AMD
-//! ordering in `SymbolicLlt` (the lower triangle, faer's global parallelism, a rayon pool of
-//! the machine's size), reused over three channels and every iteration. `lsq::cholesky` with
-//! the AMD ordering would factor the upper triangle sequentially: faer does not promise the same
-//! roundings for another side or another parallelism, and another ordering is another factor
-//! `L` altogether:
-//! the step changes in its last bits, the endpoints are then rounded to integers and the
-//! refinement is discrete, so a last-bit change can flip a rounding and change block bytes
-//! (and the `QUALITY.md` tables). Putting it on `lsq` keeps bytes only if `lsq` takes the
-//! lower triangle, faer's global parallelism and a reused symbolic factorization as options,
-//! and a byte comparison then shows faer's roundings equal: not done in this step.
-//! The system is small (the seam blocks' endpoints, a few thousand unknowns on a level), so
-//! the memory budget has nothing to guard; a failed factorization already degrades to the
-//! refinement alone ([`RestitchStats::continuous_fallback`]).
+//! The continuous solve factorizes with `lsq::Symbolic` (the solver `stitch` and the grading
+//! fit use): one symbolic factorization of the pattern, faer's AMD ordering, reused over three
+//! channels and every iteration, each numeric factorization sequential, so the bytes do not
+//! depend on the thread count. This replaced the crate's own faer `SymbolicLlt` (the lower
+//! triangle, faer's global parallelism) and changed no number of `QUALITY.md`. The system is
+//! small (the seam blocks' endpoints, a few thousand unknowns on a level); past
+//! [`MAX_FACTOR_BYTES`] per channel, or when a factorization fails, the solve
+//! gives up with the reason and the refinement runs alone
+//! ([`RestitchStats::continuous_fallback`]); `lsq`'s CG fallback is not used (a Gauss-Newton
+//! step is not worth an unbounded iteration).
 //!
 //! Why these dependencies: `bcn` (the BC6H codec whose blocks it moves: parse, pack, decode,
 //! re-quantize, and the ISPC encoder for the restarts), `stitch` (the seams and their stitching
-//! points, placed as the stitcher places them), `faer` (the sparse Cholesky of the continuous
-//! solve), `rayon` (channels, components and ISPC batches in parallel, with bytes independent
-//! of the thread count), `half` (the decoded values).
+//! points, placed as the stitcher places them), `lsq` (the sparse Cholesky of the continuous
+//! solve), `faer` (its sparse matrices), `rayon` (channels, components and ISPC batches in
+//! parallel, with bytes independent of the thread count), `half` (the decoded values).
 
 mod continuous;
 mod error;
@@ -210,6 +204,7 @@ use std::time::Instant;
 
 use bcn::CompressedPage;
 
+pub use continuous::MAX_FACTOR_BYTES;
 pub use error::{Error, ErrorKind, Result};
 pub use settings::RestitchSettings;
 pub use stats::RestitchStats;

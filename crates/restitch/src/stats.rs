@@ -37,8 +37,8 @@ pub struct RestitchStats {
     /// Seam blocks whose solved endpoints had to be clamped to the mode's range or delta bits.
     pub blocks_clamped: usize,
     /// Re-stitched blocks put back to the encoder's block to hold
-    /// [`RestitchSettings::max_rmsle_rise`] (counted in neither `blocks_changed` nor
-    /// `blocks_reencoded`).
+    /// [`RestitchSettings::max_rmsle_rise`](crate::RestitchSettings::max_rmsle_rise) (counted
+    /// in neither `blocks_changed` nor `blocks_reencoded`).
     pub blocks_reverted: usize,
     /// Why the continuous solve was skipped, when it failed (a factorization that found the
     /// system not positive definite, or a non-finite step): the refinement then starts from

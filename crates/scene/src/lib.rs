@@ -4,7 +4,7 @@
 //! `gltf` crate and turns it into a [`Scene`]: every mesh instance in world space with its
 //! materials, decoded textures and punctual lights, plus the level's sidecar settings. Nothing of
 //! glTF leaks past it. It also generates lightmap UVs where a mesh has none ([`unwrap`]), and
-//! computes the level's canonical content [`digest`]. The lightmap atlas of the level is the
+//! computes the level's canonical content [`digest()`]. The lightmap atlas of the level is the
 //! next stage, crate `atlas`.
 //!
 //! Kiln owns the parse (GLB split, JSON, normalization of what the spec allows but `gltf-json`

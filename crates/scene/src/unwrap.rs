@@ -60,7 +60,7 @@
 //! uvunwrap gives bit-identical output for the same input on any thread count; built without its
 //! `direct-solver` feature (faer's runtime-selected SIMD kernels) its result depends only on
 //! IEEE-754 arithmetic, so it is also the same on other CPUs. Groups are unwrapped in scene
-//! order. The generated UVs are part of each node's digest ([`crate::digest`] hashes decoded
+//! order. The generated UVs are part of each node's digest ([`crate::digest()`] hashes decoded
 //! content), with the vertex sources of generated nodes and the setting itself.
 //!
 //! # Output for the game: `lightmap_uvs.json`

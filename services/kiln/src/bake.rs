@@ -333,7 +333,7 @@ pub fn bake(req: &BakeRequest) -> anyhow::Result<Manifest> {
     bake_on(req, None)
 }
 
-/// [`bake`], its graph run on the build farm `farm` when given (`kiln bake --farm`): the level
+/// [`bake()`], its graph run on the build farm `farm` when given (`kiln bake --farm`): the level
 /// is planned and its front jobs run here, every other job on a `kiln worker`; the output is
 /// the same bytes (the farm's summary goes to stderr).
 pub fn bake_on(

@@ -513,17 +513,11 @@ fn solve_direct(sys: &System, max_factor_bytes: u64) -> Result<(Mat<f64>, usize)
     // DIRECT_MAX_SIZE are CG from the coarse fit instead), so past the budget the fit refuses.
     match lsq::cholesky(a, &b, lsq::Ordering::Amd, max_factor_bytes) {
         Ok(c) => Ok((c.x, c.factor_nonzeros)),
-        Err(f) => Err(solve_err(&match f.reason {
-            lsq::Fallback::Symbolic => format!("symbolic factorization: {}", f.detail),
-            lsq::Fallback::OverBudget => format!(
-                "the factor would take {:.1} GiB, over the budget of {:.1} GiB; use a smaller LUT",
-                f.factor_bytes as f64 / (1u64 << 30) as f64,
-                max_factor_bytes as f64 / (1u64 << 30) as f64
-            ),
-            lsq::Fallback::OutOfMemory => f.detail,
-            lsq::Fallback::Factorization => format!("numeric factorization: {}", f.detail),
-            lsq::Fallback::NonFinite => "the solution is not finite".to_string(),
-        })),
+        Err(f) if f.reason == lsq::Fallback::OverBudget => Err(solve_err(&format!(
+            "{f} of {:.1} GiB; use a smaller LUT",
+            max_factor_bytes as f64 / (1u64 << 30) as f64
+        ))),
+        Err(f) => Err(solve_err(&f.to_string())),
     }
 }
 
