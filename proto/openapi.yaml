@@ -419,7 +419,10 @@ paths:
       description: >-
         Read from the published layers alone (the level is not imported): `stages` has the
         texel's value in every EXR layer, `seam` comes from the page's `seam_texels` layer
-        (`{stitching_points, member}`, null for a manifest published without one), and
+        (`{stitching_points, member, error}`, null for a manifest published without one;
+        `error` is the texel's seam error per layer and stage from the `seam_error` layer,
+        `{"ambient.projected": ..., "ambient.stitched": ..., "ambient.compressed": ...,
+        "ambient.restitched": ..., "directional.…": ...}`, null for a level without seams), and
         `samples` has the page's `page_mean` and `page_max` and, from the page's `samples`
         layer, this texel's count (`texel`) and the relative standard error of its E_N
         (`relative_error`; both null for a manifest published without that layer). Decoded

@@ -11,7 +11,11 @@ token, opens `GET /` in Debian's headless chromium through Playwright, and check
    map (services/daemon/dashboard/tonemap.js, mirrored in `tone_map` below);
 4. a click on a texel shows what GET /v1/levels/{id}/texel answers;
 5. the overlays for seam texels and BC6H error draw, screenshots at two window sizes;
-6. a save of the sidecar shows the rebake live (new manifest, new pixels, same document);
+6. a save of the sidecar shows the rebake live (new manifest, new pixels, same document); the
+   save also stitches the box's hard edges (`[stitch] normal_angle_degrees = 100`), so the
+   rebake has seams, and the seam error overlays draw each stage's `seam_error` channel (canvas
+   pixels at seam texels equal the EXR channel after the same log heat ramp), lower after
+   stitching than before;
 7. the rebake button asks for the token: a wrong one is refused, the right one schedules;
 8. every request the page made is a route documented in proto/openapi.yaml.
 
@@ -62,6 +66,20 @@ def tone_map(v, op="aces", exposure=0.0):
     s = np.where(t <= 0.0031308, 12.92 * t, 1.055 * np.power(np.maximum(t, 0), 1 / 2.4) - 0.055)
     s = np.clip(s, 0, 1)
     return np.floor(255 * s + 0.5).astype(np.int64)
+
+
+RAMP = np.array([[13, 8, 135], [126, 3, 168], [204, 71, 120], [248, 149, 64], [240, 249, 33]], dtype=np.float64)
+SEAM_RAMP = (1e-3, 1.0)
+
+
+def seam_heat(v):
+    """tonemap.js `heat(seamHeat(v))` for seam errors v > 0: 8-bit RGB codes."""
+    lo, hi = SEAM_RAMP
+    t = np.clip(np.log10(v / lo) / np.log10(hi / lo), 0, 1)
+    x = t * (len(RAMP) - 1)
+    i = np.minimum(len(RAMP) - 2, np.floor(x)).astype(np.int64)
+    f = (x - i)[:, None]
+    return np.floor(RAMP[i] + (RAMP[i + 1] - RAMP[i]) * f + 0.5).astype(np.int64)
 
 
 # ---- helpers --------------------------------------------------------------------------------
@@ -233,6 +251,80 @@ def compare_canvas(checks, page, base, manifest, digest, label):
         f"mean code {want.mean():.1f}",
     )
     return got
+
+
+def seam_error_overlays(checks, page, base, manifest, digest, out):
+    """Each stage's seam error overlay against the `seam_error` layer's channel (step 6)."""
+    entry = manifest["lightmaps"][0]
+    layers = entry["layers"]
+    if not checks.check("the rebake with seams publishes the seam_error layer", "seam_error" in layers, sorted(layers)):
+        return
+    errors = read_exr(http(base, f"/v1/cas/{layers['seam_error']['blake3']}")[2])
+    page.select_option("#layer-select", "ambient")
+    wait_rendered(page, digest, "ambient")
+    # The selected texel's outline is drawn over the overlay: leave its neighbourhood out.
+    sel = (page.get_attribute("#texel", "data-texel") or "::").split(":")
+    sx, sy = (int(sel[1]), int(sel[2])) if sel[1] else (-99, -99)
+    rms = {}
+    for stage in ["projected", "stitched", "compressed", "restitched"]:
+        channel = errors.get(f"ambient.{stage}")
+        if channel is None:
+            checks.check(f"the seam_error layer has ambient.{stage}", False, sorted(errors))
+            continue
+        v = to_half(channel)
+        ys, xs = np.nonzero(v > 0)
+        far = (np.abs(xs - sx) > 4) | (np.abs(ys - sy) > 4)
+        ys, xs = ys[far], xs[far]
+        page.check(f'input[data-overlay="seam_error_{stage}"]')
+        page.wait_for_function(
+            "s => [...document.querySelectorAll('#legend > div')].some(d => d.textContent.includes(s))",
+            arg="(ambient): RMS",
+            timeout=30_000,
+        )
+        legend = page.text_content("#legend") or ""
+        if stage in ("projected", "stitched"):
+            page.screenshot(path=str(out / f"dashboard-seam-error-{stage}-1440x900.png"))
+        rng = np.random.default_rng(6)
+        pick = rng.choice(len(xs), size=min(300, len(xs)), replace=False)
+        texels = [[int(xs[i]), int(ys[i])] for i in pick]
+        got = np.array(page.evaluate(READ_TEXELS, [texels]), dtype=np.int64)
+        want = seam_heat(v[[t[1] for t in texels], [t[0] for t in texels]])
+        diff = np.abs(got - want)
+        m = re.search(r"RMS ([0-9.e+-]+), max ([0-9.e+-]+) over (\d+) seam texels", legend)
+        nz = v[v > 0]
+        rms[stage] = float(np.sqrt(np.mean(nz**2)))
+        checks.check(
+            f"the seam error overlay ({stage}) draws the seam_error layer's ambient.{stage}",
+            len(texels) > 20
+            and diff.max() <= 1
+            and m is not None
+            and int(m.group(3)) == nz.size
+            and abs(float(m.group(1)) - rms[stage]) <= 0.01 * rms[stage],
+            f"{len(texels)} of {nz.size} seam texels, max diff {int(diff.max()) if texels else None}, {legend!r}",
+        )
+        page.uncheck(f'input[data-overlay="seam_error_{stage}"]')
+    checks.check(
+        "the seam error overlays show stitching closing the seams",
+        rms.get("stitched", 1) < 0.1 * rms.get("projected", 0),
+        ", ".join(f"{k} RMS {v:.3e}" for k, v in rms.items()),
+    )
+    # A click on a covered seam texel: the panel lists its seam error at every stage.
+    cov = read_exr(http(base, f"/v1/cas/{layers['coverage']['blake3']}")[2])["Y"]
+    v = errors["ambient.stitched"]
+    ys, xs = np.nonzero((v > 0) & (cov > 0.5))
+    tx, ty = int(xs[len(xs) // 2]), int(ys[len(ys) // 2])
+    page.mouse.click(*texel_point(page, tx, ty))
+    page.wait_for_selector(f'#texel[data-state="ready"][data-texel="{entry["id"]}:{tx}:{ty}"]', timeout=30_000)
+    answer = get_json(base, f"/v1/levels/{LEVEL}/texel?lightmap={entry['id']}&x={tx}&y={ty}")
+    text = page.text_content('#texel .texel-seam-error[data-layer="ambient"]') or ""
+    shown = dict(re.findall(r"(projected|stitched|compressed|restitched) ([0-9.e+-]+)", text))
+    want = (answer.get("seam") or {}).get("error") or {}
+    checks.check(
+        "a click on a seam texel shows its seam error at each stage (the texel query's seam.error)",
+        len(shown) == 4
+        and all(abs(float(shown[s]) - want[f"ambient.{s}"]) <= 0.01 * abs(want[f"ambient.{s}"]) for s in shown),
+        f"texel ({tx}, {ty}): {text!r}, query {want}",
+    )
 
 
 def main():
@@ -462,7 +554,10 @@ def main():
             # 6. A sidecar save, seen live.
             sidecar = project / "cornell.kiln.toml"
             text = sidecar.read_text()
-            sidecar.write_text(text.replace("radiance = [0.0, 0.0, 0.0]", "radiance = [0.25, 0.3, 0.4]"))
+            sidecar.write_text(
+                text.replace("radiance = [0.0, 0.0, 0.0]", "radiance = [0.25, 0.3, 0.4]")
+                + "\n[stitch]\nnormal_angle_degrees = 100\n"
+            )
             saved = time.monotonic()
             page.wait_for_selector(f'[data-level="{LEVEL}"][data-status="baking"], [data-level="{LEVEL}"][data-status="queued"]', timeout=60_000)
             seen_baking = round(time.monotonic() - saved, 2)
@@ -502,6 +597,7 @@ def main():
             report["rebake_after_save_s"] = round(time.monotonic() - saved, 1)
             checks.check("the bake panel showed progress and an ETA while baking", "left" in eta, eta)
             page.screenshot(path=str(out / "dashboard-after-save-1440x900.png"))
+            seam_error_overlays(checks, page, base, new_manifest, new["manifest_digest"], out)
 
             # 7. Rebake asks for the token.
             page.click("#rebake")

@@ -221,23 +221,19 @@ pub(crate) fn page_states(
     Ok(states)
 }
 
-/// The seam errors' normalization: the mean absolute source value over footprint texels (`1`
-/// where that is zero).
+/// The seam errors' normalization, `stitch::seam_norm` of the sanitized sources (the mean
+/// absolute value over footprint texels, `1` where that is zero).
 pub(crate) fn seam_norm(points: &[stitch::StitchPoint], states: &[PageState]) -> f64 {
-    let mut abs_sum = 0.0f64;
-    let mut abs_n = 0usize;
-    for p in points {
-        for (page, fp) in [(p.page_a, &p.a), (p.page_b, &p.b)] {
-            for &(t, _) in fp {
-                for c in 0..3 {
-                    abs_sum += f64::from(states[page].src[t as usize][c]);
-                    abs_n += 1;
-                }
-            }
-        }
-    }
-    let mean = abs_sum / abs_n.max(1) as f64;
-    if mean > 0.0 { mean } else { 1.0 }
+    let maps: Vec<stitch::PageMap> = states
+        .iter()
+        .map(|s| stitch::PageMap {
+            width: s.width as u32,
+            height: s.height as u32,
+            channels: 3,
+            data: s.src.iter().flatten().copied().collect(),
+        })
+        .collect();
+    stitch::seam_norm(points, &maps)
 }
 
 /// The seam blocks in first-touch order of the points (deterministic): the map from

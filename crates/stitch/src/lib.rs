@@ -47,6 +47,7 @@
 mod seams;
 mod settings;
 mod solve;
+mod texel_error;
 
 pub use seams::{EdgeSide, SeamEdge, Seams, find_seams};
 pub use settings::StitchSettings;
@@ -54,6 +55,7 @@ pub use solve::{
     Footprint, PageMap, StitchPhases, StitchPoint, StitchStats, bilinear_footprint,
     renormalize_directions, stitch, stitch_timed, stitching_points,
 };
+pub use texel_error::{point_errors, seam_norm, texel_errors};
 
 use std::fmt;
 

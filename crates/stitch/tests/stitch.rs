@@ -7,7 +7,7 @@ use proptest::prelude::*;
 use scene::procedural::{GltfBuilder, NodeSpec, cut_cylinder, hard_box, open_quad};
 use stitch::{
     EdgeSide, ErrorKind, PageMap, SeamEdge, Seams, StitchSettings, bilinear_footprint, find_seams,
-    stitch, stitching_points,
+    point_errors, seam_norm, stitch, stitching_points, texel_errors,
 };
 
 fn load(b: &GltfBuilder) -> (scene::Scene, atlas::Layout) {
@@ -112,6 +112,40 @@ fn cut_cylinder_seam_is_found_and_closed() {
     let mut again = before.clone();
     stitch(&mut again, &seams, &settings).unwrap();
     assert_eq!(again, maps);
+    // The per-point errors under one normalization are the stats' rows: their RMS before and
+    // after has the stats' ratio, and the per-texel maps are nonzero exactly on footprint
+    // texels read with weight > 0, largest before.
+    let points = stitching_points(&seams, &settings);
+    let norm = seam_norm(&points, &maps);
+    let rms = |e: &[f64]| (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+    let (eb, ea) = (
+        point_errors(&points, &before, norm),
+        point_errors(&points, &maps, norm),
+    );
+    let ratio = rms(&ea) / rms(&eb);
+    let want = stats.error_after / stats.error_before;
+    // (The stats see the solve's f64 values, the maps hold them rounded to f32.)
+    assert!((ratio - want).abs() < 1e-4 * want, "{ratio} vs {want}");
+    let (tb, ta) = (
+        texel_errors(&points, &eb, &seams.page_sizes),
+        texel_errors(&points, &ea, &seams.page_sizes),
+    );
+    let read: BTreeSet<(usize, u32)> = points
+        .iter()
+        .flat_map(|p| {
+            let a = p.a.into_iter().map(move |(t, w)| (p.page_a, t, w));
+            let b = p.b.into_iter().map(move |(t, w)| (p.page_b, t, w));
+            a.chain(b).filter(|e| e.2 > 0.0).map(|(p, t, _)| (p, t))
+        })
+        .collect();
+    for (page, (b, a)) in tb.iter().zip(&ta).enumerate() {
+        for (t, (&vb, &va)) in b.iter().zip(a).enumerate() {
+            assert_eq!(vb > 0.0, read.contains(&(page, t as u32)), "texel {t}");
+            assert!(va >= 0.0 && (va == 0.0 || vb > 0.0), "texel {t}");
+        }
+    }
+    let top = |m: &[Vec<f32>]| m.iter().flatten().fold(0.0f32, |a, &v| a.max(v));
+    assert!(top(&ta) < 0.2 * top(&tb), "{} vs {}", top(&ta), top(&tb));
 }
 
 #[test]

@@ -54,6 +54,20 @@ export function renderTexel(root, t, page) {
     seam.textContent = t.seam.member
       ? `on a seam: ${t.seam.stitching_points} stitching point(s) read it`
       : 'not on a seam';
+    if (t.seam.member && t.seam.error) {
+      // The worst of its points' seam errors at each stage (the seam error overlays' values).
+      const e = t.seam.error;
+      const stages = ['projected', 'stitched', 'compressed', 'restitched'];
+      for (const layer of ['ambient', 'directional']) {
+        const vals = stages.filter((s) => e[`${layer}.${s}`] !== undefined)
+          .map((s) => `${s} ${Number(e[`${layer}.${s}`]).toExponential(2)}`);
+        if (!vals.length) continue;
+        const row = el('div', 'texel-seam-error');
+        row.dataset.layer = layer;
+        row.textContent = `seam error, ${layer}: ${vals.join(' → ')}`;
+        seam.append(row);
+      }
+    }
     seam.dataset.member = String(t.seam.member);
   } else {
     seam.textContent = 'seam membership not published';

@@ -67,5 +67,15 @@ export function heat(t) {
   return RAMP[i].map((a, c) => Math.round(a + (RAMP[i + 1][c] - a) * f));
 }
 
+/** The seam error overlays' fixed log ramp: relative errors from 0.1% (invisible) to 100%. */
+export const SEAM_RAMP = [1e-3, 1];
+
+/** A seam error (relative, > 0) -> its place on the heat ramp, in [0, 1]. */
+export function seamHeat(v) {
+  const [lo, hi] = SEAM_RAMP;
+  const t = Math.log10(v / lo) / Math.log10(hi / lo);
+  return t < 0 ? 0 : t > 1 ? 1 : t;
+}
+
 /** The ramp as a CSS gradient, for legends. */
 export const RAMP_CSS = `linear-gradient(90deg, ${RAMP.map((c) => `rgb(${c})`).join(', ')})`;

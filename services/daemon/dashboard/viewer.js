@@ -1,8 +1,9 @@
 // The HDR lightmap viewer: one page's layer tone-mapped into a texel-sized image, drawn with
-// nearest-texel sampling at any zoom, with overlays for seam texels and BC6H error. Pixels
+// nearest-texel sampling at any zoom, with overlays for seam texels, seam error at each stage,
+// BC6H error and sampling. Pixels
 // come from GET /v1/pixels/{blake3} (half floats, immutable by digest).
 import * as api from './api.js';
-import { HALF, toneMapper, unitCode, heat, RAMP_CSS } from './tonemap.js';
+import { HALF, toneMapper, unitCode, heat, seamHeat, SEAM_RAMP, RAMP_CSS } from './tonemap.js';
 
 /** Image layers the viewer knows how to show, in menu order, with their labels. */
 const KNOWN = [
@@ -19,6 +20,25 @@ const KNOWN = [
 
 /** Overlays: id, label, the layers they need, how to compute per-texel values. */
 const OVERLAYS = [
+  // From the `seam_error` layer: each seam texel's worst stitching-point error at one stage,
+  // of the directional layer when a directional layer is shown and of ambient otherwise. One
+  // fixed log ramp for every stage, so toggling between them compares them.
+  {
+    id: 'seam_error_projected', label: 'seam error before stitching', needs: ['seam_error'],
+    stage: 'projected',
+  },
+  {
+    id: 'seam_error_stitched', label: 'seam error after stitching', needs: ['seam_error'],
+    stage: 'stitched',
+  },
+  {
+    id: 'seam_error_compressed', label: 'seam error after BC6H', needs: ['seam_error'],
+    stage: 'compressed',
+  },
+  {
+    id: 'seam_error_restitched', label: 'seam error after re-stitching', needs: ['seam_error'],
+    stage: 'restitched',
+  },
   { id: 'seams', label: 'seam texels', needs: ['seam_texels'] },
   { id: 'bc6h_ambient', label: 'BC6H error, ambient', needs: ['ambient', 'ambient_bc6h_exr'] },
   {
@@ -314,6 +334,35 @@ export class Viewer {
           }
         }
         legends.push({ swatch: 'rgb(255, 0, 200)', text: `seam texels: ${count}` });
+        continue;
+      }
+      if (o.stage) {
+        const s = layers.seam_error;
+        const layer = this.layerName.startsWith('directional') ? 'directional' : 'ambient';
+        const k = s.channels.indexOf(`${layer}.${o.stage}`);
+        if (k < 0 || s.width !== w || s.height !== h) {
+          legends.push({ text: `${o.label}: not measured on this level` });
+          continue;
+        }
+        const nc = s.channels.length;
+        let count = 0;
+        let sum = 0;
+        let top = 0;
+        for (let t = 0; t < w * h; t++) {
+          const v = HALF[s.halves[t * nc + k]];
+          if (!(v > 0) || d[t * 4 + 3]) continue;
+          const [r, g, bl] = heat(seamHeat(v));
+          d.set([r, g, bl, 255], t * 4); // opaque: seams are thin lines
+          count++;
+          sum += v * v;
+          top = Math.max(top, v);
+        }
+        const rms = count ? Math.sqrt(sum / count) : 0;
+        legends.push({
+          ramp: true,
+          text: `${o.label} (${layer}): RMS ${rms.toExponential(2)}, max ${top.toExponential(2)} `
+            + `over ${count} seam texels; log ramp ${SEAM_RAMP[0]} to ${SEAM_RAMP[1]}`,
+        });
         continue;
       }
       if (o.channel) {

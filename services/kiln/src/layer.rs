@@ -8,6 +8,7 @@
 //! | `irradiance` | `irradiance.exr` | `E_N` at the normal, R G B A (A = coverage) |
 //! | `samples` | `samples.exr` | per texel: `samples` taken, `std_error` of `E_N`'s luminance before the filter across texels, `relative_error` (that over the estimate) |
 //! | `seam_texels` | `seam_texels.json` | the texels stitching reads (`kiln.seam-texels/1`) |
+//! | `seam_error` | `seam_error.exr` | per texel, the seam error of `ambient` and `directional` before and after stitching, compressed and re-stitched (`<layer>.<stage>`, half float; levels with seams) |
 //! | `ambient`, `directional` | `ambient.exr`, `directional.exr` | the pair, R G B A |
 //! | `direction` | `direction.exr` | unit directions, X Y Z |
 //! | `preview` | `preview.png` | the runtime model at the normal, tone-mapped |
@@ -32,6 +33,8 @@ pub enum Layer {
     Samples,
     /// `seam_texels.json`.
     SeamTexels,
+    /// `seam_error.exr`.
+    SeamError,
     /// `ambient.exr`.
     Ambient,
     /// `directional.exr`.
@@ -77,12 +80,13 @@ pub enum Container {
 
 impl Layer {
     /// Every layer, in the order of the module doc.
-    pub const ALL: [Layer; 18] = [
+    pub const ALL: [Layer; 19] = [
         Layer::Sh,
         Layer::Coverage,
         Layer::Irradiance,
         Layer::Samples,
         Layer::SeamTexels,
+        Layer::SeamError,
         Layer::Ambient,
         Layer::Directional,
         Layer::Direction,
@@ -106,6 +110,7 @@ impl Layer {
             Layer::Irradiance => "irradiance",
             Layer::Samples => "samples",
             Layer::SeamTexels => "seam_texels",
+            Layer::SeamError => "seam_error",
             Layer::Ambient => "ambient",
             Layer::Directional => "directional",
             Layer::Direction => "direction",
@@ -135,6 +140,7 @@ impl Layer {
             Layer::Irradiance => "irradiance.exr",
             Layer::Samples => "samples.exr",
             Layer::SeamTexels => "seam_texels.json",
+            Layer::SeamError => "seam_error.exr",
             Layer::Ambient => "ambient.exr",
             Layer::Directional => "directional.exr",
             Layer::Direction => "direction.exr",

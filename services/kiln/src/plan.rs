@@ -43,6 +43,10 @@
 //! - `compress/compressed`, `compress/directional`: raw BC6H_UF16 blocks of the ambient and
 //!   directional maps; `compress/direction`: raw BC7 blocks; `restitch/a<i>`, `restitch/d<i>`:
 //!   the re-stitched BC6H blocks; `stitch/stitched` and `restitch/restitched`: their stats JSON;
+//! - `stitch/e<i>`, `restitch/e<i>`: page `i`'s seam errors per texel, half-float EXR, channels
+//!   `ambient.projected`, `ambient.stitched` (`directional.` the same) from the stitch job and
+//!   `.compressed`, `.restitched` from the restitch job (`crate::stitching::seam_error_channels`);
+//!   the package job merges them into the `seam_error` layer;
 //! - `package/<layer>`: the files of the manifest's layers; `package/manifest`: their names;
 //! - `occlusion_volume/volume` (JSON header), `cone`, `unoccluded` (DDS) and `_ktx2` twins: one
 //!   flagged node's occlusion volume, keyed by its mesh alone.
@@ -216,7 +220,8 @@ pub fn plan(level: &Level) -> Plan {
         for (p, &j) in project.iter().enumerate() {
             spec = spec
                 .with_input(format!("p{p}"), j, "projected")
-                .with_output(format!("p{p}"));
+                .with_output(format!("p{p}"))
+                .with_output(format!("e{p}"));
         }
         let id = g.add(spec);
         for (p, m) in maps.iter_mut().enumerate() {
@@ -254,11 +259,23 @@ pub fn plan(level: &Level) -> Plan {
                 .with_input(format!("a{p}"), c, "compressed")
                 .with_input(format!("d{p}"), c, "directional")
                 .with_output(format!("a{p}"))
-                .with_output(format!("d{p}"));
+                .with_output(format!("d{p}"))
+                .with_output(format!("e{p}"));
         }
         g.add(spec)
     });
-    let layers = package_layers(level);
+    let mut layers = package_layers(level);
+    // The seam errors of every stage the level has (the stitch and restitch jobs' `e<i>`).
+    let errors: Vec<(&str, JobId)> = [
+        ("seam_error_stitch", &stitch),
+        ("seam_error_restitch", &restitch),
+    ]
+    .into_iter()
+    .filter_map(|(input, job)| job.as_ref().ok().map(|&j| (input, j)))
+    .collect();
+    if !errors.is_empty() {
+        layers.push(Layer::SeamError);
+    }
     let package = pages
         .iter()
         .enumerate()
@@ -271,6 +288,7 @@ pub fn plan(level: &Level) -> Plan {
                 &layers,
                 (raster[p], &maps[p], bake[p]),
                 bc,
+                &errors,
             )
         })
         .collect();
@@ -422,6 +440,7 @@ fn package_job(
     layers: &[Layer],
     (raster, maps, bake): (JobId, &(JobId, String), JobId),
     bc: Option<(JobId, Result<JobId, &'static str>)>,
+    seam_errors: &[(&str, JobId)],
 ) -> JobId {
     let mut spec = JobSpec::new(JobKind::Package, format!("{name}/{}", page.id))
         .with_params(
@@ -453,6 +472,9 @@ fn package_job(
                 );
             }
         }
+    }
+    for &(input, job) in seam_errors {
+        spec = spec.with_input(input, job, format!("e{p}"));
     }
     for l in layers {
         spec = spec.with_output(l.name());

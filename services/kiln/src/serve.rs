@@ -432,7 +432,7 @@ pub fn texel_report(
             })?;
             if let Decoded::Seams(s) = &*d {
                 let hits = s.points(x, y);
-                seam = json!({"stitching_points": hits, "member": hits > 0});
+                seam = json!({"stitching_points": hits, "member": hits > 0, "error": null});
             }
             continue;
         }
@@ -453,6 +453,10 @@ pub fn texel_report(
             .map(|(c, v)| (c.clone(), json!(v)))
             .collect();
         stages.insert(name.clone(), Value::Object(values));
+    }
+    // The texel's seam error at each stage, from the `seam_error` layer (levels with seams).
+    if let (Some(s), Some(e)) = (seam.as_object_mut(), stages.get("seam_error")) {
+        s.insert("error".into(), e.clone());
     }
     let stats = &entry.stats;
     // This texel's own count and error, from the `samples` layer (absent in older manifests).

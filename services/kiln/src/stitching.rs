@@ -296,6 +296,78 @@ pub fn stitch_projected(
     })
 }
 
+/// The layers whose seams the `seam_error` layer measures, by name in its channels.
+pub const SEAM_ERROR_LAYERS: [&str; 2] = ["ambient", "directional"];
+
+/// The stages of the `seam_error` layer, in pipeline order: the projection (before stitching),
+/// the stitch step's output, plain BC6H compression, and the re-stitched BC6H blocks (both as
+/// the GPU decodes them).
+pub const SEAM_ERROR_STAGES: [&str; 4] = ["projected", "stitched", "compressed", "restitched"];
+
+/// Per page, the `seam_error` channels of one layer at several stages: channel
+/// `<layer>.<stage>` holds each texel's seam error (`stitch::texel_errors` of
+/// `stitch::point_errors`), every stage relative to `stitch::seam_norm` of `reference` (the
+/// stitched map), so that the stages of a layer compare directly.
+pub fn seam_error_channels(
+    points: &[stitch::StitchPoint],
+    page_sizes: &[[u32; 2]],
+    layer: &str,
+    reference: &[stitch::PageMap],
+    stages: &[(&str, &[stitch::PageMap])],
+) -> Vec<Vec<(String, Vec<f32>)>> {
+    let norm = stitch::seam_norm(points, reference);
+    let mut pages: Vec<Vec<(String, Vec<f32>)>> = vec![Vec::new(); page_sizes.len()];
+    for (stage, maps) in stages {
+        let errors = stitch::point_errors(points, maps, norm);
+        for (p, texels) in stitch::texel_errors(points, &errors, page_sizes)
+            .into_iter()
+            .enumerate()
+        {
+            pages[p].push((format!("{layer}.{stage}"), texels));
+        }
+    }
+    pages
+}
+
+/// The RGB maps of one layer of every page (`ambient` or `directional`) for the seam errors.
+pub fn layer_maps(
+    pages: &[&lightmap::Projected],
+    sizes: &[[u32; 2]],
+    layer: &str,
+) -> Vec<stitch::PageMap> {
+    let flat = |v: &[[f32; 3]]| v.iter().flatten().copied().collect::<Vec<f32>>();
+    pages
+        .iter()
+        .zip(sizes)
+        .map(|(p, s)| stitch::PageMap {
+            width: s[0],
+            height: s[1],
+            channels: 3,
+            data: flat(if layer == "ambient" {
+                &p.ambient
+            } else {
+                &p.directional
+            }),
+        })
+        .collect()
+}
+
+/// One page's seam error channels as a half-float EXR (the artifact between the stitch or
+/// restitch job and the package job, and the `seam_error` layer itself).
+pub fn seam_error_exr(
+    width: u32,
+    height: u32,
+    channels: &[(String, Vec<f32>)],
+) -> anyhow::Result<Vec<u8>> {
+    let n = width as usize * height as usize;
+    let names: Vec<&str> = channels.iter().map(|(c, _)| c.as_str()).collect();
+    let data: Vec<f32> = (0..n)
+        .flat_map(|t| channels.iter().map(move |(_, v)| v[t]))
+        .collect();
+    let img = formats::Image::from_data(width as usize, height as usize, &names, data)?;
+    Ok(formats::exr_to_bytes(&img, &formats::ExrOptions::f16())?)
+}
+
 /// What `kiln stitch` was asked to do.
 #[derive(Debug, Clone)]
 pub struct StitchMapRequest {

@@ -1,5 +1,6 @@
 //! The texel query (`GET /v1/levels/{id}/texel`) answered from a published manifest's layers
-//! alone (issue 14, step 2): no import, seam membership from the `seam_texels` layer.
+//! alone (issue 14, step 2): no import, seam membership from the `seam_texels` layer and its
+//! error at each stage from the `seam_error` layer (issue 18).
 
 use std::path::Path;
 
@@ -30,7 +31,9 @@ fn write_level(dir: &Path) -> std::path::PathBuf {
 
 /// Every texel's seam membership from the published `seam_texels` layer equals a brute-force
 /// count over the level's stitching points (`stitch::stitching_points`: points whose either
-/// footprint reads the texel with weight > 0), the report has every EXR stage, and answering
+/// footprint reads the texel with weight > 0), the seam error layer is 0 off the seams and
+/// after stitching equals its recomputation from the published `ambient` layer (the stitched
+/// map), the report has every EXR stage, and answering
 /// every texel of the page imports nothing (`kiln::level::loads` unchanged).
 #[test]
 fn issue_14_texel_query_reads_the_published_layers_only() {
@@ -81,6 +84,30 @@ fn issue_14_texel_query_reads_the_published_layers_only() {
         "the seam reads texels"
     );
 
+    // The seam error layer, recomputed from the published stitched `ambient` layer: per texel
+    // the worst stitching point reading it, relative to the stitched map's seam norm.
+    let ambient = formats::exr_from_bytes(
+        &store
+            .get(&page.layers["ambient"].blake3.parse().unwrap())
+            .unwrap(),
+        formats::Channels::Named(&["R", "G", "B"]),
+        &formats::ReadLimits::default(),
+    )
+    .unwrap();
+    let maps = [stitch::PageMap {
+        width: w,
+        height: h,
+        channels: 3,
+        data: ambient.data,
+    }];
+    let points = stitch::stitching_points(&level.seams, &level.stitch);
+    let norm = stitch::seam_norm(&points, &maps);
+    let stitched = stitch::texel_errors(
+        &points,
+        &stitch::point_errors(&points, &maps, norm),
+        &[[w, h]],
+    );
+
     let decoded = DecodedLayers::default();
     let loads = kiln::level::loads();
     for y in 0..h {
@@ -89,6 +116,29 @@ fn issue_14_texel_query_reads_the_published_layers_only() {
             let n = expected[(y * w + x) as usize];
             assert_eq!(r["seam"]["stitching_points"], n, "texel ({x}, {y}): {r}");
             assert_eq!(r["seam"]["member"], n > 0, "texel ({x}, {y})");
+            // Off the seam every stage's error is 0; on it, before stitching it is not, and
+            // after stitching it is the recomputed value (to half precision).
+            let error = &r["stages"]["seam_error"];
+            let e = |c: &str| error[c].as_f64().unwrap_or_else(|| panic!("{c}: {r}"));
+            for layer in ["ambient", "directional"] {
+                for stage in ["projected", "stitched", "compressed", "restitched"] {
+                    let v = e(&format!("{layer}.{stage}"));
+                    assert!(
+                        v >= 0.0 && (n > 0 || v == 0.0),
+                        "({x}, {y}) {layer}.{stage}: {r}"
+                    );
+                }
+            }
+            assert_eq!(e("ambient.projected") > 0.0, n > 0, "({x}, {y}): {r}");
+            let want = f64::from(stitched[0][(y * w + x) as usize]);
+            let got = e("ambient.stitched");
+            assert!(
+                (got - want).abs() <= 1e-3 * want + 1e-7,
+                "({x}, {y}): {got} vs {want}"
+            );
+            if n > 0 {
+                assert_eq!(&r["seam"]["error"], error, "({x}, {y})");
+            }
             for stage in [
                 "sh",
                 "coverage",

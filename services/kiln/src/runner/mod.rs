@@ -496,14 +496,37 @@ impl JobRunner<'_> {
             .collect::<Result<Vec<_>, _>>()?
             .into_iter()
             .unzip();
+        let projected = pages.clone();
         let report = self
             .pool
             .install(|| crate::stitching::stitch_projected(&mut pages, &seams, &settings))
             .map_err(fail)?;
         let mut r = JobResult::default();
-        for (p, (proj, [w, h])) in pages.iter().zip(sizes).enumerate() {
-            let bytes = projected_bytes(proj, w as usize, h as usize)?;
+        for (p, (proj, [w, h])) in pages.iter().zip(&sizes).enumerate() {
+            let bytes = projected_bytes(proj, *w as usize, *h as usize)?;
             r.outputs.insert(format!("p{p}"), self.put(&bytes)?);
+        }
+        // Where the seams show before and after (the `seam_error` layer's first two stages).
+        let errors = self.pool.install(|| {
+            let points = stitch::stitching_points(&seams, &settings);
+            let mut per_page = vec![Vec::new(); sizes.len()];
+            for layer in crate::stitching::SEAM_ERROR_LAYERS {
+                let maps = |v: &[lightmap::Projected]| {
+                    crate::stitching::layer_maps(&v.iter().collect::<Vec<_>>(), &sizes, layer)
+                };
+                let (before, after) = (maps(&projected), maps(&pages));
+                let stages = [("projected", &before[..]), ("stitched", &after[..])];
+                let channels =
+                    crate::stitching::seam_error_channels(&points, &sizes, layer, &after, &stages);
+                for (all, page) in per_page.iter_mut().zip(channels) {
+                    all.extend(page);
+                }
+            }
+            per_page
+        });
+        for (p, (channels, [w, h])) in errors.iter().zip(&sizes).enumerate() {
+            let bytes = crate::stitching::seam_error_exr(*w, *h, channels).map_err(fail)?;
+            r.outputs.insert(format!("e{p}"), self.put(&bytes)?);
         }
         let stats = json!({"pages": report.pages, "seconds": report.seconds});
         put_stats(self, &mut r, "stitched", stats)?;
@@ -574,9 +597,33 @@ impl JobRunner<'_> {
                     data: texels.iter().flatten().copied().collect(),
                 });
             }
+            let plain = pages.clone();
             let s = restitch::restitch_bc6h(&mut pages, &source, &seams, &stitch, &settings)
                 .map_err(fail)?;
-            Ok((pages, s))
+            // Where the seams show after plain compression and after re-stitching (the
+            // `seam_error` layer's last two stages), decoded as the GPU samples them.
+            let decode = |v: &[bcn::CompressedPage]| -> Result<Vec<stitch::PageMap>, JobError> {
+                v.iter()
+                    .map(|pg| {
+                        Ok(stitch::PageMap {
+                            width: pg.width,
+                            height: pg.height,
+                            channels: 3,
+                            data: pg.decode().map_err(fail)?.into_iter().flatten().collect(),
+                        })
+                    })
+                    .collect()
+            };
+            let (before, after) = (decode(&plain)?, decode(&pages)?);
+            let points = stitch::stitching_points(&seams, &stitch);
+            let errors = crate::stitching::seam_error_channels(
+                &points,
+                &seams.page_sizes,
+                if ambient { "ambient" } else { "directional" },
+                &source,
+                &[("compressed", &before[..]), ("restitched", &after[..])],
+            );
+            Ok((pages, s, errors))
         };
         // The two layers are independent: side by side (each also parallel over its seam
         // components), written in a fixed order.
@@ -585,12 +632,16 @@ impl JobRunner<'_> {
             .install(|| rayon::join(|| layer(true), || layer(false)));
         let mut r = JobResult::default();
         let mut layers = BTreeMap::new();
+        let mut errors = vec![Vec::new(); n];
         for (name, prefix, result) in [("ambient", "a", ambient), ("directional", "d", directional)]
         {
-            let (pages, s) = result?;
+            let (pages, s, layer_errors) = result?;
             for (p, page) in pages.iter().enumerate() {
                 r.outputs
                     .insert(format!("{prefix}{p}"), self.put(&page.blocks)?);
+            }
+            for (all, page) in errors.iter_mut().zip(layer_errors) {
+                all.extend(page);
             }
             layers.insert(
                 name.to_owned(),
@@ -607,6 +658,10 @@ impl JobRunner<'_> {
                     restitch_seconds: s.seconds,
                 },
             );
+        }
+        for (p, (channels, [w, h])) in errors.iter().zip(&seams.page_sizes).enumerate() {
+            let bytes = crate::stitching::seam_error_exr(*w, *h, channels).map_err(fail)?;
+            r.outputs.insert(format!("e{p}"), self.put(&bytes)?);
         }
         let s = serde_json::to_value(st::RestitchStats { layers }).map_err(fail)?;
         put_stats(self, &mut r, "restitched", s)?;
@@ -664,6 +719,12 @@ impl JobRunner<'_> {
         if job.declares_output(Layer::Frame.name()) {
             files.push((Layer::Frame, frame_bytes(&raster, &frame)?));
         }
+        if job.declares_output(Layer::SeamError.name()) {
+            files.push((
+                Layer::SeamError,
+                self.seam_error_layer(inputs, width, height)?,
+            ));
+        }
         if inputs.contains_key(Layer::AmbientBc6h.name()) {
             // The containers and decoded copies the plan asked for (its declared outputs).
             for (layer, format) in COMPRESSED {
@@ -718,6 +779,43 @@ impl JobRunner<'_> {
             self.put(&serde_json::to_vec(&names).map_err(fail)?)?,
         );
         Ok(r)
+    }
+
+    /// The `seam_error` layer: the stitch and restitch jobs' seam error channels of the page,
+    /// merged in the order of `SEAM_ERROR_LAYERS` and `SEAM_ERROR_STAGES`.
+    fn seam_error_layer(&self, inputs: &Inputs, w: u32, h: u32) -> Result<Vec<u8>, JobError> {
+        let mut found: BTreeMap<String, Vec<f32>> = BTreeMap::new();
+        for input in ["seam_error_stitch", "seam_error_restitch"] {
+            if !inputs.contains_key(input) {
+                continue;
+            }
+            let bytes = self.get(inputs, input)?;
+            let img = formats::exr_from_bytes(
+                &bytes,
+                formats::Channels::All,
+                &formats::ReadLimits::default(),
+            )
+            .map_err(fail)?;
+            if (img.width, img.height) != (w as usize, h as usize) {
+                return Err(fail(format!(
+                    "internal: {input} is {}x{}, the page {w}x{h}",
+                    img.width, img.height
+                )));
+            }
+            for (c, name) in img.channels.iter().enumerate() {
+                found.insert(name.clone(), img.plane(c));
+            }
+        }
+        let mut channels = Vec::new();
+        for layer in crate::stitching::SEAM_ERROR_LAYERS {
+            for stage in crate::stitching::SEAM_ERROR_STAGES {
+                let name = format!("{layer}.{stage}");
+                if let Some(v) = found.remove(&name) {
+                    channels.push((name, v));
+                }
+            }
+        }
+        crate::stitching::seam_error_exr(w, h, &channels).map_err(fail)
     }
 
     fn occlusion_volume(&self, job: &JobSpec, inputs: &Inputs) -> Result<JobResult, JobError> {
