@@ -10,6 +10,11 @@
 //!                                           # time against error at fixed sample counts
 //! ```
 //!
+//! Why one long file: it is a benchmark that reads top to bottom, and its three modes share the
+//! region layout, the reading of the Cycles bakes and the error measures; an example has no
+//! module tree of its own without a folder, which would hide it from `cargo run --example`'s
+//! listing of one file per benchmark.
+//!
 //! `curve` bakes each scene at the `final` preset's 5 bounces with a fixed sample count per
 //! texel (`[bake] samples = N`, `min_samples = N`, `error_target = 0`: no adaptive stop), and
 //! prints Kiln's `E_N` and pair errors and CPU seconds beside Cycles' at 16 to 1024 samples,
