@@ -195,8 +195,20 @@ pub struct RestitchLayerStats {
     pub blocks_changed: usize,
     /// Blocks encoded again.
     pub blocks_reencoded: usize,
+    /// Blocks whose solved endpoints had to be clamped to the mode's range or delta bits.
+    #[serde(default)]
+    pub blocks_clamped: usize,
+    /// Re-stitched blocks put back to the encoder's block to hold the RMSLE bound.
+    #[serde(default)]
+    pub blocks_reverted: usize,
     /// Why the continuous solve fell back, if it did.
     pub continuous_fallback: Option<String>,
+    /// Where the kept blocks' refinement started: `"continuous"` (the quantized continuous
+    /// solution) or `"encoder"` (the encoder's blocks: the continuous solution alone spent
+    /// more than the RMSLE budget and the encoder's start gave the lower objective, or the
+    /// solve failed).
+    #[serde(default)]
+    pub start: String,
     /// Seconds.
     pub restitch_seconds: f64,
 }

@@ -61,8 +61,11 @@ pub const STITCH_VERSION: u32 = 2;
 pub const COMPRESS_VERSION: u32 = 1;
 /// Version of the [`JobKind::Restitch`] stage (seam fix-up after compression, all pages).
 /// 2: the refinement holds the pages' RMSLE within `max_rmsle_rise` (5%) of plain compression
-/// (issue 12, step 6). 3: the `restitched` stats blob leaves out timings.
-pub const RESTITCH_VERSION: u32 = 3;
+/// (issue 12, step 6). 3: the `restitched` stats blob leaves out timings. 4: when the
+/// continuous solution alone spends more than that budget, the refinement also starts from the
+/// encoder's blocks and the lower objective is kept (issue 16, item 4); the stats name the
+/// start and count clamped and reverted blocks.
+pub const RESTITCH_VERSION: u32 = 4;
 /// Version of the [`JobKind::Package`] stage (the level manifest and its layers). 2: and
 /// `frame`, each texel's position and normal (issue 18).
 pub const PACKAGE_VERSION: u32 = 2;

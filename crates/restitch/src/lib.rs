@@ -84,6 +84,18 @@
 //! blocks until `S <= B`. The final check against plain `J` comes after, so re-stitching still
 //! never scores worse than plain compression, and only seam blocks change.
 //!
+//! # Two starts
+//!
+//! Pulling a page back under the budget costs the sweeps what they would have spent closing
+//! seams. On a level with hundreds of seam blocks (the Cornell box with its hard edges
+//! stitched, `LEVELS.md`) the quantized continuous solution alone spends more than the budget,
+//! and the refinement from it closed almost nothing (22 times the stitched seam error, where
+//! the refinement from the encoder's blocks reaches 4.2). So when the continuous solution is
+//! over the budget, or its refinement ends above plain `J`, the sweeps and the backstop run
+//! again from the encoder's blocks and the lower `J` is kept ([`RestitchStats::start`] says
+//! which). Where it triggers the refinement runs twice; where the continuous solution fits the
+//! budget nothing changes.
+//!
 //! Why a budget and not a different objective? Raising `lambda_s` everywhere gives back seam
 //! error on every page to protect the few where the trade goes wrong (`QUALITY.md`: RMSLE and
 //! seam error against `lambda_s`); a relative (`1 / v^2`) weight toward the source measures
@@ -207,9 +219,9 @@ use bcn::CompressedPage;
 pub use continuous::MAX_FACTOR_BYTES;
 pub use error::{Error, ErrorKind, Result};
 pub use settings::RestitchSettings;
-pub use stats::RestitchStats;
+pub use stats::{RestitchStats, Start};
 
-use crate::system::State;
+use crate::system::{SeamBlock, State};
 
 /// Re-stitches BC6H UF16 `pages` in place so that the seams of `seams` stay closed after
 /// compression; `source[i]` is the stitched RGB map page `i` was compressed from (3 channels,
@@ -266,11 +278,19 @@ pub fn restitch_bc6h(
         return Ok(stats);
     }
 
+    let budget = plain_sle * (1.0 + settings.max_rmsle_rise).powi(2);
+    // The encoder's blocks, kept for a second start (below).
+    let encoder_start = (state.pages.clone(), blocks.clone());
+
     // Continuous Gauss-Newton solve, per channel (independent), channels in parallel. A
     // numerical failure there degrades to the refinement alone, from the encoder's blocks.
+    let mut over_budget = false;
     match continuous::solve_continuous(&state, &blocks, &ids, unknowns, settings) {
         // Quantize every block to its solution.
-        Ok(u) => stats.blocks_clamped += continuous::quantize_solution(&mut state, &mut blocks, &u),
+        Ok(u) => {
+            stats.blocks_clamped += continuous::quantize_solution(&mut state, &mut blocks, &u);
+            over_budget = stats::log_error_all(&state.pages) > budget;
+        }
         Err(e) => stats.continuous_fallback = Some(e.to_string()),
     }
 
@@ -281,11 +301,34 @@ pub fn restitch_bc6h(
     // its local objective drops, so `J` never rises.
     // With the RMSLE bound, each block is refined under the log error the others leave it
     // (`Neighbourhood::score`).
-    let budget = plain_sle * (1.0 + settings.max_rmsle_rise).powi(2);
-    refine::sweep(&mut state, &mut blocks, &plain_block_sle, budget, settings);
-
-    stats.blocks_reverted = refine::hold_rmsle(&mut state, &mut blocks, budget);
+    let refine = |state: &mut State, blocks: &mut [SeamBlock]| {
+        refine::sweep(state, blocks, &plain_block_sle, budget, settings);
+        refine::hold_rmsle(state, blocks, budget)
+    };
+    stats.blocks_reverted = refine(&mut state, &mut blocks);
     stats.objective_restitched = system::objective(&state, &blocks);
+    if stats.continuous_fallback.is_none() {
+        stats.start = Start::Continuous;
+    }
+    if stats.continuous_fallback.is_none()
+        && (over_budget || stats.objective_restitched > stats.objective_plain)
+    {
+        // The continuous solution alone spent more than the RMSLE budget (the refinement then
+        // had to take log error back before it could close seams: on levels with many seam
+        // blocks it closed few), or its refinement ended above plain compression. Refine from
+        // the encoder's blocks too, and keep the lower `J`.
+        let (pages, mut alt_blocks) = encoder_start;
+        let mut alt = State { pages, ..state };
+        let reverted = refine(&mut alt, &mut alt_blocks);
+        let objective = system::objective(&alt, &alt_blocks);
+        if objective < stats.objective_restitched {
+            (state, blocks) = (alt, alt_blocks);
+            stats.objective_restitched = objective;
+            stats.blocks_reverted = reverted;
+            stats.blocks_clamped = 0;
+            stats.start = Start::Encoder;
+        }
+    }
     if stats.objective_restitched > stats.objective_plain {
         // Never worse than plain compression as a whole.
         for sb in &mut blocks {

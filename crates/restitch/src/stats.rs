@@ -45,8 +45,32 @@ pub struct RestitchStats {
     /// the encoder's blocks, and the result is still never worse than plain compression.
     /// `None` when the solve ran.
     pub continuous_fallback: Option<String>,
+    /// Which start the kept blocks were refined from.
+    pub start: Start,
     /// Wall time of the whole call, seconds.
     pub seconds: f64,
+}
+
+/// Where the block refinement that gave the kept blocks started.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Start {
+    /// The encoder's blocks: the continuous solve failed or was not needed (no seam blocks), or
+    /// its solution spent more than the RMSLE budget or its refinement ended above plain
+    /// compression, and refining from the encoder's blocks gave the lower objective.
+    #[default]
+    Encoder,
+    /// The quantized continuous solution.
+    Continuous,
+}
+
+impl Start {
+    /// The name in the stats (`"encoder"`, `"continuous"`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Start::Encoder => "encoder",
+            Start::Continuous => "continuous",
+        }
+    }
 }
 
 /// The RMSLE of the current decode against the source over all texels of all pages.

@@ -41,6 +41,7 @@ pub(crate) fn texel_bits(a: f64, b: f64, w: f64) -> f64 {
 pub(crate) const DH_DU: f64 = 31.0 / 64.0;
 
 /// One seam block: where it is, the encoder's block and the current one.
+#[derive(Clone)]
 pub(crate) struct SeamBlock {
     pub(crate) page: usize,
     pub(crate) bx: usize,
@@ -71,6 +72,7 @@ pub(crate) struct State<'a> {
     pub(crate) ls2: f64,
 }
 
+#[derive(Clone)]
 pub(crate) struct PageState {
     pub(crate) width: usize,
     pub(crate) height: usize,

@@ -260,8 +260,8 @@ fn mismatched_inputs_are_errors() {
 /// sun, dark on the shadowed side), the objective alone trades the dark texels' log error for
 /// seam error: RMSLE +15.2% over plain BC6H (0.02389 -> 0.02752; the issue measured +14% on a
 /// bake). With the default bound (`max_rmsle_rise = 0.05`) RMSLE stays within 10% of plain
-/// (measured +1.9%, 0.02434) and the seam error is still cut to under a quarter of plain
-/// (measured 0.05164 -> 0.00910, 0.18x; 0.01219 without the bound, because the budget steers
+/// (measured +0.1%, 0.02390) and the seam error is still cut to under a quarter of plain
+/// (measured 0.05164 -> 0.00473, 0.09x; 0.01219 without the bound, because the budget steers
 /// the refinement rather than undoing it). Deterministic: two runs give the same bytes.
 #[test]
 fn issue_12_restitch_holds_rmsle_on_a_sun_lit_cylinder() {
@@ -303,6 +303,43 @@ fn issue_12_restitch_holds_rmsle_on_a_sun_lit_cylinder() {
     assert!(stats.blocks_changed <= stats.seam_blocks);
     let (again, _) = scene.restitch(&RestitchSettings::default());
     assert_eq!(pages, again);
+}
+
+/// Issue 16 item 4: when the continuous solution alone spends more than the RMSLE budget, the
+/// refinement also starts from the encoder's blocks and keeps the lower objective. On the
+/// sun-lit cylinder the continuous solution overshoots; the encoder's start wins, and the seam
+/// error drops to under an eighth of plain (measured 0.0047, 0.09x; the continuous start alone
+/// gave 0.0091, 0.18x). The result's objective is never above either start's.
+#[test]
+fn issue_16_restitch_starts_from_the_encoder_when_the_continuous_solution_overspends() {
+    let scene = sun_lit_seam_scene();
+    let (_, stats) = scene.restitch(&RestitchSettings::default());
+    assert_eq!(stats.start, restitch::Start::Encoder, "{stats:?}");
+    assert!(stats.continuous_fallback.is_none(), "{stats:?}");
+    assert!(
+        stats.seam_error_restitched < 0.125 * stats.seam_error_plain,
+        "{stats:?}"
+    );
+    assert!(
+        stats.rmsle_restitched <= 1.05 * stats.rmsle_plain * (1.0 + 1e-9),
+        "{stats:?}"
+    );
+    // No continuous solve at all (the encoder's endpoints quantized back): the same start.
+    let (_, encoder) = scene.restitch(&RestitchSettings {
+        iterations: 0,
+        ..RestitchSettings::default()
+    });
+    assert!(stats.objective_restitched <= encoder.objective_restitched * (1.0 + 1e-12));
+    // Where the continuous solution stays within the budget (no bound at all), it is kept.
+    let (_, unbounded) = scene.restitch(&RestitchSettings {
+        max_rmsle_rise: f64::INFINITY,
+        ..RestitchSettings::default()
+    });
+    assert_eq!(
+        unbounded.start,
+        restitch::Start::Continuous,
+        "{unbounded:?}"
+    );
 }
 
 /// Where the budget never binds it changes nothing: on the full-sky variant of the sun-lit

@@ -655,7 +655,10 @@ impl JobRunner<'_> {
                     seam_blocks: s.seam_blocks,
                     blocks_changed: s.blocks_changed,
                     blocks_reencoded: s.blocks_reencoded,
+                    blocks_clamped: s.blocks_clamped,
+                    blocks_reverted: s.blocks_reverted,
                     continuous_fallback: s.continuous_fallback,
+                    start: s.start.name().to_owned(),
                     restitch_seconds: s.seconds,
                 },
             );
