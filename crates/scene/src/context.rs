@@ -12,6 +12,7 @@ use crate::model::Texture;
 
 /// Extensions Kiln reads or that cannot change the baked lighting.
 pub const SUPPORTED_EXTENSIONS: &[&str] = &[
+    "EXT_mesh_gpu_instancing",
     "KHR_lights_punctual",
     "KHR_materials_emissive_strength",
     "KHR_mesh_quantization",

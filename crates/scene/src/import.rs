@@ -174,17 +174,21 @@ fn import_slice(
             material_slots.insert(m.index(), slot);
             Ok(slot)
         };
-        let instance = Instance {
-            name: &name,
-            node_index: node.index(),
-            world,
-            settings: node_settings,
-        };
-        if let Some((out, local)) =
-            read_mesh_instance(&mesh, instance, &settings, &mut cx, &mut material_of)?
-        {
-            nodes.push(out);
-            local_positions.push(local);
+        // One mesh instance per instance of EXT_mesh_gpu_instancing (else the node itself).
+        let json = value.pointer(&pointer);
+        for (name, world) in crate::instancing::instances(&mut cx, &pointer, json, &name, world)? {
+            let instance = Instance {
+                name: &name,
+                node_index: node.index(),
+                world,
+                settings: node_settings.clone(),
+            };
+            if let Some((out, local)) =
+                read_mesh_instance(&mesh, instance, &settings, &mut cx, &mut material_of)?
+            {
+                nodes.push(out);
+                local_positions.push(local);
+            }
         }
     }
 

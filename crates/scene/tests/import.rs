@@ -493,3 +493,85 @@ fn issue_16_required_texture_transform_is_applied() {
         scene::digest(&untransformed).level
     );
 }
+
+/// Issue 16 item 3: `EXT_mesh_gpu_instancing` on Khronos' SimpleInstancing (one node, a unit
+/// cube drawn 125 times with TRANSLATION, ROTATION and SCALE). Every instance is a node of its
+/// own, named `<node>#<i>`, whose world positions are the cube under `T_i R_i S_i` (checked at
+/// the cube's centre against the accessors read here from the `.bin`), with no "ignored
+/// extension" warning; the file also imports when it requires the extension; attributes of
+/// different counts are an error naming the attribute.
+#[test]
+fn issue_16_gpu_instancing_expands_into_instances() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/gltf/khronos/SimpleInstancing/glTF");
+    let gltf = dir.join("SimpleInstancing.gltf");
+    let s = import(&gltf).unwrap();
+    assert_eq!(s.nodes.len(), 125);
+    assert!(
+        s.warnings
+            .iter()
+            .all(|w| !w.message.contains("EXT_mesh_gpu_instancing")),
+        "{:?}",
+        s.warnings
+    );
+    let doc: Value = serde_json::from_slice(&std::fs::read(&gltf).unwrap()).unwrap();
+    let bin = std::fs::read(dir.join("SimpleInstancing_data.bin")).unwrap();
+    let attrs = &doc["nodes"][0]["extensions"]["EXT_mesh_gpu_instancing"]["attributes"];
+    let floats = |attr: &str, n: usize, i: usize| -> Vec<f64> {
+        let acc = &doc["accessors"][attrs[attr].as_u64().unwrap() as usize];
+        let view = &doc["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
+        let at = view["byteOffset"].as_u64().unwrap_or(0) as usize
+            + acc["byteOffset"].as_u64().unwrap_or(0) as usize
+            + i * n * 4;
+        (0..n)
+            .map(|c| f32::from_le_bytes(bin[at + 4 * c..at + 4 * c + 4].try_into().unwrap()) as f64)
+            .collect()
+    };
+    for (i, node) in s.nodes.iter().enumerate() {
+        assert_eq!(node.name, format!("node0#{i}"));
+        let (t, r, sc) = (
+            floats("TRANSLATION", 3, i),
+            floats("ROTATION", 4, i),
+            floats("SCALE", 3, i),
+        );
+        let q = glam::DQuat::from_xyzw(r[0], r[1], r[2], r[3]).normalize();
+        let want =
+            glam::DVec3::new(t[0], t[1], t[2]) + q * (glam::DVec3::new(sc[0], sc[1], sc[2]) * 0.5);
+        let n = node.positions.len() as f64;
+        let got = node
+            .positions
+            .iter()
+            .fold(glam::DVec3::ZERO, |a, p| a + p.as_dvec3() / n);
+        assert!(
+            (got - want).length() < 1e-4,
+            "instance {i}: {got} vs {want}"
+        );
+    }
+    // Required: still imports.
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        dir.join("SimpleInstancing_data.bin"),
+        tmp.path().join("SimpleInstancing_data.bin"),
+    )
+    .unwrap();
+    let mut required = doc.clone();
+    required["extensionsRequired"] = json!(["EXT_mesh_gpu_instancing"]);
+    let path = write(
+        tmp.path(),
+        "required.gltf",
+        &serde_json::to_vec(&required).unwrap(),
+    );
+    assert_eq!(import(&path).unwrap().nodes.len(), 125);
+    // SCALE pointing at the cube's 24 positions: the counts differ.
+    let mut bad = doc.clone();
+    bad["nodes"][0]["extensions"]["EXT_mesh_gpu_instancing"]["attributes"]["SCALE"] =
+        doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"].clone();
+    let path = write(tmp.path(), "bad.gltf", &serde_json::to_vec(&bad).unwrap());
+    let e = import(&path).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Malformed, "{e}");
+    assert!(
+        e.to_string()
+            .contains("/nodes/0/extensions/EXT_mesh_gpu_instancing/attributes/SCALE"),
+        "{e}"
+    );
+}
