@@ -71,7 +71,7 @@ impl Strided<'_> {
 
 impl<'g> Context<'g> {
     /// The bytes of buffer view `view`, checked against its buffer.
-    fn view_bytes(&mut self, view: &gltf::buffer::View<'_>) -> Result<&[u8], Error> {
+    pub(crate) fn view_bytes(&mut self, view: &gltf::buffer::View<'_>) -> Result<&[u8], Error> {
         let pointer = format!("/bufferViews/{}", view.index());
         let (offset, length) = (view.offset(), view.length());
         let path = self.path.clone();

@@ -13,6 +13,7 @@ use crate::model::Texture;
 /// Extensions Kiln reads or that cannot change the baked lighting.
 pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "EXT_mesh_gpu_instancing",
+    "KHR_draco_mesh_compression",
     "KHR_lights_punctual",
     "KHR_materials_emissive_strength",
     "KHR_mesh_quantization",

@@ -34,7 +34,9 @@
 //! for `O_NONBLOCK`, so that a FIFO a level names is refused instead of blocking the import,
 //! `uvunwrap` (pure Rust, without its `direct-solver` feature, so no second `faer` and results
 //! that depend only on IEEE-754 arithmetic) for lightmap UVs of meshes that have none
-//! ([`unwrap`]).
+//! ([`unwrap`]), `draco-core` (pure Rust, decoder only: `KHR_draco_mesh_compression`
+//! primitives; Google's C++ library is not packaged here, and this crate states byte-exact
+//! parity with its 1.5.7 bitstream).
 
 mod accessor;
 pub mod bulk;
@@ -42,6 +44,7 @@ mod container;
 mod context;
 mod deps;
 pub mod digest;
+mod draco;
 mod error;
 pub mod files;
 mod image;

@@ -145,6 +145,18 @@ fn read_primitive(
         );
         return Ok(None);
     }
+    if let Some(ext) = prim.extension_value("KHR_draco_mesh_compression") {
+        // The accessors describe the decoded data but hold none: the stream does.
+        let d = crate::draco::decode(prim, ext, &pp, uv_set, cx)?;
+        return Ok(Some(Primitive {
+            pointer: pp,
+            positions: d.positions,
+            lightmap_uv: d.lightmap_uv,
+            material_uv: d.material_uv,
+            normals: d.normals,
+            indices: d.indices,
+        }));
+    }
     let used = [
         prim.get(&gltf::Semantic::Positions),
         prim.get(&gltf::Semantic::Normals),

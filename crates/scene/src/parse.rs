@@ -394,7 +394,7 @@ mod tests {
             "extensionsRequired":["KHR_mesh_quantization"]}"#;
         assert!(parse_str(ok).is_ok());
         let e = parse_str(
-            r#"{"asset":{"version":"2.0"},"extensionsRequired":["KHR_draco_mesh_compression"]}"#,
+            r#"{"asset":{"version":"2.0"},"extensionsRequired":["EXT_meshopt_compression"]}"#,
         )
         .err()
         .unwrap();

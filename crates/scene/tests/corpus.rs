@@ -112,12 +112,6 @@ fn khronos_samples_import() {
     let mut imported = 0;
     for f in &files {
         let (result, _) = import_timed(f);
-        // Draco-compressed variants need a decoder Kiln does not have: a clear refusal.
-        if f.to_string_lossy().contains("glTF-Draco") {
-            let e = result.expect_err("Draco needs KHR_draco_mesh_compression");
-            assert_eq!(e.kind(), scene::ErrorKind::UnsupportedExtension, "{e}");
-            continue;
-        }
         let level = result.unwrap_or_else(|e| panic!("{e}"));
         imported += 1;
         let layout = atlas::layout(&level);

@@ -316,11 +316,11 @@ fn bad_files_get_errors_naming_file_and_object() {
 
     let mut ext = root.clone();
     ext["buffers"][0]["uri"] = json!("ok.bin");
-    ext["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
-    ext["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
+    ext["extensionsUsed"] = json!(["EXT_meshopt_compression"]);
+    ext["extensionsRequired"] = json!(["EXT_meshopt_compression"]);
     let e = import(&write(
         dir.path(),
-        "draco.gltf",
+        "meshopt.gltf",
         &serde_json::to_vec(&ext).unwrap(),
     ))
     .unwrap_err();
@@ -331,7 +331,7 @@ fn bad_files_get_errors_naming_file_and_object() {
             Some("/extensionsRequired/0")
         )
     );
-    assert!(e.to_string().contains("KHR_draco_mesh_compression"));
+    assert!(e.to_string().contains("EXT_meshopt_compression"));
 
     let e = import(&write(
         dir.path(),
@@ -574,4 +574,78 @@ fn issue_16_gpu_instancing_expands_into_instances() {
             .contains("/nodes/0/extensions/EXT_mesh_gpu_instancing/attributes/SCALE"),
         "{e}"
     );
+}
+
+/// Issue 16 item 3: `KHR_draco_mesh_compression`. Khronos' Box in its Draco variant (encoded by
+/// Google's Draco, decoded here by `draco-core`) imports to the same triangles as the plain Box:
+/// every triangle's corners within Draco's quantization (1e-3 of the unit box) in position and
+/// its normals within 1e-2, compared as sorted lists of triangles. A stream that does not decode
+/// is an error naming the extension's pointer.
+#[test]
+fn issue_16_draco_primitives_decode_to_the_plain_triangles() {
+    let box_dir =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/gltf/khronos/Box");
+    let plain = import(&box_dir.join("glTF/Box.gltf")).unwrap();
+    let draco = import(&box_dir.join("glTF-Draco/Box.gltf")).unwrap();
+    let triangles = |s: &scene::Scene| -> Vec<[f32; 18]> {
+        let n = &s.nodes[0];
+        let mut t: Vec<[f32; 18]> = n
+            .indices
+            .iter()
+            .map(|tri| {
+                let mut corners: Vec<[f32; 6]> = tri
+                    .iter()
+                    .map(|&i| {
+                        let (p, q) = (n.positions[i as usize], n.normals[i as usize]);
+                        [p.x, p.y, p.z, q.x, q.y, q.z]
+                    })
+                    .collect();
+                // Quantized to the tolerance so that the order does not hinge on noise.
+                corners.sort_by(|a, b| {
+                    let k = |c: &[f32; 6]| c.map(|v| (v * 100.0).round() as i64);
+                    k(a).cmp(&k(b))
+                });
+                std::array::from_fn(|k| corners[k / 6][k % 6])
+            })
+            .collect();
+        t.sort_by(|a, b| {
+            let k = |c: &[f32; 18]| c.map(|v| (v * 100.0).round() as i64);
+            k(a).cmp(&k(b))
+        });
+        t
+    };
+    let (a, b) = (triangles(&plain), triangles(&draco));
+    assert_eq!(a.len(), 12);
+    assert_eq!(a.len(), b.len());
+    for (ta, tb) in a.iter().zip(&b) {
+        for k in 0..18 {
+            let tol = if k % 6 < 3 { 1e-3 } else { 1e-2 };
+            assert!((ta[k] - tb[k]).abs() <= tol, "{ta:?} vs {tb:?}");
+        }
+    }
+    // A stream cut short: an error at the extension.
+    let src = box_dir.join("glTF-Draco");
+    let doc: Value = serde_json::from_slice(&std::fs::read(src.join("Box.gltf")).unwrap()).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let bin_name = doc["buffers"][0]["uri"].as_str().unwrap().to_owned();
+    let mut bin = std::fs::read(src.join(&bin_name)).unwrap();
+    let view =
+        doc["meshes"][0]["primitives"][0]["extensions"]["KHR_draco_mesh_compression"]["bufferView"]
+            .as_u64()
+            .unwrap() as usize;
+    let at = doc["bufferViews"][view]["byteOffset"].as_u64().unwrap_or(0) as usize;
+    let len = doc["bufferViews"][view]["byteLength"].as_u64().unwrap() as usize;
+    for b in &mut bin[at + len / 2..at + len] {
+        *b = 0xff;
+    }
+    std::fs::write(tmp.path().join(&bin_name), &bin).unwrap();
+    let path = write(tmp.path(), "Box.gltf", &serde_json::to_vec(&doc).unwrap());
+    let e = import(&path).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Malformed, "{e}");
+    assert_eq!(
+        e.pointer(),
+        Some("/meshes/0/primitives/0/extensions/KHR_draco_mesh_compression"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("does not decode"), "{e}");
 }

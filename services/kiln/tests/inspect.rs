@@ -44,8 +44,8 @@ const KEYS: [&str; 9] = [
     "warnings",
 ];
 
-/// Every sample model: exit 0 and exactly one JSON object with the contract's keys (Draco
-/// variants: a clear refusal, exit 1).
+/// Every sample model, the Draco-compressed variants included: exit 0 and exactly one JSON
+/// object with the contract's keys.
 #[test]
 fn khronos_samples_inspect_as_json() {
     for f in corpus("khronos") {
@@ -55,11 +55,6 @@ fn khronos_samples_inspect_as_json() {
             .arg(&f)
             .output()
             .unwrap();
-        if f.to_string_lossy().contains("glTF-Draco") {
-            assert_eq!(out.status.code(), Some(1), "{}", f.display());
-            assert!(String::from_utf8_lossy(&out.stderr).contains("KHR_draco_mesh_compression"));
-            continue;
-        }
         assert!(
             out.status.success(),
             "{}: {}",
