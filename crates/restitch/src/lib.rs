@@ -279,8 +279,8 @@ pub fn restitch_bc6h(
     }
 
     let budget = plain_sle * (1.0 + settings.max_rmsle_rise).powi(2);
-    // The encoder's blocks, kept for a second start (below).
-    let encoder_start = (state.pages.clone(), blocks.clone());
+    // The encoder's seam blocks, kept for a second start (below).
+    let encoder_blocks = blocks.clone();
 
     // Continuous Gauss-Newton solve, per channel (independent), channels in parallel. A
     // numerical failure there degrades to the refinement alone, from the encoder's blocks.
@@ -317,8 +317,15 @@ pub fn restitch_bc6h(
         // had to take log error back before it could close seams: on levels with many seam
         // blocks it closed few), or its refinement ended above plain compression. Refine from
         // the encoder's blocks too, and keep the lower `J`.
-        let (pages, mut alt_blocks) = encoder_start;
-        let mut alt = State { pages, ..state };
+        // Only seam blocks ever change, so writing theirs back restores the encoder's pages.
+        let mut alt = State {
+            pages: state.pages.clone(),
+            ..state
+        };
+        let mut alt_blocks = encoder_blocks;
+        for sb in &alt_blocks {
+            alt.write_block(sb.page, sb.bx, sb.by, &sb.original_bytes);
+        }
         let reverted = refine(&mut alt, &mut alt_blocks);
         let objective = system::objective(&alt, &alt_blocks);
         if objective < stats.objective_restitched {

@@ -9,8 +9,9 @@
 //! e_p = sqrt( (1 / C) sum_c ((s_a,c - s_b,c) / m)^2 ),    s = sum_i w_i v_i (the bilinear filter)
 //! ```
 //!
-//! so the RMS of `e_p` over the points is the seam error of [`crate::StitchStats`] (the same
-//! rows, summed per footprint rather than per unknown). A texel's error is the largest `e_p` of
+//! so the RMS of `e_p` over the points is the seam error of [`crate::StitchStats`] up to the
+//! normalization (the same rows, summed per footprint rather than per unknown; the stats divide
+//! by the mean over the unknown texels of the map before stitching). A texel's error is the largest `e_p` of
 //! the points whose footprints read it (weight > 0 on either side), 0 for texels no point
 //! reads: the largest, because a seam shows where its worst point is, and because it does not
 //! depend on how many points a texel is under. Normalizing every map of one layer by the same
@@ -30,7 +31,11 @@ pub fn seam_norm(points: &[StitchPoint], maps: &[PageMap]) -> f64 {
             let Some(m) = maps.get(page) else { continue };
             let c = m.channels as usize;
             for &(t, _) in fp {
-                for v in &m.data[t as usize * c..(t as usize + 1) * c] {
+                let texel = m
+                    .data
+                    .get(t as usize * c..(t as usize + 1) * c)
+                    .unwrap_or_default();
+                for v in texel {
                     abs_sum += f64::from(v.abs());
                     n += 1;
                 }
@@ -42,7 +47,8 @@ pub fn seam_norm(points: &[StitchPoint], maps: &[PageMap]) -> f64 {
 }
 
 /// The error `e_p` of each stitching point on `maps` (module docs), relative to `norm`. A point
-/// whose page is missing from `maps`, or that reads a value that is not finite, gets `NaN`.
+/// whose page is missing from `maps`, that reads past its map, or that reads a value that is
+/// not finite, gets `NaN`.
 pub fn point_errors(points: &[StitchPoint], maps: &[PageMap], norm: f64) -> Vec<f64> {
     points
         .iter()
@@ -54,7 +60,10 @@ pub fn point_errors(points: &[StitchPoint], maps: &[PageMap], norm: f64) -> Vec<
             let filter = |m: &PageMap, fp: &[(u32, f64); 4], c: usize| -> f64 {
                 let stride = m.channels as usize;
                 fp.iter()
-                    .map(|&(t, w)| w * f64::from(m.data[t as usize * stride + c]))
+                    .map(|&(t, w)| {
+                        let v = m.data.get(t as usize * stride + c).copied();
+                        w * f64::from(v.unwrap_or(f32::NAN))
+                    })
                     .sum()
             };
             let mut sum = 0.0f64;

@@ -361,7 +361,7 @@ export class Viewer {
         legends.push({
           ramp: true,
           text: `${o.label} (${layer}): RMS ${rms.toExponential(2)}, max ${top.toExponential(2)} `
-            + `over ${count} seam texels; log ramp ${SEAM_RAMP[0]} to ${SEAM_RAMP[1]}`,
+            + `over ${count} seam texels; log ramp ${100 * SEAM_RAMP[0]}% to ${100 * SEAM_RAMP[1]}%`,
         });
         continue;
       }

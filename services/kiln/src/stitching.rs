@@ -329,27 +329,20 @@ pub fn seam_error_channels(
     pages
 }
 
-/// The RGB maps of one layer of every page (`ambient` or `directional`) for the seam errors.
+/// The RGB maps of one layer of every page (`ambient` or `directional`), for the seam errors.
 pub fn layer_maps(
-    pages: &[&lightmap::Projected],
+    pages: &[lightmap::Projected],
     sizes: &[[u32; 2]],
     layer: &str,
 ) -> Vec<stitch::PageMap> {
     let flat = |v: &[[f32; 3]]| v.iter().flatten().copied().collect::<Vec<f32>>();
-    pages
-        .iter()
-        .zip(sizes)
-        .map(|(p, s)| stitch::PageMap {
-            width: s[0],
-            height: s[1],
-            channels: 3,
-            data: flat(if layer == "ambient" {
-                &p.ambient
-            } else {
-                &p.directional
-            }),
+    to_maps(pages, sizes, |p| {
+        flat(if layer == "ambient" {
+            &p.ambient
+        } else {
+            &p.directional
         })
-        .collect()
+    })
 }
 
 /// One page's seam error channels as a half-float EXR (the artifact between the stitch or

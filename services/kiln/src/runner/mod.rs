@@ -512,9 +512,8 @@ impl JobRunner<'_> {
             let points = stitch::stitching_points(&seams, &settings);
             let mut per_page = vec![Vec::new(); sizes.len()];
             for layer in crate::stitching::SEAM_ERROR_LAYERS {
-                let maps = |v: &[lightmap::Projected]| {
-                    crate::stitching::layer_maps(&v.iter().collect::<Vec<_>>(), &sizes, layer)
-                };
+                let maps =
+                    |v: &[lightmap::Projected]| crate::stitching::layer_maps(v, &sizes, layer);
                 let (before, after) = (maps(&projected), maps(&pages));
                 let stages = [("projected", &before[..]), ("stitched", &after[..])];
                 let channels =
@@ -525,10 +524,7 @@ impl JobRunner<'_> {
             }
             per_page
         });
-        for (p, (channels, [w, h])) in errors.iter().zip(&sizes).enumerate() {
-            let bytes = crate::stitching::seam_error_exr(*w, *h, channels).map_err(fail)?;
-            r.outputs.insert(format!("e{p}"), self.put(&bytes)?);
-        }
+        self.put_seam_errors(&mut r, &errors, &sizes)?;
         let stats = json!({"pages": report.pages, "seconds": report.seconds});
         put_stats(self, &mut r, "stitched", stats)?;
         Ok(r)
@@ -569,6 +565,20 @@ impl JobRunner<'_> {
             encode_seconds: t.elapsed().as_secs_f64(),
         })?;
         Ok(r)
+    }
+
+    /// Each page's seam error channels as output `e<i>` (the stitch and restitch jobs).
+    fn put_seam_errors(
+        &self,
+        r: &mut JobResult,
+        errors: &[Vec<(String, Vec<f32>)>],
+        sizes: &[[u32; 2]],
+    ) -> Result<(), JobError> {
+        for (p, (channels, [w, h])) in errors.iter().zip(sizes).enumerate() {
+            let bytes = crate::stitching::seam_error_exr(*w, *h, channels).map_err(fail)?;
+            r.outputs.insert(format!("e{p}"), self.put(&bytes)?);
+        }
+        Ok(())
     }
 
     fn restitch(&self, job: &JobSpec, inputs: &Inputs) -> Result<JobResult, JobError> {
@@ -663,10 +673,7 @@ impl JobRunner<'_> {
                 },
             );
         }
-        for (p, (channels, [w, h])) in errors.iter().zip(&seams.page_sizes).enumerate() {
-            let bytes = crate::stitching::seam_error_exr(*w, *h, channels).map_err(fail)?;
-            r.outputs.insert(format!("e{p}"), self.put(&bytes)?);
-        }
+        self.put_seam_errors(&mut r, &errors, &seams.page_sizes)?;
         let s = serde_json::to_value(st::RestitchStats { layers }).map_err(fail)?;
         put_stats(self, &mut r, "restitched", s)?;
         Ok(r)
