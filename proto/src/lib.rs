@@ -87,6 +87,9 @@ pub struct LightmapSummary {
     pub charts: u32,
     /// Texels some triangle covers: the texels a bake computes.
     pub covered_texels: usize,
+    /// `covered_texels` over the page's texels: how tightly the layout packed it.
+    #[serde(default)]
+    pub utilization: f64,
     /// Seam edges with at least one side on this page (what the stitch step will join).
     #[serde(default)]
     pub seam_edges: usize,

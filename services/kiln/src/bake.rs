@@ -218,6 +218,12 @@ impl Published<'_> {
             "bake_reused".into(),
             (bake.status == JobStatus::CacheHit).into(),
         );
+        // How much of the page the charts cover (the layout's packing, issue 16).
+        let covered = stats.get("covered_texels").and_then(Value::as_f64);
+        if let Some(c) = covered {
+            let texels = f64::from(page.width) * f64::from(page.height);
+            stats.insert("utilization".into(), (c / texels.max(1.0)).into());
+        }
         stats.extend(outcome(plan.project[p]).stats.clone());
         let stitch = match &stitch_pages {
             Ok(pages) => pages.get(p).cloned().unwrap_or(Value::Null),

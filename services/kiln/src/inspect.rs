@@ -62,6 +62,8 @@ pub fn inspect(
             height: page.height,
             charts: page.charts,
             covered_texels: raster.covered_texels(),
+            utilization: raster.covered_texels() as f64
+                / (f64::from(page.width) * f64::from(page.height)).max(1.0),
             seam_edges: 0,
         });
     }
@@ -128,7 +130,7 @@ pub fn render(r: &InspectReport) -> String {
         r.seams.edges, r.seams.across_pages
     );
     for l in &r.lightmaps {
-        let pct = 100.0 * l.covered_texels as f64 / (l.width as f64 * l.height as f64);
+        let pct = 100.0 * l.utilization;
         let _ = writeln!(
             s,
             "    {:<12} {:>5} x {:<5} {:>4} charts  {:>9} covered texels ({pct:.1}%)  {:>6} seam edges",

@@ -86,6 +86,9 @@ fn bake_writes_the_output_contract() {
     .unwrap();
     assert_eq!(sh.channels.len(), 27);
     assert_eq!(lm["stats"]["covered_texels"], 256);
+    // The page's utilization: covered over its texels.
+    let texels = lm["width"].as_f64().unwrap() * lm["height"].as_f64().unwrap();
+    assert_eq!(lm["stats"]["utilization"].as_f64(), Some(256.0 / texels));
 }
 
 /// Issue 12: every page lists an `irradiance` layer, `<id>/irradiance.exr` with exactly the

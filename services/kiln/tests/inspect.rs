@@ -122,6 +122,15 @@ fn procedural_cylinder_summary() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["triangles"], 16 * 4 * 2);
     assert_eq!(v["lightmaps"][0]["covered_texels"], 512);
+    // Utilization: covered over the page's texels.
+    let (w, h) = (
+        v["lightmaps"][0]["width"].as_f64().unwrap(),
+        v["lightmaps"][0]["height"].as_f64().unwrap(),
+    );
+    assert_eq!(
+        v["lightmaps"][0]["utilization"].as_f64(),
+        Some(512.0 / (w * h))
+    );
     assert_eq!(v["lightmaps"][0]["charts"], 1);
     assert_eq!(
         v["nodes_layout"][0]["scale_offset"],
