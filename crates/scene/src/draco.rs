@@ -47,9 +47,13 @@ pub(crate) fn decode(
             .with_max_faces(limit),
     );
     let mut mesh = Mesh::new();
-    MeshDecoder::new()
-        .decode(&mut buffer, &mut mesh)
-        .map_err(|e| err(format!("the Draco stream does not decode: {e}"), &ep))?;
+    // The decoder is a third party's: a panic on a hostile stream is caught and reported as
+    // this primitive's error, so that it cannot take the process down.
+    let decoded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        MeshDecoder::new().decode(&mut buffer, &mut mesh)
+    }))
+    .map_err(|_| err("the Draco decoder failed on this stream".into(), &ep))?;
+    decoded.map_err(|e| err(format!("the Draco stream does not decode: {e}"), &ep))?;
     let n = mesh.num_points();
     let attributes = ext.get("attributes").and_then(Value::as_object);
     let read = |name: &str, components: usize| -> Result<Option<Vec<f32>>, Error> {

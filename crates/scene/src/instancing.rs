@@ -56,15 +56,24 @@ pub(crate) fn instances(
         }
     };
     let translation = match accessor("TRANSLATION")? {
-        Some(acc) => Some(cx.read_floats::<3>(&acc)?),
+        Some(acc) => Some(
+            cx.read_floats::<3>(&acc)
+                .map_err(|e| e.at(pointer("TRANSLATION")))?,
+        ),
         None => None,
     };
     let rotation = match accessor("ROTATION")? {
-        Some(acc) => Some(cx.read_floats::<4>(&acc)?),
+        Some(acc) => Some(
+            cx.read_floats::<4>(&acc)
+                .map_err(|e| e.at(pointer("ROTATION")))?,
+        ),
         None => None,
     };
     let scale = match accessor("SCALE")? {
-        Some(acc) => Some(cx.read_floats::<3>(&acc)?),
+        Some(acc) => Some(
+            cx.read_floats::<3>(&acc)
+                .map_err(|e| e.at(pointer("SCALE")))?,
+        ),
         None => None,
     };
     let counts: Vec<(&str, usize)> = [

@@ -648,4 +648,21 @@ fn issue_16_draco_primitives_decode_to_the_plain_triangles() {
         "{e}"
     );
     assert!(e.to_string().contains("does not decode"), "{e}");
+    // One byte of the stream changed at a time, 128 ways: each import is a result (data or a
+    // named error), never a panic or a non-finite position.
+    let original = std::fs::read(src.join(&bin_name)).unwrap();
+    for k in 0..128usize {
+        let mut bin = original.clone();
+        bin[at + (k * 7) % len] ^= (k as u8).wrapping_mul(37) | 1;
+        std::fs::write(tmp.path().join(&bin_name), &bin).unwrap();
+        match import(&path) {
+            Ok(s) => assert!(
+                s.nodes
+                    .iter()
+                    .all(|n| n.positions.iter().all(|p| p.is_finite())),
+                "change {k}"
+            ),
+            Err(e) => assert!(e.pointer().is_some(), "change {k}: {e}"),
+        }
+    }
 }
