@@ -93,8 +93,10 @@
 //! the refinement from the encoder's blocks reaches 4.2). So when the continuous solution is
 //! over the budget, or its refinement ends above plain `J`, the sweeps and the backstop run
 //! again from the encoder's blocks and the lower `J` is kept ([`RestitchStats::start`] says
-//! which). Where it triggers the refinement runs twice; where the continuous solution fits the
-//! budget nothing changes.
+//! which). Where it triggers the refinement runs twice: side by side (rayon) when the
+//! overspending is known before any refinement, after it when only the result is above plain.
+//! Each start's bytes are those of its refinement alone, so the choice does not depend on the
+//! thread count. Where the continuous solution fits the budget nothing changes.
 //!
 //! Why a budget and not a different objective? Raising `lambda_s` everywhere gives back seam
 //! error on every page to protect the few where the trade goes wrong (`QUALITY.md`: RMSLE and
@@ -305,28 +307,36 @@ pub fn restitch_bc6h(
         refine::sweep(state, blocks, &plain_block_sle, budget, settings);
         refine::hold_rmsle(state, blocks, budget)
     };
-    stats.blocks_reverted = refine(&mut state, &mut blocks);
-    stats.objective_restitched = system::objective(&state, &blocks);
     if stats.continuous_fallback.is_none() {
         stats.start = Start::Continuous;
     }
-    if stats.continuous_fallback.is_none()
-        && (over_budget || stats.objective_restitched > stats.objective_plain)
+    // When the continuous solution alone spent more than the RMSLE budget, the refinement from
+    // it has to take log error back before it can close seams (on levels with many seam blocks
+    // it closed few): refine from the encoder's blocks too, at the same time, and keep the
+    // lower `J`. The same, afterwards, when the refinement from the continuous solution ends
+    // above plain compression.
+    let mut second = None;
+    if stats.continuous_fallback.is_none() && over_budget {
+        let (mut alt, mut alt_blocks) = system::encoder_start(&state, &encoder_blocks);
+        let (reverted, reverted_alt) = rayon::join(
+            || refine(&mut state, &mut blocks),
+            || refine(&mut alt, &mut alt_blocks),
+        );
+        stats.blocks_reverted = reverted;
+        second = Some((alt, alt_blocks, reverted_alt));
+    } else {
+        stats.blocks_reverted = refine(&mut state, &mut blocks);
+    }
+    stats.objective_restitched = system::objective(&state, &blocks);
+    if second.is_none()
+        && stats.continuous_fallback.is_none()
+        && stats.objective_restitched > stats.objective_plain
     {
-        // The continuous solution alone spent more than the RMSLE budget (the refinement then
-        // had to take log error back before it could close seams: on levels with many seam
-        // blocks it closed few), or its refinement ended above plain compression. Refine from
-        // the encoder's blocks too, and keep the lower `J`.
-        // Only seam blocks ever change, so writing theirs back restores the encoder's pages.
-        let mut alt = State {
-            pages: state.pages.clone(),
-            ..state
-        };
-        let mut alt_blocks = encoder_blocks;
-        for sb in &alt_blocks {
-            alt.write_block(sb.page, sb.bx, sb.by, &sb.original_bytes);
-        }
-        let reverted = refine(&mut alt, &mut alt_blocks);
+        let (mut alt, mut alt_blocks) = system::encoder_start(&state, &encoder_blocks);
+        let reverted_alt = refine(&mut alt, &mut alt_blocks);
+        second = Some((alt, alt_blocks, reverted_alt));
+    }
+    if let Some((alt, alt_blocks, reverted)) = second {
         let objective = system::objective(&alt, &alt_blocks);
         if objective < stats.objective_restitched {
             (state, blocks) = (alt, alt_blocks);

@@ -223,6 +223,23 @@ pub(crate) fn page_states(
     Ok(states)
 }
 
+/// The encoder's start for a second refinement: a copy of `state` with the encoder's seam
+/// blocks (`encoder_blocks`, as they were before the continuous solve) written back. Only seam
+/// blocks ever change, so this restores the encoder's pages.
+pub(crate) fn encoder_start<'a>(
+    state: &State<'a>,
+    encoder_blocks: &[SeamBlock],
+) -> (State<'a>, Vec<SeamBlock>) {
+    let mut alt = State {
+        pages: state.pages.clone(),
+        ..*state
+    };
+    for sb in encoder_blocks {
+        alt.write_block(sb.page, sb.bx, sb.by, &sb.original_bytes);
+    }
+    (alt, encoder_blocks.to_vec())
+}
+
 /// The seam errors' normalization, `stitch::seam_norm` of the sanitized sources (the mean
 /// absolute value over footprint texels, `1` where that is zero).
 pub(crate) fn seam_norm(points: &[stitch::StitchPoint], states: &[PageState]) -> f64 {
