@@ -205,3 +205,54 @@ fn seam_texels_layer_parse_errors_name_the_field() {
         assert!(e.contains(what), "{doc}: {e}");
     }
 }
+
+/// Issue 18: the `seam_error` layer has the stages the level ran. With re-stitching off
+/// (`[compress] restitch = false`) it holds the stitch job's two stages per layer and nothing
+/// of compression; with stitching off, the level publishes no `seam_error` layer at all.
+#[test]
+fn issue_18_the_seam_error_layer_has_the_stages_the_level_ran() {
+    let stages_of = |extra: &str| -> Option<Vec<String>> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = write_level(dir.path());
+        let sidecar = dir.path().join("level.kiln.toml");
+        let text = std::fs::read_to_string(&sidecar).unwrap();
+        std::fs::write(&sidecar, format!("{text}{extra}")).unwrap();
+        let options = BakeOptions {
+            preset: Preset::Preview,
+            samples: None,
+            bounces: None,
+            threads: Some(1),
+            confine: Confine::LevelFolder,
+        };
+        let store = cas::Store::open(dir.path().join("cas")).unwrap();
+        let level = Level::load(&path, &options, &store).unwrap();
+        let (manifest, _) = kiln::bake::run_level(
+            &level,
+            &store,
+            &pipeline::RunControl::new(),
+            &pipeline::NoEvents,
+            &|_| {},
+        )
+        .unwrap();
+        let layer = manifest.lightmaps[0].layers.get("seam_error")?;
+        let bytes = store.get(&layer.blake3.parse().unwrap()).unwrap();
+        let img = formats::exr_from_bytes(
+            &bytes,
+            formats::Channels::All,
+            &formats::ReadLimits::default(),
+        )
+        .unwrap();
+        Some(img.channels)
+    };
+    let no_restitch = stages_of("restitch = false\n").expect("a level with seams has the layer");
+    assert_eq!(
+        no_restitch,
+        [
+            "ambient.projected",
+            "ambient.stitched",
+            "directional.projected",
+            "directional.stitched"
+        ]
+    );
+    assert_eq!(stages_of("[stitch]\nenabled = false\n"), None);
+}
