@@ -37,9 +37,9 @@
 //! ```
 //!
 //! Dependencies: `lsq` (the sparse Cholesky of the direct solve, `lsq::cholesky` with faer's
-//! AMD ordering: the same faer calls the fit made itself, so the same bytes), `faer` (the
-//! matrices, and the conjugate gradient warm-started from the coarse fit), `formats` (atomic writes, the RGBA16F DDS/KTX2
-//! writers), `png` (the workspace's PNG codec), `half` (RGBA16F values), `rayon` (the three
+//! AMD ordering, and `lsq::cg`, the conjugate gradient warm-started from the coarse fit: the
+//! same faer calls the fit made itself, so the same bytes), `faer` (the matrices), `formats`
+//! (atomic writes, the RGBA16F DDS/KTX2 writers), `png` (the workspace's PNG codec), `half` (RGBA16F values), `rayon` (the three
 //! channels are polished in parallel; each is deterministic alone, so the bytes do not depend
 //! on the thread count), `serde`/`serde_json` (the report).
 //!

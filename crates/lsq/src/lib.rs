@@ -36,7 +36,8 @@
 //! [`assemble`] into a [`Csc`], [`solve`] with its [`Limits`], returning [`Solved`] (the
 //! solution, the [`Method`] used and the [`Fallback`] reason); [`cholesky`], the direct path
 //! alone, on any upper triangle with a chosen [`Ordering`], and [`Symbolic`], its symbolic
-//! phase kept for many matrices of one pattern.
+//! phase kept for many matrices of one pattern; [`cg`], the iterative path alone (Jacobi CG
+//! from a warm start, the fallback of [`solve`] and the grading fit's large lattices).
 //!
 //! ```
 //! use faer::Mat;
@@ -69,13 +70,13 @@
 //! Technology of The Last of Us", SIGGRAPH 2013.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::matrix_free::InitialGuessStatus;
-use faer::matrix_free::conjugate_gradient::{CgError, CgParams, conjugate_gradient};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Col, Mat, Par};
+use faer::{Col, Mat};
 
+mod cg;
 mod cholesky;
 
+pub use cg::{CgFailure, cg};
 pub use cholesky::{Cholesky, CholeskyFailure, Ordering, Symbolic, cholesky};
 
 /// The rows in compressed form: row `k` is `cols[ptr[k]..ptr[k+1]]` with `vals` alongside
@@ -611,49 +612,25 @@ pub fn solve(mat: &Csc, x0: &Mat<f64>, l2: f64, limits: Limits) -> Result<Solved
         SymbolicSparseColMatRef::new_checked(n, n, &f_ptr, None, &f_rows),
         &f_vals,
     );
-    let precond = inv_diag.as_ref().as_diagonal();
-    let params = CgParams {
-        initial_guess: InitialGuessStatus::MaybeNonZero,
-        abs_tolerance: 0.0,
-        rel_tolerance: limits.cg_tolerance,
-        max_iters: limits.cg_max_iterations,
-        ..Default::default()
-    };
-    let req = faer::matrix_free::conjugate_gradient::conjugate_gradient_scratch(
-        precond,
-        full,
-        1,
-        Par::Seq,
-    );
-    let mut buf =
-        MemBuffer::try_new(req).map_err(|_| "out of memory for CG scratch".to_string())?;
     let mut x = Mat::<f64>::from_fn(x0.nrows(), x0.ncols(), |k, c| x0[(mat.fwd[k], c)]);
-    let mut iterations = 0usize;
-    for c in 0..x0.ncols() {
-        let out = x.as_mut().get_mut(.., c..c + 1);
-        let info = conjugate_gradient(
-            out,
-            precond,
-            full,
-            rhs.as_ref().get(.., c..c + 1),
-            params,
-            |_| {},
-            Par::Seq,
-            MemStack::new(&mut buf),
-        )
-        .map_err(|e| match e {
-            CgError::NoConvergence { rel_residual, .. } => format!(
-                "conjugate gradient did not converge in {} iterations (relative residual \
-                 {rel_residual:.3e} > {:.1e}): raise cg_max_iterations or max_factor_bytes",
-                limits.cg_max_iterations, limits.cg_tolerance
-            ),
-            other => format!("conjugate gradient failed: {other:?}"),
-        })?;
-        iterations = iterations.max(info.iter_count);
-    }
-    if !x.col_iter().all(|c| c.iter().all(|v| v.is_finite())) {
-        return Err("conjugate gradient produced a non-finite result".into());
-    }
+    let iterations = cg(
+        full,
+        &inv_diag,
+        &rhs,
+        &mut x,
+        limits.cg_tolerance,
+        limits.cg_max_iterations,
+    )
+    .map_err(|e| match e {
+        CgFailure::OutOfMemory => "out of memory for CG scratch".to_string(),
+        CgFailure::NoConvergence { rel_residual } => format!(
+            "conjugate gradient did not converge in {} iterations (relative residual \
+             {rel_residual:.3e} > {:.1e}): raise cg_max_iterations or max_factor_bytes",
+            limits.cg_max_iterations, limits.cg_tolerance
+        ),
+        CgFailure::Failed(what) => format!("conjugate gradient failed: {what}"),
+        CgFailure::NonFinite => "conjugate gradient produced a non-finite result".to_string(),
+    })?;
     Ok(Solved {
         x: unpermute(&x),
         method: Method::Cg,

@@ -74,9 +74,8 @@
 
 use std::time::Instant;
 
-use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::Mat;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Mat, Par};
 use rayon::prelude::*;
 
 use crate::error::{Error, ErrorKind, Result};
@@ -572,14 +571,10 @@ fn solve_size(
     Ok((x, sys, data))
 }
 
-/// Jacobi-preconditioned conjugate gradient (faer) on the full symmetric `M`, per channel,
-/// from `x0`.
+/// Jacobi-preconditioned conjugate gradient (`lsq::cg`) on the full symmetric `M`, per
+/// channel, from `x0`.
 fn solve_cg(sys: &System, x0: &Mat<f64>, settings: &FitSettings) -> Result<(Mat<f64>, usize)> {
     use faer::Col;
-    use faer::matrix_free::InitialGuessStatus;
-    use faer::matrix_free::conjugate_gradient::{
-        CgError, CgParams, conjugate_gradient, conjugate_gradient_scratch,
-    };
     let n = sys.n;
     let n3 = sys.m.len();
     let mut col_ptr = Vec::with_capacity(n3 + 1);
@@ -607,52 +602,31 @@ fn solve_cg(sys: &System, x0: &Mat<f64>, settings: &FitSettings) -> Result<(Mat<
         &vals,
     );
     let inv_diag = Col::<f64>::from_fn(n3, |e| 1.0 / sys.m[e][CENTRE]);
-    let precond = inv_diag.as_ref().as_diagonal();
-    let params = CgParams {
-        initial_guess: InitialGuessStatus::MaybeNonZero,
-        abs_tolerance: 0.0,
-        rel_tolerance: settings.cg_tolerance,
-        max_iters: settings.cg_max_iterations,
-        ..Default::default()
-    };
-    let req = conjugate_gradient_scratch(precond, full, 1, Par::Seq);
-    let mut buf = MemBuffer::try_new(req)
-        .map_err(|_| Error::new(ErrorKind::Solve, "out of memory for the CG scratch"))?;
     let rhs = Mat::<f64>::from_fn(n3, 3, |e, c| sys.b[e][c]);
     let mut x = x0.clone();
-    let mut iterations = 0;
-    for c in 0..3 {
-        let info = conjugate_gradient(
-            x.as_mut().get_mut(.., c..c + 1),
-            precond,
-            full,
-            rhs.as_ref().get(.., c..c + 1),
-            params,
-            |_| {},
-            Par::Seq,
-            MemStack::new(&mut buf),
-        )
-        .map_err(|e| {
-            Error::new(
-                ErrorKind::Solve,
-                match e {
-                    CgError::NoConvergence { rel_residual, .. } => format!(
-                        "the LUT solve did not converge in {} iterations (relative residual \
-                         {rel_residual:.2e}); raise the smoothness",
-                        settings.cg_max_iterations
-                    ),
-                    other => format!("the LUT solve failed: {other:?}"),
-                },
-            )
-        })?;
-        iterations = iterations.max(info.iter_count);
-    }
-    if !x.col_iter().all(|c| c.iter().all(|v| v.is_finite())) {
-        return Err(Error::new(
+    let iterations = lsq::cg(
+        full,
+        &inv_diag,
+        &rhs,
+        &mut x,
+        settings.cg_tolerance,
+        settings.cg_max_iterations,
+    )
+    .map_err(|e| {
+        Error::new(
             ErrorKind::Solve,
-            "the LUT solve gave non-finite entries",
-        ));
-    }
+            match e {
+                lsq::CgFailure::OutOfMemory => "out of memory for the CG scratch".to_string(),
+                lsq::CgFailure::NoConvergence { rel_residual } => format!(
+                    "the LUT solve did not converge in {} iterations (relative residual \
+                     {rel_residual:.2e}); raise the smoothness",
+                    settings.cg_max_iterations
+                ),
+                lsq::CgFailure::Failed(what) => format!("the LUT solve failed: {what}"),
+                lsq::CgFailure::NonFinite => "the LUT solve gave non-finite entries".to_string(),
+            },
+        )
+    })?;
     Ok((x, iterations))
 }
 
