@@ -29,6 +29,28 @@ fn write_level(dir: &Path) -> std::path::PathBuf {
     path
 }
 
+/// Bakes the level at `path` at the preview preset on one thread into a store under `dir`.
+fn bake(dir: &Path, path: &Path) -> (Level, cas::Store, proto::Manifest) {
+    let options = BakeOptions {
+        preset: Preset::Preview,
+        samples: None,
+        bounces: None,
+        threads: Some(1),
+        confine: Confine::LevelFolder,
+    };
+    let store = cas::Store::open(dir.join("cas")).unwrap();
+    let level = Level::load(path, &options, &store).unwrap();
+    let (manifest, _) = kiln::bake::run_level(
+        &level,
+        &store,
+        &pipeline::RunControl::new(),
+        &pipeline::NoEvents,
+        &|_| {},
+    )
+    .unwrap();
+    (level, store, manifest)
+}
+
 /// Every texel's seam membership from the published `seam_texels` layer equals a brute-force
 /// count over the level's stitching points (`stitch::stitching_points`: points whose either
 /// footprint reads the texel with weight > 0), the seam error layer is 0 off the seams and
@@ -39,23 +61,7 @@ fn write_level(dir: &Path) -> std::path::PathBuf {
 fn issue_14_texel_query_reads_the_published_layers_only() {
     let dir = tempfile::tempdir().unwrap();
     let path = write_level(dir.path());
-    let options = BakeOptions {
-        preset: Preset::Preview,
-        samples: None,
-        bounces: None,
-        threads: Some(1),
-        confine: Confine::LevelFolder,
-    };
-    let store = cas::Store::open(dir.path().join("cas")).unwrap();
-    let level = Level::load(&path, &options, &store).unwrap();
-    let (manifest, _) = kiln::bake::run_level(
-        &level,
-        &store,
-        &pipeline::RunControl::new(),
-        &pipeline::NoEvents,
-        &|_| {},
-    )
-    .unwrap();
+    let (level, store, manifest) = bake(dir.path(), &path);
     let page = &manifest.lightmaps[0];
     assert!(
         page.layers.contains_key("seam_texels"),
@@ -217,23 +223,7 @@ fn issue_18_the_seam_error_layer_has_the_stages_the_level_ran() {
         let sidecar = dir.path().join("level.kiln.toml");
         let text = std::fs::read_to_string(&sidecar).unwrap();
         std::fs::write(&sidecar, format!("{text}{extra}")).unwrap();
-        let options = BakeOptions {
-            preset: Preset::Preview,
-            samples: None,
-            bounces: None,
-            threads: Some(1),
-            confine: Confine::LevelFolder,
-        };
-        let store = cas::Store::open(dir.path().join("cas")).unwrap();
-        let level = Level::load(&path, &options, &store).unwrap();
-        let (manifest, _) = kiln::bake::run_level(
-            &level,
-            &store,
-            &pipeline::RunControl::new(),
-            &pipeline::NoEvents,
-            &|_| {},
-        )
-        .unwrap();
+        let (_, store, manifest) = bake(dir.path(), &path);
         let layer = manifest.lightmaps[0].layers.get("seam_error")?;
         let bytes = store.get(&layer.blake3.parse().unwrap()).unwrap();
         let img = formats::exr_from_bytes(

@@ -590,6 +590,8 @@ impl JobRunner<'_> {
             .map(|p| self.read_projected(inputs, &format!("maps{p}")))
             .collect::<Result<Vec<_>, _>>()?;
         // One layer's pages re-stitched, on the pool.
+        // The stitching points of the seam error layer, shared by both layers.
+        let points = stitch::stitching_points(&seams, &stitch);
         let layer = |ambient: bool| -> Result<_, JobError> {
             let prefix = if ambient { "a" } else { "d" };
             let mut pages = Vec::with_capacity(n);
@@ -626,7 +628,6 @@ impl JobRunner<'_> {
                     .collect()
             };
             let (before, after) = (decode(&plain)?, decode(&pages)?);
-            let points = stitch::stitching_points(&seams, &stitch);
             let errors = crate::stitching::seam_error_channels(
                 &points,
                 &seams.page_sizes,
