@@ -243,16 +243,12 @@ pub(crate) fn encoder_start<'a>(
 /// The seam errors' normalization, `stitch::seam_norm` of the sanitized sources (the mean
 /// absolute value over footprint texels, `1` where that is zero).
 pub(crate) fn seam_norm(points: &[stitch::StitchPoint], states: &[PageState]) -> f64 {
-    let maps: Vec<stitch::PageMap> = states
-        .iter()
-        .map(|s| stitch::PageMap {
-            width: s.width as u32,
-            height: s.height as u32,
-            channels: 3,
-            data: s.src.iter().flatten().copied().collect(),
-        })
-        .collect();
-    stitch::seam_norm(points, &maps)
+    stitch::seam_norm_with(points, |page, t| {
+        states
+            .get(page)
+            .and_then(|s| s.src.get(t as usize))
+            .map_or(&[][..], |v| &v[..])
+    })
 }
 
 /// The seam blocks in first-touch order of the points (deterministic): the map from

@@ -55,7 +55,7 @@ pub use solve::{
     Footprint, PageMap, StitchPhases, StitchPoint, StitchStats, bilinear_footprint,
     renormalize_directions, stitch, stitch_timed, stitching_points,
 };
-pub use texel_error::{point_errors, seam_norm, texel_errors};
+pub use texel_error::{point_errors, seam_norm, seam_norm_with, texel_errors};
 
 use std::fmt;
 

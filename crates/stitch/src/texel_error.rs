@@ -24,18 +24,25 @@ use crate::solve::{PageMap, StitchPoint};
 /// both footprints, in point order), `1` where that is zero or there are no points. This is
 /// the normalization of the seam errors of [`point_errors`] and of `restitch`'s stats.
 pub fn seam_norm(points: &[StitchPoint], maps: &[PageMap]) -> f64 {
+    seam_norm_with(points, |page, t| {
+        maps.get(page).map_or(&[][..], |m| {
+            let c = m.channels as usize;
+            m.data
+                .get(t as usize * c..(t as usize + 1) * c)
+                .unwrap_or_default()
+        })
+    })
+}
+
+/// [`seam_norm`] of pages held in another form: `texel(page, t)` gives the channels of texel
+/// `t` of page `page` (empty when there is none). The sums run in the same order.
+pub fn seam_norm_with<'a>(points: &[StitchPoint], texel: impl Fn(usize, u32) -> &'a [f32]) -> f64 {
     let mut abs_sum = 0.0f64;
     let mut n = 0usize;
     for p in points {
         for (page, fp) in [(p.page_a, &p.a), (p.page_b, &p.b)] {
-            let Some(m) = maps.get(page) else { continue };
-            let c = m.channels as usize;
             for &(t, _) in fp {
-                let texel = m
-                    .data
-                    .get(t as usize * c..(t as usize + 1) * c)
-                    .unwrap_or_default();
-                for v in texel {
+                for v in texel(page, t) {
                     abs_sum += f64::from(v.abs());
                     n += 1;
                 }
