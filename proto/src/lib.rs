@@ -93,6 +93,10 @@ pub struct LightmapSummary {
     /// Seam edges with at least one side on this page (what the stitch step will join).
     #[serde(default)]
     pub seam_edges: usize,
+    /// Charts in the page whose node's texel density was lowered to fit a page (a warning
+    /// names each such node).
+    #[serde(default)]
+    pub rescaled_charts: u32,
 }
 
 /// A node's place in the atlas.

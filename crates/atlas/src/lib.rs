@@ -1,14 +1,16 @@
 //! The lightmap atlas of a level: which texels of which page each mesh instance gets.
 //!
-//! Every node that receives light and has lightmap UVs gets its own square region of a page,
-//! sized by its texel density (or its `resolution`), on sides and origins that are multiples of
-//! 4 so that no 4x4 compression block straddles two nodes; the regions are shelf-packed into
-//! power-of-two pages, and each node's triangles are grouped into charts (connected in UV space).
-//! The formulas and the packing rule are in [`layout`](mod@layout)'s docs.
+//! Every node that receives light and has lightmap UVs gets its own rectangle of a page: the part
+//! of its UV square its charts use, at its texel density (or its `resolution`), on sides and
+//! origins that are multiples of 4 so that no 4x4 compression block straddles two nodes; the
+//! rectangles are packed by MaxRects ([`pack`]) into as few power-of-two pages as the page size
+//! allows, and each node's triangles are grouped into charts (connected in UV space). The
+//! formulas, the packing rule and how BC blocks stay within charts are in
+//! [`layout`](mod@layout)'s docs.
 //!
 //! Main types: [`Layout`] (the pages and each node's region, with what the layout warned about),
-//! [`Page`], [`Region`] (`scale_offset`, the manifest's `lightmapScaleOffset`, and the chart of
-//! every triangle); [`layout()`] computes it from an imported [`scene::Scene`], and
+//! [`Page`], [`Region`] (its texel map `to_texel`, `scale_offset`, the manifest's
+//! `lightmapScaleOffset`, and the chart of every triangle); [`layout()`] computes it from an imported [`scene::Scene`], and
 //! [`Layout::validate`] checks its invariants.
 //!
 //! ```
@@ -20,7 +22,7 @@
 //! assert_eq!(layout.pages[0].width, 16);
 //! assert_eq!(layout.regions[0].as_ref().unwrap().scale_offset, [1.0, 1.0, 0.0, 0.0]);
 //! let s = &level.settings.layout;
-//! layout.validate(s.max_page_size, s.padding).unwrap();
+//! layout.validate(s.page_size, s.padding).unwrap();
 //! ```
 //!
 //! Why a crate of its own: the layout is the stage after import (its own job, `kiln.layout`),
@@ -35,5 +37,6 @@
 //! layout is the `kiln.layout` job artifact).
 
 pub mod layout;
+pub mod pack;
 
 pub use layout::{Layout, Page, Region, charts, layout};

@@ -109,15 +109,15 @@ impl Default for TileSettings {
     }
 }
 
-/// The tiles of a `width` x `height` page whose charts lie in the square `regions` `(x, y,
-/// size)` (the layout's), for a bake of `samples` samples per texel: bands of whole rows, cut at
+/// The tiles of a `width` x `height` page whose charts lie in the rectangles `regions` `(x, y,
+/// w, h)` (the layout's), for a bake of `samples` samples per texel: bands of whole rows, cut at
 /// multiples of 4 rows, each holding about `tile_texels * 256 / samples` texels of regions (an
 /// upper bound of its covered texels). Rows above the first region and below the last join the
 /// first and last band; the bands cover `[0, width * height)` in order, at least one.
 pub fn plan_tiles(
     width: u32,
     height: u32,
-    regions: impl IntoIterator<Item = (u32, u32, u32)>,
+    regions: impl IntoIterator<Item = (u32, u32, u32, u32)>,
     samples: u32,
     settings: &TileSettings,
 ) -> Vec<Range<u32>> {
@@ -127,11 +127,11 @@ pub fn plan_tiles(
     }
     // Texels of regions per row.
     let mut rows = vec![0u64; height as usize];
-    for (x, y, size) in regions {
-        let w = u64::from(size.min(width.saturating_sub(x)));
+    for (x, y, w, h) in regions {
+        let w = u64::from(w.min(width.saturating_sub(x)));
         for r in rows
             .iter_mut()
-            .take(y.saturating_add(size).min(height) as usize)
+            .take(y.saturating_add(h).min(height) as usize)
             .skip(y as usize)
         {
             *r += w;
@@ -360,7 +360,7 @@ mod tests {
         let s = TileSettings { tile_texels: 64 };
         // One 32-square region at (0, 0) on a 32 x 64 page: 32 texels a row; target at 256
         // samples is 64 texels = 2 rows, cut at 4.
-        let t = plan_tiles(32, 64, [(0, 0, 32)], 256, &s);
+        let t = plan_tiles(32, 64, [(0, 0, 32, 32)], 256, &s);
         assert_eq!(t.first().map(|r| r.start), Some(0));
         assert_eq!(t.last().map(|r| r.end), Some(32 * 64));
         for w in t.windows(2) {
@@ -371,12 +371,12 @@ mod tests {
         }
         assert_eq!(t.len(), 8, "{t:?}"); // 32 region rows / 4; the empty rows join the last
         // Four times the samples: no smaller than one block row per band.
-        assert_eq!(plan_tiles(32, 64, [(0, 0, 32)], 1024, &s).len(), 8);
+        assert_eq!(plan_tiles(32, 64, [(0, 0, 32, 32)], 1024, &s).len(), 8);
         // A quarter of the samples: 8 rows per band.
-        assert_eq!(plan_tiles(32, 64, [(0, 0, 32)], 64, &s).len(), 4);
+        assert_eq!(plan_tiles(32, 64, [(0, 0, 32, 32)], 64, &s).len(), 4);
         let one = TileSettings { tile_texels: 0 };
         assert_eq!(
-            plan_tiles(32, 64, [(0, 0, 32)], 256, &one),
+            plan_tiles(32, 64, [(0, 0, 32, 32)], 256, &one),
             vec![0..32 * 64]
         );
         assert_eq!(plan_tiles(32, 64, [], 256, &s), vec![0..32 * 64]);

@@ -258,7 +258,7 @@ fn any_tiling_gives_the_same_page() {
     let bands = bake::plan_tiles(
         lv.raster.width,
         lv.raster.height,
-        [(region.x, region.y, region.size)],
+        [(region.x, region.y, region.width, region.height)],
         settings.max_samples,
         &bake::TileSettings { tile_texels: 16 },
     );

@@ -87,8 +87,10 @@ pub enum GenerateLightmapUvs {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LayoutSettings {
-    /// Largest page side in texels (a power of two).
-    pub max_page_size: u32,
+    /// Largest page side in texels (a power of two); pages shrink to the powers of two that
+    /// hold their regions. `max_page_size`, its name before, is still read.
+    #[serde(alias = "max_page_size")]
+    pub page_size: u32,
     /// Empty texels between two node regions.
     pub padding: u32,
     /// Texel density for nodes that set neither `resolution` nor `texels_per_unit`
@@ -101,7 +103,7 @@ pub struct LayoutSettings {
 impl Default for LayoutSettings {
     fn default() -> Self {
         LayoutSettings {
-            max_page_size: 1024,
+            page_size: 1024,
             padding: 4,
             texels_per_unit: 16.0,
             min_resolution: 8,
@@ -125,7 +127,8 @@ pub struct LightOverride {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NodeSettings {
-    /// Texels along the side of this node's lightmap square (overrides `texels_per_unit`).
+    /// Texels along the side of this node's whole lightmap UV square (overrides
+    /// `texels_per_unit`; its region is the part of the square its charts use).
     pub resolution: Option<u32>,
     /// Texel density in texels per world unit.
     pub texels_per_unit: Option<f32>,
@@ -252,10 +255,10 @@ impl LevelSettings {
     /// Checks value ranges; the message names the setting.
     pub fn validate(&self) -> Result<(), String> {
         let l = &self.layout;
-        if !l.max_page_size.is_power_of_two() || !(16..=16384).contains(&l.max_page_size) {
+        if !l.page_size.is_power_of_two() || !(16..=16384).contains(&l.page_size) {
             return Err(format!(
-                "[layout] max_page_size = {} must be a power of two in 16..=16384",
-                l.max_page_size
+                "[layout] page_size = {} must be a power of two in 16..=16384",
+                l.page_size
             ));
         }
         if l.padding > 64 {
@@ -270,9 +273,9 @@ impl LevelSettings {
                 l.texels_per_unit
             ));
         }
-        if l.min_resolution == 0 || l.min_resolution > l.max_page_size {
+        if l.min_resolution == 0 || l.min_resolution > l.page_size {
             return Err(format!(
-                "[layout] min_resolution = {} must be in 1..=max_page_size",
+                "[layout] min_resolution = {} must be in 1..=page_size",
                 l.min_resolution
             ));
         }

@@ -13,25 +13,26 @@
 //! with the same geometry gets the same UVs, as a game storing one `TEXCOORD_1` per mesh needs;
 //! instances are unwrapped once (nodes are grouped by a BLAKE3 key of their mesh-space
 //! positions and triangles in the file's winding, and by `extras.kiln.resolution`). A mirrored
-//! instance shares them too: its UV triangles then wind against its world-space triangles. The result is a `W x H` texel atlas,
-//! which is made square for the layout:
+//! instance shares them too: its UV triangles then wind against its world-space triangles. The
+//! result is a `W x H` texel atlas, whose UVs are normalized by its longer side:
 //!
 //! ```text
 //! S = max(W, H),   uv1 = uv_uvunwrap * (W / S, H / S)   in [0, 1]^2
 //! ```
 //!
-//! The layout (crate `atlas`) then maps `uv1` into the node's square region
-//! (`uv_atlas = uv1 * scale + offset`) of side `size = t * sqrt(world_area / uv_area)`. The atlas
-//! is packed at the density that region will have, so that uvunwrap's padding, counted in texels,
-//! is the padding in the baked page:
+//! The layout (crate `atlas`) then maps `uv1` into the node's region by `texel = uv1 * k + o`
+//! with `k = t * sqrt(world_area / uv_area)` texels per UV unit (rounded up to a multiple of 4),
+//! the region being the `W x H` part of the UV square the charts use (not the whole square). The
+//! atlas is packed at the density the region will have, so that uvunwrap's padding and 4x4
+//! blocks, counted in texels, are the padding and blocks of the baked page:
 //!
 //! - no `resolution`: uvunwrap's fixed density `d = min_i(t_i * s_i)` texels per mesh unit over
 //!   the instances `i` (their density `t_i`, texels per world unit, times their mesh-to-world
 //!   scale `s_i = sqrt(world_area_i / mesh_area)`). Charts then cover `world_area * t^2` texels, so
-//!   `uv_area = world_area * t^2 / S^2` and the layout picks `size = S` (rounded up to a multiple
+//!   `uv_area = world_area * t^2 / S^2` and the layout picks `k = S` (rounded up to a multiple
 //!   of 4) for the smallest instance, more for larger ones: every instance gets at least the
-//!   padding. When `S` would pass `[layout] max_page_size` (where the layout clamps), the atlas is
-//!   packed at the density that fits `max_page_size` instead (uvunwrap's automatic density).
+//!   padding. When `S` would pass `[layout] page_size` (where the layout clamps), the atlas is
+//!   packed at the density that fits `page_size` instead (uvunwrap's automatic density).
 //! - `resolution = r`: the atlas is packed at automatic density into `r x r`, the region's size.
 //!
 //! # Padding: why [`PADDING`] = 2
@@ -44,8 +45,16 @@
 //! each side, plus one on each side for the two conservative rasterizers (uvunwrap's and
 //! `texel::rasterize_page`) rounding a texel the edge only grazes differently, and for the region
 //! rounding down by float error. Mipmaps would need more (2^level); lightmaps are sampled at
-//! level 0. (4x4 BC blocks may still hold texels of two charts of one node: uvunwrap's
-//! `block_align` would prevent it at the cost of rounding every chart up to whole blocks.)
+//! level 0.
+//!
+//! # 4x4 blocks: `block_align`
+//!
+//! Charts are packed with uvunwrap's `block_align`: each chart with its padding takes whole 4x4
+//! blocks, and no two charts share a block, so BC6H never fits one block's endpoints to the
+//! light of two unrelated charts (the layout keeps the region's blocks on the UV square's, so
+//! this holds in the page for the instance with `k = S`; a larger instance's charts are
+//! stretched over more blocks and may share one at their rims, where seam stitching and block
+//! re-stitching see both). The cost is the rounding of small charts up to whole blocks.
 //!
 //! # Re-indexing
 //!
@@ -181,13 +190,15 @@ pub fn unwrap_mesh(
             &uvunwrap::Options {
                 padding: PADDING,
                 density,
+                block_align: true,
                 ..Default::default()
             },
         )
         .map_err(|e| e.to_string())
     };
+    // block_align needs a page side that is a multiple of 4.
     let auto = |side: u32| uvunwrap::Density::Auto {
-        page_size: side.max(MIN_AUTO_SIDE),
+        page_size: side.max(MIN_AUTO_SIDE).div_ceil(4) * 4,
     };
     let atlas = match density {
         Density::Side(r) => run(auto(r.min(max_side)))?,
@@ -337,7 +348,7 @@ pub(crate) fn generate(
             &local[first],
             &file_winding(&nodes[first]),
             density,
-            layout.max_page_size,
+            layout.page_size,
         ) {
             Ok(u) => {
                 for &m in &members {

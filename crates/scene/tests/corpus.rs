@@ -117,7 +117,7 @@ fn khronos_samples_import() {
         let layout = atlas::layout(&level);
         layout
             .validate(
-                level.settings.layout.max_page_size,
+                level.settings.layout.page_size,
                 level.settings.layout.padding,
             )
             .unwrap_or_else(|e| panic!("{}: {e}", f.display()));

@@ -374,12 +374,12 @@ fn bad_files_get_errors_naming_file_and_object() {
     write(
         dir.path(),
         "side.kiln.toml",
-        b"[layout]\nmax_page_size = 1000\n",
+        b"[layout]\npage_size = 1000\n",
     );
     let e = import(&write(dir.path(), "side.gltf", &b.to_gltf_embedded())).unwrap_err();
     assert_eq!(e.kind(), ErrorKind::Settings);
     assert!(
-        e.to_string().contains("side.kiln.toml") && e.to_string().contains("max_page_size"),
+        e.to_string().contains("side.kiln.toml") && e.to_string().contains("page_size"),
         "{e}"
     );
 
@@ -401,7 +401,7 @@ fn layout_gives_each_instance_its_own_region() {
     let layout = atlas::layout(&level);
     layout
         .validate(
-            level.settings.layout.max_page_size,
+            level.settings.layout.page_size,
             level.settings.layout.padding,
         )
         .unwrap();
@@ -441,7 +441,10 @@ fn texel_density_sets_region_size() {
     b.nodes[0].scale = [3.0, 1.0, 3.0];
     b.nodes[0].extras = Some(json!({"kiln": {"texels_per_unit": 10.0}}));
     let level = import(&write(dir.path(), "d.gltf", &b.to_gltf_embedded())).unwrap();
-    assert_eq!(atlas::layout(&level).regions[0].as_ref().unwrap().size, 32);
+    assert_eq!(
+        atlas::layout(&level).regions[0].as_ref().unwrap().scale,
+        32.0
+    );
 }
 
 /// Issue 16: `KHR_texture_transform`, even as a required extension, is read and applied: on

@@ -89,9 +89,9 @@ fn touches(t: [glam::DVec2; 3], x: f64, y: f64) -> bool {
     true
 }
 
-/// The property bilinear filtering needs: at the node's region resolution, the texels each chart
-/// touches (conservatively) grown by one texel are owned by that chart alone. Returns the
-/// chart count.
+/// The property bilinear filtering needs: at the node's region resolution (`size` texels along
+/// a side of the UV square), the texels each chart touches (conservatively) grown by one texel
+/// are owned by that chart alone. Returns the chart count.
 fn assert_charts_apart(node: &scene::Node, size: u32) -> u32 {
     let uvs = node.lightmap_uvs.as_ref().unwrap();
     let (charts, count) = atlas::charts(&node.indices, uvs);
@@ -132,7 +132,8 @@ fn assert_charts_apart(node: &scene::Node, size: u32) -> u32 {
 
 /// Checks a generated node against the primitive it came from (identity transform): UVs in
 /// `[0, 1]`, positive UV area per triangle, every attribute re-indexed through the vertex
-/// sources, and charts apart in its region. Returns `(charts, region side)`.
+/// sources, and charts apart in its region. Returns `(charts, texels along a side of the UV
+/// square)`.
 fn check_generated(level: &scene::Scene, node: usize, prim: &Primitive) -> (u32, u32) {
     let n = &level.nodes[node];
     assert!(n.generated_lightmap_uvs, "{}", n.name);
@@ -163,14 +164,15 @@ fn check_generated(level: &scene::Scene, node: usize, prim: &Primitive) -> (u32,
     let layout = atlas::layout(level);
     layout
         .validate(
-            level.settings.layout.max_page_size,
+            level.settings.layout.page_size,
             level.settings.layout.padding,
         )
         .unwrap();
     let region = layout.regions[node]
         .as_ref()
         .expect("a generated node is baked");
-    (assert_charts_apart(n, region.size), region.size)
+    let side = region.scale.round() as u32;
+    (assert_charts_apart(n, side), side)
 }
 
 /// A cube with hard edges, a UV sphere and a 10k-triangle sphere, none with `TEXCOORD_1`, get
@@ -386,7 +388,7 @@ fn instances_share_uvs_and_the_blob_is_in_gltf_numbering() {
         );
     }
     let layout = atlas::layout(&level);
-    let region = |i: usize| layout.regions[i].as_ref().unwrap().size;
+    let region = |i: usize| layout.regions[i].as_ref().unwrap().scale.round() as u32;
     assert!(region(1) > region(0), "{} vs {}", region(1), region(0));
     assert_charts_apart(a, region(0));
     assert_charts_apart(mirrored, region(2));

@@ -448,7 +448,7 @@ pub fn rasterize(width: u32, height: u32, triangles: &[RasterTriangle]) -> PageR
 }
 
 /// Rasterizes page `page` of `layout`: every triangle of every node placed there, in texel space
-/// through the node's `scale_offset`, clipped to the node's region.
+/// through the node's [`atlas::Region::to_texel`], clipped to the node's region.
 pub fn rasterize_page(scene: &scene::Scene, layout: &atlas::Layout, page: usize) -> PageRaster {
     let p = &layout.pages[page];
     let triangle_base = scene.triangle_offsets();
@@ -461,26 +461,14 @@ pub fn rasterize_page(scene: &scene::Scene, layout: &atlas::Layout, page: usize)
         let Some(uvs) = &node.lightmap_uvs else {
             continue;
         };
-        let s = region.size as f64;
-        let to_texel = |uv: Vec2| {
-            DVec2::new(
-                uv.x as f64 * s + region.x as f64,
-                uv.y as f64 * s + region.y as f64,
-            )
-        };
         for (k, t) in node.indices.iter().enumerate() {
             tris.push(RasterTriangle {
-                uv: t.map(|i| to_texel(uvs[i as usize])),
+                uv: t.map(|i| region.to_texel(uvs[i as usize])),
                 position: t.map(|i| node.positions[i as usize]),
                 normal: t.map(|i| node.normals[i as usize]),
                 chart: region.triangle_charts[k],
                 triangle: triangle_base[n] + k as u32,
-                clip: [
-                    region.x,
-                    region.y,
-                    region.x + region.size,
-                    region.y + region.size,
-                ],
+                clip: region.bounds(),
             });
         }
     }

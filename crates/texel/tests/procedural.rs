@@ -11,7 +11,7 @@ fn raster_of(b: &GltfBuilder) -> (scene::Scene, atlas::Layout, Vec<texel::PageRa
     let layout = atlas::layout(&level);
     layout
         .validate(
-            level.settings.layout.max_page_size,
+            level.settings.layout.page_size,
             level.settings.layout.padding,
         )
         .unwrap();

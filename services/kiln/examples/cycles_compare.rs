@@ -139,6 +139,17 @@ fn load(path: &Path, preset: Preset, threads: usize, store: &cas::Store) -> anyh
     Level::load(path, &options, store)
 }
 
+/// The texels along a side of a node's UV square (what Cycles bakes the node's image at): the
+/// region's density, a whole number at the densities these scenes use.
+fn uv_square(r: &atlas::Region) -> usize {
+    assert!(
+        r.scale.fract() == 0.0,
+        "a region of {} texels per UV unit",
+        r.scale
+    );
+    r.scale as usize
+}
+
 /// Every baked node's region, by node name (names must be unique: Blender's object names).
 fn layout_json(level: &Level) -> Value {
     let mut nodes = serde_json::Map::new();
@@ -147,7 +158,7 @@ fn layout_json(level: &Level) -> Value {
         let page = &level.layout.pages[r.page];
         nodes.insert(
             level.scene.nodes[n].name.clone(),
-            json!({"node": n, "page": page.id, "x": r.x, "y": r.y, "size": r.size,
+            json!({"node": n, "page": page.id, "x": r.x, "y": r.y, "size": uv_square(r),
                    "scale_offset": r.scale_offset}),
         );
     }
@@ -235,9 +246,12 @@ fn compared_texels(level: &Level, valid: &[Vec<bool>]) -> Vec<Texel> {
         let raster = texel::rasterize_page(&level.scene, &level.layout, r.page);
         let frame = lightmap::TexelFrame::from_raster(&raster, &valid[r.page]);
         let (w, h) = (raster.width as i64, raster.height as i64);
-        for b in 0..r.size as i64 {
-            for a in 0..r.size as i64 {
-                let (x, y) = (r.x as i64 + a, r.y as i64 + b);
+        let k = uv_square(r) as i64;
+        let [x0, y0, x1, y1] = r.bounds().map(i64::from);
+        for y in y0..y1 {
+            for x in x0..x1 {
+                // The texel of the node's UV square (the Cycles image) this page texel is.
+                let (a, b) = (x - r.offset[0] as i64, y - r.offset[1] as i64);
                 let t = (y * w + x) as usize;
                 if !frame.valid[t] {
                     continue;
@@ -260,7 +274,7 @@ fn compared_texels(level: &Level, valid: &[Vec<bool>]) -> Vec<Texel> {
                     .unwrap_or(Vec3::ZERO);
                 out.push(Texel {
                     node: level.scene.nodes[n].name.clone(),
-                    region_texel: (b * r.size as i64 + a) as usize,
+                    region_texel: (b * k + a) as usize,
                     page: r.page,
                     page_texel: t,
                     normal: frame.normals[t],
@@ -552,7 +566,7 @@ fn position_check(
     Ok((sum / texels.len().max(1) as f64, max))
 }
 
-/// The region side of the node named `name`.
+/// The UV square side (texels) of the node named `name`.
 fn texel_size(level: &Level, name: &str) -> usize {
     let n = level
         .scene
@@ -560,7 +574,7 @@ fn texel_size(level: &Level, name: &str) -> usize {
         .iter()
         .position(|n| n.name == name)
         .unwrap();
-    level.layout.regions[n].as_ref().unwrap().size as usize
+    uv_square(level.layout.regions[n].as_ref().unwrap())
 }
 
 /// World length of one texel of `node` at `size` texels per side: sqrt(world area / UV area) /

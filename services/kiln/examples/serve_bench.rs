@@ -685,7 +685,7 @@ fn rescan_100(bin: &Path, scratch: &Path) -> Result<()> {
     let gltf = std::fs::read(source.join("cornell.gltf"))?;
     let project = scratch.join("hundred");
     std::fs::create_dir_all(&project)?;
-    let sidecar = "[layout]\nmax_page_size = 512\npadding = 4\n\n[bake]\nsamples = 1\n\
+    let sidecar = "[layout]\npage_size = 512\npadding = 4\n\n[bake]\nsamples = 1\n\
                    bounces = 0\n\n[sky]\nradiance = [0.0, 0.0, 0.0]\n\n[compress]\n\
                    enabled = false\n";
     for i in 0..LEVELS {

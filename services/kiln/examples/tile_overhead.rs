@@ -60,7 +60,7 @@ fn main() -> anyhow::Result<()> {
             std::fs::write(
                 dir.path().join("cornell.kiln.toml"),
                 format!(
-                    "[layout]\nmax_page_size = 512\npadding = 4\n[bake]\nbounces = 4\n\
+                    "[layout]\npage_size = 512\npadding = 4\n[bake]\nbounces = 4\n\
                      tile_texels = {tile_texels}\n[sky]\nradiance = [0.0, 0.0, 0.0]\n"
                 ),
             )?;

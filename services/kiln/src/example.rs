@@ -89,7 +89,7 @@ pub fn write_project(dir: &Path) -> std::io::Result<()> {
     ));
     formats::write_atomic(dir.join("cornell.gltf"), &serde_json::to_vec_pretty(&root)?)
         .map_err(std::io::Error::other)?;
-    let sidecar = "# Level settings for cornell.gltf (see README: Settings).\n[layout]\nmax_page_size = 512\npadding = 4\n\n[bake]\nbounces = 4\n\n[sky]\nradiance = [0.0, 0.0, 0.0]\n";
+    let sidecar = "# Level settings for cornell.gltf (see README: Settings).\n[layout]\npage_size = 512\npadding = 4\n\n[bake]\nbounces = 4\n\n[sky]\nradiance = [0.0, 0.0, 0.0]\n";
     formats::write_atomic(dir.join("cornell.kiln.toml"), sidecar.as_bytes())
         .map_err(std::io::Error::other)?;
     Ok(())

@@ -42,7 +42,7 @@ pub fn inspect(
         .map(|w| w.to_string())
         .collect();
     let mut lightmaps = Vec::new();
-    for (page, raster) in layout.pages.iter().zip(&rasters) {
+    for (p, (page, raster)) in layout.pages.iter().zip(&rasters).enumerate() {
         for o in raster.overlaps.iter().take(MAX_OVERLAP_LINES) {
             warnings.push(format!("lightmap {:?}: charts {} and {} claim the same {} texel(s) (overlapping UVs or charts closer than a texel); chart {} keeps them", page.id, o.kept, o.dropped, o.texels, o.kept));
         }
@@ -65,6 +65,10 @@ pub fn inspect(
             utilization: raster.covered_texels() as f64
                 / (f64::from(page.width) * f64::from(page.height)).max(1.0),
             seam_edges: 0,
+            rescaled_charts: (layout.regions.iter().flatten())
+                .filter(|r| r.page == p && r.rescaled)
+                .map(|r| r.chart_count)
+                .sum(),
         });
     }
     let found = &*loaded.seams;
@@ -133,8 +137,18 @@ pub fn render(r: &InspectReport) -> String {
         let pct = 100.0 * l.utilization;
         let _ = writeln!(
             s,
-            "    {:<12} {:>5} x {:<5} {:>4} charts  {:>9} covered texels ({pct:.1}%)  {:>6} seam edges",
-            l.id, l.width, l.height, l.charts, l.covered_texels, l.seam_edges
+            "    {:<12} {:>5} x {:<5} {:>4} charts  {:>9} covered texels ({pct:.1}%)  {:>6} seam edges{}",
+            l.id,
+            l.width,
+            l.height,
+            l.charts,
+            l.covered_texels,
+            l.seam_edges,
+            if l.rescaled_charts > 0 {
+                format!("  {} charts rescaled", l.rescaled_charts)
+            } else {
+                String::new()
+            }
         );
     }
     if !r.nodes_layout.is_empty() {

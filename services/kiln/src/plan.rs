@@ -362,7 +362,7 @@ fn page_jobs(
         .iter()
         .flatten()
         .filter(|r| r.page == p)
-        .map(|r| (r.x, r.y, r.size));
+        .map(|r| (r.x, r.y, r.width, r.height));
     let bands = bake::plan_tiles(
         page.width,
         page.height,

@@ -118,7 +118,7 @@ fn level(dir: &Path, samples: u32) -> PathBuf {
     std::fs::write(
         dir.join("cornell.kiln.toml"),
         format!(
-            "[layout]\nmax_page_size = 128\n[bake]\nsamples = {samples}\nbounces = 1\n\
+            "[layout]\npage_size = 128\n[bake]\nsamples = {samples}\nbounces = 1\n\
              tile_texels = 512\n[sky]\nradiance = [0.1, 0.1, 0.1]\n"
         ),
     )

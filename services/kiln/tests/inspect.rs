@@ -132,9 +132,13 @@ fn procedural_cylinder_summary() {
         Some(512.0 / (w * h))
     );
     assert_eq!(v["lightmaps"][0]["charts"], 1);
+    // The cylinder's UVs fill v in [0, 0.5]: its region, and so its page, is 32 x 16 texels
+    // (the part of the UV square the chart uses), which the chart covers entirely.
+    assert_eq!((w, h), (32.0, 16.0));
+    assert_eq!(v["lightmaps"][0]["utilization"].as_f64(), Some(1.0));
     assert_eq!(
         v["nodes_layout"][0]["scale_offset"],
-        serde_json::json!([1.0, 1.0, 0.0, 0.0])
+        serde_json::json!([1.0, 2.0, 0.0, 0.0])
     );
     // The readable form names the page and the node.
     let text = kiln().arg("inspect").arg(&path).output().unwrap();

@@ -45,7 +45,7 @@ fn level(dir: &Path) -> std::path::PathBuf {
     .unwrap();
     std::fs::write(
         dir.join("cornell.kiln.toml"),
-        "[layout]\nmax_page_size = 256\n[bake]\nsamples = 8\nbounces = 1\ntile_texels = 2048\n\
+        "[layout]\npage_size = 256\n[bake]\nsamples = 8\nbounces = 1\ntile_texels = 2048\n\
          [sky]\nexr = \"skies/day.exr\"\n[compress]\nquality = \"very_fast\"\n",
     )
     .unwrap();

@@ -152,9 +152,12 @@ fn save_fetch_and_incremental_rebakes() {
     // (atlas u = offset_u, the chart's u = 0) is in the seam's footprints.
     let lm = page["id"].as_str().unwrap();
     let so = &manifest["nodes_layout"][0]["scale_offset"];
-    let w = page["width"].as_f64().unwrap();
+    let (w, h) = (
+        page["width"].as_f64().unwrap(),
+        page["height"].as_f64().unwrap(),
+    );
     let x = (so[2].as_f64().unwrap() * w).round() as u32;
-    let y = ((so[3].as_f64().unwrap() + 0.25 * so[1].as_f64().unwrap()) * w) as u32;
+    let y = ((so[3].as_f64().unwrap() + 0.25 * so[1].as_f64().unwrap()) * h) as u32;
     let texel = d.json(&format!("/v1/levels/{id}/texel?lightmap={lm}&x={x}&y={y}"));
     for stage in [
         "sh",

@@ -21,7 +21,7 @@ fn write_sidecar(dir: &Path, bake: &str, rest: &str) {
     std::fs::write(
         dir.join("cornell.kiln.toml"),
         format!(
-            "[layout]\nmax_page_size = 512\npadding = 4\n[bake]\nbounces = 4\n{bake}\n\
+            "[layout]\npage_size = 512\npadding = 4\n[bake]\nbounces = 4\n{bake}\n\
              [sky]\nradiance = [0.0, 0.0, 0.0]\n{rest}"
         ),
     )

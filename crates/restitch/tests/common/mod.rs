@@ -85,7 +85,8 @@ pub fn pillars_seam_scene(count: u32, resolution: u32) -> SeamScene {
 }
 
 /// The level of `b` imported through a temporary glTF, its seams found, a map of `fill` over
-/// atlas `(u, v)` stitched and compressed with `quality`.
+/// texel coordinates divided by the page width (atlas `(u, v)` on a square page) stitched and
+/// compressed with `quality`.
 pub fn seam_scene_of(
     b: &GltfBuilder,
     quality: Quality,
@@ -108,7 +109,9 @@ pub fn seam_scene_of(
             data: (0..p.width * p.height)
                 .flat_map(|t| {
                     let u = ((t % p.width) as f32 + 0.5) / p.width as f32;
-                    let v = ((t / p.width) as f32 + 0.5) / p.height as f32;
+                    // Both over the page's width: the fill's scale in texels does not depend
+                    // on how tall the page is (it is as tall as its charts need).
+                    let v = ((t / p.width) as f32 + 0.5) / p.width as f32;
                     fill(u, v)
                 })
                 .collect(),

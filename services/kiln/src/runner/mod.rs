@@ -208,7 +208,7 @@ impl JobRunner<'_> {
         let layout = atlas::layout(&scene);
         let s = &scene.settings.layout;
         layout
-            .validate(s.max_page_size, s.padding)
+            .validate(s.page_size, s.padding)
             .map_err(|e| fail(format!("internal: layout invariant broken: {e}")))?;
         let s = st::LayoutStats {
             pages: layout.pages.len(),
