@@ -148,6 +148,8 @@ struct Want {
     /// Texels per unit of UV.
     scale: f64,
     rescaled: bool,
+    /// The density over the one it wanted (below 1 when it was scaled down to fit a page).
+    kept: f64,
     page: Option<String>,
     charts: (Vec<u32>, u32),
 }
@@ -182,6 +184,7 @@ pub fn layout(scene: &Scene) -> Layout {
     let mut wants: Vec<Want> = (scene.nodes.iter().enumerate())
         .filter_map(|(i, node)| want(i, node, settings, &mut warnings))
         .collect();
+    too_dense(&wants, settings, &mut warnings);
 
     // Named pages in order of first appearance, then automatic pages.
     let mut named: BTreeMap<String, Vec<usize>> = BTreeMap::new();
@@ -325,6 +328,35 @@ pub fn layout(scene: &Scene) -> Layout {
     }
 }
 
+/// One warning for the level when more than 1% of its charts were scaled down to fit a page:
+/// the density that would fit them all, and the likely cause (a file in centimetres or
+/// millimetres, read as glTF's metres).
+fn too_dense(
+    wants: &[Want],
+    settings: &scene::settings::LayoutSettings,
+    warnings: &mut Vec<Warning>,
+) {
+    let charts: u32 = wants.iter().map(|w| w.charts.1).sum();
+    let rescaled: u32 = wants
+        .iter()
+        .filter(|w| w.rescaled)
+        .map(|w| w.charts.1)
+        .sum();
+    if rescaled as f64 <= 0.01 * charts as f64 {
+        return;
+    }
+    let kept = wants.iter().map(|w| w.kept).fold(1.0, f64::min);
+    warnings.push(Warning {
+        subject: "[layout] texels_per_unit".into(),
+        message: format!(
+            "{rescaled} of {charts} charts ({:.1}%) were scaled down to fit a {}-texel page;              about {:.3} texels per unit ({kept:.3} times the density) would fit them all              (a file modelled in centimetres or millimetres, not glTF's metres, needs 1/100 or              1/1000 of a density in metres)",
+            100.0 * rescaled as f64 / charts as f64,
+            settings.page_size,
+            settings.texels_per_unit as f64 * kept,
+        ),
+    });
+}
+
 /// A region's map in page units, as the manifest stores it.
 fn scale_offset(r: &Region, p: &Page) -> [f32; 4] {
     let (w, h) = (p.width as f64, p.height as f64);
@@ -408,6 +440,7 @@ fn want(
         rescaled = true;
     }
     Some(Want {
+        kept: scale / raw.max(f64::MIN_POSITIVE),
         node: i,
         uv_min,
         uv_max,

@@ -124,4 +124,19 @@ fn a_node_past_the_page_size_is_rescaled_and_named() {
             .count()
             == 1
     );
+    // One chart in six is more than 1%: the level is told which density would fit.
+    let level_warning = (layout.warnings.iter())
+        .find(|w| w.subject == "[layout] texels_per_unit")
+        .expect("a level warning");
+    assert!(
+        level_warning.message.contains("1 of 6 charts"),
+        "{level_warning}"
+    );
+    // 200 m of quad at 16 per unit is 3200 texels, so 1024 / 3200 of the density fits: 5.12.
+    assert!(
+        level_warning
+            .message
+            .contains("about 5.120 texels per unit"),
+        "{level_warning}"
+    );
 }
