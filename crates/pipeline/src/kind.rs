@@ -24,10 +24,12 @@ use crate::error::{Error, ErrorKind};
 
 /// Version of the [`JobKind::Import`] stage (glTF to the internal scene). 2: the job reads
 /// the level's files from its input blobs and writes the scene and the sky as artifacts
-/// (issue 14).
-pub const IMPORT_VERSION: u32 = 2;
-/// Version of the [`JobKind::Layout`] stage (the lightmap atlas of a scene).
-pub const LAYOUT_VERSION: u32 = 1;
+/// (issue 14). 3: the scene's `[layout] page_size` (was `max_page_size`) and generated charts on
+/// whole 4x4 blocks (issue 16).
+pub const IMPORT_VERSION: u32 = 3;
+/// Version of the [`JobKind::Layout`] stage (the lightmap atlas of a scene). 2: a region is the
+/// rectangle of its node's charts with its own texel map, MaxRects-packed (issue 16).
+pub const LAYOUT_VERSION: u32 = 2;
 /// Version of the [`JobKind::Raster`] stage (one page's texels and sample points). 2: each
 /// sample point carries its triangle's corners in the texel's square (`footprint`), where the
 /// bake spreads its samples (issue 12).
