@@ -233,8 +233,13 @@ pub fn layout(scene: &Scene) -> Layout {
             let w = &mut wants[only];
             let (ew, eh) = w.extent(w.scale, u32::MAX);
             let side = ew.max(eh).next_power_of_two().min(max);
-            // Fill the page's side: the longer side of the UV box spans `side` texels.
-            let fill = side as f64 / w.longer_side();
+            // Fill the page's side: the longer side of the UV box spans `side` texels (less one
+            // block when the box's corner, snapped to the block grid, would push it past).
+            let mut fill = side as f64 / w.longer_side();
+            let (fw, fh) = w.extent(fill, u32::MAX);
+            if fw.max(fh) > side {
+                fill = (side as f64 - 4.0).max(1.0) / w.longer_side();
+            }
             w.rescaled |= fill < w.scale;
             w.scale = fill;
             pages.push(Page {
@@ -247,6 +252,7 @@ pub fn layout(scene: &Scene) -> Layout {
             place(&mut pages, page, &wants[only], 0, 0);
             continue;
         }
+        let mut previous = Vec::new();
         let spots = loop {
             let sizes: Vec<(u32, u32)> = members
                 .iter()
@@ -256,6 +262,22 @@ pub fn layout(scene: &Scene) -> Layout {
             if let Some(spots) = spots.iter().copied().collect::<Option<Vec<_>>>() {
                 break spots;
             }
+            if sizes == previous {
+                // Every region is down to one block and they still do not fit one page: the
+                // ones that do not fit are not baked (halving further changes nothing).
+                warnings.push(Warning {
+                    subject: format!("lightmap {name:?}"),
+                    message: format!(
+                        "its {} nodes do not fit in one {max}x{max} page even at one 4x4 block each: those that do not fit are not baked",
+                        members.len()
+                    ),
+                });
+                break spots
+                    .iter()
+                    .map(|s| s.unwrap_or((usize::MAX, 0, 0)))
+                    .collect();
+            }
+            previous = sizes;
             for &k in members {
                 wants[k].scale /= 2.0;
                 wants[k].rescaled = true;
@@ -268,6 +290,7 @@ pub fn layout(scene: &Scene) -> Layout {
             });
         };
         let placed: Vec<(usize, Corner, Size)> = (members.iter().zip(&spots))
+            .filter(|(_, s)| s.0 == 0)
             .map(|(&k, &(_, x, y))| (k, (x, y), wants[k].extent(wants[k].scale, max)))
             .collect();
         let (w, h) = extent(placed.iter().map(|&(_, at, size)| (at, size)));
