@@ -434,10 +434,18 @@ fn want(
         lo.clamp(DVec2::ZERO, DVec2::ONE),
         hi.clamp(DVec2::ZERO, DVec2::ONE),
     );
-    if uv_area.is_nan() || uv_area <= 1e-12 || (uv_max - uv_min).min_element() <= 0.0 {
+    if uv_area.is_nan() || uv_area <= 1e-12 {
         warn(
             subject,
             "lightmap UVs have zero area: node not baked".into(),
+        );
+        return None;
+    }
+    if (uv_max - uv_min).min_element() <= 0.0 {
+        warn(
+            subject,
+            "lightmap UVs lie outside [0, 1] (no part of the UV square is used): node not baked"
+                .into(),
         );
         return None;
     }

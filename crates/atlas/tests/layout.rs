@@ -1,5 +1,6 @@
-//! Named pages (`extras.kiln.lightmap`): a node alone fills its page; nodes that cannot fit
-//! one page even at the smallest region end the halving with a warning instead of looping.
+//! Layout edge cases: named pages (`extras.kiln.lightmap`: a node alone fills its page; nodes
+//! that cannot fit one page even at the smallest region end the halving with a warning instead
+//! of looping) and UVs outside the UV square.
 
 use scene::LevelSettings;
 use serde_json::json;
@@ -43,6 +44,31 @@ fn too_many_nodes_for_a_named_page_end_with_a_warning() {
             .warnings
             .iter()
             .any(|w| w.message.contains("those that do not fit are not baked")),
+        "{:?}",
+        layout.warnings
+    );
+}
+
+/// A node whose lightmap UVs all lie outside the UV square is not baked, and the warning says
+/// why (not "zero area").
+#[test]
+fn uvs_entirely_outside_the_square_are_named() {
+    let mut b = fixtures::mixed_instances(2, 1, 5);
+    let mut shifted = scene::procedural::quad();
+    for uv in shifted.uv1.as_mut().unwrap() {
+        uv[0] += 2.0;
+    }
+    let m = b.add_mesh("shifted", shifted);
+    b.nodes
+        .push(scene::procedural::NodeSpec::mesh("shifted", m));
+    let level = import(&b, 1024);
+    let layout = atlas::layout(&level);
+    assert!(layout.regions[2].is_none());
+    assert!(
+        layout
+            .warnings
+            .iter()
+            .any(|w| w.subject == "node \"shifted\"" && w.message.contains("lie outside [0, 1]")),
         "{:?}",
         layout.warnings
     );
