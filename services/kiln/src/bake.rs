@@ -356,7 +356,11 @@ pub fn bake_on(
     };
     let store = crate::cache::open_for_level(&req.scene, req.cache.as_deref())?;
     let level = Level::load(&req.scene, &options, &store)?;
-    for w in level.scene.warnings.iter().chain(&level.layout.warnings) {
+    let light = level.light_warning();
+    for w in (level.scene.warnings.iter())
+        .chain(&level.layout.warnings)
+        .chain(&light)
+    {
         eprintln!("warning: {w}");
     }
     let load_seconds = t0.elapsed().as_secs_f64();

@@ -35,10 +35,12 @@ pub fn inspect(
         raster_jobs.iter().map(|o| o.seconds).sum(),
     );
     let (level, layout) = (&*loaded.scene, &*loaded.layout);
+    let light = loaded.light_warning();
     let mut warnings: Vec<String> = level
         .warnings
         .iter()
         .chain(&layout.warnings)
+        .chain(&light)
         .map(|w| w.to_string())
         .collect();
     let mut lightmaps = Vec::new();

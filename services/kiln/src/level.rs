@@ -120,6 +120,42 @@ pub struct Level {
     pub front: pipeline::RunReport,
 }
 
+impl Level {
+    /// A warning when nothing in the level emits light: no punctual light, no emissive
+    /// material, and a `[sky]` that is black (no `exr`, and `radiance` absent or zero, or an
+    /// `intensity` of zero). Its lightmaps are then black at any sample count: a user who
+    /// forgot the sky (the default is black) learns it before the bake, not from the images.
+    pub fn light_warning(&self) -> Option<scene::Warning> {
+        let scene = &self.scene;
+        let emissive = scene
+            .materials
+            .iter()
+            .any(|m| m.emissive.iter().any(|&e| e > 0.0));
+        let sky = self.settings.stages.get("sky");
+        let get = |k: &str| sky.and_then(|s| s.get(k));
+        let intensity =
+            get("intensity").and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
+        let radiance_lit = get("radiance").and_then(|v| v.as_array()).is_some_and(|a| {
+            a.iter().any(|x| {
+                x.as_float()
+                    .or(x.as_integer().map(|i| i as f64))
+                    .is_some_and(|x| x != 0.0)
+            })
+        });
+        let sky_lit = (get("exr").is_some() || radiance_lit) && intensity != Some(0.0);
+        if !scene.lights.is_empty() || emissive || sky_lit {
+            return None;
+        }
+        Some(scene::Warning {
+            subject: "[sky]".into(),
+            message: "nothing in the level emits light (no punctual lights, no emissive \
+                      materials, and the sky is black, its default): every lightmap will be \
+                      black; set [sky] radiance = [r, g, b] or exr = \"sky.exr\" in the sidecar"
+                .into(),
+        })
+    }
+}
+
 fn sidecar_context(path: &Path, section: &str) -> String {
     format!(
         "{}: [{section}]",

@@ -163,3 +163,40 @@ fn exit_codes() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-level.gltf"));
 }
+
+/// A level where nothing emits light (no lights, no emissive material, the default black sky)
+/// is told so before its bake; a constant sky in the sidecar silences it.
+#[test]
+fn a_level_without_light_is_warned() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("dark.glb");
+    let mut b = scene::procedural::GltfBuilder::default();
+    let m = b.add_mesh("cylinder", scene::procedural::cut_cylinder(16, 4));
+    b.nodes
+        .push(scene::procedural::NodeSpec::mesh("cylinder", m).resolution(32));
+    b.write(&path).unwrap();
+    let warnings = |path: &Path| -> Vec<String> {
+        let out = kiln()
+            .arg("inspect")
+            .arg("--json")
+            .arg(path)
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        serde_json::from_value(v["warnings"].clone()).unwrap()
+    };
+    let dark = warnings(&path);
+    assert!(
+        dark.iter()
+            .any(|w| w.contains("nothing in the level emits light")),
+        "{dark:?}"
+    );
+    std::fs::write(
+        dir.path().join("dark.kiln.toml"),
+        "[sky]\nradiance = [0.5, 0.5, 0.5]\n",
+    )
+    .unwrap();
+    let lit = warnings(&path);
+    assert!(!lit.iter().any(|w| w.contains("emits light")), "{lit:?}");
+}
