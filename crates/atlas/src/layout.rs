@@ -372,7 +372,10 @@ fn too_dense(
     warnings.push(Warning {
         subject: "[layout] texels_per_unit".into(),
         message: format!(
-            "{rescaled} of {charts} charts ({:.1}%) were scaled down to fit a {}-texel page;              about {:.3} texels per unit ({kept:.3} times the density) would fit them all              (a file modelled in centimetres or millimetres, not glTF's metres, needs 1/100 or              1/1000 of a density in metres)",
+            "{rescaled} of {charts} charts ({:.1}%) were scaled down to fit a {}-texel page; \
+             about {:.3} texels per unit ({kept:.3} times the density) would fit them all (a \
+             file modelled in centimetres or millimetres, not glTF's metres, needs 1/100 or \
+             1/1000 of a density in metres)",
             100.0 * rescaled as f64 / charts as f64,
             settings.page_size,
             settings.texels_per_unit as f64 * kept,

@@ -8,7 +8,7 @@ use serde_json::json;
 fn import(b: &scene::procedural::GltfBuilder, page_size: u32) -> scene::Scene {
     let mut settings = LevelSettings::default();
     settings.layout.page_size = page_size;
-    scene::import_bytes(&b.to_glb(), std::path::Path::new("level.glb"), settings).unwrap()
+    fixtures::import_with(b, settings).unwrap()
 }
 
 /// A node alone in a named page gets the page's whole side, its UV box corner on a block.

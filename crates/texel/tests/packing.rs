@@ -9,7 +9,7 @@ use scene::LevelSettings;
 fn import(b: &scene::procedural::GltfBuilder, texels_per_unit: f32) -> scene::Scene {
     let mut settings = LevelSettings::default();
     settings.layout.texels_per_unit = texels_per_unit;
-    scene::import_bytes(&b.to_glb(), std::path::Path::new("level.glb"), settings).unwrap()
+    fixtures::import_with(b, settings).unwrap()
 }
 
 fn rasters(level: &scene::Scene, layout: &atlas::Layout) -> Vec<texel::PageRaster> {

@@ -131,18 +131,16 @@ impl Level {
             .materials
             .iter()
             .any(|m| m.emissive.iter().any(|&e| e > 0.0));
-        let sky = self.settings.stages.get("sky");
-        let get = |k: &str| sky.and_then(|s| s.get(k));
-        let intensity =
-            get("intensity").and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
-        let radiance_lit = get("radiance").and_then(|v| v.as_array()).is_some_and(|a| {
-            a.iter().any(|x| {
-                x.as_float()
-                    .or(x.as_integer().map(|i| i as f64))
-                    .is_some_and(|x| x != 0.0)
-            })
+        // The sky as the bake reads it; a map counts as lit without being read (a stand-in of
+        // one white texel), and an invalid table is the bake's own error, not this warning's.
+        let sky = bake::Sky::from_stage_table(self.settings.stages.get("sky"), |_| {
+            Ok((1, 1, vec![[1.0; 3]]))
         });
-        let sky_lit = (get("exr").is_some() || radiance_lit) && intensity != Some(0.0);
+        let sky_lit = match sky {
+            Ok(bake::Sky::Constant(c)) => c.iter().any(|&v| v != 0.0),
+            Ok(bake::Sky::LatLong { intensity, .. }) => intensity != 0.0,
+            Err(_) => true,
+        };
         if !scene.lights.is_empty() || emissive || sky_lit {
             return None;
         }

@@ -102,16 +102,22 @@ fn validator_files_never_crash_the_cli() {
     }
 }
 
-/// The procedural cylinder through the CLI: the numbers derived by hand.
-#[test]
-fn procedural_cylinder_summary() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("cylinder.glb");
+/// Writes `dir/name`: one cut cylinder (16 segments, 4 rings) at resolution 32, no light.
+fn write_cylinder(dir: &Path, name: &str) -> PathBuf {
+    let path = dir.join(name);
     let mut b = scene::procedural::GltfBuilder::default();
     let m = b.add_mesh("cylinder", scene::procedural::cut_cylinder(16, 4));
     b.nodes
         .push(scene::procedural::NodeSpec::mesh("cylinder", m).resolution(32));
     b.write(&path).unwrap();
+    path
+}
+
+/// The procedural cylinder through the CLI: the numbers derived by hand.
+#[test]
+fn procedural_cylinder_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_cylinder(dir.path(), "cylinder.glb");
     let out = kiln()
         .arg("inspect")
         .arg("--json")
@@ -169,12 +175,7 @@ fn exit_codes() {
 #[test]
 fn a_level_without_light_is_warned() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("dark.glb");
-    let mut b = scene::procedural::GltfBuilder::default();
-    let m = b.add_mesh("cylinder", scene::procedural::cut_cylinder(16, 4));
-    b.nodes
-        .push(scene::procedural::NodeSpec::mesh("cylinder", m).resolution(32));
-    b.write(&path).unwrap();
+    let path = write_cylinder(dir.path(), "dark.glb");
     let warnings = |path: &Path| -> Vec<String> {
         let out = kiln()
             .arg("inspect")
