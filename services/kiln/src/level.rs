@@ -161,13 +161,16 @@ fn sidecar_context(path: &Path, section: &str) -> String {
     )
 }
 
-/// Levels loaded by [`Level::load`] in this process (for tests and benchmarks that check what
-/// imports: the texel query must not).
-static LOADS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+thread_local! {
+    /// Levels loaded by [`Level::load`] on this thread (for tests and benchmarks that check
+    /// what imports: the texel query must not). Per thread, so that tests running side by side
+    /// in one process do not count each other's loads.
+    static LOADS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
 
-/// How many times [`Level::load`] ran in this process.
+/// How many times [`Level::load`] ran on this thread.
 pub fn loads() -> u64 {
-    LOADS.load(std::sync::atomic::Ordering::Relaxed)
+    LOADS.with(|l| l.get())
 }
 
 /// The files a level reads, found cheaply (no import): the level, its sidecar (listed even when
@@ -217,7 +220,7 @@ impl Level {
         store: &cas::Store,
         memo: Arc<Memo>,
     ) -> anyhow::Result<Self> {
-        LOADS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        LOADS.with(|l| l.set(l.get() + 1));
         let access = options.confine.access(path)?;
         let Inputs {
             base,
