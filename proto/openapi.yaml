@@ -226,6 +226,7 @@ components:
         progress: { type: number, minimum: 0, maximum: 1 }
         cache_hit: { type: boolean }
         error: { type: string }
+        worker: { type: string, description: "The build-farm worker that runs (or ran) the job, when the daemon bakes on a farm (`kiln serve --farm`); absent for jobs the daemon runs itself." }
         elapsed_s: { type: number, minimum: 0, description: "Seconds the job has been running, measured by the daemon from its start to this update; a finished job's whole run time (the measured cost the dashboard's ETA uses). Absent for a job that never started (queued, or a cache hit without a start)." }
     JobList:
       type: object
@@ -238,7 +239,7 @@ components:
         - type: object
           required: [type, job]
           properties:
-            type: { enum: [job_started, job_progress, job_finished, job_failed, job_cancelled] }
+            type: { enum: [job_started, job_assigned, job_progress, job_finished, job_failed, job_cancelled] }
             job: { $ref: "#/components/schemas/JobInfo" }
         - type: object
           required: [type, level, manifest_digest, quality]

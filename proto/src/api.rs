@@ -191,6 +191,10 @@ pub struct JobInfo {
     /// Why it failed, when it did.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+    /// The build-farm worker that runs (or ran) the job, when the daemon sends jobs to a farm
+    /// (`kiln serve --farm`); absent for jobs run in the daemon's own process.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub worker: Option<String>,
     /// Seconds the job has been running (measured by the daemon from its `Started` report to
     /// this update; for a finished job, its whole run time): the measured job cost that the
     /// dashboard's ETA is computed from. Absent for a job that never started (queued, or a
@@ -212,6 +216,11 @@ pub struct JobList {
 pub enum Event {
     /// A job started running.
     JobStarted {
+        /// The job.
+        job: JobInfo,
+    },
+    /// A build-farm worker took the job (`job.worker` names it; again on a redelivery).
+    JobAssigned {
         /// The job.
         job: JobInfo,
     },

@@ -146,6 +146,8 @@ pub enum EventState {
     Started,
     /// The runner reported progress, a fraction in `[0, 1]`.
     Progress(f32),
+    /// A farm worker of this name took the job (again, on a redelivery): the job runs there.
+    Assigned(String),
     /// The job finished; `cache_hit` says whether the runner was skipped.
     Finished {
         /// Whether the result came from the action cache.
@@ -263,6 +265,17 @@ impl<'a> JobContext<'a> {
             kind: self.spec.kind,
             label: self.spec.label.clone(),
             state: EventState::Progress(f),
+        });
+    }
+
+    /// Reports that the farm worker `worker` took the job (a runner that sends jobs elsewhere).
+    pub fn assigned(&self, worker: &str) {
+        self.events.event(Event {
+            job: self.id,
+            key: Some(self.key),
+            kind: self.spec.kind,
+            label: self.spec.label.clone(),
+            state: EventState::Assigned(worker.to_owned()),
         });
     }
 

@@ -119,7 +119,7 @@ export async function rebake(id, token, body = {}) {
  */
 export function events(onEvent, onState) {
   const names = [
-    'job_started', 'job_progress', 'job_finished', 'job_failed', 'job_cancelled',
+    'job_started', 'job_assigned', 'job_progress', 'job_finished', 'job_failed', 'job_cancelled',
     'level_published', 'level_changed', 'level_removed',
     'grade_published', 'grade_changed', 'grade_removed', 'lagged',
   ];

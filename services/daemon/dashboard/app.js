@@ -123,7 +123,7 @@ async function snapshot() {
 function onEvent(e, id) {
   if (id) state.lastEventId = id;
   switch (e.type) {
-    case 'job_started': case 'job_progress': case 'job_finished': case 'job_failed': case 'job_cancelled':
+    case 'job_started': case 'job_assigned': case 'job_progress': case 'job_finished': case 'job_failed': case 'job_cancelled':
       upsertJob(e.job, id);
       if (e.type !== 'job_progress') healthSoon();
       break;

@@ -135,7 +135,7 @@ export function renderJobs(root, state, id) {
     const cells = el('div', 'cells');
     for (const j of list.sort((a, b) => a.info.label.localeCompare(b.info.label, undefined, { numeric: true }))) {
       const c = el('span', `cell ${j.info.state}${j.info.cache_hit ? ' hit' : ''}`);
-      c.title = `${j.info.label}: ${j.info.state}${j.info.cache_hit ? ' (cache hit)' : ''}${j.info.elapsed_s ? `, ${seconds(j.info.elapsed_s)}` : ''}`;
+      c.title = `${j.info.label}: ${j.info.state}${j.info.cache_hit ? ' (cache hit)' : ''}${j.info.elapsed_s ? `, ${seconds(j.info.elapsed_s)}` : ''}${j.info.worker ? `, on ${j.info.worker}` : ''}`;
       cells.append(c);
     }
     row.append(

@@ -88,6 +88,13 @@ pub trait Baker: Send + Sync + 'static {
         ))
     }
 
+    /// More Prometheus text for `/metrics`, after the daemon's own: complete `# HELP`, `# TYPE`
+    /// and sample lines of metrics the pipeline keeps (a build farm's queue and workers).
+    /// Blocking, like every method; called on a blocking thread. Default: none.
+    fn metrics(&self) -> String {
+        String::new()
+    }
+
     /// Identifies the pipeline's version and settings that are not in the level's files (a
     /// build id, a command-line quality override). It is part of the daemon's cache key for a
     /// whole-level bake, so changing it rebakes instead of serving an old manifest. Default: "".

@@ -279,6 +279,7 @@ impl Fit {
                 progress: (state == JobState::Queued).then_some(0.0),
                 cache_hit: false,
                 error,
+                worker: None,
             },
         );
     }

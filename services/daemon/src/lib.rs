@@ -103,7 +103,7 @@ use tracing::info;
 pub use baker::{BakeContext, BakeError, BakeErrorKind, Baker, JobEvent, Quality};
 pub use error::{Error, ErrorKind, Result};
 pub use grades::GRADE_JOB_VERSION;
-pub use http::IMMUTABLE;
+pub use http::{IMMUTABLE, prometheus_escape};
 /// The pipeline's vocabulary of a job's life, which [`JobEvent::state`] carries.
 pub use pipeline::EventState;
 pub use scheduler::BAKE_JOB_VERSION;

@@ -238,6 +238,7 @@ pub(crate) fn schedule(
                 progress: Some(0.0),
                 cache_hit: false,
                 error: None,
+                worker: None,
             },
         );
     }
@@ -298,6 +299,7 @@ impl Pipeline {
                 progress: None,
                 cache_hit,
                 error,
+                worker: None,
             },
         );
     }
@@ -505,8 +507,13 @@ pub(crate) fn job_context(
             return;
         };
         // The one translation from the pipeline's events to the wire's job states.
+        let mut worker = None;
         let (state, progress, cache_hit, error) = match &event.state {
             EventState::Started => (JobState::Running, None, false, None),
+            EventState::Assigned(name) => {
+                worker = Some(name.clone());
+                (JobState::Running, None, false, None)
+            }
             EventState::Progress(p) => (JobState::Running, Some(f64::from(*p)), false, None),
             EventState::Finished { cache_hit } => (JobState::Finished, None, *cache_hit, None),
             EventState::Failed(message) => (JobState::Failed, None, false, Some(message.clone())),
@@ -530,6 +537,7 @@ pub(crate) fn job_context(
                 progress,
                 cache_hit,
                 error,
+                worker,
             },
         );
     })

@@ -158,6 +158,8 @@ pub(crate) struct JobUpdate {
     pub progress: Option<f64>,
     pub cache_hit: bool,
     pub error: Option<String>,
+    /// The farm worker that took the job, on the update that says so.
+    pub worker: Option<String>,
 }
 
 /// Server-sent events: a bounded ring for resuming plus a broadcast for live subscribers.
@@ -353,6 +355,7 @@ impl Shared {
                         progress: 0.0,
                         cache_hit: false,
                         error: None,
+                        worker: None,
                         elapsed_s: None,
                     },
                     run,
@@ -373,6 +376,7 @@ impl Shared {
                 record.info.progress = 0.0;
                 record.info.cache_hit = false;
                 record.info.error = None;
+                record.info.worker = None;
                 record.info.elapsed_s = None;
                 record.started = None;
             }
@@ -398,6 +402,9 @@ impl Shared {
                 record.info.cache_hit = update.cache_hit;
             }
             record.info.error = update.error;
+            if update.worker.is_some() {
+                record.info.worker = update.worker.clone();
+            }
             let info = record.info.clone();
             if is_final(info.state) {
                 jobs.finished.push_back((info.key.clone(), run));
@@ -426,6 +433,7 @@ impl Shared {
         }
         let event = match info.state {
             JobState::Queued => return,
+            JobState::Running if update.worker.is_some() => Event::JobAssigned { job: info },
             JobState::Running if update.progress.is_some() => Event::JobProgress { job: info },
             JobState::Running => Event::JobStarted { job: info },
             JobState::Finished => Event::JobFinished { job: info },

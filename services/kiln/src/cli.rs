@@ -56,6 +56,10 @@ pub enum Command {
         /// Exit after this many jobs.
         #[arg(long)]
         max_jobs: Option<u64>,
+        /// A file to write once connected to the queue (removed on exit): for a readiness
+        /// probe.
+        #[arg(long, value_name = "FILE")]
+        ready_file: Option<PathBuf>,
         /// Authentication and queue settings.
         #[command(flatten)]
         farm_args: FarmArgs,
@@ -113,6 +117,17 @@ pub enum Command {
         /// bound address: `NAME` (any port), `NAME:PORT`, or `*` (any). Repeatable.
         #[arg(long = "allow-host", value_name = "NAME")]
         allow_host: Vec<String>,
+        /// Run bakes on a build farm: publish each level's ready jobs to this NATS server
+        /// (`nats://HOST:4222`) for `kiln worker`s, which use this daemon's `/v1/cas` as their
+        /// CAS (give them its `--token-file`).
+        #[arg(long, value_name = "URL")]
+        farm: Option<String>,
+        /// Farm workers to run inside the daemon besides, on its own store (with `--farm`).
+        #[arg(long, default_value_t = 0, requires = "farm", value_name = "N")]
+        local_workers: usize,
+        /// The farm's queue settings.
+        #[command(flatten)]
+        queue: QueueArgs,
     },
     /// Occlusion precompute that is not tied to a level.
     Occlusion {
@@ -151,15 +166,23 @@ pub enum Command {
     },
 }
 
-/// Build-farm flags shared by `kiln bake --farm` and `kiln worker`.
+/// Build-farm flags of `kiln bake --farm` and `kiln worker`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct FarmArgs {
-    /// A NATS credentials file (`.creds`: JWT and nkey seed) for a server that wants one.
-    #[arg(long, value_name = "FILE")]
-    pub nats_creds: Option<PathBuf>,
     /// A file holding the daemon's bearer token (`kiln serve --token-file`), sent with `PUT`.
     #[arg(long, value_name = "FILE")]
     pub token_file: Option<PathBuf>,
+    /// NATS authentication and queue settings.
+    #[command(flatten)]
+    pub queue: QueueArgs,
+}
+
+/// NATS flags shared by `kiln bake --farm`, `kiln worker` and `kiln serve --farm`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct QueueArgs {
+    /// A NATS credentials file (`.creds`: JWT and nkey seed) for a server that wants one.
+    #[arg(long, value_name = "FILE")]
+    pub nats_creds: Option<PathBuf>,
     /// Seconds a delivered job may go without a heartbeat before it is redelivered (applied
     /// when the queue is first created).
     #[arg(long, default_value_t = 30.0, value_name = "SECONDS")]
@@ -172,6 +195,18 @@ pub struct FarmArgs {
 impl FarmArgs {
     /// The farm options for NATS server `nats` and CAS `cas`.
     pub fn options(&self, nats: String, cas: String) -> anyhow::Result<crate::farm::FarmOptions> {
+        self.queue.options(nats, cas, self.token_file.clone())
+    }
+}
+
+impl QueueArgs {
+    /// The farm options for NATS server `nats`, CAS `cas` and the token in `token_file`.
+    pub fn options(
+        &self,
+        nats: String,
+        cas: String,
+        token_file: Option<PathBuf>,
+    ) -> anyhow::Result<crate::farm::FarmOptions> {
         if !(self.ack_wait.is_finite() && self.ack_wait >= 0.1 && self.ack_wait <= 86_400.0) {
             anyhow::bail!("--ack-wait must be between 0.1 and 86400 seconds");
         }
@@ -182,7 +217,7 @@ impl FarmArgs {
             nats,
             nats_creds: self.nats_creds.clone(),
             cas,
-            token_file: self.token_file.clone(),
+            token_file,
             queue: crate::farm::QueueSettings {
                 ack_wait: std::time::Duration::from_secs_f64(self.ack_wait),
                 max_deliver: self.max_deliver,
@@ -324,6 +359,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             name,
             cache,
             max_jobs,
+            ready_file,
             farm_args,
         } => crate::farm::worker::run(&crate::farm::worker::WorkerRequest {
             farm: farm_args.options(nats, cas)?,
@@ -331,6 +367,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             name,
             cache,
             max_jobs,
+            ready_file,
         }),
         Command::Stitch {
             map,
@@ -369,6 +406,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             max_cache_bytes,
             follow_symlinks,
             allow_host,
+            farm,
+            local_workers,
+            queue,
         } => crate::serve::serve(&crate::serve::ServeRequest {
             project,
             addr,
@@ -378,6 +418,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             max_cache_bytes,
             follow_symlinks,
             allow_hosts: allow_host,
+            farm: farm
+                .map(|nats| queue.options(nats, String::new(), None))
+                .transpose()?,
+            local_workers,
         }),
         Command::Occlusion {
             action:

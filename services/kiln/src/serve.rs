@@ -4,6 +4,12 @@
 //! daemon's cancellation passed on; a daemon grade fit (a `*.grade.toml` file,
 //! [`crate::grade_file`]) is the same cached `grade` job as `kiln grade fit`
 //! ([`crate::grade::run_fit`]).
+//!
+//! With `--farm` (`kiln serve DIR --farm nats://...`) a bake's graph runs on the build farm:
+//! its ready jobs are published to the queue ([`crate::farm::coordinator`]) and the daemon's
+//! own store is the farm's CAS (workers reach it at `/v1/cas`); `--local-workers N` runs N
+//! workers in the daemon's process besides, on the same store. A superseded bake withdraws its
+//! queued jobs.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -27,6 +33,14 @@ pub struct KilnBaker {
     pub decoded: Arc<DecodedLayers>,
     /// Decoded job artifacts (scenes, rasters, ray-tracing scenes), shared by every bake.
     pub artifacts: Arc<crate::artifact::Memo>,
+    /// The build farm bakes run on, if any (`--farm`).
+    pub farm: Option<Arc<crate::farm::coordinator::Farm>>,
+}
+
+impl std::fmt::Debug for crate::farm::coordinator::Farm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Farm").finish_non_exhaustive()
+    }
 }
 
 /// The memory a daemon keeps decoded job artifacts in: 1 GiB.
@@ -48,6 +62,7 @@ impl KilnBaker {
             },
             decoded: Arc::default(),
             artifacts: Arc::new(crate::artifact::Memo::new(ARTIFACT_MEMORY_BYTES)),
+            farm: None,
         }
     }
 
@@ -135,8 +150,15 @@ impl daemon::Baker for KilnBaker {
             return Err(BakeError::cancelled());
         }
         let control = pipeline::RunControl::new();
-        let result = with_cancellation(ctx, &control, || {
-            crate::bake::run_level(&loaded, store, &control, &Forward(ctx), &|_| {})
+        let result = with_cancellation(ctx, &control, || match &self.farm {
+            Some(farm) => crate::farm::coordinator::run_level_on(
+                farm,
+                &loaded,
+                store,
+                &control,
+                &Forward(ctx),
+            ),
+            None => crate::bake::run_level(&loaded, store, &control, &Forward(ctx), &|_| {}),
         });
         match result {
             Ok((mut manifest, _)) => {
@@ -220,6 +242,10 @@ impl daemon::Baker for KilnBaker {
             }
         };
         grade_manifest(self, grade, &file, &outcome, store)
+    }
+
+    fn metrics(&self) -> String {
+        self.farm.as_ref().map(|f| f.metrics()).unwrap_or_default()
     }
 
     fn cache_salt(&self) -> String {
@@ -572,6 +598,10 @@ pub struct ServeRequest {
     pub follow_symlinks: bool,
     /// Extra names the `Host` header may carry (`daemon::Config::allowed_hosts`).
     pub allow_hosts: Vec<String>,
+    /// The build farm to run bakes on (`farm.cas` is unused: the daemon's store is the CAS).
+    pub farm: Option<crate::farm::FarmOptions>,
+    /// Farm workers to run inside the daemon (with `farm`).
+    pub local_workers: usize,
 }
 
 /// Runs the daemon until Ctrl-C (or SIGTERM). Prints `listening on ADDR` on stdout once bound.
@@ -591,11 +621,40 @@ pub fn serve(req: &ServeRequest) -> anyhow::Result<()> {
         .project
         .canonicalize()
         .map_err(|e| anyhow::anyhow!("project folder {}: {e}", req.project.display()))?;
-    let baker = Arc::new(KilnBaker::for_project(
-        &root,
-        req.threads,
-        req.follow_symlinks,
-    ));
+    let mut baker = KilnBaker::for_project(&root, req.threads, req.follow_symlinks);
+    let stop_workers = Arc::new(AtomicBool::new(false));
+    let mut local_workers = Vec::new();
+    if let Some(opts) = &req.farm {
+        // The daemon's store, opened as the daemon opens it, is the farm's CAS.
+        let cache = req
+            .cache
+            .clone()
+            .unwrap_or_else(|| crate::cache::default_dir(&root));
+        let store = cas::Store::open(&cache)
+            .map_err(|e| anyhow::anyhow!("cache folder {}: {e}", cache.display()))?;
+        let farm = crate::farm::coordinator::Farm::connect(
+            opts,
+            crate::farm::Cas::Dir(store.clone()),
+            "kiln serve --farm",
+        )?;
+        baker.farm = Some(Arc::new(farm));
+        let worker = crate::farm::worker::WorkerRequest {
+            farm: opts.clone(),
+            threads: req.threads,
+            name: None,
+            cache: None,
+            max_jobs: None,
+            ready_file: None,
+        };
+        local_workers = crate::farm::worker::spawn_local(
+            &worker,
+            req.local_workers,
+            &store,
+            &baker.artifacts,
+            &stop_workers,
+        );
+    }
+    let baker = Arc::new(baker);
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
@@ -629,5 +688,13 @@ pub fn serve(req: &ServeRequest) -> anyhow::Result<()> {
     // that still runs past this bound is abandoned (the cache's writes are atomic, so what it
     // leaves is a temp file `kiln cache gc` removes, never a torn entry).
     runtime.shutdown_timeout(std::time::Duration::from_secs(2));
+    // Local workers finish their current job (a job left running is redelivered elsewhere).
+    stop_workers.store(true, Ordering::SeqCst);
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    for w in local_workers {
+        while !w.is_finished() && std::time::Instant::now() < deadline {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    }
     served
 }

@@ -436,3 +436,213 @@ fn a_killed_workers_tile_is_redelivered_and_the_bake_completes() {
         String::from_utf8_lossy(&verify.stdout)
     );
 }
+
+/// A daemon baking on the farm (`kiln serve --farm`), its base URL.
+fn farm_daemon(project: &Path, nats: &str, args: &[&str]) -> (Proc, String) {
+    let d = Proc::spawn(
+        kiln()
+            .arg("serve")
+            .arg(project)
+            .args(["--addr", "127.0.0.1:0", "--threads", "1", "--farm", nats])
+            .args(args),
+    );
+    let line = d.wait_line("listening on ");
+    let addr = line
+        .trim()
+        .strip_prefix("listening on ")
+        .unwrap()
+        .to_owned();
+    (d, format!("http://{addr}"))
+}
+
+fn get_json(url: &str) -> serde_json::Value {
+    reqwest::blocking::get(url).unwrap().json().unwrap()
+}
+
+/// The level's summary once it is ready at final quality.
+fn wait_final(base: &str, daemon: &Proc) -> serde_json::Value {
+    let start = Instant::now();
+    loop {
+        let list = get_json(&format!("{base}/v1/levels"));
+        let summary = &list["levels"][0];
+        assert_ne!(summary["status"], "failed", "{summary}");
+        if summary["status"] == "ready" && summary["quality"] == "final" {
+            return summary.clone();
+        }
+        assert!(
+            start.elapsed() < TIMEOUT,
+            "not final: {list}\n{:?}",
+            daemon.errors.lock().unwrap()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// The layers (name to BLAKE3) of a manifest's pages.
+fn layers(manifest: &serde_json::Value) -> Vec<(String, String)> {
+    let mut v: Vec<(String, String)> = manifest["lightmaps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|l| {
+            let id = l["id"].as_str().unwrap().to_owned();
+            l["layers"]
+                .as_object()
+                .unwrap()
+                .iter()
+                .map(move |(name, f)| {
+                    (
+                        format!("{id}/{name}"),
+                        f["blake3"].as_str().unwrap().to_owned(),
+                    )
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// `kiln serve --farm` with a worker in its own process and one inside the daemon
+/// (`--local-workers 1`): the level is published at final with the layers of a local `kiln
+/// bake --preset final`; both workers ran jobs; `/v1/jobs`, the events and `/metrics` name them.
+#[test]
+fn the_daemon_bakes_on_the_farm_with_local_and_remote_workers() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = level(&dir.path().join("level"), 16);
+    let local = dir.path().join("local");
+    bake(
+        &scene,
+        &local,
+        &dir.path().join("cache-local"),
+        None,
+        &["--preset", "final"],
+    );
+    let local_manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(local.join("manifest.json")).unwrap()).unwrap();
+
+    let server = NatsServer::start();
+    let project = dir.path().join("project");
+    level(&project, 16);
+    let (daemon, base) = farm_daemon(&project, &server.url, &["--local-workers", "1"]);
+    let remote = worker(&server.url, &base, "remote", &[]);
+    wait_final(&base, &daemon);
+    let published = get_json(&format!("{base}/v1/levels/cornell.gltf"));
+    assert_eq!(layers(&published), layers(&local_manifest));
+
+    let jobs = get_json(&format!("{base}/v1/jobs"));
+    let workers: std::collections::BTreeSet<String> = jobs["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|j| j["worker"].as_str().map(str::to_owned))
+        .collect();
+    assert!(
+        workers.contains("remote") && workers.iter().any(|w| w.ends_with("-local0")),
+        "{workers:?}"
+    );
+    assert!(!done_lines(&remote).is_empty(), "{:?}", remote.lines());
+    let metrics = reqwest::blocking::get(format!("{base}/metrics"))
+        .unwrap()
+        .text()
+        .unwrap();
+    assert!(
+        metrics.contains("kiln_farm_worker_jobs_total{worker=\"remote\"}")
+            && metrics.contains("# TYPE kiln_farm_queue_jobs gauge")
+            && metrics.contains("kiln_farm_idle_workers 2"),
+        "{metrics}"
+    );
+    // The events replayed from the start: a job's assignment names its worker.
+    let events = sse_backlog(&base);
+    assert!(
+        events.contains("event: job_assigned") && events.contains("\"worker\":\"remote\""),
+        "{events}"
+    );
+}
+
+/// The event stream's retained events (`Last-Event-ID: 0`), read for a second.
+fn sse_backlog(base: &str) -> String {
+    use std::io::{Read as _, Write as _};
+    let addr = base.strip_prefix("http://").unwrap();
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    write!(
+        s,
+        "GET /v1/events HTTP/1.1\r\nHost: {addr}\r\nLast-Event-ID: 0\r\nAccept: text/event-stream\r\n\r\n"
+    )
+    .unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(1))).unwrap();
+    let mut out = Vec::new();
+    let mut buf = [0u8; 65536];
+    while let Ok(n) = s.read(&mut buf) {
+        if n == 0 {
+            break;
+        }
+        out.extend_from_slice(&buf[..n]);
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// A save that supersedes a farm bake withdraws the stale generation's queued jobs: with no
+/// worker up, the first bake's jobs wait in the queue; after the sidecar changes (a new layout,
+/// so every later job has a new key), a worker runs only the new generation's jobs, and the
+/// level publishes with the new settings.
+#[test]
+fn a_superseded_farm_bake_withdraws_its_queued_jobs() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = NatsServer::start();
+    let project = dir.path().join("project");
+    level(&project, 16);
+    let (daemon, base) = farm_daemon(&project, &server.url, &[]);
+    let jobs = |state: &str| -> std::collections::BTreeSet<String> {
+        get_json(&format!("{base}/v1/jobs"))["jobs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|j| j["kind"] != "level" && j["state"] == state)
+            .map(|j| j["key"].as_str().unwrap().to_owned())
+            .collect()
+    };
+    let start = Instant::now();
+    // Published to the farm, nobody to run them: they stay running.
+    let old = loop {
+        let t = jobs("running");
+        if !t.is_empty() {
+            break t;
+        }
+        assert!(
+            start.elapsed() < TIMEOUT,
+            "{:?}",
+            daemon.errors.lock().unwrap()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    std::fs::write(
+        project.join("cornell.kiln.toml"),
+        "[layout]\npage_size = 256\n[bake]\nsamples = 8\nbounces = 1\ntile_texels = 512\n\
+         [sky]\nradiance = [0.1, 0.1, 0.1]\n",
+    )
+    .unwrap();
+    let start = Instant::now();
+    while !old.iter().all(|k| jobs("cancelled").contains(k)) {
+        assert!(start.elapsed() < TIMEOUT, "the old jobs were not cancelled");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let w = worker(&server.url, &base, "late", &[]);
+    wait_final(&base, &daemon);
+    let ran: std::collections::BTreeSet<String> = w
+        .lines()
+        .iter()
+        .filter(|l| l.starts_with("start "))
+        .map(|l| l.split(' ').nth(2).unwrap().to_owned())
+        .collect();
+    let stale: Vec<&String> = old.intersection(&ran).collect();
+    assert!(
+        stale.is_empty(),
+        "stale jobs ran: {stale:?}\n{:?}",
+        w.lines()
+    );
+    assert!(ran.len() >= 2, "{:?}", w.lines());
+    let published = get_json(&format!("{base}/v1/levels/cornell.gltf"));
+    let most = published["lightmaps"][0]["stats"]["samples_max"].as_f64();
+    assert!(most.is_some_and(|n| n <= 8.0), "{published}");
+}

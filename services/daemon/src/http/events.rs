@@ -59,6 +59,7 @@ pub(super) async fn cancel_job(
 fn event_name(event: &Event) -> &'static str {
     match event {
         Event::JobStarted { .. } => "job_started",
+        Event::JobAssigned { .. } => "job_assigned",
         Event::JobProgress { .. } => "job_progress",
         Event::JobFinished { .. } => "job_finished",
         Event::JobFailed { .. } => "job_failed",

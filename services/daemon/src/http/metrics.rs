@@ -110,6 +110,8 @@ pub(super) async fn metrics(State(app): State<App>) -> HttpResult<Response> {
             "# HELP {name} {help}\n# TYPE {name} gauge\n{name} {value}\n"
         ));
     }
+    let baker = shared.baker.clone();
+    text.push_str(&tokio::task::spawn_blocking(move || baker.metrics()).await?);
     Ok((
         StatusCode::OK,
         [(
@@ -121,7 +123,8 @@ pub(super) async fn metrics(State(app): State<App>) -> HttpResult<Response> {
         .into_response())
 }
 
-fn prometheus_escape(s: &str) -> String {
+/// `s` as a Prometheus label value (backslash, quote and newline escaped).
+pub fn prometheus_escape(s: &str) -> String {
     s.replace('\\', "\\\\")
         .replace('"', "\\\"")
         .replace('\n', "\\n")

@@ -32,6 +32,7 @@
 
 mod auth;
 mod blobs;
+pub use metrics::prometheus_escape;
 mod error;
 mod events;
 mod levels;

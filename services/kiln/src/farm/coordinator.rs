@@ -1,7 +1,10 @@
-//! The coordinator of a farm build (`kiln bake --farm`): the level is planned and its front
-//! jobs run locally (`Level::load`), then the rest of the graph runs through the local executor
-//! with [`FarmRunner`] in place of the local runner: each ready job (its inputs complete) is
-//! uploaded and published instead of run, and its thread waits for the job's completion.
+//! The coordinator of farm builds: [`Farm`] is one connection to the queue and the CAS,
+//! shared by every build of a process (`kiln bake --farm` makes one for its build; `kiln
+//! serve --farm` one for the daemon's life), and [`FarmRunner`] is a build's
+//! [`pipeline::Runner`] on it. The level is planned and its front jobs run locally
+//! (`Level::load`), then the rest of the graph runs through the local executor with the farm
+//! runner in place of the local one: each ready job (its inputs complete) is uploaded and
+//! published instead of run, and its thread waits for the job's completion.
 //!
 //! So scheduling, cache lookups and the report are the local bake's, job for job: a job the
 //! local store answers is neither sent nor run, and the manifest and layers come out of the same
@@ -9,17 +12,23 @@
 //!
 //! ```text
 //! ready job ─► record its description locally (so `kiln job run` works here too)
-//!           ─► PUT description + inputs to the CAS (HEAD first; each digest once per build)
+//!           ─► PUT description + inputs to the CAS (HEAD first; each digest once per process)
 //!           ─► completion already `done` with outputs in the CAS? use it
-//!           ─► else publish kiln.jobs.<kind>, Nats-Msg-Id = key
-//!           ─► wait for kiln-results[key] (one KV watcher feeds every waiting thread)
-//!              done   ─► GET outputs (checked) into the local store ─► result (action record)
-//!              failed ─► the job fails with the worker's error
+//!           ─► else publish kiln.jobs.<kind>, Nats-Msg-Id = key; a duplicate whose message
+//!              is gone (withdrawn, purged) and not done is published again under a fresh id
+//!           ─► wait for kiln-results[key] (one KV watcher feeds every waiting thread; each
+//!              also reads its key every few seconds, so a watch lost in a server restart
+//!              loses no completion)
+//!              running ─► the job event `assigned` names the worker
+//!              done    ─► GET outputs (checked) into the local store ─► result (action record)
+//!              failed  ─► the job fails with the worker's error
+//!              cancelled build ─► the last build waiting on the key withdraws its message
 //! MAX_DELIVERIES advisory for a job's sequence ─► fail it with the last error seen; delete the
 //!              message (a work queue keeps it after its last delivery)
 //! ```
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -29,27 +38,115 @@ use cas::Digest;
 use futures_util::StreamExt as _;
 use pipeline::{JobContext, JobError, JobResult, JobSpec};
 
-use super::{CONSUMER, Cas, Completion, CompletionStatus, FarmOptions, JobMessage, Queue, STREAM};
+use super::{
+    CONSUMER, Cas, Completion, CompletionStatus, FarmOptions, JobMessage, Queue, STREAM,
+    SUBJECT_PREFIX,
+};
 
-/// Jobs in flight at once (threads of the local executor, each waiting on one job).
+/// Jobs in flight at once per build (threads of the local executor, each waiting on one job).
 pub const IN_FLIGHT: usize = 256;
+
+/// How often a waiting job reads its completion itself, besides the watcher.
+const POLL: Duration = Duration::from_secs(5);
+
+/// How long a publish is retried while the server is away (restarting).
+const PUBLISH_PATIENCE: Duration = Duration::from_secs(120);
+
+/// A key this process waits on.
+#[derive(Default)]
+struct Waited {
+    /// Builds waiting on it.
+    waiters: usize,
+    /// Stream sequence of its message, once published.
+    sequence: Option<u64>,
+    /// The worker running it and the delivery, from its `running` entry.
+    running: Option<(String, i64)>,
+    /// The last failed attempt's error.
+    last_error: Option<String>,
+    /// Its final completion (done or failed).
+    finished: Option<Completion>,
+}
+
+/// Counters over every completion the watcher saw since the process connected (all
+/// coordinators' jobs): the farm's metrics.
+#[derive(Debug, Clone, Default)]
+pub struct FarmTotals {
+    /// Per worker: jobs done and their seconds.
+    pub workers: BTreeMap<String, WorkerTotals>,
+    /// Per kind: deliveries after the first (a worker died, hung or failed the job).
+    pub redeliveries: BTreeMap<String, u64>,
+    /// Per kind: failed attempts.
+    pub attempt_failures: BTreeMap<String, u64>,
+    /// Per kind: jobs failed for good.
+    pub failures: BTreeMap<String, u64>,
+}
 
 /// What the threads waiting on jobs share.
 #[derive(Default)]
 struct Board {
-    /// Final completions (done or failed), by key.
-    finished: BTreeMap<String, Completion>,
-    /// The last failed attempt's error, by key.
-    last_error: BTreeMap<String, String>,
-    /// Stream sequence of each published job.
+    waited: BTreeMap<String, Waited>,
+    /// Key of each waited key's message, by stream sequence.
     by_sequence: BTreeMap<u64, String>,
+    totals: FarmTotals,
+}
+
+impl Board {
+    /// Forgets `key` once no build waits on it.
+    fn release(&mut self, key: &str) -> Option<Waited> {
+        let w = self.waited.get_mut(key)?;
+        w.waiters = w.waiters.saturating_sub(1);
+        if w.waiters > 0 {
+            return None;
+        }
+        let w = self.waited.remove(key)?;
+        if let Some(seq) = w.sequence {
+            self.by_sequence.remove(&seq);
+        }
+        Some(w)
+    }
+
+    /// Takes in a completion entry.
+    fn record(&mut self, c: Completion) {
+        let kind = if c.kind.is_empty() {
+            "unknown".to_owned()
+        } else {
+            c.kind.clone()
+        };
+        let t = &mut self.totals;
+        match c.status {
+            CompletionStatus::Running if c.attempt > 1 => {
+                *t.redeliveries.entry(kind).or_default() += 1;
+            }
+            CompletionStatus::Running => {}
+            CompletionStatus::AttemptFailed => *t.attempt_failures.entry(kind).or_default() += 1,
+            CompletionStatus::Failed => {
+                *t.attempt_failures.entry(kind.clone()).or_default() += 1;
+                *t.failures.entry(kind).or_default() += 1;
+            }
+            CompletionStatus::Done => {
+                if !c.worker.is_empty() {
+                    let w = t.workers.entry(c.worker.clone()).or_default();
+                    w.jobs += 1;
+                    w.seconds += c.seconds;
+                }
+            }
+        }
+        let Some(w) = self.waited.get_mut(&c.key) else {
+            return;
+        };
+        match c.status {
+            CompletionStatus::Running => w.running = Some((c.worker.clone(), c.attempt)),
+            CompletionStatus::AttemptFailed => w.last_error = c.error.clone(),
+            CompletionStatus::Done | CompletionStatus::Failed => w.finished = Some(c),
+        }
+    }
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Per-worker totals of one build.
+/// Per-worker totals.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct WorkerTotals {
     /// Jobs the worker reported done.
@@ -58,67 +155,33 @@ pub struct WorkerTotals {
     pub seconds: f64,
 }
 
-/// A [`pipeline::Runner`] that sends every job to the farm.
-pub struct FarmRunner<'a> {
-    rt: &'a tokio::runtime::Runtime,
+/// One process's connection to the farm: the queue, the CAS, the completions it follows.
+pub struct Farm {
+    rt: Option<tokio::runtime::Runtime>,
     queue: Arc<Queue>,
     cas: Cas,
-    store: &'a cas::Store,
     board: Arc<(Mutex<Board>, Condvar)>,
+    /// Digests known to be in the CAS.
     uploaded: Mutex<BTreeSet<Digest>>,
-    /// What the workers did, by worker name.
-    pub workers: Mutex<BTreeMap<String, WorkerTotals>>,
-    /// Jobs published (not answered by a completion already recorded).
-    pub published: Mutex<u64>,
-    /// Called after every finished job.
-    pub on_finished: &'a (dyn Fn() + Sync),
     tasks: Vec<tokio::task::JoinHandle<()>>,
 }
 
-impl<'a> FarmRunner<'a> {
-    /// Connects, and starts following completions and max-deliveries advisories.
-    pub fn connect(
-        rt: &'a tokio::runtime::Runtime,
-        opts: &FarmOptions,
-        store: &'a cas::Store,
-        on_finished: &'a (dyn Fn() + Sync),
-    ) -> anyhow::Result<FarmRunner<'a>> {
-        let cas = Cas::open(&opts.cas, opts.token_file.as_deref())?;
+impl Farm {
+    /// Connects to the queue of `opts` (creating the stream, bucket and consumer if missing),
+    /// with `cas` as the farm's store, and starts following completions and max-deliveries
+    /// advisories. `name` is the connection's name on the server.
+    pub fn connect(opts: &FarmOptions, cas: Cas, name: &str) -> anyhow::Result<Farm> {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .thread_name("kiln-farm")
+            .enable_all()
+            .build()?;
         let board: Arc<(Mutex<Board>, Condvar)> = Arc::default();
         let (queue, tasks) = rt.block_on(async {
-            let queue = Arc::new(Queue::connect(opts, "kiln bake --farm").await?);
-            // The consumer exists before the first publish, with this build's settings.
+            let queue = Arc::new(Queue::connect(opts, name).await?);
+            // The consumer exists before the first publish, with these settings.
             queue.consumer(&opts.queue).await?;
-            let mut watch = queue
-                .results
-                .watch_all()
-                .await
-                .context("cannot watch the results bucket")?;
-            let b = board.clone();
-            let watcher = tokio::spawn(async move {
-                while let Some(entry) = watch.next().await {
-                    let Ok(entry) = entry else { continue };
-                    if entry.operation != jetstream::kv::Operation::Put {
-                        continue;
-                    }
-                    let Ok(c) = serde_json::from_slice::<Completion>(&entry.value) else {
-                        continue;
-                    };
-                    let (m, cv) = &*b;
-                    let mut board = lock(m);
-                    match c.status {
-                        CompletionStatus::AttemptFailed => {
-                            if let Some(e) = &c.error {
-                                board.last_error.insert(c.key.clone(), e.clone());
-                            }
-                        }
-                        CompletionStatus::Done | CompletionStatus::Failed => {
-                            board.finished.insert(c.key.clone(), c);
-                        }
-                    }
-                    cv.notify_all();
-                }
-            });
+            let watcher = tokio::spawn(watch_results(queue.clone(), board.clone()));
             let mut advisories = queue
                 .client
                 .subscribe(format!(
@@ -137,67 +200,180 @@ impl<'a> FarmRunner<'a> {
                         continue;
                     };
                     let deliveries = v["deliveries"].as_u64().unwrap_or(0);
-                    let key = {
-                        let (m, cv) = &*b;
-                        let mut board = lock(m);
-                        let Some(key) = board.by_sequence.get(&seq).cloned() else {
-                            continue;
-                        };
-                        if board.finished.contains_key(&key) {
-                            continue;
+                    if let Some(key) = give_up(&b, seq, deliveries) {
+                        // A work queue keeps the message after its last delivery.
+                        if let Err(e) = q.stream.delete_message(seq).await {
+                            tracing::warn!(key = %key, seq, error = %e, "cannot delete an undeliverable job");
                         }
-                        let last = board.last_error.get(&key).cloned().unwrap_or_else(|| {
-                            "no worker reported (each delivery's worker died or hung)".to_owned()
-                        });
-                        board.finished.insert(
-                            key.clone(),
-                            Completion {
-                                status: CompletionStatus::Failed,
-                                key: key.clone(),
-                                worker: String::new(),
-                                attempt: deliveries as i64,
-                                outputs: Default::default(),
-                                stats: Default::default(),
-                                seconds: 0.0,
-                                error: Some(format!(
-                                    "gave up after {deliveries} deliveries; last error: {last}"
-                                )),
-                            },
-                        );
-                        cv.notify_all();
-                        key
-                    };
-                    // A work queue keeps the message after its last delivery.
-                    if let Err(e) = q.stream.delete_message(seq).await {
-                        tracing::warn!(key = %key, seq, error = %e, "cannot delete an undeliverable job");
                     }
                 }
             });
             anyhow::Ok((queue, vec![watcher, advisor]))
         })?;
-        Ok(FarmRunner {
-            rt,
+        Ok(Farm {
+            rt: Some(rt),
             queue,
             cas,
-            store,
             board,
             uploaded: Mutex::default(),
-            workers: Mutex::default(),
-            published: Mutex::new(0),
-            on_finished,
             tasks,
         })
     }
 
-    /// Upload what the job needs, then publish it unless its completion is recorded.
+    fn block_on<F: std::future::Future>(&self, f: F) -> F::Output {
+        self.rt
+            .as_ref()
+            .expect("the runtime lives as long as the farm")
+            .block_on(f)
+    }
+
+    /// Counters since connecting.
+    pub fn totals(&self) -> FarmTotals {
+        lock(&self.board.0).totals.clone()
+    }
+
+    /// The farm's metrics in Prometheus text: the queue (from the server), this process's
+    /// jobs in flight by worker, and the counters of every completion seen.
+    pub fn metrics(&self) -> String {
+        use std::fmt::Write as _;
+        let (by_subject, consumer) = self.block_on(async {
+            let mut by_subject = BTreeMap::new();
+            let stream = self.queue.stream.clone();
+            if let Ok(mut info) = stream
+                .info_with_subjects(format!("{SUBJECT_PREFIX}.>"))
+                .await
+            {
+                while let Some(Ok((subject, n))) = info.next().await {
+                    let kind = subject
+                        .strip_prefix(&format!("{SUBJECT_PREFIX}."))
+                        .unwrap_or(&subject)
+                        .to_owned();
+                    by_subject.insert(kind, n);
+                }
+            }
+            let consumer = match self
+                .queue
+                .stream
+                .get_consumer::<jetstream::consumer::pull::Config>(CONSUMER)
+                .await
+            {
+                Ok(mut c) => c.info().await.ok().cloned(),
+                Err(_) => None,
+            };
+            (by_subject, consumer)
+        });
+        let (in_flight, totals) = {
+            let board = lock(&self.board.0);
+            let mut in_flight: BTreeMap<String, u64> = BTreeMap::new();
+            for w in board.waited.values() {
+                if let (Some((worker, _)), None) = (&w.running, &w.finished) {
+                    *in_flight.entry(worker.clone()).or_default() += 1;
+                }
+            }
+            (in_flight, board.totals.clone())
+        };
+        let mut t = String::new();
+        let esc = daemon::prometheus_escape;
+        let _ = writeln!(
+            t,
+            "# HELP kiln_farm_queue_jobs Jobs in the farm's queue (waiting or being run), by kind.\n# TYPE kiln_farm_queue_jobs gauge"
+        );
+        for (kind, n) in &by_subject {
+            let _ = writeln!(t, "kiln_farm_queue_jobs{{kind=\"{}\"}} {n}", esc(kind));
+        }
+        if let Some(c) = consumer {
+            for (name, help, v) in [
+                (
+                    "kiln_farm_jobs_pending",
+                    "Jobs not yet delivered to a worker.",
+                    c.num_pending as usize,
+                ),
+                (
+                    "kiln_farm_jobs_unacked",
+                    "Jobs delivered to a worker and not yet acknowledged.",
+                    c.num_ack_pending,
+                ),
+                (
+                    "kiln_farm_jobs_redelivered_pending",
+                    "Jobs in the queue delivered more than once.",
+                    c.num_redelivered,
+                ),
+                (
+                    "kiln_farm_idle_workers",
+                    "Workers waiting for a job (pull requests open on the consumer).",
+                    c.num_waiting,
+                ),
+            ] {
+                let _ = writeln!(t, "# HELP {name} {help}\n# TYPE {name} gauge\n{name} {v}");
+            }
+        }
+        let _ = writeln!(
+            t,
+            "# HELP kiln_farm_jobs_in_flight This daemon's jobs running on the farm, by worker.\n# TYPE kiln_farm_jobs_in_flight gauge"
+        );
+        for (w, n) in &in_flight {
+            let _ = writeln!(t, "kiln_farm_jobs_in_flight{{worker=\"{}\"}} {n}", esc(w));
+        }
+        let _ = writeln!(
+            t,
+            "# HELP kiln_farm_worker_jobs_total Jobs done, by worker.\n# TYPE kiln_farm_worker_jobs_total counter"
+        );
+        for (w, x) in &totals.workers {
+            let _ = writeln!(
+                t,
+                "kiln_farm_worker_jobs_total{{worker=\"{}\"}} {}",
+                esc(w),
+                x.jobs
+            );
+        }
+        let _ = writeln!(
+            t,
+            "# HELP kiln_farm_worker_seconds_total Seconds of the jobs done, by worker.\n# TYPE kiln_farm_worker_seconds_total counter"
+        );
+        for (w, x) in &totals.workers {
+            let _ = writeln!(
+                t,
+                "kiln_farm_worker_seconds_total{{worker=\"{}\"}} {}",
+                esc(w),
+                x.seconds
+            );
+        }
+        for (name, help, map) in [
+            (
+                "kiln_farm_redeliveries_total",
+                "Deliveries after a job's first, by kind.",
+                &totals.redeliveries,
+            ),
+            (
+                "kiln_farm_attempt_failures_total",
+                "Failed attempts, by kind.",
+                &totals.attempt_failures,
+            ),
+            (
+                "kiln_farm_failures_total",
+                "Jobs failed for good (after max_deliver), by kind.",
+                &totals.failures,
+            ),
+        ] {
+            let _ = writeln!(t, "# HELP {name} {help}\n# TYPE {name} counter");
+            for (kind, n) in map {
+                let _ = writeln!(t, "{name}{{kind=\"{}\"}} {n}", esc(kind));
+            }
+        }
+        t
+    }
+
+    /// Uploads what the job needs, registers the wait, then publishes the job unless its
+    /// completion is recorded (returned then).
     async fn submit(
         &self,
+        store: &cas::Store,
         job: &JobSpec,
         inputs: &BTreeMap<String, Digest>,
         key: &pipeline::JobKey,
-    ) -> anyhow::Result<Option<Completion>> {
+    ) -> anyhow::Result<(Option<Completion>, bool)> {
         let hex = key.to_hex();
-        crate::job::record(self.store, job, inputs, key)?;
+        crate::job::record(store, job, inputs, key)?;
         let description = serde_json::to_vec(&crate::job::describe(job, inputs, key)?)?;
         let description_digest = Digest::of(&description);
         if !lock(&self.uploaded).contains(&description_digest) {
@@ -214,74 +390,270 @@ impl<'a> FarmRunner<'a> {
                 continue;
             }
             self.cas
-                .upload_from(self.store, d)
+                .upload_from(store, d)
                 .await
                 .with_context(|| format!("uploading input {name:?}"))?;
             lock(&self.uploaded).insert(*d);
         }
-        let mut message_id = hex.clone();
+        // Waiting from here on, so no completion the watcher sees from now is lost.
+        lock(&self.board.0)
+            .waited
+            .entry(hex.clone())
+            .or_default()
+            .waiters += 1;
+        let mut fresh_id = false;
         if let Some(c) = self.queue.completion(&hex).await? {
             match c.status {
                 CompletionStatus::Done => {
-                    let mut all = true;
-                    for d in c.outputs.values() {
-                        all &= self.cas.contains(d).await?;
-                    }
-                    if all {
-                        return Ok(Some(c));
+                    if self.outputs_stored(&c).await? {
+                        return Ok((Some(c), false));
                     }
                 }
                 // A failure of an earlier build: this build tries again, under a message id
                 // of its own (the server would drop the key's within its de-dup window).
                 CompletionStatus::Failed | CompletionStatus::AttemptFailed => {
                     self.queue.results.delete(&hex).await.ok();
-                    let now = std::time::SystemTime::now()
-                        .duration_since(std::time::UNIX_EPOCH)
-                        .map_or(0, |d| d.as_millis());
-                    message_id = format!("{hex}.retry.{now}");
+                    fresh_id = true;
                 }
+                CompletionStatus::Running => {}
             }
         }
-        lock(&self.board.0).finished.remove(&hex);
         let message = JobMessage {
             key: hex.clone(),
             kind: job.kind.as_str().to_owned(),
             label: job.label.clone(),
             description: description_digest,
         };
-        let ack = self
-            .queue
-            .js
-            .send_publish(
-                super::subject(job.kind.as_str()),
-                jetstream::message::PublishMessage::build()
-                    .payload(serde_json::to_vec(&message)?.into())
-                    .message_id(&message_id),
-            )
-            .await
-            .context("publishing the job")?
-            .await
-            .context("the job stream did not confirm the publish")?;
-        lock(&self.board.0).by_sequence.insert(ack.sequence, hex);
-        *lock(&self.published) += 1;
-        Ok(None)
+        let payload = serde_json::to_vec(&message)?;
+        let mut ack = self.publish(job, &hex, &payload, fresh_id).await?;
+        if ack.duplicate && !fresh_id {
+            // The key's message of an earlier publish: still queued or running, done since, or
+            // gone (a cancelled build withdrew it, or the stream lost it) and to be sent again.
+            if let Some(c) = self.queue.completion(&hex).await?
+                && c.status == CompletionStatus::Done
+                && self.outputs_stored(&c).await?
+            {
+                return Ok((Some(c), false));
+            }
+            if self
+                .queue
+                .stream
+                .get_raw_message(ack.sequence)
+                .await
+                .is_err()
+            {
+                ack = self.publish(job, &hex, &payload, true).await?;
+            }
+        }
+        let mut board = lock(&self.board.0);
+        board.by_sequence.insert(ack.sequence, hex.clone());
+        if let Some(w) = board.waited.get_mut(&hex) {
+            w.sequence = Some(ack.sequence);
+        }
+        Ok((None, true))
     }
 
-    /// Blocks until `key` is finished (or the run is cancelled).
+    /// Whether every output of `c` is in the CAS.
+    async fn outputs_stored(&self, c: &Completion) -> anyhow::Result<bool> {
+        for d in c.outputs.values() {
+            if !self.cas.contains(d).await? {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
+    /// Publishes the job, under its key as message id or a fresh one, retrying while the
+    /// server is away for up to [`PUBLISH_PATIENCE`].
+    async fn publish(
+        &self,
+        job: &JobSpec,
+        hex: &str,
+        payload: &[u8],
+        fresh_id: bool,
+    ) -> anyhow::Result<jetstream::publish::PublishAck> {
+        let id = if fresh_id {
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos());
+            format!("{hex}.retry.{now}")
+        } else {
+            hex.to_owned()
+        };
+        let t0 = Instant::now();
+        loop {
+            let sent = async {
+                self.queue
+                    .js
+                    .send_publish(
+                        super::subject(job.kind.as_str()),
+                        jetstream::message::PublishMessage::build()
+                            .payload(payload.to_vec().into())
+                            .message_id(&id),
+                    )
+                    .await
+                    .context("publishing the job")?
+                    .await
+                    .context("the job stream did not confirm the publish")
+            }
+            .await;
+            match sent {
+                Ok(ack) => return Ok(ack),
+                Err(e) if t0.elapsed() < PUBLISH_PATIENCE => {
+                    tracing::warn!(key = %hex, error = %format!("{e:#}"), "cannot publish; retrying");
+                    tokio::time::sleep(Duration::from_secs(1)).await;
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// Blocks until `key` is finished (or the build is cancelled: then the wait is released,
+    /// and the last build waiting on the key withdraws its message from the queue).
     fn wait(&self, key: &str, ctx: &JobContext<'_>) -> Result<Completion, JobError> {
         let (m, cv) = &*self.board;
+        let mut seen: Option<(String, i64)> = None;
+        let mut polled = Instant::now();
         let mut board = lock(m);
         loop {
-            if let Some(c) = board.finished.get(key) {
-                return Ok(c.clone());
+            let Some(w) = board.waited.get(key) else {
+                return Err(JobError::failed(
+                    "internal: the farm forgot a job it waits on",
+                ));
+            };
+            if let Some(c) = &w.finished {
+                let c = c.clone();
+                board.release(key);
+                return Ok(c);
+            }
+            if w.running != seen {
+                seen = w.running.clone();
+                if let Some((worker, _)) = &seen {
+                    ctx.assigned(worker);
+                }
             }
             if ctx.is_cancelled() {
+                let withdrawn = board.release(key).and_then(|w| w.sequence);
+                drop(board);
+                if let Some(seq) = withdrawn {
+                    // Still queued or running for nobody: take it off the queue. A worker
+                    // running it finishes it (its result is cached under the key).
+                    let _ = self.block_on(self.queue.stream.delete_message(seq));
+                }
                 return Err(JobError::cancelled());
+            }
+            if polled.elapsed() >= POLL {
+                // The watcher may have missed it (a server restart ends a watch).
+                drop(board);
+                let c = self.block_on(self.queue.completion(key)).ok().flatten();
+                board = lock(m);
+                polled = Instant::now();
+                if let Some(c) = c
+                    && c.status != CompletionStatus::Running
+                    && c.status != CompletionStatus::AttemptFailed
+                {
+                    board.record(c);
+                }
+                continue;
             }
             board = cv
                 .wait_timeout(board, Duration::from_millis(250))
                 .unwrap_or_else(|e| e.into_inner())
                 .0;
+        }
+    }
+}
+
+/// Feeds every completion entry to the board, watching again when the watch ends.
+async fn watch_results(queue: Arc<Queue>, board: Arc<(Mutex<Board>, Condvar)>) {
+    loop {
+        match queue.results.watch_all().await {
+            Ok(mut watch) => {
+                while let Some(entry) = watch.next().await {
+                    let Ok(entry) = entry else { continue };
+                    if entry.operation != jetstream::kv::Operation::Put {
+                        continue;
+                    }
+                    let Ok(c) = serde_json::from_slice::<Completion>(&entry.value) else {
+                        continue;
+                    };
+                    let (m, cv) = &*board;
+                    lock(m).record(c);
+                    cv.notify_all();
+                }
+                tracing::warn!("the results watch ended; watching again");
+            }
+            Err(e) => tracing::warn!(error = %e, "cannot watch the results bucket; retrying"),
+        }
+        tokio::time::sleep(Duration::from_secs(1)).await;
+    }
+}
+
+/// The max-deliveries advisory for stream sequence `seq`: fails its job (if this process waits
+/// on it and it is not finished) with the last error seen. The job's key when it did.
+fn give_up(board: &(Mutex<Board>, Condvar), seq: u64, deliveries: u64) -> Option<String> {
+    let (m, cv) = board;
+    let mut board = lock(m);
+    let key = board.by_sequence.get(&seq).cloned()?;
+    let w = board.waited.get_mut(&key)?;
+    if w.finished.is_some() {
+        return None;
+    }
+    let last = w
+        .last_error
+        .clone()
+        .unwrap_or_else(|| "no worker reported (each delivery's worker died or hung)".to_owned());
+    w.finished = Some(Completion {
+        status: CompletionStatus::Failed,
+        key: key.clone(),
+        kind: String::new(),
+        worker: String::new(),
+        attempt: deliveries as i64,
+        outputs: Default::default(),
+        stats: Default::default(),
+        seconds: 0.0,
+        error: Some(format!(
+            "gave up after {deliveries} deliveries; last error: {last}"
+        )),
+    });
+    cv.notify_all();
+    Some(key)
+}
+
+impl Drop for Farm {
+    fn drop(&mut self) {
+        for t in &self.tasks {
+            t.abort();
+        }
+        // A runtime may not be dropped where blocking is not allowed (the daemon's async
+        // threads may drop the last reference).
+        if let Some(rt) = self.rt.take() {
+            rt.shutdown_background();
+        }
+    }
+}
+
+/// A build's [`pipeline::Runner`] on a [`Farm`]: every job goes to the farm.
+pub struct FarmRunner<'a> {
+    farm: &'a Farm,
+    store: &'a cas::Store,
+    /// What the workers did for this build, by worker name.
+    pub workers: Mutex<BTreeMap<String, WorkerTotals>>,
+    /// Jobs published (not answered by a completion already recorded).
+    pub published: AtomicU64,
+    /// Called after every finished job.
+    pub on_finished: &'a (dyn Fn() + Sync),
+}
+
+impl<'a> FarmRunner<'a> {
+    /// A build on `farm` whose local store is `store`.
+    pub fn new(farm: &'a Farm, store: &'a cas::Store, on_finished: &'a (dyn Fn() + Sync)) -> Self {
+        FarmRunner {
+            farm,
+            store,
+            workers: Mutex::default(),
+            published: AtomicU64::new(0),
+            on_finished,
         }
     }
 
@@ -294,13 +666,24 @@ impl<'a> FarmRunner<'a> {
         let key = ctx.key();
         let hex = key.to_hex();
         let fail = |e: anyhow::Error| JobError::failed(format!("farm: {e:#}"));
-        let known = self
-            .rt
-            .block_on(self.submit(job, inputs, &key))
-            .map_err(fail)?;
-        let c = match known {
-            Some(c) => c,
-            None => self.wait(&hex, ctx)?,
+        let submitted = self
+            .farm
+            .block_on(self.farm.submit(self.store, job, inputs, &key));
+        let c = match submitted {
+            Ok((Some(c), _)) => {
+                lock(&self.farm.board.0).release(&hex);
+                c
+            }
+            Ok((None, published)) => {
+                if published {
+                    self.published.fetch_add(1, Ordering::Relaxed);
+                }
+                self.farm.wait(&hex, ctx)?
+            }
+            Err(e) => {
+                lock(&self.farm.board.0).release(&hex);
+                return Err(fail(e));
+            }
         };
         if c.status != CompletionStatus::Done {
             return Err(JobError::failed(format!(
@@ -311,8 +694,8 @@ impl<'a> FarmRunner<'a> {
             )));
         }
         for (name, d) in &c.outputs {
-            self.rt
-                .block_on(self.cas.download_into(self.store, d))
+            self.farm
+                .block_on(self.farm.cas.download_into(self.store, d))
                 .with_context(|| format!("fetching output {name:?}"))
                 .map_err(fail)?;
         }
@@ -328,14 +711,6 @@ impl<'a> FarmRunner<'a> {
             stats: c.stats,
             seconds: c.seconds,
         })
-    }
-}
-
-impl Drop for FarmRunner<'_> {
-    fn drop(&mut self) {
-        for t in &self.tasks {
-            t.abort();
-        }
     }
 }
 
@@ -367,8 +742,8 @@ pub struct FarmSummary {
     pub seconds: f64,
 }
 
-/// Runs a loaded level's graph on the farm: the manifest (as [`crate::bake::run_level`] gives
-/// it) and what the farm did.
+/// Runs a loaded level's graph on the farm (connected for this build): the manifest (as
+/// [`crate::bake::run_level`] gives it) and what the farm did.
 pub fn run_level(
     level: &crate::level::Level,
     store: &cas::Store,
@@ -376,18 +751,16 @@ pub fn run_level(
     progress: bool,
     t0: Instant,
 ) -> anyhow::Result<(proto::Manifest, FarmSummary)> {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()?;
+    let cas = Cas::open(&opts.cas, opts.token_file.as_deref())?;
+    let farm = Farm::connect(opts, cas, "kiln bake --farm")?;
     let plan = crate::plan::plan(level);
     let bar = crate::progress::Bar::new(progress, plan.graph.len() as u64, "farm jobs");
-    let finished = std::sync::atomic::AtomicU64::new(0);
+    let finished = AtomicU64::new(0);
     let on_finished = || {
-        let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        let n = finished.fetch_add(1, Ordering::Relaxed) + 1;
         bar.set(n);
     };
-    let runner = FarmRunner::connect(&rt, opts, store, &on_finished)?;
+    let runner = FarmRunner::new(&farm, store, &on_finished);
     let t = Instant::now();
     let (manifest, report) = crate::bake::run_plan(
         level,
@@ -404,9 +777,32 @@ pub fn run_level(
         jobs: report.jobs.len(),
         cache_hits: report.cache_hits,
         farm_jobs: report.executed,
-        published: *lock(&runner.published),
+        published: runner.published.load(Ordering::Relaxed),
         workers: lock(&runner.workers).clone(),
         seconds: t.elapsed().as_secs_f64(),
     };
     Ok((manifest, summary))
+}
+
+/// A daemon's bake of a loaded level on `farm`, as [`crate::bake::run_level`] runs it locally:
+/// the same events (plus each job's worker) and cancellation.
+pub fn run_level_on(
+    farm: &Farm,
+    level: &crate::level::Level,
+    store: &cas::Store,
+    control: &pipeline::RunControl,
+    events: &dyn pipeline::EventSink,
+) -> anyhow::Result<(proto::Manifest, pipeline::RunReport)> {
+    let plan = crate::plan::plan(level);
+    let runner = FarmRunner::new(farm, store, &|| {});
+    crate::bake::run_plan(
+        level,
+        store,
+        &plan,
+        &pipeline::LocalExecutor::new(IN_FLIGHT),
+        &runner,
+        control,
+        events,
+        Instant::now(),
+    )
 }

@@ -127,6 +127,9 @@ pub struct JobMessage {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CompletionStatus {
+    /// A worker took the job (delivery `attempt`) and is running it: what `/v1/jobs` and the
+    /// events name the worker by. Not a result: a coordinator waits on.
+    Running,
     /// Ran (or was answered by the worker's cache); every output is in the CAS.
     Done,
     /// One delivery failed; the job will be delivered again.
@@ -142,6 +145,9 @@ pub struct Completion {
     pub status: CompletionStatus,
     /// The job key (hex).
     pub key: String,
+    /// The job kind (for metrics; empty in entries of older workers).
+    #[serde(default)]
+    pub kind: String,
     /// The worker's name.
     pub worker: String,
     /// Which delivery this was (1 for the first).
@@ -489,6 +495,7 @@ pub mod exact_floats {
             let c = super::super::Completion {
                 status: super::super::CompletionStatus::Done,
                 key: String::new(),
+                kind: String::new(),
                 worker: String::new(),
                 attempt: 1,
                 outputs: Default::default(),

@@ -44,6 +44,24 @@ pub struct WorkerRequest {
     pub cache: Option<PathBuf>,
     /// Exit after this many jobs (tests, benchmarks).
     pub max_jobs: Option<u64>,
+    /// A file written once the worker is connected and the queue's consumer exists, removed
+    /// when it stops: what a readiness probe tests.
+    pub ready_file: Option<PathBuf>,
+}
+
+/// Where a worker keeps blobs: a store of its own (`kiln worker`), or the daemon's own store
+/// and decoded artifacts (`kiln serve --local-workers`, so nothing is copied).
+#[derive(Clone)]
+pub enum Storage {
+    /// The request's `cache` folder or a temporary one, the CAS reached through `farm.cas`.
+    Own,
+    /// The daemon's store, which is also the CAS.
+    Shared {
+        /// The store.
+        store: cas::Store,
+        /// The daemon's decoded artifacts.
+        memo: Arc<crate::artifact::Memo>,
+    },
 }
 
 /// What the worker needs for every job.
@@ -58,13 +76,57 @@ struct Worker {
     max_deliver: i64,
 }
 
-/// Runs the worker until SIGTERM (or `max_jobs`).
+/// Runs the worker until SIGTERM or Ctrl-C (or `max_jobs`).
 pub fn run(req: &WorkerRequest) -> anyhow::Result<()> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()?;
-    rt.block_on(serve(req))
+    let stop = Arc::new(AtomicBool::new(false));
+    rt.block_on(async {
+        let flag = stop.clone();
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+        tokio::spawn(async move {
+            tokio::select! {
+                _ = term.recv() => {}
+                _ = tokio::signal::ctrl_c() => {}
+            }
+            flag.store(true, Ordering::SeqCst);
+        });
+        serve(req, Storage::Own, &stop).await
+    })
+}
+
+/// Starts `count` workers inside this process on `store` (the daemon's `--local-workers`),
+/// each on a thread of its own, until `stop` is set. The handles end when their workers do.
+pub fn spawn_local(
+    req: &WorkerRequest,
+    count: usize,
+    store: &cas::Store,
+    memo: &Arc<crate::artifact::Memo>,
+    stop: &Arc<AtomicBool>,
+) -> Vec<std::thread::JoinHandle<()>> {
+    (0..count)
+        .map(|i| {
+            let mut req = req.clone();
+            req.name = Some(format!("{}-local{i}", req.name.as_deref().unwrap_or("daemon")));
+            let storage = Storage::Shared {
+                store: store.clone(),
+                memo: memo.clone(),
+            };
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let run = tokio::runtime::Builder::new_current_thread()
+                    .enable_all()
+                    .build()
+                    .map_err(anyhow::Error::from)
+                    .and_then(|rt| rt.block_on(serve(&req, storage, &stop)));
+                if let Err(e) = run {
+                    tracing::error!(worker = ?req.name, error = %format!("{e:#}"), "local worker stopped");
+                }
+            })
+        })
+        .collect()
 }
 
 fn default_name() -> String {
@@ -74,19 +136,38 @@ fn default_name() -> String {
     format!("{host}-{}", std::process::id())
 }
 
-async fn serve(req: &WorkerRequest) -> anyhow::Result<()> {
-    let name = req.name.clone().unwrap_or_else(default_name);
-    let (_tmp, dir) = match &req.cache {
-        Some(d) => (None, d.clone()),
-        None => {
-            let t = tempfile::tempdir()?;
-            let d = t.path().to_path_buf();
-            (Some(t), d)
+/// Removes the ready file when the worker stops, however it stops.
+struct ReadyFile(Option<PathBuf>);
+
+impl Drop for ReadyFile {
+    fn drop(&mut self) {
+        if let Some(p) = &self.0 {
+            let _ = std::fs::remove_file(p);
         }
+    }
+}
+
+async fn serve(req: &WorkerRequest, storage: Storage, stop: &AtomicBool) -> anyhow::Result<()> {
+    let name = req.name.clone().unwrap_or_else(default_name);
+    let mut _tmp = None;
+    let (store, cas, memo) = match storage {
+        Storage::Own => {
+            let dir = match &req.cache {
+                Some(d) => d.clone(),
+                None => {
+                    let t = tempfile::tempdir()?;
+                    let d = t.path().to_path_buf();
+                    _tmp = Some(t);
+                    d
+                }
+            };
+            let store = cas::Store::open(&dir)
+                .with_context(|| format!("cannot open the worker's store at {}", dir.display()))?;
+            let cas = Cas::open(&req.farm.cas, req.farm.token_file.as_deref())?;
+            (store, cas, Arc::new(crate::artifact::Memo::default()))
+        }
+        Storage::Shared { store, memo } => (store.clone(), Cas::Dir(store), memo),
     };
-    let store = cas::Store::open(&dir)
-        .with_context(|| format!("cannot open the worker's store at {}", dir.display()))?;
-    let cas = Cas::open(&req.farm.cas, req.farm.token_file.as_deref())?;
     let queue = Queue::connect(&req.farm, &format!("kiln-worker {name}")).await?;
     let consumer = queue.consumer(&req.farm.queue).await?;
     let cfg = &consumer.cached_info().config;
@@ -105,21 +186,14 @@ async fn serve(req: &WorkerRequest) -> anyhow::Result<()> {
         cas,
         store,
         pool,
-        memo: Arc::new(crate::artifact::Memo::default()),
+        memo,
         ack_wait,
         max_deliver,
     };
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
-        tokio::spawn(async move {
-            tokio::select! {
-                _ = term.recv() => {}
-                _ = tokio::signal::ctrl_c() => {}
-            }
-            stop.store(true, Ordering::SeqCst);
-        });
+    let _ready = ReadyFile(req.ready_file.clone());
+    if let Some(p) = &req.ready_file {
+        formats::write_atomic(p, worker.name.as_bytes())
+            .with_context(|| format!("cannot write the ready file {}", p.display()))?;
     }
     tracing::info!(worker = %worker.name, nats = %req.farm.nats, cas = %req.farm.cas, threads, "worker ready");
     // The line tests and scripts wait for.
@@ -187,7 +261,7 @@ impl Worker {
                 }
             })
         };
-        let result = self.execute(&job).await;
+        let result = self.execute(&job, attempt).await;
         heartbeat.abort();
         match result {
             Ok(c) => {
@@ -221,6 +295,7 @@ impl Worker {
                         CompletionStatus::AttemptFailed
                     },
                     key: job.key.clone(),
+                    kind: job.kind.clone(),
                     worker: self.name.clone(),
                     attempt,
                     outputs: Default::default(),
@@ -240,7 +315,7 @@ impl Worker {
     }
 
     /// Fetch, verify, run and upload; the completion to record.
-    async fn execute(&self, job: &JobMessage) -> anyhow::Result<Completion> {
+    async fn execute(&self, job: &JobMessage, attempt: i64) -> anyhow::Result<Completion> {
         let key: JobKey = job
             .key
             .parse()
@@ -258,6 +333,21 @@ impl Worker {
                 tracing::info!(key = %job.key, "already done; acking");
                 return Ok(c);
             }
+        }
+        // Who runs it, for the coordinator's job list; a lost report loses only that.
+        let running = Completion {
+            status: CompletionStatus::Running,
+            key: job.key.clone(),
+            kind: job.kind.clone(),
+            worker: self.name.clone(),
+            attempt,
+            outputs: Default::default(),
+            stats: Default::default(),
+            seconds: 0.0,
+            error: None,
+        };
+        if let Err(e) = self.queue.report(&running).await {
+            tracing::warn!(key = %job.key, error = %format!("{e:#}"), "cannot report the start");
         }
         let bytes = self
             .cas
@@ -289,6 +379,7 @@ impl Worker {
         Ok(Completion {
             status: CompletionStatus::Done,
             key: job.key.clone(),
+            kind: job.kind.clone(),
             worker: self.name.clone(),
             attempt: 1,
             outputs: outcome.outputs,
