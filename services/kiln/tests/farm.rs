@@ -646,3 +646,112 @@ fn a_superseded_farm_bake_withdraws_its_queued_jobs() {
     let most = published["lightmaps"][0]["stats"]["samples_max"].as_f64();
     assert!(most.is_some_and(|n| n <= 8.0), "{published}");
 }
+
+/// Copies the blobs of store `from` (not its action records) to a new store `to`, every blob
+/// file with a byte flipped in its middle: a worker's disk gone bad.
+fn corrupt_copy(from: &Path, to: &Path) -> usize {
+    let mut n = 0;
+    let mut stack = vec![from.join("objects")];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            let rel = p.strip_prefix(from).unwrap();
+            if p.is_dir() {
+                std::fs::create_dir_all(to.join(rel)).unwrap();
+                stack.push(p);
+            } else {
+                let mut bytes = std::fs::read(&p).unwrap();
+                // Past the 24-byte header, in the zstd frame.
+                let mid = 24 + (bytes.len() - 24) / 2;
+                bytes[mid] ^= 0x5a;
+                std::fs::write(to.join(rel), bytes).unwrap();
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+/// A worker whose own copies of the inputs are corrupt refuses them (its job fails, naming the
+/// blob) and never stores a bad output; the job completes on another worker, the bake matches
+/// a local one and the daemon's CAS verifies clean.
+#[test]
+fn a_worker_with_corrupt_inputs_refuses_them_and_the_job_completes_elsewhere() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = level(&dir.path().join("level"), 16);
+    let local = dir.path().join("local");
+    let local_cache = dir.path().join("cache-local");
+    bake(&scene, &local, &local_cache, None, &[]);
+    let bad_cache = dir.path().join("cache-bad");
+    cas::Store::open(&bad_cache).unwrap();
+    assert!(corrupt_copy(&local_cache, &bad_cache) > 10);
+
+    let server = NatsServer::start();
+    let cas_project = dir.path().join("cas");
+    let (_daemon, cas) = daemon(&cas_project);
+    let bad_cache_arg = bad_cache.to_str().unwrap();
+    let bad = worker(
+        &server.url,
+        &cas,
+        "bad",
+        &["--cache", bad_cache_arg, "--max-jobs", "1"],
+    );
+    let farm = dir.path().join("farm");
+    let (nats, cas2, scene2, farm2) =
+        (server.url.clone(), cas.clone(), scene.clone(), farm.clone());
+    let cache = dir.path().join("cache-farm");
+    let cache2 = cache.clone();
+    let baking =
+        std::thread::spawn(move || bake(&scene2, &farm2, &cache2, Some((&nats, &cas2)), &[]));
+    let failed = bad.wait_line("failed ");
+    let key = failed.split(' ').nth(2).unwrap().to_owned();
+    let good = worker(&server.url, &cas, "good", &[]);
+    baking.join().unwrap();
+    same_manifest(&local, &farm);
+    assert!(
+        done_lines(&good).iter().any(|l| l.contains(&key)),
+        "{:?}",
+        good.lines()
+    );
+    assert!(done_lines(&bad).is_empty(), "{:?}", bad.lines());
+    let errors = bad.errors.lock().unwrap().join("\n");
+    assert!(errors.contains("corrupt"), "{errors}");
+    for store in [cas_project.join(".kiln/cache"), cache] {
+        let verify = kiln()
+            .args(["cache", "verify", "--cache"])
+            .arg(&store)
+            .output()
+            .unwrap();
+        assert!(
+            verify.status.success(),
+            "{}",
+            String::from_utf8_lossy(&verify.stdout)
+        );
+    }
+}
+
+/// The NATS server killed and restarted (same port, same store) in the middle of a farm bake:
+/// the bake completes once it is back, with a local bake's output.
+#[test]
+fn a_farm_bake_survives_a_nats_server_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = level(&dir.path().join("level"), 64);
+    let local = dir.path().join("local");
+    bake(&scene, &local, &dir.path().join("cache-local"), None, &[]);
+
+    let mut server = NatsServer::start();
+    let (_daemon, cas) = daemon(&dir.path().join("cas"));
+    let w = worker(&server.url, &cas, "w1", &[]);
+    let farm = dir.path().join("farm");
+    let (nats, cas2, scene2, farm2) =
+        (server.url.clone(), cas.clone(), scene.clone(), farm.clone());
+    let cache = dir.path().join("cache-farm");
+    let baking =
+        std::thread::spawn(move || bake(&scene2, &farm2, &cache, Some((&nats, &cas2)), &[]));
+    w.wait_line("done bake_tile ");
+    server.restart();
+    let before = done_lines(&w).len();
+    baking.join().unwrap();
+    same_manifest(&local, &farm);
+    assert!(done_lines(&w).len() > before, "{:?}", w.lines());
+}
