@@ -3,7 +3,9 @@
 #   1. per-job overhead of the farm path against the local executor: a level cut into many
 #      tiny tile jobs, baked locally and by one worker (both one thread, cold caches); the
 #      difference divided by the jobs the farm ran;
-#   2. speed-up of 1 and 2 workers (--threads 1 each) on a many-tile level.
+#   2. speed-up of 1 and 2 workers (--threads 1 each) on a many-tile level, for the whole bake
+#      (the front jobs, about 2 s, run on the coordinator either way) and for the graph's run
+#      on the farm alone (the coordinator's "in X s"), at 256 and 1024 samples.
 # Each farm run gets a fresh nats-server (so no completion of an earlier run answers) and a
 # fresh coordinator cache; the daemon serving the CAS is shared.
 # Usage: scripts/farm-bench/run.sh [KILN_BINARY] [NATS_SERVER_BINARY]
@@ -60,19 +62,21 @@ bake_farm() { # LEVEL WORKERS -> "seconds jobs"
     --farm "$NATS_URL" --cas "$cas" > /dev/null 2> "$c/err"
   local t; t=$(echo "$(now) - $t0" | bc)
   stop_all
-  echo "$t $(sed -n 's/.* \([0-9]*\) on the farm.*/\1/p' "$c/err")"
+  echo "$t $(sed -n 's/.* \([0-9]*\) on the farm.*/\1/p' "$c/err") $(sed -n 's/^farm: .* in \([0-9.]*\) s$/\1/p' "$c/err")"
 }
 
 echo "## per-job overhead (tiny tiles)"
 level "$work/tiny" 1 64
 for run in 1 2 3; do
-  l=$(bake_local "$work/tiny"); read -r f jobs < <(bake_farm "$work/tiny" 1)
+  l=$(bake_local "$work/tiny"); read -r f jobs _ < <(bake_farm "$work/tiny" 1)
   echo "run $run: local ${l}s, farm (1 worker) ${f}s, farm jobs $jobs, overhead per job $(echo "scale=1; 1000 * ($f - $l) / $jobs" | bc) ms"
 done
 
 echo "## 1 and 2 workers (many tiles)"
-level "$work/big" 256 1024
-l=$(bake_local "$work/big")
-read -r f1 jobs < <(bake_farm "$work/big" 1)
-read -r f2 _ < <(bake_farm "$work/big" 2)
-echo "local ${l}s; 1 worker ${f1}s; 2 workers ${f2}s; farm jobs $jobs; speed-up 1->2 $(echo "scale=2; $f1 / $f2" | bc)x"
+for samples in 256 1024; do
+  level "$work/big$samples" "$samples" 1024
+  l=$(bake_local "$work/big$samples")
+  read -r f1 jobs g1 < <(bake_farm "$work/big$samples" 1)
+  read -r f2 _ g2 < <(bake_farm "$work/big$samples" 2)
+  echo "samples $samples: local ${l}s; 1 worker ${f1}s (graph ${g1}s); 2 workers ${f2}s (graph ${g2}s); farm jobs $jobs; speed-up 1->2 $(echo "scale=2; $f1 / $f2" | bc)x whole, $(echo "scale=2; $g1 / $g2" | bc)x graph"
+done

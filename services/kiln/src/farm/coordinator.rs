@@ -49,6 +49,10 @@ pub const IN_FLIGHT: usize = 256;
 /// How often a waiting job reads its completion itself, besides the watcher.
 const POLL: Duration = Duration::from_secs(5);
 
+/// How long jobs may wait with nothing published and no worker reporting before the farm
+/// warns (once per period) that no worker seems to be up.
+const STALL: Duration = Duration::from_secs(60);
+
 /// How long a publish is retried while the server is away (restarting).
 const PUBLISH_PATIENCE: Duration = Duration::from_secs(120);
 
@@ -88,6 +92,8 @@ struct Board {
     /// Key of each waited key's message, by stream sequence.
     by_sequence: BTreeMap<u64, String>,
     totals: FarmTotals,
+    /// When a job was last published or a completion entry last seen.
+    last_news: Option<Instant>,
 }
 
 impl Board {
@@ -107,6 +113,7 @@ impl Board {
 
     /// Takes in a completion entry.
     fn record(&mut self, c: Completion) {
+        self.last_news = Some(Instant::now());
         let kind = if c.kind.is_empty() {
             "unknown".to_owned()
         } else {
@@ -182,6 +189,7 @@ impl Farm {
             // The consumer exists before the first publish, with these settings.
             queue.consumer(&opts.queue).await?;
             let watcher = tokio::spawn(watch_results(queue.clone(), board.clone()));
+            let stalls = tokio::spawn(warn_of_stalls(queue.clone(), board.clone()));
             let mut advisories = queue
                 .client
                 .subscribe(format!(
@@ -208,7 +216,7 @@ impl Farm {
                     }
                 }
             });
-            anyhow::Ok((queue, vec![watcher, advisor]))
+            anyhow::Ok((queue, vec![watcher, stalls, advisor]))
         })?;
         Ok(Farm {
             rt: Some(rt),
@@ -446,6 +454,7 @@ impl Farm {
             }
         }
         let mut board = lock(&self.board.0);
+        board.last_news = Some(Instant::now());
         board.by_sequence.insert(ack.sequence, hex.clone());
         if let Some(w) = board.waited.get_mut(&hex) {
             w.sequence = Some(ack.sequence);
@@ -586,6 +595,39 @@ async fn watch_results(queue: Arc<Queue>, board: Arc<(Mutex<Board>, Condvar)>) {
             Err(e) => tracing::warn!(error = %e, "cannot watch the results bucket; retrying"),
         }
         tokio::time::sleep(Duration::from_secs(1)).await;
+    }
+}
+
+/// Warns, once per [`STALL`], while jobs wait and for a whole period nothing was published
+/// and no worker reported: the usual cause is that no worker is up.
+async fn warn_of_stalls(queue: Arc<Queue>, board: Arc<(Mutex<Board>, Condvar)>) {
+    let mut every = tokio::time::interval(STALL);
+    every.tick().await;
+    loop {
+        every.tick().await;
+        let waiting = {
+            let b = lock(&board.0);
+            let quiet = b.last_news.is_none_or(|t| t.elapsed() >= STALL);
+            let waiting = b.waited.values().filter(|w| w.finished.is_none()).count();
+            if !quiet || waiting == 0 {
+                continue;
+            }
+            waiting
+        };
+        let idle = match queue
+            .stream
+            .get_consumer::<jetstream::consumer::pull::Config>(CONSUMER)
+            .await
+        {
+            Ok(mut c) => c.info().await.map_or(0, |i| i.num_waiting),
+            Err(_) => 0,
+        };
+        tracing::warn!(
+            jobs = waiting,
+            idle_workers = idle,
+            "{waiting} farm jobs wait and no worker reported for {} s: is a `kiln worker` running against this NATS server?",
+            STALL.as_secs()
+        );
     }
 }
 
