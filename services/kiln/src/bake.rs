@@ -347,6 +347,62 @@ pub fn bake_on(
     farm: Option<&crate::farm::FarmOptions>,
 ) -> anyhow::Result<Manifest> {
     let t0 = Instant::now();
+    let (level, store) = load(req)?;
+    let load_seconds = t0.elapsed().as_secs_f64();
+    // Counts the tiles baked (a tile answered from the cache reports nothing).
+    let bar = std::sync::OnceLock::new();
+    let finished = Mutex::new(std::collections::BTreeSet::new());
+    let progress = |t: TileProgress| {
+        let bar = bar.get_or_init(|| {
+            crate::progress::Bar::new(req.progress, t.tiles as u64, "baking tiles")
+        });
+        if t.done == t.total {
+            let mut finished = finished.lock().unwrap_or_else(|e| e.into_inner());
+            finished.insert(t.tile);
+            bar.set(finished.len() as u64);
+        }
+    };
+    let manifest = match farm {
+        None => {
+            run_level(
+                &level,
+                &store,
+                &pipeline::RunControl::new(),
+                &pipeline::NoEvents,
+                &progress,
+            )?
+            .0
+        }
+        Some(opts) => {
+            let cas = crate::farm::Cas::open(&opts.cas, opts.token_file.as_deref())?;
+            let farm = crate::farm::coordinator::Farm::connect(opts, cas, "kiln bake --farm")?;
+            let plan = crate::plan::plan(&level);
+            let bar = crate::progress::Bar::new(req.progress, plan.graph.len() as u64, "farm jobs");
+            let done = std::sync::atomic::AtomicU64::new(0);
+            let on_finished = || {
+                bar.set(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+            };
+            let (manifest, summary) = crate::farm::coordinator::run_level(
+                &farm,
+                &level,
+                &plan,
+                &store,
+                &on_finished,
+                t0,
+            )?;
+            bar.finish();
+            summary.print();
+            manifest
+        }
+    };
+    if let Some(bar) = bar.get() {
+        bar.finish();
+    }
+    write_out(req, manifest, &store, load_seconds, t0)
+}
+
+/// The level of `req` loaded (its front jobs run) on its cache, its warnings printed.
+pub fn load(req: &BakeRequest) -> anyhow::Result<(Level, cas::Store)> {
     let options = BakeOptions {
         preset: req.preset,
         samples: req.samples,
@@ -363,54 +419,21 @@ pub fn bake_on(
     {
         eprintln!("warning: {w}");
     }
-    let load_seconds = t0.elapsed().as_secs_f64();
-    // Counts the tiles baked (a tile answered from the cache reports nothing).
-    let bar = std::sync::OnceLock::new();
-    let finished = Mutex::new(std::collections::BTreeSet::new());
-    let progress = |t: TileProgress| {
-        let bar = bar.get_or_init(|| {
-            crate::progress::Bar::new(req.progress, t.tiles as u64, "baking tiles")
-        });
-        if t.done == t.total {
-            let mut finished = finished.lock().unwrap_or_else(|e| e.into_inner());
-            finished.insert(t.tile);
-            bar.set(finished.len() as u64);
-        }
-    };
-    let mut manifest = match farm {
-        None => {
-            run_level(
-                &level,
-                &store,
-                &pipeline::RunControl::new(),
-                &pipeline::NoEvents,
-                &progress,
-            )?
-            .0
-        }
-        Some(farm) => {
-            let (manifest, summary) =
-                crate::farm::coordinator::run_level(&level, &store, farm, req.progress, t0)?;
-            eprintln!(
-                "farm: {} jobs, {} from the cache, {} on the farm ({} published) in {:.1} s",
-                summary.jobs,
-                summary.cache_hits,
-                summary.farm_jobs,
-                summary.published,
-                summary.seconds
-            );
-            for (name, w) in &summary.workers {
-                eprintln!("  worker {name}: {} jobs, {:.1} s", w.jobs, w.seconds);
-            }
-            manifest
-        }
-    };
-    if let Some(bar) = bar.get() {
-        bar.finish();
-    }
+    Ok((level, store))
+}
+
+/// Writes `manifest`'s layers from `store` and then the manifest into `req.out`, with the
+/// load, write and total times (from `t0`) in its timings.
+pub fn write_out(
+    req: &BakeRequest,
+    mut manifest: Manifest,
+    store: &cas::Store,
+    load_seconds: f64,
+    t0: Instant,
+) -> anyhow::Result<Manifest> {
     manifest.timings.insert("load".to_owned(), load_seconds);
     let t = Instant::now();
-    write_layers(&manifest, &store, &req.out)?;
+    write_layers(&manifest, store, &req.out)?;
     if manifest.lightmap_uvs.is_none() {
         crate::lightmap_uvs::remove_stale(&req.out)?;
     }

@@ -229,8 +229,10 @@ impl QueueArgs {
 /// The arguments of `kiln bake`.
 #[derive(Debug, clap::Args)]
 pub struct BakeArgs {
-    /// The level: a `.gltf` or `.glb` file (settings from `<stem>.kiln.toml` beside it).
-    pub scene: PathBuf,
+    /// The level: a `.gltf` or `.glb` file (settings from `<stem>.kiln.toml` beside it). Several
+    /// levels are a batch: each bakes into `OUT/<stem>/`.
+    #[arg(required = true, num_args = 1.., value_name = "SCENE")]
+    pub scenes: Vec<PathBuf>,
     /// The output folder.
     #[arg(short = 'o', long = "out")]
     pub out: PathBuf,
@@ -494,7 +496,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 /// `kiln bake`: locally, or on a farm with `--farm` and `--cas`.
 fn bake_command(args: BakeArgs) -> anyhow::Result<()> {
     let BakeArgs {
-        scene,
+        scenes,
         out,
         preset,
         samples,
@@ -511,10 +513,11 @@ fn bake_command(args: BakeArgs) -> anyhow::Result<()> {
         (Some(f), Some(c)) => Some(farm_args.options(f, c)?),
         _ => None,
     };
+    let batch = scenes.len() > 1;
     let req = crate::bake::BakeRequest {
         cache,
         confine: crate::level::Confine::cli(allow_outside),
-        scene,
+        scene: scenes[0].clone(),
         out,
         preset,
         samples,
@@ -522,6 +525,24 @@ fn bake_command(args: BakeArgs) -> anyhow::Result<()> {
         threads,
         progress: !json,
     };
+    if batch {
+        let outcome = crate::batch::bake_levels(&scenes, &req, farm.as_ref())?;
+        report(json, &outcome, || {
+            for l in &outcome.levels {
+                match &l.error {
+                    None => eprintln!(
+                        "{}: {} pages in {:.1} s, wrote {}",
+                        l.scene, l.lightmaps, l.seconds, l.out
+                    ),
+                    Some(e) => eprintln!("{}: failed: {e}", l.scene),
+                }
+            }
+            if let Some(f) = &outcome.farm {
+                f.print();
+            }
+        })?;
+        return outcome.check();
+    }
     let manifest = crate::bake::bake_on(&req, farm.as_ref())?;
     report(json, &manifest, || {
         for l in &manifest.lightmaps {

@@ -25,6 +25,7 @@
 
 pub mod artifact;
 pub mod bake;
+pub mod batch;
 pub mod cache;
 pub mod cli;
 pub mod example;

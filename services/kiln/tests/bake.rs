@@ -568,3 +568,67 @@ fn issue_18_the_samples_layer_says_how_each_texel_converged() {
         sum / covered as f64
     );
 }
+
+/// Several levels are a batch: each bakes into `OUT/<stem>/` with the bytes of its own `kiln
+/// bake`; a broken level fails the command (exit 1, named) but not the other levels; two
+/// levels that share a stem are refused before anything bakes.
+#[test]
+fn a_batch_bakes_each_level_into_its_folder_and_names_the_failures() {
+    let dir = tempfile::tempdir().unwrap();
+    let quad = write_quad_level(&mkdir(dir.path().join("a")));
+    let broken = dir.path().join("broken.gltf");
+    std::fs::write(&broken, b"{ not a level").unwrap();
+    let single = dir.path().join("single");
+    bake_json(&quad, &single, &["--preset", "preview"]);
+
+    let out = dir.path().join("batch");
+    let run = kiln()
+        .arg("bake")
+        .arg(&quad)
+        .arg(&broken)
+        .arg("-o")
+        .arg(&out)
+        .args(["--preset", "preview", "--json"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        run.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("1 of 2 levels failed") && stderr.contains("broken.gltf"),
+        "{stderr}"
+    );
+    let report: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(report["levels"][0]["lightmaps"], 1, "{report}");
+    assert!(report["levels"][1]["error"].is_string(), "{report}");
+    for layer in ["lm0/sh.exr", "lm0/irradiance.exr", "lm0/ambient.exr"] {
+        let (a, b) = (single.join(layer), out.join("quad").join(layer));
+        assert!(
+            std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+            "{layer} differs"
+        );
+    }
+
+    let twin = write_quad_level(&mkdir(dir.path().join("b")));
+    let run = kiln()
+        .arg("bake")
+        .arg(&quad)
+        .arg(&twin)
+        .arg("-o")
+        .arg(dir.path().join("twins"))
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("would both write"));
+    assert!(!dir.path().join("twins").exists());
+}
+
+/// Creates the folder `p`, returns it.
+fn mkdir(p: std::path::PathBuf) -> std::path::PathBuf {
+    std::fs::create_dir_all(&p).unwrap();
+    p
+}

@@ -755,3 +755,49 @@ fn a_farm_bake_survives_a_nats_server_restart() {
     same_manifest(&local, &farm);
     assert!(done_lines(&w).len() > before, "{:?}", w.lines());
 }
+
+/// The batch build on the farm: two levels in one `kiln bake --farm`, each into `OUT/<stem>/`
+/// with the bytes of its own local bake, and one summary of the farm's work.
+#[test]
+fn a_batch_of_levels_bakes_on_the_farm_like_each_level_locally() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = level(&dir.path().join("one"), 16);
+    let second_dir = dir.path().join("two");
+    let cornell = level(&second_dir, 8);
+    let second = second_dir.join("hall.gltf");
+    std::fs::rename(&cornell, &second).unwrap();
+    std::fs::rename(
+        second_dir.join("cornell.kiln.toml"),
+        second_dir.join("hall.kiln.toml"),
+    )
+    .unwrap();
+    let locals = [dir.path().join("local-one"), dir.path().join("local-two")];
+    bake(&first, &locals[0], &dir.path().join("c1"), None, &[]);
+    bake(&second, &locals[1], &dir.path().join("c2"), None, &[]);
+
+    let server = NatsServer::start();
+    let (_daemon, cas) = daemon(&dir.path().join("cas"));
+    let _w1 = worker(&server.url, &cas, "w1", &[]);
+    let _w2 = worker(&server.url, &cas, "w2", &[]);
+    let out = dir.path().join("nightly");
+    let run = kiln()
+        .arg("bake")
+        .arg(&first)
+        .arg(&second)
+        .arg("-o")
+        .arg(&out)
+        .args(["--threads", "1", "--farm", &server.url, "--cas", &cas])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("farm: ") && stderr.contains("worker w"),
+        "{stderr}"
+    );
+    for (local, stem) in locals.iter().zip(["cornell", "hall"]) {
+        let farm = out.join(stem);
+        same_manifest(local, &farm);
+        assert!(files(local) == files(&farm), "{stem} differs");
+    }
+}

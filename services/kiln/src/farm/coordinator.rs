@@ -558,10 +558,11 @@ impl Farm {
                 board = lock(m);
                 polled = Instant::now();
                 if let Some(c) = c
-                    && c.status != CompletionStatus::Running
-                    && c.status != CompletionStatus::AttemptFailed
+                    && matches!(c.status, CompletionStatus::Done | CompletionStatus::Failed)
+                    && let Some(w) = board.waited.get_mut(key)
                 {
-                    board.record(c);
+                    // Not `record`: the counters are the watcher's, which may have seen it.
+                    w.finished.get_or_insert(c);
                 }
                 continue;
             }
@@ -768,7 +769,7 @@ impl pipeline::Runner for FarmRunner<'_> {
 }
 
 /// What a farm build did besides its manifest.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct FarmSummary {
     /// Jobs of the graph.
     pub jobs: usize,
@@ -784,37 +785,29 @@ pub struct FarmSummary {
     pub seconds: f64,
 }
 
-/// Runs a loaded level's graph on the farm (connected for this build): the manifest (as
-/// [`crate::bake::run_level`] gives it) and what the farm did.
+/// Runs a loaded level's planned graph on `farm`: the manifest (as
+/// [`crate::bake::run_level`] gives it) and what the farm did. `on_finished` is called after
+/// every job the farm finished.
 pub fn run_level(
+    farm: &Farm,
     level: &crate::level::Level,
+    plan: &crate::plan::Plan,
     store: &cas::Store,
-    opts: &FarmOptions,
-    progress: bool,
+    on_finished: &(dyn Fn() + Sync),
     t0: Instant,
 ) -> anyhow::Result<(proto::Manifest, FarmSummary)> {
-    let cas = Cas::open(&opts.cas, opts.token_file.as_deref())?;
-    let farm = Farm::connect(opts, cas, "kiln bake --farm")?;
-    let plan = crate::plan::plan(level);
-    let bar = crate::progress::Bar::new(progress, plan.graph.len() as u64, "farm jobs");
-    let finished = AtomicU64::new(0);
-    let on_finished = || {
-        let n = finished.fetch_add(1, Ordering::Relaxed) + 1;
-        bar.set(n);
-    };
-    let runner = FarmRunner::new(&farm, store, &on_finished);
+    let runner = FarmRunner::new(farm, store, on_finished);
     let t = Instant::now();
     let (manifest, report) = crate::bake::run_plan(
         level,
         store,
-        &plan,
+        plan,
         &pipeline::LocalExecutor::new(IN_FLIGHT),
         &runner,
         &pipeline::RunControl::new(),
         &pipeline::NoEvents,
         t0,
     )?;
-    bar.finish();
     let summary = FarmSummary {
         jobs: report.jobs.len(),
         cache_hits: report.cache_hits,
@@ -824,6 +817,33 @@ pub fn run_level(
         seconds: t.elapsed().as_secs_f64(),
     };
     Ok((manifest, summary))
+}
+
+impl FarmSummary {
+    /// The summary on stderr: jobs, cache hits, jobs published, each worker's jobs and seconds.
+    pub fn print(&self) {
+        eprintln!(
+            "farm: {} jobs, {} from the cache, {} on the farm ({} published) in {:.1} s",
+            self.jobs, self.cache_hits, self.farm_jobs, self.published, self.seconds
+        );
+        for (name, w) in &self.workers {
+            eprintln!("  worker {name}: {} jobs, {:.1} s", w.jobs, w.seconds);
+        }
+    }
+
+    /// Adds `other` (another level of the same batch) to this one; seconds are wall time, so
+    /// the batch's is set by its caller.
+    pub fn add(&mut self, other: &FarmSummary) {
+        self.jobs += other.jobs;
+        self.cache_hits += other.cache_hits;
+        self.farm_jobs += other.farm_jobs;
+        self.published += other.published;
+        for (name, w) in &other.workers {
+            let t = self.workers.entry(name.clone()).or_default();
+            t.jobs += w.jobs;
+            t.seconds += w.seconds;
+        }
+    }
 }
 
 /// A daemon's bake of a loaded level on `farm`, as [`crate::bake::run_level`] runs it locally:
