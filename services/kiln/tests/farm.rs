@@ -730,8 +730,10 @@ fn a_worker_with_corrupt_inputs_refuses_them_and_the_job_completes_elsewhere() {
     }
 }
 
-/// The NATS server killed and restarted (same port, same store) in the middle of a farm bake:
-/// the bake completes once it is back, with a local bake's output.
+/// The NATS server killed in the middle of a farm bake and started again 3 s later (same port,
+/// same store): the bake completes once it is back, with a local bake's output. (While it is
+/// down the worker's reports and the coordinator's publishes fail and are retried, and the
+/// results watch may end.)
 #[test]
 fn a_farm_bake_survives_a_nats_server_restart() {
     let dir = tempfile::tempdir().unwrap();
@@ -749,7 +751,7 @@ fn a_farm_bake_survives_a_nats_server_restart() {
     let baking =
         std::thread::spawn(move || bake(&scene2, &farm2, &cache, Some((&nats, &cas2)), &[]));
     w.wait_line("done bake_tile ");
-    server.restart();
+    server.restart_after(Duration::from_secs(3));
     let before = done_lines(&w).len();
     baking.join().unwrap();
     same_manifest(&local, &farm);

@@ -87,7 +87,13 @@ impl NatsServer {
     /// Stops the server (SIGKILL: as a crash would) and starts it again on the same port with
     /// the same store.
     pub fn restart(&mut self) {
+        self.restart_after(Duration::ZERO);
+    }
+
+    /// [`Self::restart`] with the server down for `pause` in between.
+    pub fn restart_after(&mut self, pause: Duration) {
         self.stop();
+        std::thread::sleep(pause);
         let (child, _) = spawn(&self.store, &self.ports, Some(self.port));
         self.child = Some(child);
     }
