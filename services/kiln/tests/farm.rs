@@ -86,12 +86,18 @@ impl Drop for Proc {
 /// A daemon over an empty project: the farm's CAS. Its base URL.
 fn daemon(project: &Path) -> (Proc, String) {
     std::fs::create_dir_all(project).unwrap();
-    let d = Proc::spawn(kiln().arg("serve").arg(project).args([
-        "--addr",
-        "127.0.0.1:0",
-        "--threads",
-        "1",
-    ]));
+    serve(project, &[])
+}
+
+/// `kiln serve PROJECT` on a free loopback port at one thread with `args`; its base URL.
+fn serve(project: &Path, args: &[&str]) -> (Proc, String) {
+    let d = Proc::spawn(
+        kiln()
+            .arg("serve")
+            .arg(project)
+            .args(["--addr", "127.0.0.1:0", "--threads", "1"])
+            .args(args),
+    );
     let line = d.wait_line("listening on ");
     let addr = line
         .trim()
@@ -425,9 +431,14 @@ fn a_killed_workers_tile_is_redelivered_and_the_bake_completes() {
     let store = cas::Store::open(&cache).unwrap();
     let k: cas::Digest = key.parse().unwrap();
     assert!(store.get_action(&k).unwrap().is_some());
+    verify_clean(&cache);
+}
+
+/// Asserts that `kiln cache verify` finds the store at `cache` clean.
+fn verify_clean(cache: &Path) {
     let verify = kiln()
         .args(["cache", "verify", "--cache"])
-        .arg(&cache)
+        .arg(cache)
         .output()
         .unwrap();
     assert!(
@@ -439,20 +450,7 @@ fn a_killed_workers_tile_is_redelivered_and_the_bake_completes() {
 
 /// A daemon baking on the farm (`kiln serve --farm`), its base URL.
 fn farm_daemon(project: &Path, nats: &str, args: &[&str]) -> (Proc, String) {
-    let d = Proc::spawn(
-        kiln()
-            .arg("serve")
-            .arg(project)
-            .args(["--addr", "127.0.0.1:0", "--threads", "1", "--farm", nats])
-            .args(args),
-    );
-    let line = d.wait_line("listening on ");
-    let addr = line
-        .trim()
-        .strip_prefix("listening on ")
-        .unwrap()
-        .to_owned();
-    (d, format!("http://{addr}"))
+    serve(project, &[&["--farm", nats], args].concat())
 }
 
 fn get_json(url: &str) -> serde_json::Value {
@@ -716,18 +714,8 @@ fn a_worker_with_corrupt_inputs_refuses_them_and_the_job_completes_elsewhere() {
     assert!(done_lines(&bad).is_empty(), "{:?}", bad.lines());
     let errors = bad.errors.lock().unwrap().join("\n");
     assert!(errors.contains("corrupt"), "{errors}");
-    for store in [cas_project.join(".kiln/cache"), cache] {
-        let verify = kiln()
-            .args(["cache", "verify", "--cache"])
-            .arg(&store)
-            .output()
-            .unwrap();
-        assert!(
-            verify.status.success(),
-            "{}",
-            String::from_utf8_lossy(&verify.stdout)
-        );
-    }
+    verify_clean(&cas_project.join(".kiln/cache"));
+    verify_clean(&cache);
 }
 
 /// The NATS server killed in the middle of a farm bake and started again 3 s later (same port,

@@ -256,7 +256,7 @@ impl Farm {
                         .strip_prefix(&format!("{SUBJECT_PREFIX}."))
                         .unwrap_or(&subject)
                         .to_owned();
-                    by_subject.insert(kind, n);
+                    by_subject.insert(kind, n as u64);
                 }
             }
             let consumer = match self
@@ -281,71 +281,91 @@ impl Farm {
             (in_flight, board.totals.clone())
         };
         let mut t = String::new();
-        let esc = daemon::prometheus_escape;
-        let _ = writeln!(
-            t,
-            "# HELP kiln_farm_queue_jobs Jobs in the farm's queue (waiting or being run), by kind.\n# TYPE kiln_farm_queue_jobs gauge"
+        // One metric family: its help, type and samples (labelled by `label` unless empty).
+        let mut family =
+            |name: &str, kind: &str, help: &str, label: &str, rows: Vec<(String, String)>| {
+                let _ = writeln!(t, "# HELP {name} {help}\n# TYPE {name} {kind}");
+                for (l, v) in rows {
+                    let _ = match label {
+                        "" => writeln!(t, "{name} {v}"),
+                        _ => writeln!(
+                            t,
+                            "{name}{{{label}=\"{}\"}} {v}",
+                            daemon::prometheus_escape(&l)
+                        ),
+                    };
+                }
+            };
+        let rows = |m: &BTreeMap<String, u64>| -> Vec<(String, String)> {
+            m.iter().map(|(k, n)| (k.clone(), n.to_string())).collect()
+        };
+        family(
+            "kiln_farm_queue_jobs",
+            "gauge",
+            "Jobs in the farm's queue (waiting or being run), by kind.",
+            "kind",
+            rows(&by_subject),
         );
-        for (kind, n) in &by_subject {
-            let _ = writeln!(t, "kiln_farm_queue_jobs{{kind=\"{}\"}} {n}", esc(kind));
-        }
         if let Some(c) = consumer {
             for (name, help, v) in [
                 (
                     "kiln_farm_jobs_pending",
                     "Jobs not yet delivered to a worker.",
-                    c.num_pending as usize,
+                    c.num_pending,
                 ),
                 (
                     "kiln_farm_jobs_unacked",
                     "Jobs delivered to a worker and not yet acknowledged.",
-                    c.num_ack_pending,
+                    c.num_ack_pending as u64,
                 ),
                 (
                     "kiln_farm_jobs_redelivered_pending",
                     "Jobs in the queue delivered more than once.",
-                    c.num_redelivered,
+                    c.num_redelivered as u64,
                 ),
                 (
                     "kiln_farm_idle_workers",
                     "Workers waiting for a job (pull requests open on the consumer).",
-                    c.num_waiting,
+                    c.num_waiting as u64,
                 ),
             ] {
-                let _ = writeln!(t, "# HELP {name} {help}\n# TYPE {name} gauge\n{name} {v}");
+                family(
+                    name,
+                    "gauge",
+                    help,
+                    "",
+                    vec![(String::new(), v.to_string())],
+                );
             }
         }
-        let _ = writeln!(
-            t,
-            "# HELP kiln_farm_jobs_in_flight This daemon's jobs running on the farm, by worker.\n# TYPE kiln_farm_jobs_in_flight gauge"
+        family(
+            "kiln_farm_jobs_in_flight",
+            "gauge",
+            "This daemon's jobs running on the farm, by worker.",
+            "worker",
+            rows(&in_flight),
         );
-        for (w, n) in &in_flight {
-            let _ = writeln!(t, "kiln_farm_jobs_in_flight{{worker=\"{}\"}} {n}", esc(w));
-        }
-        let _ = writeln!(
-            t,
-            "# HELP kiln_farm_worker_jobs_total Jobs done, by worker.\n# TYPE kiln_farm_worker_jobs_total counter"
+        let per_worker = |f: fn(&WorkerTotals) -> String| -> Vec<(String, String)> {
+            totals
+                .workers
+                .iter()
+                .map(|(w, x)| (w.clone(), f(x)))
+                .collect()
+        };
+        family(
+            "kiln_farm_worker_jobs_total",
+            "counter",
+            "Jobs done, by worker.",
+            "worker",
+            per_worker(|x| x.jobs.to_string()),
         );
-        for (w, x) in &totals.workers {
-            let _ = writeln!(
-                t,
-                "kiln_farm_worker_jobs_total{{worker=\"{}\"}} {}",
-                esc(w),
-                x.jobs
-            );
-        }
-        let _ = writeln!(
-            t,
-            "# HELP kiln_farm_worker_seconds_total Seconds of the jobs done, by worker.\n# TYPE kiln_farm_worker_seconds_total counter"
+        family(
+            "kiln_farm_worker_seconds_total",
+            "counter",
+            "Seconds of the jobs done, by worker.",
+            "worker",
+            per_worker(|x| x.seconds.to_string()),
         );
-        for (w, x) in &totals.workers {
-            let _ = writeln!(
-                t,
-                "kiln_farm_worker_seconds_total{{worker=\"{}\"}} {}",
-                esc(w),
-                x.seconds
-            );
-        }
         for (name, help, map) in [
             (
                 "kiln_farm_redeliveries_total",
@@ -363,10 +383,7 @@ impl Farm {
                 &totals.failures,
             ),
         ] {
-            let _ = writeln!(t, "# HELP {name} {help}\n# TYPE {name} counter");
-            for (kind, n) in map {
-                let _ = writeln!(t, "{name}{{kind=\"{}\"}} {n}", esc(kind));
-            }
+            family(name, "counter", help, "kind", rows(map));
         }
         t
     }
@@ -413,7 +430,7 @@ impl Farm {
         if let Some(c) = self.queue.completion(&hex).await? {
             match c.status {
                 CompletionStatus::Done => {
-                    if self.outputs_stored(&c).await? {
+                    if self.cas.has_result(&c).await? {
                         return Ok((Some(c), false));
                     }
                 }
@@ -438,8 +455,7 @@ impl Farm {
             // The key's message of an earlier publish: still queued or running, done since, or
             // gone (a cancelled build withdrew it, or the stream lost it) and to be sent again.
             if let Some(c) = self.queue.completion(&hex).await?
-                && c.status == CompletionStatus::Done
-                && self.outputs_stored(&c).await?
+                && self.cas.has_result(&c).await?
             {
                 return Ok((Some(c), false));
             }
@@ -460,16 +476,6 @@ impl Farm {
             w.sequence = Some(ack.sequence);
         }
         Ok((None, true))
-    }
-
-    /// Whether every output of `c` is in the CAS.
-    async fn outputs_stored(&self, c: &Completion) -> anyhow::Result<bool> {
-        for d in c.outputs.values() {
-            if !self.cas.contains(d).await? {
-                return Ok(false);
-            }
-        }
-        Ok(true)
     }
 
     /// Publishes the job, under its key as message id or a fresh one, retrying while the
@@ -647,17 +653,10 @@ fn give_up(board: &(Mutex<Board>, Condvar), seq: u64, deliveries: u64) -> Option
         .clone()
         .unwrap_or_else(|| "no worker reported (each delivery's worker died or hung)".to_owned());
     w.finished = Some(Completion {
-        status: CompletionStatus::Failed,
-        key: key.clone(),
-        kind: String::new(),
-        worker: String::new(),
-        attempt: deliveries as i64,
-        outputs: Default::default(),
-        stats: Default::default(),
-        seconds: 0.0,
         error: Some(format!(
             "gave up after {deliveries} deliveries; last error: {last}"
         )),
+        ..Completion::new(CompletionStatus::Failed, &key, "", "", deliveries as i64)
     });
     cv.notify_all();
     Some(key)

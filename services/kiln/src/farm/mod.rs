@@ -166,6 +166,29 @@ pub struct Completion {
     pub error: Option<String>,
 }
 
+impl Completion {
+    /// A report of `status` without outputs, stats or error.
+    pub fn new(
+        status: CompletionStatus,
+        key: &str,
+        kind: &str,
+        worker: &str,
+        attempt: i64,
+    ) -> Self {
+        Completion {
+            status,
+            key: key.to_owned(),
+            kind: kind.to_owned(),
+            worker: worker.to_owned(),
+            attempt,
+            outputs: Default::default(),
+            stats: Default::default(),
+            seconds: 0.0,
+            error: None,
+        }
+    }
+}
+
 /// The NATS side of the farm: connection, stream, consumer and results bucket.
 pub struct Queue {
     /// The core client (advisories).
@@ -365,6 +388,19 @@ impl Cas {
             }
             Cas::Dir(store) => Ok(store.contains(d)),
         }
+    }
+
+    /// Whether `c` is done with every output in the CAS (a result to use without running).
+    pub async fn has_result(&self, c: &Completion) -> anyhow::Result<bool> {
+        if c.status != CompletionStatus::Done {
+            return Ok(false);
+        }
+        for d in c.outputs.values() {
+            if !self.contains(d).await? {
+                return Ok(false);
+            }
+        }
+        Ok(true)
     }
 
     /// Stores `bytes`, whose digest is `d`.

@@ -288,20 +288,15 @@ impl Worker {
                 let last = attempt >= self.max_deliver && self.max_deliver > 0;
                 tracing::warn!(worker = %self.name, key = %job.key, kind = %job.kind, attempt, last, error = %error, "job failed");
                 println!("failed {} {} attempt {attempt}", job.kind, job.key);
+                let status = if last {
+                    CompletionStatus::Failed
+                } else {
+                    CompletionStatus::AttemptFailed
+                };
                 let c = Completion {
-                    status: if last {
-                        CompletionStatus::Failed
-                    } else {
-                        CompletionStatus::AttemptFailed
-                    },
-                    key: job.key.clone(),
-                    kind: job.kind.clone(),
-                    worker: self.name.clone(),
-                    attempt,
-                    outputs: Default::default(),
-                    stats: Default::default(),
                     seconds: t0.elapsed().as_secs_f64(),
                     error: Some(error),
+                    ..Completion::new(status, &job.key, &job.kind, &self.name, attempt)
                 };
                 let reported = self.queue.report(&c).await.is_ok();
                 let ack = if last && reported {
@@ -323,29 +318,19 @@ impl Worker {
         // Already done (a worker died between reporting and acking, or the same job was
         // published again after the de-duplication window)?
         if let Some(c) = self.queue.completion(&job.key).await?
-            && c.status == CompletionStatus::Done
+            && self.cas.has_result(&c).await?
         {
-            let mut all = true;
-            for d in c.outputs.values() {
-                all &= self.cas.contains(d).await?;
-            }
-            if all {
-                tracing::info!(key = %job.key, "already done; acking");
-                return Ok(c);
-            }
+            tracing::info!(key = %job.key, "already done; acking");
+            return Ok(c);
         }
         // Who runs it, for the coordinator's job list; a lost report loses only that.
-        let running = Completion {
-            status: CompletionStatus::Running,
-            key: job.key.clone(),
-            kind: job.kind.clone(),
-            worker: self.name.clone(),
+        let running = Completion::new(
+            CompletionStatus::Running,
+            &job.key,
+            &job.kind,
+            &self.name,
             attempt,
-            outputs: Default::default(),
-            stats: Default::default(),
-            seconds: 0.0,
-            error: None,
-        };
+        );
         if let Err(e) = self.queue.report(&running).await {
             tracing::warn!(key = %job.key, error = %format!("{e:#}"), "cannot report the start");
         }
@@ -377,15 +362,16 @@ impl Worker {
                 .with_context(|| format!("job {key}: uploading output {name:?}"))?;
         }
         Ok(Completion {
-            status: CompletionStatus::Done,
-            key: job.key.clone(),
-            kind: job.kind.clone(),
-            worker: self.name.clone(),
-            attempt: 1,
             outputs: outcome.outputs,
             stats: outcome.stats,
             seconds: outcome.seconds,
-            error: None,
+            ..Completion::new(
+                CompletionStatus::Done,
+                &job.key,
+                &job.kind,
+                &self.name,
+                attempt,
+            )
         })
     }
 }
