@@ -5,29 +5,37 @@ writes them to `inputs.json` beside this script.
 Usage: scripts/farm-bench/measure.py KILN [NATS_SERVER] [-o INPUTS.json]
 
 KILN is a release `kiln` binary; NATS_SERVER a nats-server 2.x binary (default
-`target/nats/nats-server-2.15.1`). Needs the `zstd` command (to read blobs of a cache folder)
-and the Khronos `SimpleInstancing` model under `../shared/data/gltf/khronos/` (125 cubes of
-1 to 2 units in a 10-unit grid: many charts, and seams between each cube's faces). Every bake
-and job runs on one thread (`--threads 1`), so a job's seconds are one core's.
+`target/nats/nats-server-2.15.1`). Needs the `zstd` command (to read blobs of a cache folder).
+Every bake and job runs on one thread (`--threads 1`), so a job's seconds are one core's.
+
+The test level (written here, [`make_level`]): 126 unit spheres of 960 triangles (120,960 in
+all), smooth and without lightmap UVs, so Kiln unwraps each into charts with seams between
+them (11 charts and 119 seam edges a sphere); 125 in a 5x5x5 grid 2.5 units apart, one above
+the grid flagged for an occlusion volume; a white sky. At 16 texels per unit it fills one
+1024x1024 page (440,000 covered texels, 42%), at 32 one 2048x2048 page (40%).
 
 What it measures (each entry of the JSON says the command that gave it):
 
-1. `runs`: local bakes (`kiln bake --json`, fresh cache each) of the model at 4, 8, 16 and 32
-   texels per unit (pages of 256, 512, 1024 and 2048 texels square) with 4 samples and
-   1 bounce (the non-tile stages cost the same at any sample count; the tiles are costed per
-   ray), and one at the full `final` preset (256 to 1024 samples, 5 bounces) at 4 texels per
-   unit for the rays a covered texel takes at `final`. Every job of a run is read back from the
-   cache folder: its kind, parameters, inputs and outputs (from the job description the runner
-   stores), their uncompressed bytes (blob header), its seconds and stats (action record).
-   One node is flagged for an occlusion volume, so `node_mesh` and `occlusion_volume` run too.
-2. `cold`: a bake tile rerun alone in a fresh process (`kiln job run KEY`), against its seconds
-   inside the bake: what a farm worker pays the first time it meets a level (decoding the scene
-   and building the BVH) and a page (decoding the raster).
+1. `runs`: local bakes (`kiln bake --json`, fresh cache each) at 8, 16 and 32 texels per unit
+   (pages of 512, 1024 and 2048 texels square) with 4 samples and 1 bounce and
+   `tile_texels = 256`, which cuts the pages exactly as the default does at `final` (a tile
+   holds about `tile_texels * 256 / max_samples` texels of regions); the non-tile stages cost
+   the same at any sample count and the tiles are costed per ray. And one bake at the full
+   `final` preset (256 to 1024 samples, 5 bounces) at 2 texels per unit, for the rays a covered
+   texel takes at `final` and the seconds per ray. Every job of a run is read back from the
+   cache folder: kind, parameters, inputs and outputs (from the job description the runner
+   stores), their uncompressed bytes (blob header), seconds and stats (action record).
+2. `cold`: the last bake tile of a run rerun alone in a fresh process (`kiln job run KEY`),
+   against its seconds inside the bake: what a farm worker pays the first time it meets a
+   level (decoding the scene, building the BVH) and a page (decoding the raster).
 3. `cas`: `PUT`, `GET` and `HEAD /v1/cas/{digest}` against `kiln serve` (loopback, its token
-   file), real blobs of the bakes from 2 KB to tens of MB, one and two clients at once.
-4. `farm`: `kiln bake --farm` with one `kiln worker`: a level of many tiny jobs and one of few
-   large ones; the coordinator's CPU seconds (from `wait4`), the worker's time per job outside
-   the runner (its `start`/`done` lines, timestamped as they arrive), and the wall time.
+   file), real blobs of the 1024x1024 bake from 1 KB to 121 MB, one and two clients at once;
+   `GET` both as the farm's client asks (no `Accept-Encoding`: the daemon decompresses and
+   verifies) and with `Accept-Encoding: zstd` (the stored file as is).
+4. `farm`: `kiln bake --farm` with one `kiln worker` (and the same level baked locally): a
+   level of many tiny jobs and one of a few large ones; the coordinator's CPU seconds (from
+   `wait4`), the worker's runner seconds (its own store's action records) and its time per job
+   between its `start` and `done` lines (timestamped as they arrive), and the wall time.
 """
 
 import argparse
@@ -47,7 +55,6 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
-MODEL = ROOT.parent / "shared/data/gltf/khronos/SimpleInstancing/glTF"
 
 
 def log(*a):
@@ -214,6 +221,8 @@ def jobs_in(cache):
                        if not isinstance(v, str) or len(v) < 40},
             "inputs": {i["name"]: [i["digest"], blob_len(cache, i["digest"])] for i in d["inputs"]},
             "outputs": {n: [dg, blob_len(cache, dg)] for n, dg in r["outputs"].items()},
+            "stored_outputs": {n: (cache / "objects" / dg[:2] / dg).stat().st_size
+                               for n, dg in r["outputs"].items()},
             "seconds": r["duration_ms"] / 1000.0,
             "stats": {k: v for k, v in (r["stats"] or {}).items()
                       if isinstance(v, (int, float)) and not isinstance(v, bool)},
@@ -325,6 +334,8 @@ class Daemon:
 
 def request(conn, method, digest, body=None):
     headers = {"Host": conn.host + ":" + str(conn.port)}
+    if method == "GET+zstd":
+        method, headers["Accept-Encoding"] = "GET", "zstd"
     if body is not None:
         headers["Authorization"] = "Bearer farm-bench-token"
         headers["Content-Type"] = "application/octet-stream"
@@ -337,11 +348,13 @@ def request(conn, method, digest, body=None):
 
 
 def cas_throughput(daemon, blobs, seconds=2.0):
-    """Requests per second and bytes per second of PUT, GET and HEAD for each blob, one and two
-    clients at once (each its own keep-alive connection)."""
+    """Requests per second and bytes per second of PUT, GET (decompressed by the daemon, as the
+    farm's client asks today; and as stored, `Accept-Encoding: zstd`) and HEAD for each blob,
+    one and two clients at once (each its own keep-alive connection)."""
     rows = []
     for digest, data in blobs:
-        for op in ("PUT", "GET", "HEAD"):
+        wire = {}
+        for op in ("PUT", "GET", "GET+zstd", "HEAD"):
             if op == "HEAD" and len(data) > 100_000:
                 continue
             for clients in (1, 2):
@@ -350,8 +363,8 @@ def cas_throughput(daemon, blobs, seconds=2.0):
 
                 def client(i):
                     c = daemon.conn()
-                    while time.monotonic() < stop:
-                        request(c, op, digest, data if op == "PUT" else None)
+                    while time.monotonic() < stop or counts[i] < 3:
+                        wire[op] = request(c, op, digest, data if op == "PUT" else None)
                         counts[i] += 1
                     c.close()
 
@@ -363,10 +376,12 @@ def cas_throughput(daemon, blobs, seconds=2.0):
                     t.join()
                 elapsed = time.monotonic() - t0
                 n = sum(counts)
-                rows.append({"op": op, "bytes": len(data), "clients": clients, "requests": n,
+                rows.append({"op": op, "bytes": len(data), "wire_bytes": wire.get(op, 0),
+                             "clients": clients, "requests": n,
                              "seconds": elapsed, "per_request_s": elapsed * clients / n,
                              "requests_per_s": n / elapsed,
-                             "mb_per_s": n * (len(data) if op != "HEAD" else 0) / elapsed / 1e6})
+                             "mb_per_s": n * (len(data) if op != "HEAD" else 0) / elapsed / 1e6,
+                             "wire_mb_per_s": n * wire.get(op, 0) / elapsed / 1e6})
                 log(f"  {op} {len(data):>10} B x{clients}: {n / elapsed:8.1f} req/s "
                     f"{rows[-1]['mb_per_s']:7.1f} MB/s")
     return rows
@@ -490,8 +505,8 @@ def main():
         "commit": commit,
         "machine": f"{platform.machine()}, {os.cpu_count()} logical cores, load average "
                    f"{load_average()} at the start",
-        "model": "Khronos SimpleInstancing (125 cubes, 1,500 triangles) + 1 cube flagged for an "
-                 "occlusion volume",
+        "model": "126 unit spheres (120,960 triangles, generated lightmap UVs, seams), one "
+                 "flagged for an occlusion volume, white sky (measure.py make_level)",
     }
     daemon = None
     try:
@@ -520,7 +535,7 @@ def main():
             for _, (dg, n) in j["outputs"].items():
                 picks.setdefault(n, dg)
         sizes = sorted(picks)
-        wanted = [2_000, 60_000, 1_000_000, 10_000_000, 40_000_000]
+        wanted = [2_000, 60_000, 1_000_000, 10_000_000, 40_000_000, 120_000_000]
         chosen = []
         for w in wanted:
             n = min(sizes, key=lambda s: abs(s - w) / w)

@@ -4,8 +4,10 @@
 Usage: python3 scripts/farm-bench/simulate.py [INPUTS.json]   (default: inputs.json beside it)
 
 Prints markdown: the inputs the model derives from the measurements (`measure.py` writes them),
-a check of the model against the measured one-worker farm runs, and the table of makespan and
-utilizations for each workload and worker count. Standard library only; deterministic.
+a check of the model against the measured one-worker farm runs, the table of makespan and
+utilizations for each workload at 8, 32 and 128 workers (and at 256 and 512), the CAS bytes by
+client and what they are, and each workload's critical path. Standard library only;
+deterministic (about 20 s).
 
 # The model
 
@@ -35,13 +37,20 @@ utilizations for each workload and worker count. Standard library only; determin
   it decoded (its memo; the real memo is bounded, so this is the favourable case).
 - **The coordinator** is one serial CPU for every level in flight, with the measured CPU
   seconds per published job and per byte it uploads or fetches (two farm runs, solved), and the
-  front jobs and the final write of each level at their measured seconds.
+  front jobs and the final write of each level at their measured seconds. Each level is its own
+  build (`kiln bake --farm LEVEL`), all of them started at once on that one coordinator, each
+  with at most `IN_FLIGHT` (256) jobs published and not yet fetched, as its executor allows.
+- **The queue** is one FIFO (the JetStream work queue): a worker takes the oldest job, so the
+  tiles of a page spread over every free worker.
 - **The CAS** is one daemon serving one request at a time, each taking the measured latency
   plus bytes over the measured bandwidth (two clients at once, on loopback).
 
-Left out: the network between machines (the CAS figures are loopback), NATS itself (its
-round trips are in the workers' fixed cost), memory (the 64-page stitch and restitch read
-every page of the level on one worker), retries, and any speed-up of a job from threads.
+Left out: the network between machines (the CAS figures are loopback, on a 2-core machine
+whose client shares the cores), NATS itself (its round trips are in the workers' fixed cost),
+the coordinator's and workers' disk writes (fsync per blob and record), memory (the 64-page
+stitch and restitch read every page of the level on one worker), retries, a ray's cost in a
+larger scene (the copies' BVH is deeper than the measured level's), and any speed-up of a job
+from threads (`kiln worker` uses every core by default; the model's worker is one core).
 """
 
 import heapq
@@ -55,6 +64,7 @@ FRONT = ("import", "layout", "seams")
 LEVEL_WIDE = FRONT + ("stitch", "restitch")
 READS_RASTER = ("bake_tile", "bake", "project", "package")
 WORKERS = (8, 32, 128)
+BEYOND = (256, 512)
 # Jobs in flight per build: the coordinator's executor threads (`coordinator::IN_FLIGHT`).
 IN_FLIGHT = 256
 
@@ -73,24 +83,37 @@ def linfit(xs, ys):
 
 
 class Cas:
-    """Service time of a request: `lat[op] + bytes / bw[op]`, from the two-client rows (the
-    daemon's capacity: both cores busy)."""
+    """Service time of a request: `lat[op] + bytes / bw[op]`. The latency is the best time per
+    request of the blobs under 100 KB; the bandwidth is what the rows of 1 MB and more move in
+    the time left after their latency. `lat` and `bw` are from the two-client rows (the
+    daemon's capacity: both cores busy), `client_lat` from the one-client rows (what one
+    request waits on an idle daemon)."""
 
     def __init__(self, rows):
-        self.lat, self.bw, self.client_lat, self.client_bw = {}, {}, {}, {}
-        for op in ("GET", "PUT"):
-            for clients, lat, bw in ((2, self.lat, self.bw), (1, self.client_lat, self.client_bw)):
+        self.lat, self.bw, self.client_lat = {}, {}, {}
+        for op, size in (("GET", "bytes"), ("PUT", "bytes"), ("GET+zstd", "wire_bytes"),
+                         ("HEAD", "bytes")):
+            for clients in (2, 1):
                 r = [x for x in rows if x["op"] == op and x["clients"] == clients]
-                a, b = linfit([x["bytes"] for x in r], [x["seconds"] / x["requests"] for x in r])
-                small = min(r, key=lambda x: x["bytes"])
-                lat[op] = max(a, small["seconds"] / small["requests"] * 0.5)
-                bw[op] = 1.0 / b if b > 0 else float("inf")
-        for clients, lat in ((2, self.lat), (1, self.client_lat)):
-            r = [x for x in rows if x["op"] == "HEAD" and x["clients"] == clients]
-            lat["HEAD"] = statistics.median(x["seconds"] / x["requests"] for x in r)
+                if not r:
+                    continue
+                per = {x[size]: x["seconds"] / x["requests"] for x in r}
+                lat = min(t for n, t in per.items() if n < 100_000 or n == min(per))
+                (self.lat if clients == 2 else self.client_lat)[op] = lat
+                big = [(n, t) for n, t in per.items() if n >= 1e6 and t > lat]
+                if clients == 2 and op != "HEAD":
+                    self.bw[op] = (sum(n for n, _ in big) / sum(t - lat for _, t in big)
+                                   if big else float("inf"))
 
     def service(self, op, nbytes):
         return self.lat[op] + (nbytes / self.bw[op] if op != "HEAD" else 0.0)
+
+    def zstd_get(self, nbytes, wire):
+        """A GET with `Accept-Encoding: zstd`: the CAS's service on `wire` bytes, and the
+        decompression and BLAKE3 check the client then does itself (taken as what the daemon
+        spends on them: a plain GET's service less the zstd GET's)."""
+        served = self.service("GET+zstd", wire)
+        return served, max(self.service("GET", nbytes) - served, 0.0)
 
 
 class Model:
@@ -152,17 +175,18 @@ class Model:
 
 class Job:
     __slots__ = ("id", "level", "kind", "copy", "seconds", "inputs", "outputs", "deps",
-                 "succ", "waiting", "done_at", "label", "desc")
+                 "succ", "waiting", "done_at", "label", "desc", "started")
 
     def __init__(self, jid, level, kind, copy, seconds, label):
         self.id, self.level, self.kind, self.copy, self.seconds = jid, level, kind, copy, seconds
         self.inputs, self.outputs, self.deps, self.succ = [], [], set(), []
         self.waiting, self.done_at, self.label, self.desc = 0, None, label, 1500
+        self.started = None
 
 
 def level_jobs(model, run, level, copies, jobs, tile_model=True):
     """Appends to `jobs` the jobs of one workload level: `copies` copies of measured run `run`.
-    Returns (front jobs, graph jobs, bytes the coordinator uploads at the start, write s)."""
+    Returns (front jobs, graph jobs, seconds of the level's final write)."""
     measured = run["jobs"]
     producers = {}
     for j in measured:
@@ -225,9 +249,8 @@ def level_jobs(model, run, level, copies, jobs, tile_model=True):
             if p is not None and p is not job:
                 job.deps.add(p.id)
         (front if job.kind in FRONT else graph).append(job)
-    files = sum(n for job in front for i, n in job.inputs if i[1] == "file")
     write = run["timings"].get("write", 0.0) * copies
-    return front, graph, files, write
+    return front, graph, write
 
 
 # ---------------------------------------------------------------------------------------------
@@ -248,8 +271,9 @@ class Server:
 
 
 class Sim:
-    def __init__(self, model, workers, cold=True):
-        self.m, self.w, self.cold = model, workers, cold
+    def __init__(self, model, workers, cold=True, zstd=False):
+        self.m, self.w, self.cold, self.zstd = model, workers, cold, zstd
+        self.ratio = {}
         self.now, self.seq, self.events = 0.0, 0, []
         self.cas, self.coord = Server(), Server()
         self.queue, self.idle = [], list(range(workers))
@@ -259,6 +283,7 @@ class Sim:
         self.memo = [set() for _ in range(workers)]
         self.cas_bytes = 0
         self.pending, self.headed = {}, set()
+        self.cas_by = {}
 
     def at(self, t, gen):
         self.seq += 1
@@ -275,9 +300,28 @@ class Sim:
             except StopIteration:
                 continue
             kind, arg = step[0], step[1:]
+            if kind == "get":
+                # A GET that may go compressed: ("get", bytes, digest, tag, client is coordinator).
+                n, digest, tag, coord = arg
+                if self.zstd:
+                    wire = n * self.ratio.get(digest, 1.0)
+                    served, client = self.m.cas.zstd_get(n, wire)
+                    self.cas_bytes += wire
+                    self.cas_by[tag] = self.cas_by.get(tag, 0) + wire
+                    done = self.cas.serve(self.now, served)
+                    if coord:
+                        done = self.coord.serve(done, client)
+                    else:
+                        done += client
+                    self.at(done, gen)
+                    continue
+                kind, arg = "cas", ("GET", n, tag)
             if kind == "cas":
-                op, n = arg
-                self.cas_bytes += n if op != "HEAD" else 0
+                op, n = arg[:2]
+                if op != "HEAD":
+                    self.cas_bytes += n
+                    tag = arg[2] if len(arg) > 2 else op
+                    self.cas_by[tag] = self.cas_by.get(tag, 0) + n
                 self.at(self.cas.serve(self.now, self.m.cas.service(op, n)), gen)
             elif kind == "cpu":
                 self.at(self.coord.serve(self.now, arg[0]), gen)
@@ -287,15 +331,15 @@ class Sim:
 
     # The coordinator's side.
 
-    def level(self, front, graph, files, write, jobs, on_done):
-        m = self.m
+    def level(self, front, graph, write, jobs, on_done):
+        """A build: its front jobs on the coordinator, their outputs uploaded (the level's
+        files are inputs of the import alone, which runs here), then its graph."""
         yield ("cpu", sum(j.seconds for j in front))
         for j in front:
             j.done_at = self.now
-        up = [n for j in front for _, n in j.outputs] + [files]
-        for n in up:
+        for n in [n for j in front for _, n in j.outputs]:
             yield ("cas", "HEAD", 0)
-            yield ("cas", "PUT", n)
+            yield ("cas", "PUT", n, "coordinator PUT")
         state = {"left": len(graph), "write": write, "on_done": on_done, "running": 0,
                  "ready": []}
         for j in graph:
@@ -318,7 +362,7 @@ class Sim:
         m = self.m
         yield ("cpu", m.c_job)
         yield ("cas", "HEAD", 0)
-        yield ("cas", "PUT", j.desc)
+        yield ("cas", "PUT", j.desc, "coordinator PUT")
         for i, _ in j.inputs:
             if i not in self.headed:
                 self.headed.add(i)
@@ -329,8 +373,8 @@ class Sim:
     def complete(self, j, jobs):
         m = self.m
         out = 0
-        for _, n in j.outputs:
-            yield ("cas", "GET", n)
+        for i, n in j.outputs:
+            yield ("get", n, i[2], "coordinator GET", True)
             out += n
         yield ("cpu", m.c_byte * out)
         j.done_at = self.now
@@ -361,11 +405,13 @@ class Sim:
 
     def work(self, w, j):
         m, t0 = self.m, self.now
+        j.started = t0
         yield ("delay", m.fetch_gap)
-        yield ("cas", "GET", j.desc)
+        yield ("cas", "GET", j.desc, "worker GET")
         for i, n in j.inputs:
             if i not in self.blobs[w]:
-                yield ("cas", "GET", n)
+                yield ("get", n, i[2], "worker GET raster" if i[2] in self.rasters else "worker GET",
+                       False)
                 self.blobs[w].add(i)
         cold = 0.0
         if not self.cold:
@@ -382,7 +428,7 @@ class Sim:
         self.worker_run += j.seconds + cold
         for i, n in j.outputs:
             yield ("cas", "HEAD", 0)
-            yield ("cas", "PUT", n)
+            yield ("cas", "PUT", n, "worker PUT")
             self.blobs[w].add(i)
         yield ("delay", m.worker_fixed)
         self.worker_busy[w] += self.now - t0
@@ -391,12 +437,17 @@ class Sim:
         self.dispatch()
 
 
-def simulate(model, workload, workers, tile_model=True):
+def simulate(model, workload, workers, tile_model=True, zstd=False):
     """Runs `workload` (levels, copies, run name) on `workers` workers: the makespan, the
     utilizations and the bounds."""
     levels, copies, run_name = workload["levels"], workload["copies"], workload["run"]
     run = model.runs[run_name] if isinstance(run_name, str) else run_name
-    sim = Sim(model, workers, cold=tile_model)
+    sim = Sim(model, workers, cold=tile_model, zstd=zstd)
+    for j in run["jobs"]:
+        for name, (d, n) in j["outputs"].items():
+            stored = j.get("stored_outputs", {}).get(name)
+            if stored and n:
+                sim.ratio[d] = min(stored / n, 1.0)
     jobs, per_level = [], []
     for lv in range(levels):
         per_level.append(level_jobs(model, run, lv, copies, jobs, tile_model))
@@ -413,8 +464,8 @@ def simulate(model, workload, workers, tile_model=True):
         if _t is not None:
             finished.append(_t)
         if todo:
-            front, graph, files, write = todo.pop(0)
-            sim.start(sim.level(front, graph, files, write, jobs, next_level))
+            front, graph, write = todo.pop(0)
+            sim.start(sim.level(front, graph, write, jobs, next_level))
 
     for _ in range(min(in_flight, levels)):
         next_level()
@@ -430,7 +481,15 @@ def simulate(model, workload, workers, tile_model=True):
     while j is not None:
         chain.append(j)
         j = max((jobs[d] for d in j.deps), key=lambda p: longest[p.id], default=None)
+    # When the level-wide chain starts (the first stitch taken by a worker), for one level.
+    wide = [j for j in jobs if j.kind in ("stitch", "restitch")]
+    timeline = {j.kind: (j.started, j.done_at) for j in wide} if levels == 1 else {}
+    tail = [j.seconds for j in jobs if j.level == 0 and j.kind in ("stitch", "restitch", "compress")]
     return {
+        "levels": levels,
+        "in_flight": min(in_flight, levels),
+        "level_tail": sum(tail),
+        "timeline": timeline,
         "makespan": end,
         "jobs": len(jobs),
         "worker_util": sum(sim.worker_busy) / (workers * end),
@@ -438,6 +497,7 @@ def simulate(model, workload, workers, tile_model=True):
         "coord_util": sim.coord.busy / end,
         "cas_util": sim.cas.busy / end,
         "cas_bytes": sim.cas_bytes,
+        "cas_by": sim.cas_by,
         "bounds": {"critical path": path, "workers": sum(sim.worker_busy) / workers,
                    "coordinator": sim.coord.busy, "CAS": sim.cas.busy},
         "chain": [(j.kind, j.seconds) for j in reversed(chain)],
@@ -458,12 +518,27 @@ def pct(x):
 
 
 def saturated(r):
-    b = r["bounds"]
-    name = max(b, key=b.get)
-    share = b[name] / r["makespan"]
-    if name == "critical path":
-        return f"critical path ({share:.0%} of the makespan)"
-    return f"{name} ({share:.0%} busy)"
+    """The resource that bounds the makespan: a server near full (CAS, coordinator), else the
+    workers when they are near full, else the chain of level-wide jobs."""
+    path = r["bounds"]["critical path"] / r["makespan"]
+    if r["cas_util"] >= 0.85:
+        return f"CAS ({pct(r['cas_util'])} busy; workers wait on it)"
+    if r["coord_util"] >= 0.85:
+        return f"coordinator ({pct(r['coord_util'])} busy)"
+    if r["worker_util"] >= 0.85:
+        wait = r["worker_util"] - r["worker_run_util"]
+        return "workers" + (f" ({pct(wait)} of their time waiting on the CAS)" if wait >= 0.05 else "")
+    if "stitch" in r["timeline"]:
+        tail = r["makespan"] - r["timeline"]["stitch"][0]
+        if tail >= 0.25 * r["makespan"]:
+            return (("workers, then " if r["worker_util"] >= 0.5 else "")
+                    + f"stitch → restitch on one worker (the last {hms(tail)})")
+    if path >= 0.5:
+        return f"critical path ({pct(path)} of the makespan)"
+    if r["in_flight"] < r["levels"]:
+        return (f"{r['in_flight']} builds in flight: each level ends in {hms(r['level_tail'])} "
+                f"of stitch → compress → restitch, one to four jobs wide")
+    return "nothing near full"
 
 
 def page_of(run):
@@ -473,6 +548,8 @@ def page_of(run):
 
 WORKLOADS = [
     {"name": "200 levels of 4 pages of 1024²", "levels": 200, "copies": 4, "run": "sweep16"},
+    {"name": "the same 200 levels, 8 builds at a time", "levels": 200, "copies": 4,
+     "run": "sweep16", "in_flight": 8, "main_only": True},
     {"name": "1 level of 64 pages of 2048²", "levels": 1, "copies": 64, "run": "sweep32"},
 ]
 
@@ -490,7 +567,7 @@ def main():
     p("| model input | value | from |")
     p("|---|---|---|")
     p(f"| bake tile at `final` | {m.tile_fixed * 1e3:.1f} ms + {m.tile_per_ray * 1e9:.0f} ns per ray, "
-      f"{m.rays_per_texel:.0f} rays ({m.samples_per_texel:.0f} samples) per covered texel | run `final4` |")
+      f"{m.rays_per_texel:.0f} rays ({m.samples_per_texel:.0f} samples) per covered texel | run `final2` |")
     for name in ("sweep16", "sweep32"):
         r = m.runs[name]
         w, h, cov = page_of(r)
@@ -507,14 +584,27 @@ def main():
           f"{cells} | run `{name}` |")
         outb = ", ".join(f"{k} {s[3] / 1e6:.1f}" for k, s in by.items())
         p(f"| its outputs (MB, uncompressed) | {outb} | run `{name}` |")
+        stored = {}
+        for j in r["jobs"]:
+            for o, (_, n) in j["outputs"].items():
+                if j.get("stored_outputs") and n > 1e6:
+                    a = stored.setdefault(j["kind"], [0, 0])
+                    a[0] += j["stored_outputs"][o]
+                    a[1] += n
+        if stored:
+            p("| stored (zstd) over uncompressed, outputs over 1 MB | "
+              + ", ".join(f"{k} {pct(a / b)}" for k, (a, b) in stored.items()) + f" | run `{name}` |")
     p(f"| worker's first tile of a level, of a page | +{m.cold_scene_s * 1e3:.0f} ms (scene, BVH), "
       f"+{m.cold_raster_s_per_byte * 1e9:.2f} ms per MB of raster | `cold` |")
     p(f"| worker per job besides runner and CAS | {m.worker_fixed * 1e3:.1f} ms, plus "
       f"{m.fetch_gap * 1e3:.1f} ms fetch gap | farm run `tiny` |")
     p(f"| coordinator CPU | {m.c_job * 1e3:.1f} ms per job + {m.c_byte * 1e9:.2f} s per GB "
       f"fetched or uploaded | farm runs `tiny`, `large` |")
+    zs = (f", GET with zstd {c.lat['GET+zstd'] * 1e3:.2f} ms + {c.bw['GET+zstd'] / 1e6:.0f} MB/s "
+          f"on the wire" if "GET+zstd" in c.lat else "")
     p(f"| CAS service (2 clients) | GET {c.lat['GET'] * 1e3:.2f} ms + {c.bw['GET'] / 1e6:.0f} MB/s, "
-      f"PUT {c.lat['PUT'] * 1e3:.2f} ms + {c.bw['PUT'] / 1e6:.0f} MB/s, HEAD {c.lat['HEAD'] * 1e3:.2f} ms | `cas` |")
+      f"PUT {c.lat['PUT'] * 1e3:.2f} ms + {c.bw['PUT'] / 1e6:.0f} MB/s, HEAD {c.lat['HEAD'] * 1e3:.2f} ms"
+      f"{zs} | `cas` |")
     p("")
     # The check: the measured one-worker farm runs, replayed with their own job seconds.
     p("Check against the measured one-worker farm runs (their own graphs and job seconds):")
@@ -526,26 +616,66 @@ def main():
         r = simulate(m, {"levels": 1, "copies": 1, "run": run}, 1, tile_model=False)
         p(f"| `{f['name']}` | {f['published']} | {f['wall_s']:.2f} s | {r['makespan']:.2f} s |")
     p("")
-    p("| workload | workers | makespan | workers busy (running jobs) | coordinator busy | CAS busy "
-      "(GB moved) | critical path | what saturates |")
-    p("|---|---|---|---|---|---|---|---|")
-    chains = {}
+    results = {}
     for wl in WORKLOADS:
-        for w in WORKERS:
-            r = simulate(m, wl, w)
-            chains[wl["name"]] = r["chain"]
-            p(f"| {wl['name']} | {w} | {hms(r['makespan'])} | {pct(r['worker_util'])} "
-              f"({pct(r['worker_run_util'])}) | {pct(r['coord_util'])} | {pct(r['cas_util'])} "
-              f"({r['cas_bytes'] / 1e9:.0f}) | {hms(r['bounds']['critical path'])} | {saturated(r)} |")
-    p("")
-    for name, chain in chains.items():
+        for w in WORKERS + (() if wl.get("main_only") else BEYOND):
+            results[(wl["name"], w)] = simulate(m, wl, w)
+    for title, counts in (("", WORKERS), ("Past the brief, the same workloads on more workers:", BEYOND)):
+        if title:
+            p(title)
+            p("")
+        p("| workload | workers | makespan | workers busy (running jobs) | coordinator busy | "
+          "CAS busy (TB moved) | critical path | what saturates |")
+        p("|---|---|---|---|---|---|---|---|")
+        for wl in WORKLOADS:
+            for w in counts:
+                if (wl["name"], w) not in results:
+                    continue
+                r = results[(wl["name"], w)]
+                p(f"| {wl['name']} ({r['jobs']} jobs) | {w} | {hms(r['makespan'])} | "
+                  f"{pct(r['worker_util'])} ({pct(r['worker_run_util'])}) | {pct(r['coord_util'])} | "
+                  f"{pct(r['cas_util'])} ({r['cas_bytes'] / 1e12:.2f}) | "
+                  f"{hms(r['bounds']['critical path'])} | {saturated(r)} |")
+        p("")
+    if "GET+zstd" in m.cas.lat:
+        p("What if the farm's client asked for `Accept-Encoding: zstd` (the daemon sends the stored "
+          "file; the client decompresses and checks the digest itself, at the daemon's measured "
+          "cost):")
+        p("")
+        p("| workload | workers | makespan | workers busy (running jobs) | coordinator busy | "
+          "CAS busy (TB moved) | critical path | what saturates |")
+        p("|---|---|---|---|---|---|---|---|")
+        for wl in WORKLOADS:
+            if wl.get("main_only"):
+                continue
+            for w in (128, 512):
+                r = simulate(m, wl, w, zstd=True)
+                p(f"| {wl['name']} ({r['jobs']} jobs) | {w} | {hms(r['makespan'])} | "
+                  f"{pct(r['worker_util'])} ({pct(r['worker_run_util'])}) | {pct(r['coord_util'])} | "
+                  f"{pct(r['cas_util'])} ({r['cas_bytes'] / 1e12:.2f}) | "
+                  f"{hms(r['bounds']['critical path'])} | {saturated(r)} |")
+        p("")
+    for wl in WORKLOADS:
+        if wl.get("main_only"):
+            continue
+        r = results[(wl["name"], 128)]
+        if r["timeline"]:
+            p(f"{wl['name']} at 128 workers: "
+              + "; ".join(f"{k} runs {hms(a)} to {hms(b)}" for k, (a, b) in r["timeline"].items())
+              + f"; the level is done at {hms(r['makespan'])}.")
+            p("")
+        by = sorted(r["cas_by"].items(), key=lambda kv: -kv[1])
+        p(f"CAS bytes of {wl['name']} at 128 workers: "
+          + ", ".join(f"{k} {v / 1e9:.0f} GB" for k, v in by) + ".")
+        p("")
         merged = []
-        for kind, s in chain:
+        for kind, sec in r["chain"]:
             if merged and merged[-1][0] == kind:
-                merged[-1][1] += s
+                merged[-1][1] += sec
             else:
-                merged.append([kind, s])
-        p(f"Critical path of {name}: " + " → ".join(f"{k} {hms(s)}" for k, s in merged))
+                merged.append([kind, sec])
+        p(f"Critical path of {wl['name']} (one chain of runner seconds): "
+          + " → ".join(f"{k} {hms(sec)}" for k, sec in merged) + ".")
         p("")
     print("\n".join(out).rstrip())
 

@@ -388,6 +388,7 @@ pub fn bake_on(
                 &plan,
                 &store,
                 &on_finished,
+                crate::farm::coordinator::IN_FLIGHT,
                 t0,
             )?;
             bar.finish();

@@ -3,7 +3,7 @@
 //!
 //! Each level bakes into `OUT/<stem>/`, exactly what `kiln bake LEVEL -o OUT/<stem>` writes
 //! there (so two levels may not share a file stem). On a farm the levels' graphs run at once on
-//! one connection, [`LEVELS_AT_ONCE`] at a time (their front jobs one level at a time here,
+//! one connection, [`LEVELS_AT_ONCE`] at a time by default (their front jobs one level at a time here,
 //! every other job on the workers), so the queue does not drain between levels; locally they
 //! bake one after another. A level that fails does not stop the others: the command fails at
 //! the end naming each failed level. One progress bar (the jobs of every level, or the levels
@@ -23,8 +23,16 @@ use crate::farm::coordinator::{Farm, FarmSummary};
 /// A level of a farm batch, done: its outcome and what the farm did for it.
 type Finished = (LevelOutcome, Option<FarmSummary>);
 
-/// Levels whose graphs run on the farm at once.
-pub const LEVELS_AT_ONCE: usize = 8;
+/// Levels whose graphs run on the farm at once, by default (`--levels-at-once`). Every level
+/// ends in its whole-level stitch and restitch, a few jobs wide, so a farm of many workers
+/// needs many levels in flight: the simulation of 200 levels on 128 workers (BENCH.md 8b) gives
+/// 7:52 with 8 at a time, 5:05 with 32, 4:38 with 64 and 4:22 with all; each level in flight
+/// holds its loaded scene here.
+pub const LEVELS_AT_ONCE: usize = 32;
+
+/// Jobs in flight per level of a batch (a single level's build has
+/// [`crate::farm::coordinator::IN_FLIGHT`]).
+pub const IN_FLIGHT_PER_LEVEL: usize = 64;
 
 /// One level of a batch.
 #[derive(Debug, Clone, Serialize)]
@@ -101,6 +109,7 @@ pub fn bake_levels(
     scenes: &[PathBuf],
     base: &BakeRequest,
     farm: Option<&crate::farm::FarmOptions>,
+    levels_at_once: usize,
 ) -> anyhow::Result<BatchOutcome> {
     let t0 = Instant::now();
     let folders = output_folders(scenes, &base.out)?;
@@ -144,7 +153,7 @@ pub fn bake_levels(
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<Finished>>> = Mutex::new(vec![None; scenes.len()]);
     std::thread::scope(|s| {
-        for _ in 0..LEVELS_AT_ONCE.min(scenes.len()) {
+        for _ in 0..levels_at_once.clamp(1, scenes.len()) {
             s.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
@@ -169,6 +178,7 @@ pub fn bake_levels(
                             &plan,
                             &store,
                             &on_finished,
+                            IN_FLIGHT_PER_LEVEL,
                             t,
                         )?;
                         summary = Some(s);

@@ -269,6 +269,10 @@ pub struct BakeArgs {
     /// The farm's NATS and CAS authentication and queue settings.
     #[command(flatten)]
     pub farm_args: FarmArgs,
+    /// With several levels on a farm: how many levels' graphs run at once (each holds its
+    /// loaded scene on this machine).
+    #[arg(long, default_value_t = crate::batch::LEVELS_AT_ONCE, value_name = "N")]
+    pub levels_at_once: usize,
 }
 
 /// `kiln occlusion` subcommands.
@@ -508,6 +512,7 @@ fn bake_command(args: BakeArgs) -> anyhow::Result<()> {
         farm,
         cas,
         farm_args,
+        levels_at_once,
     } = args;
     let farm = match (farm, cas) {
         (Some(f), Some(c)) => Some(farm_args.options(f, c)?),
@@ -526,7 +531,7 @@ fn bake_command(args: BakeArgs) -> anyhow::Result<()> {
         progress: !json,
     };
     if batch {
-        let outcome = crate::batch::bake_levels(&scenes, &req, farm.as_ref())?;
+        let outcome = crate::batch::bake_levels(&scenes, &req, farm.as_ref(), levels_at_once)?;
         report(json, &outcome, || {
             for l in &outcome.levels {
                 match &l.error {

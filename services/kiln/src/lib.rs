@@ -20,7 +20,7 @@
 //! `tracing-subscriber` (logs), `indicatif` (progress), `rayon` (the worker pool), `serde`,
 //! `serde_json`, `toml`, `base64` (artifacts, job descriptions, sidecars), `blake3` (digests),
 //! `glam` and `half` (values of layers), `tempfile` (temporary stores), `async-nats` and
-//! `futures-util` (the farm's queue, reasons in `farm/mod.rs`), `reqwest` (the worker's CAS
+//! `futures-util` (the farm's queue, reasons in `farm/mod.rs`), `reqwest` and `zstd` (the farm's CAS
 //! client).
 
 pub mod artifact;

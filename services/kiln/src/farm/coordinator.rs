@@ -786,13 +786,14 @@ pub struct FarmSummary {
 
 /// Runs a loaded level's planned graph on `farm`: the manifest (as
 /// [`crate::bake::run_level`] gives it) and what the farm did. `on_finished` is called after
-/// every job the farm finished.
+/// every job the farm finished; at most `in_flight` jobs wait on the farm at once.
 pub fn run_level(
     farm: &Farm,
     level: &crate::level::Level,
     plan: &crate::plan::Plan,
     store: &cas::Store,
     on_finished: &(dyn Fn() + Sync),
+    in_flight: usize,
     t0: Instant,
 ) -> anyhow::Result<(proto::Manifest, FarmSummary)> {
     let runner = FarmRunner::new(farm, store, on_finished);
@@ -801,7 +802,7 @@ pub fn run_level(
         level,
         store,
         plan,
-        &pipeline::LocalExecutor::new(IN_FLIGHT),
+        &pipeline::LocalExecutor::new(in_flight),
         &runner,
         &pipeline::RunControl::new(),
         &pipeline::NoEvents,

@@ -43,7 +43,9 @@
 //!   object store or service API); `nkeys` stays for `--nats-creds` files, `ring` for TLS.
 //! - `futures-util`: `StreamExt::next` over the client's message streams.
 //! - `reqwest` (no default features: plain HTTP, no TLS stack): the worker's and coordinator's
-//!   client of the daemon's `GET|HEAD|PUT /v1/cas/{digest}`.
+//!   client of the daemon's `GET|HEAD|PUT /v1/cas/{digest}`; `zstd` decodes the blobs it GETs
+//!   with `Accept-Encoding: zstd` (the store's files as they are: rasters come at about a quarter
+//!   of their size, which is what the CAS's bandwidth at 128 workers is spent on, BENCH.md 8b).
 
 pub mod coordinator;
 pub mod worker;
@@ -353,18 +355,27 @@ impl Cas {
     pub async fn get(&self, d: &Digest) -> anyhow::Result<Vec<u8>> {
         let bytes = match self {
             Cas::Http { client, base, .. } => {
+                // The store's file as it is (zstd), a quarter of the bytes of a raster.
                 let r = client
                     .get(format!("{base}/v1/cas/{d}"))
+                    .header("accept-encoding", "zstd")
                     .send()
                     .await
                     .with_context(|| format!("GET blob {d}"))?;
                 if !r.status().is_success() {
                     bail!("GET blob {d}: {}", r.status());
                 }
-                r.bytes()
-                    .await
-                    .with_context(|| format!("GET blob {d}"))?
-                    .to_vec()
+                let zstd = r
+                    .headers()
+                    .get("content-encoding")
+                    .is_some_and(|v| v.as_bytes().eq_ignore_ascii_case(b"zstd"));
+                let body = r.bytes().await.with_context(|| format!("GET blob {d}"))?;
+                if zstd {
+                    zstd::stream::decode_all(&body[..])
+                        .with_context(|| format!("GET blob {d}: the CAS sent bad zstd"))?
+                } else {
+                    body.to_vec()
+                }
             }
             Cas::Dir(store) => store.get(d).with_context(|| format!("blob {d}"))?,
         };
