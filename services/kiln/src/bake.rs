@@ -382,7 +382,7 @@ pub fn bake_on(
             let on_finished = || {
                 bar.set(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
             };
-            let (manifest, summary) = crate::farm::coordinator::run_level(
+            let (manifest, summary) = crate::farm::build::run_level(
                 &farm,
                 &level,
                 &plan,

@@ -18,7 +18,8 @@ use anyhow::bail;
 use serde::Serialize;
 
 use crate::bake::BakeRequest;
-use crate::farm::coordinator::{Farm, FarmSummary};
+use crate::farm::build::FarmSummary;
+use crate::farm::coordinator::Farm;
 
 /// A level of a farm batch, done: its outcome and what the farm did for it.
 type Finished = (LevelOutcome, Option<FarmSummary>);
@@ -172,7 +173,7 @@ pub fn bake_levels(
                         };
                         let plan = crate::plan::plan(&level);
                         bar.grow(plan.graph.len() as u64);
-                        let (manifest, s) = crate::farm::coordinator::run_level(
+                        let (manifest, s) = crate::farm::build::run_level(
                             &farm,
                             &level,
                             &plan,

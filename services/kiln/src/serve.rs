@@ -151,13 +151,9 @@ impl daemon::Baker for KilnBaker {
         }
         let control = pipeline::RunControl::new();
         let result = with_cancellation(ctx, &control, || match &self.farm {
-            Some(farm) => crate::farm::coordinator::run_level_on(
-                farm,
-                &loaded,
-                store,
-                &control,
-                &Forward(ctx),
-            ),
+            Some(farm) => {
+                crate::farm::build::run_level_on(farm, &loaded, store, &control, &Forward(ctx))
+            }
             None => crate::bake::run_level(&loaded, store, &control, &Forward(ctx), &|_| {}),
         });
         match result {

@@ -47,6 +47,7 @@
 //!   with `Accept-Encoding: zstd` (the store's files as they are: rasters come at about a quarter
 //!   of their size, which is what the CAS's bandwidth at 128 workers is spent on, BENCH.md 8b).
 
+pub mod build;
 pub mod coordinator;
 pub mod worker;
 
