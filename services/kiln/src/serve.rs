@@ -37,12 +37,6 @@ pub struct KilnBaker {
     pub farm: Option<Arc<crate::farm::coordinator::Farm>>,
 }
 
-impl std::fmt::Debug for crate::farm::coordinator::Farm {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Farm").finish_non_exhaustive()
-    }
-}
-
 /// The memory a daemon keeps decoded job artifacts in: 1 GiB.
 pub const ARTIFACT_MEMORY_BYTES: u64 = 1 << 30;
 

@@ -662,6 +662,12 @@ fn give_up(board: &(Mutex<Board>, Condvar), seq: u64, deliveries: u64) -> Option
     Some(key)
 }
 
+impl std::fmt::Debug for Farm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Farm").finish_non_exhaustive()
+    }
+}
+
 impl Drop for Farm {
     fn drop(&mut self) {
         for t in &self.tasks {
