@@ -374,8 +374,7 @@ pub fn bake_on(
             .0
         }
         Some(opts) => {
-            let cas = crate::farm::Cas::open(&opts.cas, opts.token_file.as_deref())?;
-            let farm = crate::farm::coordinator::Farm::connect(opts, cas, "kiln bake --farm")?;
+            let farm = crate::farm::coordinator::Farm::for_bake(opts)?;
             let plan = crate::plan::plan(&level);
             let bar = crate::progress::Bar::new(req.progress, plan.graph.len() as u64, "farm jobs");
             let done = std::sync::atomic::AtomicU64::new(0);

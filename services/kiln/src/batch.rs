@@ -144,8 +144,7 @@ pub fn bake_levels(
             seconds: t0.elapsed().as_secs_f64(),
         });
     };
-    let cas = crate::farm::Cas::open(&opts.cas, opts.token_file.as_deref())?;
-    let farm = Farm::connect(opts, cas, "kiln bake --farm")?;
+    let farm = Farm::for_bake(opts)?;
     let bar = crate::progress::Bar::new(base.progress, 0, "farm jobs");
     let done = AtomicU64::new(0);
     let on_finished = || bar.set(done.fetch_add(1, Ordering::Relaxed) + 1);

@@ -64,17 +64,20 @@ pub fn describe(
     })
 }
 
-/// Stores the description of `job` under its key, unless it is there already.
+/// Stores the description of `job` under its key, unless it is there already; the digest of
+/// the description's JSON in `store`.
 pub fn record(
     store: &cas::Store,
     job: &JobSpec,
     inputs: &BTreeMap<String, Digest>,
     key: &JobKey,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Digest> {
     let at = description_key(key);
-    if matches!(store.get_action(&at), Ok(Some(r)) if r.outputs.get("description").is_some_and(|d| store.contains(d)))
+    if let Ok(Some(r)) = store.get_action(&at)
+        && let Some(&d) = r.outputs.get("description")
+        && store.contains(&d)
     {
-        return Ok(());
+        return Ok(d);
     }
     let bytes = serde_json::to_vec(&describe(job, inputs, key)?)?;
     let digest = store.put(&bytes)?;
@@ -87,7 +90,7 @@ pub fn record(
             created_unix_ms: 0,
         },
     )?;
-    Ok(())
+    Ok(digest)
 }
 
 /// The description recorded for `key`, and its digest.

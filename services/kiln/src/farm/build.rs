@@ -84,9 +84,7 @@ impl FarmSummary {
         self.farm_jobs += other.farm_jobs;
         self.published += other.published;
         for (name, w) in &other.workers {
-            let t = self.workers.entry(name.clone()).or_default();
-            t.jobs += w.jobs;
-            t.seconds += w.seconds;
+            self.workers.entry(name.clone()).or_default().add(w);
         }
     }
 }

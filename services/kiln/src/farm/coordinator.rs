@@ -89,26 +89,25 @@ pub struct FarmTotals {
 #[derive(Default)]
 struct Board {
     waited: BTreeMap<String, Waited>,
-    /// Key of each waited key's message, by stream sequence.
-    by_sequence: BTreeMap<u64, String>,
     totals: FarmTotals,
     /// When a job was last published or a completion entry last seen.
     last_news: Option<Instant>,
 }
 
 impl Board {
-    /// Forgets `key` once no build waits on it.
+    /// One more build waits on `key`.
+    fn wait_on(&mut self, key: &str) {
+        self.waited.entry(key.to_owned()).or_default().waiters += 1;
+    }
+
+    /// One build less waits on `key`; once none does, forgets it and returns what it was.
     fn release(&mut self, key: &str) -> Option<Waited> {
         let w = self.waited.get_mut(key)?;
         w.waiters = w.waiters.saturating_sub(1);
         if w.waiters > 0 {
             return None;
         }
-        let w = self.waited.remove(key)?;
-        if let Some(seq) = w.sequence {
-            self.by_sequence.remove(&seq);
-        }
-        Some(w)
+        self.waited.remove(key)
     }
 
     /// Takes in a completion entry.
@@ -132,9 +131,10 @@ impl Board {
             }
             CompletionStatus::Done => {
                 if !c.worker.is_empty() {
-                    let w = t.workers.entry(c.worker.clone()).or_default();
-                    w.jobs += 1;
-                    w.seconds += c.seconds;
+                    t.workers
+                        .entry(c.worker.clone())
+                        .or_default()
+                        .count(c.seconds);
                 }
             }
         }
@@ -160,6 +160,20 @@ pub struct WorkerTotals {
     pub jobs: u64,
     /// Their seconds on the worker.
     pub seconds: f64,
+}
+
+impl WorkerTotals {
+    /// One more job of `seconds`.
+    pub fn count(&mut self, seconds: f64) {
+        self.jobs += 1;
+        self.seconds += seconds;
+    }
+
+    /// Adds `other`'s jobs and seconds.
+    pub fn add(&mut self, other: &WorkerTotals) {
+        self.jobs += other.jobs;
+        self.seconds += other.seconds;
+    }
 }
 
 /// One process's connection to the farm: the queue, the CAS, the completions it follows.
@@ -228,16 +242,17 @@ impl Farm {
         })
     }
 
+    /// [`Farm::connect`] for `kiln bake --farm`: the CAS is the one `opts` names.
+    pub fn for_bake(opts: &FarmOptions) -> anyhow::Result<Farm> {
+        let cas = Cas::open(&opts.cas, opts.token_file.as_deref())?;
+        Farm::connect(opts, cas, "kiln bake --farm")
+    }
+
     fn block_on<F: std::future::Future>(&self, f: F) -> F::Output {
         self.rt
             .as_ref()
             .expect("the runtime lives as long as the farm")
             .block_on(f)
-    }
-
-    /// Counters since connecting.
-    pub fn totals(&self) -> FarmTotals {
-        lock(&self.board.0).totals.clone()
     }
 
     /// The farm's metrics in Prometheus text: the queue (from the server), this process's
@@ -259,16 +274,7 @@ impl Farm {
                     by_subject.insert(kind, n as u64);
                 }
             }
-            let consumer = match self
-                .queue
-                .stream
-                .get_consumer::<jetstream::consumer::pull::Config>(CONSUMER)
-                .await
-            {
-                Ok(mut c) => c.info().await.ok().cloned(),
-                Err(_) => None,
-            };
-            (by_subject, consumer)
+            (by_subject, self.queue.consumer_info().await)
         });
         let (in_flight, totals) = {
             let board = lock(&self.board.0);
@@ -388,50 +394,36 @@ impl Farm {
         t
     }
 
-    /// Uploads what the job needs, registers the wait, then publishes the job unless its
-    /// completion is recorded (returned then).
+    /// Uploads what the job needs (its description, recorded in `store`, and its inputs), then
+    /// publishes it unless its completion is recorded (returned then). The caller waits on
+    /// the key from before this call, so no completion the watcher sees is lost.
     async fn submit(
         &self,
         store: &cas::Store,
         job: &JobSpec,
         inputs: &BTreeMap<String, Digest>,
         key: &pipeline::JobKey,
-    ) -> anyhow::Result<(Option<Completion>, bool)> {
+    ) -> anyhow::Result<Option<Completion>> {
         let hex = key.to_hex();
-        crate::job::record(store, job, inputs, key)?;
-        let description = serde_json::to_vec(&crate::job::describe(job, inputs, key)?)?;
-        let description_digest = Digest::of(&description);
-        if !lock(&self.uploaded).contains(&description_digest) {
-            if !self.cas.contains(&description_digest).await? {
-                self.cas
-                    .put(&description_digest, description)
-                    .await
-                    .context("uploading the job description")?;
-            }
-            lock(&self.uploaded).insert(description_digest);
-        }
-        for (name, d) in inputs {
+        let description_digest = crate::job::record(store, job, inputs, key)?;
+        let needed = std::iter::once(("the job description", &description_digest))
+            .chain(inputs.iter().map(|(name, d)| (name.as_str(), d)));
+        for (name, d) in needed {
             if lock(&self.uploaded).contains(d) {
                 continue;
             }
             self.cas
                 .upload_from(store, d)
                 .await
-                .with_context(|| format!("uploading input {name:?}"))?;
+                .with_context(|| format!("uploading {name:?}"))?;
             lock(&self.uploaded).insert(*d);
         }
-        // Waiting from here on, so no completion the watcher sees from now is lost.
-        lock(&self.board.0)
-            .waited
-            .entry(hex.clone())
-            .or_default()
-            .waiters += 1;
         let mut fresh_id = false;
         if let Some(c) = self.queue.completion(&hex).await? {
             match c.status {
                 CompletionStatus::Done => {
                     if self.cas.has_result(&c).await? {
-                        return Ok((Some(c), false));
+                        return Ok(Some(c));
                     }
                 }
                 // A failure of an earlier build: this build tries again, under a message id
@@ -457,7 +449,7 @@ impl Farm {
             if let Some(c) = self.queue.completion(&hex).await?
                 && self.cas.has_result(&c).await?
             {
-                return Ok((Some(c), false));
+                return Ok(Some(c));
             }
             if self
                 .queue
@@ -471,11 +463,10 @@ impl Farm {
         }
         let mut board = lock(&self.board.0);
         board.last_news = Some(Instant::now());
-        board.by_sequence.insert(ack.sequence, hex.clone());
         if let Some(w) = board.waited.get_mut(&hex) {
             w.sequence = Some(ack.sequence);
         }
-        Ok((None, true))
+        Ok(None)
     }
 
     /// Publishes the job, under its key as message id or a fresh one, retrying while the
@@ -621,14 +612,7 @@ async fn warn_of_stalls(queue: Arc<Queue>, board: Arc<(Mutex<Board>, Condvar)>) 
             }
             waiting
         };
-        let idle = match queue
-            .stream
-            .get_consumer::<jetstream::consumer::pull::Config>(CONSUMER)
-            .await
-        {
-            Ok(mut c) => c.info().await.map_or(0, |i| i.num_waiting),
-            Err(_) => 0,
-        };
+        let idle = queue.consumer_info().await.map_or(0, |i| i.num_waiting);
         tracing::warn!(
             jobs = waiting,
             idle_workers = idle,
@@ -643,11 +627,11 @@ async fn warn_of_stalls(queue: Arc<Queue>, board: Arc<(Mutex<Board>, Condvar)>) 
 fn give_up(board: &(Mutex<Board>, Condvar), seq: u64, deliveries: u64) -> Option<String> {
     let (m, cv) = board;
     let mut board = lock(m);
-    let key = board.by_sequence.get(&seq).cloned()?;
-    let w = board.waited.get_mut(&key)?;
-    if w.finished.is_some() {
-        return None;
-    }
+    let (key, w) = board
+        .waited
+        .iter_mut()
+        .find(|(_, w)| w.sequence == Some(seq) && w.finished.is_none())?;
+    let key = key.clone();
     let last = w
         .last_error
         .clone()
@@ -714,18 +698,19 @@ impl<'a> FarmRunner<'a> {
         let key = ctx.key();
         let hex = key.to_hex();
         let fail = |e: anyhow::Error| JobError::failed(format!("farm: {e:#}"));
+        // Waiting from before the submit, so no completion the watcher sees is lost; every
+        // path below releases this wait once (`wait` releases its own).
+        lock(&self.farm.board.0).wait_on(&hex);
         let submitted = self
             .farm
             .block_on(self.farm.submit(self.store, job, inputs, &key));
         let c = match submitted {
-            Ok((Some(c), _)) => {
+            Ok(Some(c)) => {
                 lock(&self.farm.board.0).release(&hex);
                 c
             }
-            Ok((None, published)) => {
-                if published {
-                    self.published.fetch_add(1, Ordering::Relaxed);
-                }
+            Ok(None) => {
+                self.published.fetch_add(1, Ordering::Relaxed);
                 self.farm.wait(&hex, ctx)?
             }
             Err(e) => {
@@ -748,10 +733,10 @@ impl<'a> FarmRunner<'a> {
                 .map_err(fail)?;
         }
         if !c.worker.is_empty() {
-            let mut w = lock(&self.workers);
-            let t = w.entry(c.worker.clone()).or_default();
-            t.jobs += 1;
-            t.seconds += c.seconds;
+            lock(&self.workers)
+                .entry(c.worker.clone())
+                .or_default()
+                .count(c.seconds);
         }
         (self.on_finished)();
         Ok(JobResult {

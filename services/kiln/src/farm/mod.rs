@@ -287,6 +287,17 @@ impl Queue {
             .context("cannot create the workers' consumer")
     }
 
+    /// The shared consumer's state on the server (pending, unacked, idle workers), if it can
+    /// be read.
+    pub async fn consumer_info(&self) -> Option<jetstream::consumer::Info> {
+        let mut c = self
+            .stream
+            .get_consumer::<jetstream::consumer::pull::Config>(CONSUMER)
+            .await
+            .ok()?;
+        c.info().await.ok().cloned()
+    }
+
     /// The completion recorded for `key`, if any (an unreadable one is none).
     pub async fn completion(&self, key: &str) -> anyhow::Result<Option<Completion>> {
         let v = self

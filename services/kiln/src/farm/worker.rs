@@ -265,7 +265,6 @@ impl Worker {
         heartbeat.abort();
         match result {
             Ok(c) => {
-                let c = Completion { attempt, ..c };
                 // Outputs are in the CAS; record, then ack. A failure to record leaves the job
                 // unacked: it is redelivered and answered from the CAS.
                 if let Err(e) = self.queue.report(&c).await {
@@ -321,7 +320,7 @@ impl Worker {
             && self.cas.has_result(&c).await?
         {
             tracing::info!(key = %job.key, "already done; acking");
-            return Ok(c);
+            return Ok(Completion { attempt, ..c });
         }
         // Who runs it, for the coordinator's job list; a lost report loses only that.
         let running = Completion::new(
