@@ -2,17 +2,21 @@
 //! on a level with hundreds of seam blocks, and why.
 //!
 //! ```text
-//! restitch_level LEVEL.gltf OUT [--quality very_fast|fast|basic|slow|very_slow]
+//! restitch_level LEVEL.gltf OUT [--quality very_fast|fast|basic|slow|very_slow] [--only 'RUN;...']
+//!     [--layer ambient|directional]
 //! ```
 //!
 //! Reads the level (its sidecar's `[layout]` and `[stitch]` apply) and the stitched `ambient`
-//! layer of each page from `kiln bake`'s output folder `OUT` (`OUT/<page>/ambient.exr`),
+//! (or `--layer`) layer of each page from `kiln bake`'s output folder `OUT` (`OUT/<page>/ambient.exr`),
 //! compresses every page with the ISPC encoder at the given quality (default `basic`), and
 //! re-stitches with the presets and with one setting changed at a time. Prints one markdown row
 //! per run: seam error of the stitched source, of plain compression and re-stitched (RMS over
 //! stitching points, `restitch`'s definition), the ratio to the stitched error (the issue's
-//! target is at most 1.5), RMSLE rise, and the block counts.
+//! target is at most 1.5), RMSLE rise, the block counts, and a digest of the re-stitched blocks
+//! (`DefaultHasher`, fixed keys: two runs that print the same digest wrote the same bytes). `--only 'preview;final'` runs only the
+//! runs of those names (for profiling one of them).
 
+use std::hash::{DefaultHasher, Hash, Hasher};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -38,6 +42,10 @@ fn main() {
         Some("very_slow") => Quality::very_slow(),
         Some(other) => panic!("unknown quality {other:?}"),
     };
+    let layer = args
+        .iter()
+        .position(|a| a == "--layer")
+        .map_or("ambient", |i| args[i + 1].as_str());
     let scene = scene::import(Path::new(level)).expect("the level imports");
     let layout = atlas::layout(&scene);
     let stitch_settings =
@@ -47,7 +55,7 @@ fn main() {
     let mut source = Vec::new();
     let mut plain = Vec::new();
     for page in &layout.pages {
-        let path: PathBuf = Path::new(out).join(&page.id).join("ambient.exr");
+        let path: PathBuf = Path::new(out).join(&page.id).join(format!("{layer}.exr"));
         let img = formats::read_exr(
             &path,
             formats::Channels::Named(&["R", "G", "B"]),
@@ -79,9 +87,9 @@ fn main() {
         quality.name
     );
     println!(
-        "| run | ms | seam stitched | seam plain | seam restitched | restitched / stitched | RMSLE rise | seam blocks | changed | re-encoded | clamped | reverted | start | continuous |"
+        "| run | ms | seam stitched | seam plain | seam restitched | restitched / stitched | RMSLE rise | seam blocks | changed | re-encoded | clamped | reverted | start | continuous | digest |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let final_q = RestitchSettings::final_quality();
     let runs: Vec<(&str, RestitchSettings)> = vec![
         ("preview", RestitchSettings::preview()),
@@ -115,6 +123,20 @@ fn main() {
             },
         ),
         (
+            "final, restarts at slow",
+            RestitchSettings {
+                reencode_quality: Quality::slow(),
+                ..final_q
+            },
+        ),
+        (
+            "final, restarts at basic",
+            RestitchSettings {
+                reencode_quality: Quality::basic(),
+                ..final_q
+            },
+        ),
+        (
             "final, no continuous solve",
             RestitchSettings {
                 iterations: 0,
@@ -122,14 +144,25 @@ fn main() {
             },
         ),
     ];
+    let only: Option<Vec<&str>> = args
+        .iter()
+        .position(|a| a == "--only")
+        .map(|i| args[i + 1].split(';').collect());
     for (name, settings) in runs {
+        if only.as_ref().is_some_and(|o| !o.contains(&name)) {
+            continue;
+        }
         let mut pages = plain.clone();
         let t = Instant::now();
         let s = restitch::restitch_bc6h(&mut pages, &source, &seams, &stitch_settings, &settings)
             .expect("re-stitches");
         let ms = t.elapsed().as_secs_f64() * 1e3;
+        let mut hasher = DefaultHasher::new();
+        for page in &pages {
+            page.blocks.hash(&mut hasher);
+        }
         println!(
-            "| {name} | {ms:.0} | {:.5} | {:.5} | {:.5} | {:.2} | {:+.1}% | {} | {} | {} | {} | {} | {} | {} |",
+            "| {name} | {ms:.0} | {:.5} | {:.5} | {:.5} | {:.2} | {:+.1}% | {} | {} | {} | {} | {} | {} | {} | {:016x} |",
             s.seam_error_source,
             s.seam_error_plain,
             s.seam_error_restitched,
@@ -142,6 +175,7 @@ fn main() {
             s.blocks_reverted,
             s.start.name(),
             s.continuous_fallback.as_deref().unwrap_or("ran"),
+            hasher.finish(),
         );
     }
 }

@@ -20,16 +20,29 @@ use crate::settings::RestitchSettings;
 use crate::system::{DH_DU, SeamBlock, State, half_value, texel_bits};
 
 /// The block and texel of a footprint texel, when it is in a seam block.
-fn locate(
-    state: &State,
-    ids: &BTreeMap<(usize, usize), usize>,
-    page: usize,
-    t: u32,
-) -> Option<(usize, usize)> {
+fn locate(state: &State, ids: &BlockIds, page: usize, t: u32) -> Option<(usize, usize)> {
     let ps = &state.pages[page];
     let (x, y) = (t as usize % ps.width, t as usize / ps.width);
-    ids.get(&(page, (y / 4) * ps.bw + x / 4))
-        .map(|&id| (id, (y % 4) * 4 + x % 4))
+    let id = *ids.0[page].get((y / 4) * ps.bw + x / 4)?;
+    (id != usize::MAX).then_some((id, (y % 4) * 4 + x % 4))
+}
+
+/// The seam block of every block of every page (`usize::MAX` where none), the dense form of
+/// `seam_blocks`' map: the assembly looks one up per footprint tap.
+struct BlockIds(Vec<Vec<usize>>);
+
+impl BlockIds {
+    fn new(state: &State, ids: &BTreeMap<(usize, usize), usize>) -> Self {
+        let mut dense: Vec<Vec<usize>> = state
+            .pages
+            .iter()
+            .map(|ps| vec![usize::MAX; ps.bw * ps.height.div_ceil(4)])
+            .collect();
+        for (&(page, bi), &id) in ids {
+            dense[page][bi] = id;
+        }
+        Self(dense)
+    }
 }
 
 fn solve_err(n: usize, what: &str, e: String) -> Error {
@@ -48,11 +61,23 @@ pub const MAX_FACTOR_BYTES: u64 = 1 << 30;
 /// triangle (stored transposed, as the upper one), in ascending order, and the slot of each.
 struct Pattern {
     keys: Vec<(usize, usize)>,
-    slot: BTreeMap<(usize, usize), usize>,
+    /// Where row `i`'s entries start in `keys` (`n + 1` offsets).
+    row_start: Vec<usize>,
+}
+
+impl Pattern {
+    /// The slot of entry `(i, j)`, `i >= j`, which the pattern holds.
+    fn slot(&self, i: usize, j: usize) -> usize {
+        let row = &self.keys[self.row_start[i]..self.row_start[i + 1]];
+        self.row_start[i]
+            + row
+                .binary_search_by(|&(_, col)| col.cmp(&j))
+                .expect("the pattern holds every entry a row touches")
+    }
 }
 
 /// The pattern, the same for every channel and iteration.
-fn pattern(state: &State, blocks: &[SeamBlock], ids: &BTreeMap<(usize, usize), usize>) -> Pattern {
+fn pattern(state: &State, blocks: &[SeamBlock], ids: &BlockIds, n: usize) -> Pattern {
     let mut pattern: BTreeMap<(usize, usize), usize> = BTreeMap::new();
     let add_pair = |pattern: &mut BTreeMap<(usize, usize), usize>, i: usize, j: usize| {
         let key = if i >= j { (i, j) } else { (j, i) };
@@ -83,9 +108,14 @@ fn pattern(state: &State, blocks: &[SeamBlock], ids: &BTreeMap<(usize, usize), u
         }
     }
     let keys: Vec<(usize, usize)> = pattern.keys().copied().collect();
-    let slot: BTreeMap<(usize, usize), usize> =
-        keys.iter().enumerate().map(|(s, &k)| (k, s)).collect();
-    Pattern { keys, slot }
+    let mut row_start = vec![0usize; n + 1];
+    for &(i, _) in &keys {
+        row_start[i + 1] += 1;
+    }
+    for i in 0..n {
+        row_start[i + 1] += row_start[i];
+    }
+    Pattern { keys, row_start }
 }
 
 /// The `n x n` matrix of the pattern with values `vals` (the upper triangle: `(i, j)` at row
@@ -120,7 +150,8 @@ pub(crate) fn solve_continuous(
             }
         }
     }
-    let pattern = pattern(state, blocks, ids);
+    let ids = &BlockIds::new(state, ids);
+    let pattern = pattern(state, blocks, ids, n);
     let zero = build(n, &pattern.keys, &vec![1.0; pattern.keys.len()])?;
     let symbolic = lsq::Symbolic::new(zero.symbolic(), lsq::Ordering::Amd, 1, MAX_FACTOR_BYTES)
         .map_err(|e| solve_err(n, "Cholesky factorization", e.to_string()))?;
@@ -143,7 +174,7 @@ pub(crate) fn solve_continuous(
 fn gauss_newton_step(
     state: &State,
     blocks: &[SeamBlock],
-    ids: &BTreeMap<(usize, usize), usize>,
+    ids: &BlockIds,
     pattern: &Pattern,
     symbolic: &lsq::Symbolic,
     uc: &[f64],
@@ -152,7 +183,7 @@ fn gauss_newton_step(
 ) -> Result<Vec<f64>> {
     let n = uc.len();
     let (le, ls) = (settings.endpoint_weight, settings.source_weight);
-    let (keys, slot) = (&pattern.keys, &pattern.slot);
+    let keys = &pattern.keys;
     // Unknown scaling g_k = d ln(1 + v_e) / du_k at the current endpoint.
     let mut g = vec![0.0f64; n];
     let mut ve = vec![0.0f64; n];
@@ -177,13 +208,18 @@ fn gauss_newton_step(
             rhs[i] -= ci * r;
             for &(j, cj) in coef {
                 if i >= j {
-                    vals[slot[&(i, j)]] += ci * cj;
+                    vals[pattern.slot(i, j)] += ci * cj;
                 }
             }
         }
     };
     for p in state.points {
-        let mut coef: BTreeMap<usize, f64> = BTreeMap::new();
+        // The row's coefficients by unknown, each summed in tap order.
+        let mut coef: Vec<(usize, f64)> = Vec::new();
+        let mut add = |k: usize, v: f64| match coef.iter_mut().find(|(key, _)| *key == k) {
+            Some((_, sum)) => *sum += v,
+            None => coef.push((k, 0.0 + v)),
+        };
         let mut diff = 0.0f64;
         for (page, fp, sign) in [(p.page_a, &p.a, 1.0), (p.page_b, &p.b, -1.0)] {
             for &(t, w) in fp {
@@ -191,14 +227,14 @@ fn gauss_newton_step(
                     Some((id, tt)) => {
                         let (v, k, da, db) = texel(&blocks[id], tt);
                         diff += sign * w * v;
-                        *coef.entry(k).or_insert(0.0) += sign * w * da / g[k] / state.norm;
-                        *coef.entry(k + 1).or_insert(0.0) += sign * w * db / g[k + 1] / state.norm;
+                        add(k, sign * w * da / g[k] / state.norm);
+                        add(k + 1, sign * w * db / g[k + 1] / state.norm);
                     }
                     None => diff += sign * w * f64::from(state.pages[page].dec[t as usize][c]),
                 }
             }
         }
-        let coef: Vec<(usize, f64)> = coef.into_iter().collect();
+        coef.sort_unstable_by_key(|&(k, _)| k);
         add_row(&coef, diff / state.norm);
     }
     for sb in blocks {

@@ -132,6 +132,17 @@
 //! block batched or not (the kernels do not gain from a full gang at this preset), so the gain
 //! is the frozen neighbourhood (no page writes and re-decodes per candidate) and the threads.
 //!
+//! # Scoring without recomputing
+//!
+//! A candidate keeps its terms of `J` (each point's seam term, each texel's log error), and the
+//! next candidate of the polish recomputes only those that read a texel whose decode changed:
+//! an endpoint step moves one channel of one region, whose texels are decoded directly. The
+//! index pass decodes each region's levels once and resumes each footprint sum at the texel
+//! that varies. The sums still run in the order of a full evaluation, and the pages keep the
+//! source's logs and the decode's half bits (a table gives `ln(1 + v)`), so every score and
+//! every byte is what the direct computation gives (`BENCH.md`: the same digests, about half
+//! the instructions).
+//!
 //! # Why this representation?
 //!
 //! The half bit pattern is where BC6H is affine, so the unknowns live there (as unquantized
@@ -366,7 +377,7 @@ pub fn restitch_bc6h(
     }
     // Verify by decoding what was written.
     for (ps, pg) in state.pages.iter_mut().zip(pages.iter()) {
-        ps.dec = pg.decode()?;
+        ps.set_decode(pg)?;
     }
     stats.seam_error_restitched = stats::seam_rms(&state, false);
     stats.rmsle_restitched = stats::rmsle_all(&state.pages);

@@ -6,13 +6,14 @@
 
 use bcn::bc6h::{
     Bc6hBlock, FitPolicy, Signedness, WEIGHTS3, WEIGHTS4, finish_unquantize, interpolate,
+    unquantize,
 };
 use bcn::encode::{Quality, encode_bc6h};
 use rayon::prelude::*;
 
 use crate::settings::RestitchSettings;
 use crate::stats::{block_log_error, log_error_all};
-use crate::system::{SeamBlock, State, endpoint_term, half_to_f32, sanitize};
+use crate::system::{SeamBlock, State, endpoint_term, half_to_f32, ln_1p_half, sanitize};
 
 /// The sweeps of the refinement (crate docs, "The RMSLE bound" and "Parallel sweeps"): each
 /// block is refined under the log error the others leave it, `budget` being the page set's;
@@ -162,7 +163,7 @@ fn refine_step(
                 return plain;
             }
             match (plain, polish(nb, sb.current)) {
-                (Some(p), Some(c)) if c.0 >= p.0 => Some(p),
+                (Some(p), Some(c)) if c.score >= p.score => Some(p),
                 (p, None) => p,
                 (_, c) => c,
             }
@@ -182,7 +183,7 @@ fn refine_step(
             .map(|((nb, mut best), starts)| {
                 for start in starts.iter().flatten() {
                     if let Some(cand) = polish(nb, *start)
-                        && best.as_ref().is_none_or(|b| cand.0 < b.0)
+                        && best.as_ref().is_none_or(|b| cand.score < b.score)
                     {
                         best = Some(cand);
                     }
@@ -196,7 +197,7 @@ fn refine_step(
     drop(hoods);
     for ((&(c, i), best), before) in step.iter().zip(best).zip(before) {
         let sb = &mut blocks[i];
-        let (block, bytes) = best.map_or((sb.current, sb.current_bytes), |b| (b.1, b.2));
+        let (block, bytes) = best.map_or((sb.current, sb.current_bytes), |b| (b.block, b.bytes));
         sb.reencoded = block.mode != sb.original.mode
             || block.partition != sb.original.partition
             || block.texel_weights().map(|w| (w.region, w.weight))
@@ -305,9 +306,9 @@ fn seam_target(state: &State, sb: &SeamBlock, share: f64) -> [[f32; 3]; 16] {
     })
 }
 
-/// Blocks per ISPC kernel call in [`ispc_blocks`]: the kernels encode a gang of blocks at once
-/// (one block per SIMD lane), so one call for a single block costs about what one for a whole
-/// gang does; batches of this many also leave the calls to share over threads.
+/// Blocks per ISPC kernel call in [`ispc_blocks`] at most: the kernels encode a gang of blocks at
+/// once (one block per SIMD lane); measured, a call costs the same per block batched or one at
+/// a time at the restarts' preset, so fewer targets than threads times this are split evenly.
 const ISPC_BATCH: usize = 32;
 
 /// Every target of `targets` encoded with the ISPC preset `quality` (mode, partition and indices
@@ -315,8 +316,13 @@ const ISPC_BATCH: usize = 32;
 /// block), so the result does not depend on how the targets are batched or on the thread
 /// count; the targets are laid out side by side as 4-texel-high strips of [`ISPC_BATCH`] blocks.
 pub(crate) fn ispc_blocks(targets: &[[[f32; 3]; 16]], quality: Quality) -> Vec<Option<Bc6hBlock>> {
+    // A step of few components still spreads its targets over the threads.
+    let batch = targets
+        .len()
+        .div_ceil(rayon::current_num_threads())
+        .clamp(1, ISPC_BATCH);
     targets
-        .par_chunks(ISPC_BATCH)
+        .par_chunks(batch)
         .flat_map_iter(|batch| {
             let w = batch.len() * 4;
             let mut strip = vec![[0.0f32; 3]; w * 4];
@@ -345,6 +351,21 @@ enum Tap {
     Fixed([f32; 3], f64),
 }
 
+/// The bilinear sample of one footprint side over `taps`, the block's texels from `dec`, added
+/// to `acc` in tap order (`acc` is the sum of the taps before `taps`, zero for a whole side).
+fn sample_from(taps: &[Tap], mut acc: [f64; 3], dec: &Decoded) -> [f64; 3] {
+    for tap in taps {
+        let (v, w) = match *tap {
+            Tap::Block(k, w) => (dec.value[k], w),
+            Tap::Fixed(v, w) => (v, w),
+        };
+        for (c, sc) in acc.iter_mut().enumerate() {
+            *sc += w * f64::from(v[c]);
+        }
+    }
+    acc
+}
+
 /// A candidate's 16 decoded texels, as half bits and as values.
 #[derive(Debug, Clone, Copy)]
 struct Decoded {
@@ -362,14 +383,6 @@ impl Decoded {
     }
 }
 
-/// `ln(1 + v)` of a decoded half (bits); the same value as `f64::from(half_to_f32(h)).ln_1p()`.
-fn ln_1p_half(h: u16) -> f64 {
-    match bcn::encode::ln_1p_of_halves().get(usize::from(h)) {
-        Some(&l) => l,
-        None => f64::from(half_to_f32(h)).ln_1p(),
-    }
-}
-
 /// Everything the refinement of one seam block reads, taken from the pages as they are when it
 /// starts: the footprints of its points (texels of other blocks as fixed values), its source
 /// texels' logs and the log-error limit. The refinement writes nothing else, so blocks that share
@@ -381,6 +394,9 @@ struct Neighbourhood<'a> {
     taps: Vec<[Vec<Tap>; 2]>,
     /// Per block texel, the positions in `sb.points` of the points whose footprints hold it.
     texel_points: [Vec<usize>; 16],
+    /// Per point of `sb.points`, the block texels its footprints hold (bit `t` for texel `t`):
+    /// its seam term changes only when one of them does.
+    point_texels: Vec<u16>,
     /// Whether the block texel lies on its page (edge blocks may hang over).
     inside: [bool; 16],
     /// `ln(1 + src)` of the block's texels.
@@ -401,6 +417,7 @@ impl<'a> Neighbourhood<'a> {
             (page == sb.page && x / 4 == sb.bx && y / 4 == sb.by).then_some((y % 4) * 4 + x % 4)
         };
         let mut texel_points: [Vec<usize>; 16] = std::array::from_fn(|_| Vec::new());
+        let mut point_texels = vec![0u16; sb.points.len()];
         let mut taps = Vec::with_capacity(sb.points.len());
         for (lp, &p) in sb.points.iter().enumerate() {
             let pt = &state.points[p];
@@ -415,10 +432,11 @@ impl<'a> Neighbourhood<'a> {
             taps.push([side(pt.page_a, &pt.a), side(pt.page_b, &pt.b)]);
             for (page, fp) in [(pt.page_a, &pt.a), (pt.page_b, &pt.b)] {
                 for &(t, _) in fp {
-                    if let Some(k) = in_block(page, t)
-                        && texel_points[k].last() != Some(&lp)
-                    {
-                        texel_points[k].push(lp);
+                    if let Some(k) = in_block(page, t) {
+                        point_texels[lp] |= 1 << k;
+                        if texel_points[k].last() != Some(&lp) {
+                            texel_points[k].push(lp);
+                        }
                     }
                 }
             }
@@ -429,13 +447,14 @@ impl<'a> Neighbourhood<'a> {
             let (x, y) = (sb.bx * 4 + t % 4, sb.by * 4 + t / 4);
             if x < ps.width && y < ps.height {
                 inside[t] = true;
-                src_log[t] = ps.src[y * ps.width + x].map(|v| f64::from(v).ln_1p());
+                src_log[t] = ps.src_log[y * ps.width + x];
             }
         }
         Self {
             sb,
             taps,
             texel_points,
+            point_texels,
             inside,
             src_log,
             norm: state.norm,
@@ -448,21 +467,15 @@ impl<'a> Neighbourhood<'a> {
     /// The seam term of the block's `lp`-th point with the block decoded as `dec` (as
     /// [`State::seam_term`]).
     fn seam_term(&self, lp: usize, dec: &Decoded) -> f64 {
-        let sample = |taps: &[Tap]| -> [f64; 3] {
-            let mut s = [0.0f64; 3];
-            for tap in taps {
-                let (v, w) = match *tap {
-                    Tap::Block(k, w) => (dec.value[k], w),
-                    Tap::Fixed(v, w) => (v, w),
-                };
-                for (c, sc) in s.iter_mut().enumerate() {
-                    *sc += w * f64::from(v[c]);
-                }
-            }
-            s
-        };
         let [ta, tb] = &self.taps[lp];
-        let (a, b) = (sample(ta), sample(tb));
+        self.seam_of(
+            &sample_from(ta, [0.0; 3], dec),
+            &sample_from(tb, [0.0; 3], dec),
+        )
+    }
+
+    /// The seam term of a point whose two sides sample `a` and `b`.
+    fn seam_of(&self, a: &[f64; 3], b: &[f64; 3]) -> f64 {
         (0..3).map(|c| ((a[c] - b[c]) / self.norm).powi(2)).sum()
     }
 
@@ -471,42 +484,58 @@ impl<'a> Neighbourhood<'a> {
         ln_1p_half(dec.bits[t][c]) - self.src_log[t][c]
     }
 
-    /// The block's summed log error (as [`block_log_error`]).
-    fn log_error(&self, dec: &Decoded) -> f64 {
-        let mut e = 0.0f64;
+    /// Scores `block`, decoded as `dec`, and fills `terms` with its terms of `J`. Only the terms
+    /// that read a texel whose decode differs from `from`'s are computed again; the others are
+    /// `from`'s (each term is a function of the decoded texels it reads alone), and the sums run
+    /// in the same order as with every term computed, so the score is the same to the bit.
+    ///
+    /// The score is what the refinement minimizes: the terms of `J` that depend on the block (as
+    /// [`State::local`]) plus [`SLE_PENALTY`] times how far its summed log error (as
+    /// [`block_log_error`]) is over `sle_limit`, so exactly the local objective while within the
+    /// limit.
+    fn score(
+        &self,
+        block: &Bc6hBlock,
+        dec: &Decoded,
+        from: Option<(&Decoded, &Terms)>,
+        terms: &mut Terms,
+    ) -> f64 {
+        let changed = match from {
+            Some((old, _)) => (0..16).fold(0u16, |m, t| {
+                m | (u16::from(old.bits[t] != dec.bits[t]) << t)
+            }),
+            None => u16::MAX,
+        };
+        terms.seam.clear();
+        for (lp, &mask) in self.point_texels.iter().enumerate() {
+            terms.seam.push(match from {
+                Some((_, old)) if mask & changed == 0 => old.seam[lp],
+                _ => self.seam_term(lp, dec),
+            });
+        }
         for t in (0..16).filter(|&t| self.inside[t]) {
-            for c in 0..3 {
-                let d = self.log_diff(dec, t, c);
-                e += d * d;
+            terms.log_diff[t] = match from {
+                Some((_, old)) if changed & (1 << t) == 0 => old.log_diff[t],
+                _ => std::array::from_fn(|c| self.log_diff(dec, t, c)),
+            };
+        }
+        let mut sle = 0.0f64;
+        for t in (0..16).filter(|&t| self.inside[t]) {
+            for d in terms.log_diff[t] {
+                sle += d * d;
             }
         }
-        e
-    }
-
-    /// The terms of `J` that depend on the block when it holds `block`, decoded as `dec` (as
-    /// [`State::local`]).
-    fn local(&self, block: &Bc6hBlock, dec: &Decoded) -> f64 {
         let mut j = 0.0f64;
-        for lp in 0..self.taps.len() {
-            j += self.seam_term(lp, dec);
+        for &term in &terms.seam {
+            j += term;
         }
         j += self.le2 * endpoint_term(block, self.sb);
         for t in (0..16).filter(|&t| self.inside[t]) {
-            for c in 0..3 {
-                let d = self.log_diff(dec, t, c);
+            for d in terms.log_diff[t] {
                 j += self.ls2 * d * d;
             }
         }
-        j
-    }
-
-    /// What the refinement minimizes when the block holds `block`, decoded as `dec`: its local
-    /// objective plus [`SLE_PENALTY`] times how far its summed log error is over `sle_limit`
-    /// (exactly the local objective while within the limit).
-    fn score(&self, block: &Bc6hBlock, dec: &Decoded) -> f64 {
-        let sle = self.log_error(dec);
         let over = sle - self.sle_limit;
-        let j = self.local(block, dec);
         if over > 0.0 {
             j + SLE_PENALTY * over
         } else {
@@ -515,29 +544,122 @@ impl<'a> Neighbourhood<'a> {
     }
 }
 
-/// A refined candidate: its score, block, bytes and decode.
-type Candidate = (f64, Bc6hBlock, [u8; 16], Decoded);
+/// A candidate's terms of `J` (crate docs, "Definition") as [`Neighbourhood::score`] sums them:
+/// the seam term of each of the block's points, and each block texel's log error against the
+/// source per channel (not read for texels off the page).
+#[derive(Debug, Clone, Default)]
+struct Terms {
+    seam: Vec<f64>,
+    log_diff: [[f64; 3]; 16],
+}
+
+/// A refined candidate: its score, block, bytes, decode and terms.
+struct Candidate {
+    score: f64,
+    block: Bc6hBlock,
+    bytes: [u8; 16],
+    dec: Decoded,
+    terms: Terms,
+}
+
+impl Candidate {
+    /// Scores `block` against `nb`, reusing `from`'s terms where the decode did not change;
+    /// `None` when the block does not pack. `spare` is taken as the terms' storage.
+    fn new(
+        nb: &Neighbourhood,
+        block: Bc6hBlock,
+        from: Option<&Candidate>,
+        spare: Terms,
+    ) -> Option<Self> {
+        let bytes = block.pack().ok()?;
+        Some(Self::scored(nb, block, bytes, from, spare))
+    }
+
+    fn scored(
+        nb: &Neighbourhood,
+        block: Bc6hBlock,
+        bytes: [u8; 16],
+        from: Option<&Candidate>,
+        terms: Terms,
+    ) -> Self {
+        Self::scored_as(nb, block, bytes, Decoded::of(&block), from, terms)
+    }
+
+    /// As [`Candidate::scored`], with the block's decode given.
+    fn scored_as(
+        nb: &Neighbourhood,
+        block: Bc6hBlock,
+        bytes: [u8; 16],
+        dec: Decoded,
+        from: Option<&Candidate>,
+        mut terms: Terms,
+    ) -> Self {
+        let score = nb.score(&block, &dec, from.map(|c| (&c.dec, &c.terms)), &mut terms);
+        Self {
+            score,
+            block,
+            bytes,
+            dec,
+            terms,
+        }
+    }
+}
 
 /// One pass of [`polish`] over the texel indices: each texel in turn takes the index that
 /// minimizes the terms of `J` it touches (its source term and the seam terms of its points),
 /// the others as they are. The block is rebuilt once at the end (the anchor rule may swap a
 /// region's endpoints); when that fails (a swapped delta that does not fit) or the block's
-/// objective does not drop, `best` is kept. Returns whether it improved.
-fn index_pass(nb: &Neighbourhood, best: &mut Candidate) -> bool {
+/// objective does not drop, `best` is kept. Returns whether it improved; `spare` is scratch
+/// storage for a candidate's terms.
+///
+/// The levels of each region are decoded once, and while one texel's index changes, each of its
+/// points' footprint sides keeps the sum of its taps before the texel's first tap (the taps are
+/// summed in order from there), so every cost is the one a whole recomputation gives, to the bit.
+fn index_pass(nb: &Neighbourhood, best: &mut Candidate, spare: &mut Terms) -> bool {
     let u = Signedness::Unsigned;
-    let b = best.1;
-    let mut dec = best.3;
+    let b = best.block;
+    let mut dec = best.dec;
     let ue = b.unquantized_endpoints(u);
     let two = b.mode.regions() == 2;
     let levels = 1usize << b.mode.index_bits();
     let mut idx = b.indices;
     let tw = b.texel_weights();
+    // Every level of each region, as half bits and values.
+    let mut level_bits = [[[0u16; 3]; 16]; 2];
+    let mut level_values = [[[0f32; 3]; 16]; 2];
+    for r in 0..b.mode.regions() {
+        let [ea, eb] = ue[r];
+        for k in 0..levels {
+            let w = if two { WEIGHTS3[k] } else { WEIGHTS4[k] };
+            let h: [u16; 3] =
+                std::array::from_fn(|c| finish_unquantize(interpolate(ea[c], eb[c], w), u));
+            level_bits[r][k] = h;
+            level_values[r][k] = h.map(half_to_f32);
+        }
+    }
+    // Per point of the texel, per side: the sum of the taps before the texel's first (fixed
+    // while its index changes) and the taps from there on.
+    let mut sides: Vec<[([f64; 3], &[Tap]); 2]> = Vec::new();
     for t in (0..16).filter(|&t| nb.inside[t]) {
-        let [ea, eb] = ue[tw[t].region as usize];
+        let r = tw[t].region as usize;
+        sides.clear();
+        for &lp in &nb.texel_points[t] {
+            sides.push(nb.taps[lp].each_ref().map(|taps| {
+                let first = taps
+                    .iter()
+                    .position(|tap| matches!(*tap, Tap::Block(k, _) if k == t))
+                    .unwrap_or(taps.len());
+                (sample_from(&taps[..first], [0.0; 3], &dec), &taps[first..])
+            }));
+        }
+        // The texel's terms of `J` with the decode as it is in `dec` (the others' indices as
+        // chosen so far): its points' seam terms and its own source term.
         let cost = |dec: &Decoded| -> f64 {
-            let mut j: f64 = nb.texel_points[t]
+            let mut j: f64 = sides
                 .iter()
-                .map(|&lp| nb.seam_term(lp, dec))
+                .map(|[(pa, ta), (pb, tb)]| {
+                    nb.seam_of(&sample_from(ta, *pa, dec), &sample_from(tb, *pb, dec))
+                })
                 .sum();
             for c in 0..3 {
                 let d = nb.log_diff(dec, t, c);
@@ -547,14 +669,11 @@ fn index_pass(nb: &Neighbourhood, best: &mut Candidate) -> bool {
         };
         let mut best_k = (cost(&dec), idx[t], dec.bits[t], dec.value[t]);
         for k in 0..levels {
-            let w = if two { WEIGHTS3[k] } else { WEIGHTS4[k] };
-            let h: [u16; 3] =
-                std::array::from_fn(|c| finish_unquantize(interpolate(ea[c], eb[c], w), u));
-            dec.bits[t] = h;
-            dec.value[t] = h.map(half_to_f32);
+            dec.bits[t] = level_bits[r][k];
+            dec.value[t] = level_values[r][k];
             let j = cost(&dec);
             if j < best_k.0 {
-                best_k = (j, k as u8, h, dec.value[t]);
+                best_k = (j, k as u8, dec.bits[t], dec.value[t]);
             }
         }
         idx[t] = best_k.1;
@@ -562,17 +681,17 @@ fn index_pass(nb: &Neighbourhood, best: &mut Candidate) -> bool {
         dec.value[t] = best_k.3;
     }
     let e = b.endpoints(u);
-    let rebuilt = Bc6hBlock::from_endpoints(b.mode, b.partition, &e, &idx, u, FitPolicy::Error)
+    let Some(cand) = Bc6hBlock::from_endpoints(b.mode, b.partition, &e, &idx, u, FitPolicy::Error)
         .ok()
-        .and_then(|nb| nb.pack().ok().map(|bytes| (nb, bytes)));
-    if let Some((block, bytes)) = rebuilt {
-        let dec = Decoded::of(&block);
-        let j = nb.score(&block, &dec);
-        if j < best.0 {
-            *best = (j, block, bytes, dec);
-            return true;
-        }
+        .and_then(|block| Candidate::new(nb, block, Some(best), std::mem::take(spare)))
+    else {
+        return false;
+    };
+    if cand.score < best.score {
+        *spare = std::mem::replace(best, cand).terms;
+        return true;
     }
+    *spare = cand.terms;
     false
 }
 
@@ -585,21 +704,23 @@ const POLISH_PASSES: usize = 6;
 /// are) drops. Returns the best block with its objective, bytes and decode; `None` when `start`
 /// does not pack.
 fn polish(nb: &Neighbourhood, start: Bc6hBlock) -> Option<Candidate> {
-    let bytes = start.pack().ok()?;
-    let dec = Decoded::of(&start);
-    let mut best = (nb.score(&start, &dec), start, bytes, dec);
+    let mut best = Candidate::new(nb, start, None, Terms::default())?;
+    let mut spare = Terms::default();
     let u = Signedness::Unsigned;
     for _ in 0..POLISH_PASSES {
         let mut improved = false;
-        improved |= index_pass(nb, &mut best);
-        for r in 0..best.1.mode.regions() {
+        improved |= index_pass(nb, &mut best, &mut spare);
+        // The endpoint steps keep the indices, so the texel weights too.
+        let tw = best.block.texel_weights();
+        let precision = best.block.mode.precision();
+        for r in 0..best.block.mode.regions() {
             for end in 0..2 {
                 for c in 0..3 {
                     for step in [-1, 1] {
-                        let b = best.1;
+                        let b = best.block;
                         let mut e = b.endpoints(u);
                         e[r][end][c] += step;
-                        let Ok(cand) = Bc6hBlock::from_endpoints(
+                        let Ok(block) = Bc6hBlock::from_endpoints(
                             b.mode,
                             b.partition,
                             &e,
@@ -609,12 +730,36 @@ fn polish(nb: &Neighbourhood, start: Bc6hBlock) -> Option<Candidate> {
                         ) else {
                             continue;
                         };
-                        let Ok(bytes) = cand.pack() else { continue };
-                        let dec = Decoded::of(&cand);
-                        let j = nb.score(&cand, &dec);
-                        if j < best.0 {
-                            best = (j, cand, bytes, dec);
+                        // Packed only when it wins: a block that does not pack is skipped
+                        // either way.
+                        // Built with `FitPolicy::Error`, the block holds `e` exactly (and the
+                        // indices kept their anchors' top bits clear, so nothing was swapped):
+                        // only channel `c` of region `r`'s texels decodes differently.
+                        let mut dec = best.dec;
+                        let [ua, ub] = e[r].map(|end| unquantize(end[c], precision, u));
+                        for t in (0..16).filter(|&t| usize::from(tw[t].region) == r) {
+                            let w = i32::from(tw[t].weight);
+                            let h = finish_unquantize(interpolate(ua, ub, w), u);
+                            dec.bits[t][c] = h;
+                            dec.value[t][c] = half_to_f32(h);
+                        }
+                        debug_assert_eq!(dec.bits, Decoded::of(&block).bits);
+                        let cand = Candidate::scored_as(
+                            nb,
+                            block,
+                            [0; 16],
+                            dec,
+                            Some(&best),
+                            std::mem::take(&mut spare),
+                        );
+                        if cand.score < best.score
+                            && let Ok(bytes) = cand.block.pack()
+                        {
+                            let cand = Candidate { bytes, ..cand };
+                            spare = std::mem::replace(&mut best, cand).terms;
                             improved = true;
+                        } else {
+                            spare = cand.terms;
                         }
                     }
                 }

@@ -78,7 +78,7 @@ pub(crate) fn rmsle_all(st: &[PageState]) -> f64 {
     let mut sum = 0.0f64;
     let mut n = 0usize;
     for p in st {
-        sum += bcn::stats::rmsle(&p.dec, &p.src).powi(2) * p.src.len() as f64;
+        sum += p.rmsle().powi(2) * p.src.len() as f64;
         n += p.src.len();
     }
     (sum / n.max(1) as f64).sqrt()
@@ -122,11 +122,7 @@ pub(crate) fn block_log_error(state: &State, sb: &SeamBlock) -> f64 {
     for t in 0..16 {
         let (x, y) = (sb.bx * 4 + t % 4, sb.by * 4 + t / 4);
         if x < p.width && y < p.height {
-            let i = y * p.width + x;
-            for c in 0..3 {
-                let d = f64::from(p.dec[i][c]).ln_1p() - f64::from(p.src[i][c]).ln_1p();
-                e += d * d;
-            }
+            p.add_log_error(y * p.width + x, &mut e);
         }
     }
     e
@@ -137,6 +133,6 @@ pub(crate) fn block_log_error(state: &State, sb: &SeamBlock) -> f64 {
 pub(crate) fn log_error_all(pages: &[PageState]) -> f64 {
     pages
         .iter()
-        .map(|p| bcn::stats::rmsle(&p.dec, &p.src).powi(2) * 3.0 * p.src.len() as f64)
+        .map(|p| p.rmsle().powi(2) * 3.0 * p.src.len() as f64)
         .sum()
 }

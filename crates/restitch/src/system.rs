@@ -3,6 +3,7 @@
 //! of the objective `J` (crate docs, "Definition") that a block's change touches.
 
 use std::collections::BTreeMap;
+use std::sync::OnceLock;
 
 use bcn::CompressedPage;
 use bcn::bc6h::{Bc6hBlock, Signedness, TexelWeight, decode_block, finish_unquantize};
@@ -11,8 +12,19 @@ use half::f16;
 
 use crate::error::{Error, ErrorKind, Result};
 
+/// A half's value; non-negative finite halves (all that unsigned BC6H decodes to) from a
+/// table made once.
 pub(crate) fn half_to_f32(h: u16) -> f32 {
-    f16::from_bits(h).to_f32()
+    static TABLE: OnceLock<Vec<f32>> = OnceLock::new();
+    let table = TABLE.get_or_init(|| {
+        (0..=0x7BFFu16)
+            .map(|h| f16::from_bits(h).to_f32())
+            .collect()
+    });
+    match table.get(usize::from(h)) {
+        Some(&v) => v,
+        None => f16::from_bits(h).to_f32(),
+    }
 }
 
 /// The encoder's sanitizing: NaN and negatives to 0, above 65504 to 65504.
@@ -53,6 +65,8 @@ pub(crate) struct SeamBlock {
     pub(crate) weights: [TexelWeight; 16],
     /// The encoder's endpoints as decoded values, `[region][end][channel]`.
     pub(crate) original_values: [[[f64; 3]; 2]; 2],
+    /// `ln(1 + v)` of [`Self::original_values`], what [`endpoint_term`] compares with.
+    pub(crate) original_logs: [[[f64; 3]; 2]; 2],
     /// Points whose footprints touch this block.
     pub(crate) points: Vec<usize>,
     /// First unknown; the block has `2 * regions` per channel.
@@ -78,7 +92,51 @@ pub(crate) struct PageState {
     pub(crate) height: usize,
     pub(crate) bw: usize,
     pub(crate) src: Vec<[f32; 3]>,
+    /// `ln(1 + src)`, what every log error compares with (computed once: the RMSLE of the whole
+    /// page set is taken several times per re-stitch).
+    pub(crate) src_log: Vec<[f64; 3]>,
+    /// The current decode, as values and as half bits (whose `ln(1 + v)` is a table lookup,
+    /// [`ln_1p_half`]).
     pub(crate) dec: Vec<[f32; 3]>,
+    pub(crate) dec_bits: Vec<[u16; 3]>,
+}
+
+impl PageState {
+    /// Takes `page`'s decode as the current one.
+    pub(crate) fn set_decode(&mut self, page: &CompressedPage) -> Result<()> {
+        page.validate()?;
+        self.dec_bits = bcn::bc6h::decode_image(
+            &page.blocks,
+            page.width as usize,
+            page.height as usize,
+            Signedness::Unsigned,
+        )?;
+        self.dec = self.dec_bits.iter().map(|t| t.map(half_to_f32)).collect();
+        Ok(())
+    }
+
+    /// `sum (ln(1 + dec) - ln(1 + src))^2` of texel `i` over its channels, added to `sum` in
+    /// channel order.
+    pub(crate) fn add_log_error(&self, i: usize, sum: &mut f64) {
+        for c in 0..3 {
+            let d = ln_1p_half(self.dec_bits[i][c]) - self.src_log[i][c];
+            *sum += d * d;
+        }
+    }
+
+    /// The page's RMSLE as `bcn::stats::rmsle(dec, src)` computes it (the same sums, in texel
+    /// order, from the stored logs).
+    pub(crate) fn rmsle(&self) -> f64 {
+        let n = self.src.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let mut sum = 0.0f64;
+        for i in 0..n {
+            self.add_log_error(i, &mut sum);
+        }
+        (sum / (3 * n) as f64).sqrt()
+    }
 }
 
 impl State<'_> {
@@ -107,6 +165,7 @@ impl State<'_> {
             let (x, y) = (bx * 4 + t % 4, by * 4 + t / 4);
             if x < p.width && y < p.height {
                 p.dec[y * p.width + x] = texel.map(half_to_f32);
+                p.dec_bits[y * p.width + x] = *texel;
             }
         }
     }
@@ -124,7 +183,7 @@ impl State<'_> {
             if x < p.width && y < p.height {
                 let i = y * p.width + x;
                 for c in 0..3 {
-                    let d = f64::from(p.dec[i][c]).ln_1p() - f64::from(p.src[i][c]).ln_1p();
+                    let d = ln_1p_half(p.dec_bits[i][c]) - p.src_log[i][c];
                     j += self.ls2 * d * d;
                 }
             }
@@ -134,22 +193,32 @@ impl State<'_> {
 }
 
 pub(crate) fn endpoint_values(block: &Bc6hBlock) -> [[[f64; 3]; 2]; 2] {
+    endpoint_halves(block).map(|r| r.map(|e| e.map(|h| f64::from(half_to_f32(h)))))
+}
+
+/// The block's endpoints as decoded half bits, `[region][end][channel]`.
+fn endpoint_halves(block: &Bc6hBlock) -> [[[u16; 3]; 2]; 2] {
     let u = block.unquantized_endpoints(Signedness::Unsigned);
-    u.map(|r| {
-        r.map(|e| e.map(|v| f64::from(half_to_f32(finish_unquantize(v, Signedness::Unsigned)))))
-    })
+    u.map(|r| r.map(|e| e.map(|v| finish_unquantize(v, Signedness::Unsigned))))
+}
+
+/// `ln(1 + v)` of a decoded half (bits), from the table of every finite half; the same value
+/// as `f64::from(half_to_f32(h)).ln_1p()`.
+pub(crate) fn ln_1p_half(h: u16) -> f64 {
+    match bcn::encode::ln_1p_of_halves().get(usize::from(h)) {
+        Some(&l) => l,
+        None => f64::from(half_to_f32(h)).ln_1p(),
+    }
 }
 
 /// `sum (ln(1 + v_e) - ln(1 + v_e^enc))^2` over the block's endpoints, each endpoint against the
 /// nearest of the encoder's (the anchor rule may swap a region's endpoints when indices change,
 /// and a re-encoded block's endpoints have no slot correspondence at all).
 pub(crate) fn endpoint_term(block: &Bc6hBlock, sb: &SeamBlock) -> f64 {
-    let v = endpoint_values(block);
-    let o = &sb.original_values;
-    let dist = |a: &[f64; 3], b: &[f64; 3]| -> f64 {
-        (0..3).map(|c| (a[c].ln_1p() - b[c].ln_1p()).powi(2)).sum()
-    };
-    v.iter()
+    let logs = endpoint_halves(block).map(|r| r.map(|e| e.map(ln_1p_half)));
+    let o = &sb.original_logs;
+    let dist = |a: &[f64; 3], b: &[f64; 3]| -> f64 { (0..3).map(|c| (a[c] - b[c]).powi(2)).sum() };
+    logs.iter()
         .take(block.mode.regions())
         .flatten()
         .map(|ve| {
@@ -184,7 +253,6 @@ pub(crate) fn page_states(
     }
     let mut states = Vec::with_capacity(pages.len());
     for (i, ((pg, src), size)) in pages.iter().zip(source).zip(&seams.page_sizes).enumerate() {
-        pg.validate()?;
         let n = pg.width as usize * pg.height as usize;
         if [pg.width, pg.height] != *size
             || [src.width, src.height] != *size
@@ -212,13 +280,20 @@ pub(crate) fn page_states(
             .chunks_exact(3)
             .map(|c| [sanitize(c[0]), sanitize(c[1]), sanitize(c[2])])
             .collect();
-        states.push(PageState {
+        let mut state = PageState {
             width: pg.width as usize,
             height: pg.height as usize,
             bw: pg.blocks_wide(),
+            src_log: srcv
+                .iter()
+                .map(|t| t.map(|v| f64::from(v).ln_1p()))
+                .collect(),
             src: srcv,
-            dec: pg.decode()?,
-        });
+            dec: Vec::new(),
+            dec_bits: Vec::new(),
+        };
+        state.set_decode(pg)?;
+        states.push(state);
     }
     Ok(states)
 }
@@ -288,6 +363,8 @@ pub(crate) fn seam_blocks(
                             current_bytes: bytes,
                             weights: block.texel_weights(),
                             original_values: endpoint_values(&block),
+                            original_logs: endpoint_values(&block)
+                                .map(|r| r.map(|e| e.map(f64::ln_1p))),
                             points: Vec::new(),
                             first: unknowns,
                             regions,
