@@ -306,9 +306,9 @@ fn seam_target(state: &State, sb: &SeamBlock, share: f64) -> [[f32; 3]; 16] {
     })
 }
 
-/// Blocks per ISPC kernel call in [`ispc_blocks`] at most: the kernels encode a gang of blocks at
-/// once (one block per SIMD lane); measured, a call costs the same per block batched or one at
-/// a time at the restarts' preset, so fewer targets than threads times this are split evenly.
+/// Blocks per ISPC kernel call in [`ispc_blocks`]: the kernels encode a gang of blocks at once
+/// (one block per SIMD lane), so one call for a single block costs about what one for a whole
+/// gang does; batches of this many also leave the calls to share over threads.
 const ISPC_BATCH: usize = 32;
 
 /// Every target of `targets` encoded with the ISPC preset `quality` (mode, partition and indices
@@ -316,13 +316,8 @@ const ISPC_BATCH: usize = 32;
 /// block), so the result does not depend on how the targets are batched or on the thread
 /// count; the targets are laid out side by side as 4-texel-high strips of [`ISPC_BATCH`] blocks.
 pub(crate) fn ispc_blocks(targets: &[[[f32; 3]; 16]], quality: Quality) -> Vec<Option<Bc6hBlock>> {
-    // A step of few components still spreads its targets over the threads.
-    let batch = targets
-        .len()
-        .div_ceil(rayon::current_num_threads())
-        .clamp(1, ISPC_BATCH);
     targets
-        .par_chunks(batch)
+        .par_chunks(ISPC_BATCH)
         .flat_map_iter(|batch| {
             let w = batch.len() * 4;
             let mut strip = vec![[0.0f32; 3]; w * 4];
@@ -468,14 +463,10 @@ impl<'a> Neighbourhood<'a> {
     /// [`State::seam_term`]).
     fn seam_term(&self, lp: usize, dec: &Decoded) -> f64 {
         let [ta, tb] = &self.taps[lp];
-        self.seam_of(
-            &sample_from(ta, [0.0; 3], dec),
-            &sample_from(tb, [0.0; 3], dec),
-        )
-    }
-
-    /// The seam term of a point whose two sides sample `a` and `b`.
-    fn seam_of(&self, a: &[f64; 3], b: &[f64; 3]) -> f64 {
+        let (a, b) = (
+            sample_from(ta, [0.0; 3], dec),
+            sample_from(tb, [0.0; 3], dec),
+        );
         (0..3).map(|c| ((a[c] - b[c]) / self.norm).powi(2)).sum()
     }
 
@@ -637,48 +628,71 @@ fn index_pass(nb: &Neighbourhood, best: &mut Candidate, spare: &mut Terms) -> bo
             level_values[r][k] = h.map(half_to_f32);
         }
     }
-    // Per point of the texel, per side: the sum of the taps before the texel's first (fixed
-    // while its index changes) and the taps from there on.
-    let mut sides: Vec<[([f64; 3], &[Tap]); 2]> = Vec::new();
+    let level_logs: [[[f64; 3]; 16]; 2] = level_bits.map(|r| r.map(|h| h.map(ln_1p_half)));
     for t in (0..16).filter(|&t| nb.inside[t]) {
         let r = tw[t].region as usize;
-        sides.clear();
+        // The texel's terms of `J` at every level at once (the others' indices as chosen so
+        // far): its points' seam terms and its own source term, each level's sums in the order
+        // of a direct evaluation. Each footprint side is summed as it is up to the texel's
+        // first tap, from there per level.
+        let mut cost = [0.0f64; 16];
         for &lp in &nb.texel_points[t] {
-            sides.push(nb.taps[lp].each_ref().map(|taps| {
+            let mut sums = [[[0.0f64; 16]; 3]; 2];
+            for (side, taps) in sums.iter_mut().zip(&nb.taps[lp]) {
                 let first = taps
                     .iter()
                     .position(|tap| matches!(*tap, Tap::Block(k, _) if k == t))
                     .unwrap_or(taps.len());
-                (sample_from(&taps[..first], [0.0; 3], &dec), &taps[first..])
-            }));
+                let prefix = sample_from(&taps[..first], [0.0; 3], &dec);
+                for (c, sc) in side.iter_mut().enumerate() {
+                    *sc = [prefix[c]; 16];
+                }
+                for tap in &taps[first..] {
+                    let (v, w) = match *tap {
+                        Tap::Block(k, w) if k == t => {
+                            for (c, sc) in side.iter_mut().enumerate() {
+                                for (s, v) in sc.iter_mut().zip(&level_values[r]) {
+                                    *s += w * f64::from(v[c]);
+                                }
+                            }
+                            continue;
+                        }
+                        Tap::Block(k, w) => (dec.value[k], w),
+                        Tap::Fixed(v, w) => (v, w),
+                    };
+                    for (c, sc) in side.iter_mut().enumerate() {
+                        let add = w * f64::from(v[c]);
+                        for s in sc.iter_mut() {
+                            *s += add;
+                        }
+                    }
+                }
+            }
+            let [a, b] = &sums;
+            for (k, j) in cost.iter_mut().enumerate() {
+                let mut term = 0.0f64;
+                for c in 0..3 {
+                    term += ((a[c][k] - b[c][k]) / nb.norm).powi(2);
+                }
+                *j += term;
+            }
         }
-        // The texel's terms of `J` with the decode as it is in `dec` (the others' indices as
-        // chosen so far): its points' seam terms and its own source term.
-        let cost = |dec: &Decoded| -> f64 {
-            let mut j: f64 = sides
-                .iter()
-                .map(|[(pa, ta), (pb, tb)]| {
-                    nb.seam_of(&sample_from(ta, *pa, dec), &sample_from(tb, *pb, dec))
-                })
-                .sum();
+        for (k, j) in cost.iter_mut().enumerate() {
             for c in 0..3 {
-                let d = nb.log_diff(dec, t, c);
-                j += nb.ls2 * d * d;
-            }
-            j
-        };
-        let mut best_k = (cost(&dec), idx[t], dec.bits[t], dec.value[t]);
-        for k in 0..levels {
-            dec.bits[t] = level_bits[r][k];
-            dec.value[t] = level_values[r][k];
-            let j = cost(&dec);
-            if j < best_k.0 {
-                best_k = (j, k as u8, dec.bits[t], dec.value[t]);
+                let d = level_logs[r][k][c] - nb.src_log[t][c];
+                *j += nb.ls2 * d * d;
             }
         }
-        idx[t] = best_k.1;
-        dec.bits[t] = best_k.2;
-        dec.value[t] = best_k.3;
+        // Ties to the current index, then to the lower level.
+        let mut best_k = (cost[usize::from(idx[t])], usize::from(idx[t]));
+        for (k, &j) in cost.iter().enumerate().take(levels) {
+            if j < best_k.0 {
+                best_k = (j, k);
+            }
+        }
+        idx[t] = best_k.1 as u8;
+        dec.bits[t] = level_bits[r][best_k.1];
+        dec.value[t] = level_values[r][best_k.1];
     }
     let e = b.endpoints(u);
     let Some(cand) = Bc6hBlock::from_endpoints(b.mode, b.partition, &e, &idx, u, FitPolicy::Error)
