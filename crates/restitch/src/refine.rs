@@ -677,9 +677,9 @@ fn index_pass(nb: &Neighbourhood, best: &mut Candidate, spare: &mut Terms) -> bo
                 *j += term;
             }
         }
-        for (k, j) in cost.iter_mut().enumerate() {
-            for c in 0..3 {
-                let d = level_logs[r][k][c] - nb.src_log[t][c];
+        for (j, logs) in cost.iter_mut().zip(&level_logs[r]) {
+            for (l, s) in logs.iter().zip(&nb.src_log[t]) {
+                let d = l - s;
                 *j += nb.ls2 * d * d;
             }
         }
