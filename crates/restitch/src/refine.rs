@@ -442,7 +442,7 @@ impl<'a> Neighbourhood<'a> {
             let (x, y) = (sb.bx * 4 + t % 4, sb.by * 4 + t / 4);
             if x < ps.width && y < ps.height {
                 inside[t] = true;
-                src_log[t] = ps.src_log[y * ps.width + x];
+                src_log[t] = ps.src[y * ps.width + x].map(|v| f64::from(v).ln_1p());
             }
         }
         Self {

@@ -3,7 +3,7 @@
 //! of the objective `J` (crate docs, "Definition") that a block's change touches.
 
 use std::collections::BTreeMap;
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use bcn::CompressedPage;
 use bcn::bc6h::{Bc6hBlock, Signedness, TexelWeight, decode_block, finish_unquantize};
@@ -91,12 +91,11 @@ pub(crate) struct PageState {
     pub(crate) width: usize,
     pub(crate) height: usize,
     pub(crate) bw: usize,
-    pub(crate) src: Vec<[f32; 3]>,
-    /// `ln(1 + src)`, what every log error compares with (computed once: the RMSLE of the whole
-    /// page set is taken several times per re-stitch).
-    pub(crate) src_log: Vec<[f64; 3]>,
+    /// The sanitized source, shared by the copies of a second start (it never changes).
+    pub(crate) src: Arc<Vec<[f32; 3]>>,
     /// The current decode, as values and as half bits (whose `ln(1 + v)` is a table lookup,
-    /// [`ln_1p_half`]).
+    /// [`ln_1p_half`]; the source's logs are not kept, at 24 bytes a texel they would cost more
+    /// memory than the page's source and decode together).
     pub(crate) dec: Vec<[f32; 3]>,
     pub(crate) dec_bits: Vec<[u16; 3]>,
 }
@@ -119,7 +118,7 @@ impl PageState {
     /// channel order.
     pub(crate) fn add_log_error(&self, i: usize, sum: &mut f64) {
         for c in 0..3 {
-            let d = ln_1p_half(self.dec_bits[i][c]) - self.src_log[i][c];
+            let d = ln_1p_half(self.dec_bits[i][c]) - f64::from(self.src[i][c]).ln_1p();
             *sum += d * d;
         }
     }
@@ -183,7 +182,7 @@ impl State<'_> {
             if x < p.width && y < p.height {
                 let i = y * p.width + x;
                 for c in 0..3 {
-                    let d = ln_1p_half(p.dec_bits[i][c]) - p.src_log[i][c];
+                    let d = ln_1p_half(p.dec_bits[i][c]) - f64::from(p.src[i][c]).ln_1p();
                     j += self.ls2 * d * d;
                 }
             }
@@ -284,11 +283,7 @@ pub(crate) fn page_states(
             width: pg.width as usize,
             height: pg.height as usize,
             bw: pg.blocks_wide(),
-            src_log: srcv
-                .iter()
-                .map(|t| t.map(|v| f64::from(v).ln_1p()))
-                .collect(),
-            src: srcv,
+            src: Arc::new(srcv),
             dec: Vec::new(),
             dec_bits: Vec::new(),
         };
