@@ -58,7 +58,8 @@ fn solve_err(n: usize, what: &str, e: String) -> Error {
 pub const MAX_FACTOR_BYTES: u64 = 1 << 30;
 
 /// The sparsity pattern of the normal equations: the entries `(i, j)`, `i >= j`, of the lower
-/// triangle (stored transposed, as the upper one), in ascending order, and the slot of each.
+/// triangle (stored transposed, as the upper one), in ascending order, and where each row's
+/// entries start (an entry's index in `keys` is its slot).
 struct Pattern {
     keys: Vec<(usize, usize)>,
     /// Where row `i`'s entries start in `keys` (`n + 1` offsets).
@@ -214,7 +215,8 @@ fn gauss_newton_step(
         }
     };
     for p in state.points {
-        // The row's coefficients by unknown, each summed in tap order.
+        // The row's coefficients by unknown, each summed in tap order from zero (`0.0 + v`, as
+        // the map's `or_insert(0.0) += v` did before: the same bits for a first `-0.0`).
         let mut coef: Vec<(usize, f64)> = Vec::new();
         let mut add = |k: usize, v: f64| match coef.iter_mut().find(|(key, _)| *key == k) {
             Some((_, sum)) => *sum += v,

@@ -139,9 +139,9 @@
 //! an endpoint step moves one channel of one region, whose texels are decoded directly. The
 //! index pass decodes each region's levels once and costs all levels of a texel at once, each
 //! footprint sum taken as it is up to the texel's first tap and per level from there. The sums
-//! still run in the order of a full evaluation, and the pages keep the source's logs and the
-//! decode's half bits (a table gives `ln(1 + v)`), so every score and every byte is what the
-//! direct computation gives (`BENCH.md`: the same digests, 45% of the instructions).
+//! still run in the order of a full evaluation, and the pages keep the decode's half bits (a
+//! table gives their `ln(1 + v)`), so every score and every byte is what the direct computation
+//! gives (`BENCH.md`: the same digests, 45% of the instructions).
 //!
 //! # Why this representation?
 //!

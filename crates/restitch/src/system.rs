@@ -123,8 +123,8 @@ impl PageState {
         }
     }
 
-    /// The page's RMSLE as `bcn::stats::rmsle(dec, src)` computes it (the same sums, in texel
-    /// order, from the stored logs).
+    /// The page's RMSLE as `bcn::stats::rmsle(dec, src)` computes it (the same sums in texel
+    /// order; the decode's logs from the table).
     pub(crate) fn rmsle(&self) -> f64 {
         let n = self.src.len();
         if n == 0 {
