@@ -8,8 +8,9 @@ Bakes each level with each binary in turn (before, after, before, after, ...), a
 every run, and prints one markdown row per run: the manifest's `timings` (wall seconds of each
 stage's jobs: `bake` is `bake_tile` plus the merge, `compress` and `restitch` as they are), the
 re-stitch's share of bake plus compress (issue 13's bound is 20%), the process CPU seconds
-(user + sys), the layers' seam errors from `stats.restitch`, and an MD5 of the two BC6H DDS
-files, so that rows with the same digest wrote the same bytes.
+(user + sys), the first page's seam errors from `stats.restitch` (both levels have one page),
+and an MD5 of every page's two BC6H DDS files, so that rows with the same digest wrote the
+same bytes.
 
 The levels, written here:
 - `pillared`: `fixtures::pillared_courtyard()` (`cargo run --release -p fixtures --example
@@ -35,16 +36,18 @@ ROOT = HERE.parent.parent
 sys.path.insert(0, str(HERE.parent / "farm-bench"))
 
 
-def write_levels(work):
-    levels = {}
-    subprocess.run(["cargo", "run", "-q", "--release", "-p", "fixtures", "--example",
-                    "write_level", "--", "pillared_courtyard", str(work / "pillared")],
-                   check=True, cwd=ROOT)
-    levels["pillared"] = (work / "pillared" / "pillared_courtyard.gltf", ["--samples", "256"])
-    import measure
-    levels["spheres"] = (measure.make_level(work / "spheres", 16, 1024),
-                         ["--preset", "preview", "--samples", "4", "--bounces", "1"])
-    return levels
+def write_level(name, work):
+    """Writes level `name` under `work`: its glTF path and the `kiln bake` flags it runs at."""
+    if name == "pillared":
+        subprocess.run(["cargo", "run", "-q", "--release", "-p", "fixtures", "--example",
+                        "write_level", "--", "pillared_courtyard", str(work / name)],
+                       check=True, cwd=ROOT)
+        return work / name / "pillared_courtyard.gltf", ["--samples", "256"]
+    if name == "spheres":
+        import measure
+        return (measure.make_level(work / name, 16, 1024),
+                ["--preset", "preview", "--samples", "4", "--bounces", "1"])
+    sys.exit(f"unknown level {name!r}: pillared or spheres")
 
 
 def bake(kiln, level, flags, threads, work):
@@ -61,9 +64,9 @@ def bake(kiln, level, flags, threads, work):
     manifest = json.loads((out / "manifest.json").read_text())
     layers = manifest["lightmaps"][0]["stats"]["restitch"]["layers"]
     digest = hashlib.md5()
-    page = manifest["lightmaps"][0]["id"] if "id" in manifest["lightmaps"][0] else "lm0"
-    for name in ("ambient_bc6h.dds", "directional_bc6h.dds"):
-        digest.update((out / page / name).read_bytes())
+    for page in manifest["lightmaps"]:
+        for name in ("ambient_bc6h.dds", "directional_bc6h.dds"):
+            digest.update((out / page["id"] / name).read_bytes())
     return timings, cpu, layers, digest.hexdigest()[:12]
 
 
@@ -76,14 +79,13 @@ def main():
     ap.add_argument("--levels", default="pillared,spheres")
     args = ap.parse_args()
     work = pathlib.Path(tempfile.mkdtemp(prefix="restitch-bench-"))
-    levels = write_levels(work)
+    levels = {name: write_level(name, work) for name in args.levels.split(",")}
     print(f"load average at start: {os.getloadavg()[0]:.2f}\n")
     print("| level | round | threads | binary | bake s | compress s | restitch s | "
           "restitch / (bake + compress) | total s | CPU s | seam error ambient / directional "
           "(plain -> re-stitched) | DDS digest |")
     print("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---|---|")
-    for name in args.levels.split(","):
-        level, flags = levels[name]
+    for name, (level, flags) in levels.items():
         for rnd in range(1, args.rounds + 1):
             for threads in args.threads.split(","):
                 for label, kiln in (("before", args.before), ("after", args.after)):

@@ -12,7 +12,8 @@
 //! re-stitches with the presets and with one setting changed at a time. Prints one markdown row
 //! per run: seam error of the stitched source, of plain compression and re-stitched (RMS over
 //! stitching points, `restitch`'s definition), the ratio to the stitched error (the issue's
-//! target is at most 1.5), RMSLE rise, the block counts, and a digest of the re-stitched blocks
+//! target is at most 1.5), RMSLE rise, the block counts, the objective `J` of the kept start
+//! and of the other (when both were refined), and a digest of the re-stitched blocks
 //! (`DefaultHasher`, fixed keys: two runs that print the same digest wrote the same bytes). `--only 'preview;final'` runs only the
 //! runs of those names (for profiling one of them).
 
@@ -87,9 +88,9 @@ fn main() {
         quality.name
     );
     println!(
-        "| run | ms | seam stitched | seam plain | seam restitched | restitched / stitched | RMSLE rise | seam blocks | changed | re-encoded | clamped | reverted | start | continuous | digest |"
+        "| run | ms | seam stitched | seam plain | seam restitched | restitched / stitched | RMSLE rise | seam blocks | changed | re-encoded | clamped | reverted | start | J | other start's J | continuous | digest |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let final_q = RestitchSettings::final_quality();
     let runs: Vec<(&str, RestitchSettings)> = vec![
         ("preview", RestitchSettings::preview()),
@@ -162,7 +163,7 @@ fn main() {
             page.blocks.hash(&mut hasher);
         }
         println!(
-            "| {name} | {ms:.0} | {:.5} | {:.5} | {:.5} | {:.2} | {:+.1}% | {} | {} | {} | {} | {} | {} | {} | {:016x} |",
+            "| {name} | {ms:.0} | {:.5} | {:.5} | {:.5} | {:.2} | {:+.1}% | {} | {} | {} | {} | {} | {} | {:.5} | {} | {} | {:016x} |",
             s.seam_error_source,
             s.seam_error_plain,
             s.seam_error_restitched,
@@ -174,6 +175,9 @@ fn main() {
             s.blocks_clamped,
             s.blocks_reverted,
             s.start.name(),
+            s.objective_restitched,
+            s.objective_other_start
+                .map_or("-".to_owned(), |j| format!("{j:.5}")),
             s.continuous_fallback.as_deref().unwrap_or("ran"),
             hasher.finish(),
         );

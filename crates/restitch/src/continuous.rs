@@ -243,7 +243,7 @@ fn gauss_newton_step(
         for r in 0..sb.regions {
             for end in 0..2 {
                 let k = sb.first + 2 * r + end;
-                let res = le * (ve[k].ln_1p() - sb.original_values[r][end][c].ln_1p());
+                let res = le * (ve[k].ln_1p() - sb.original_logs[r][end][c]);
                 add_row(&[(k, le)], res);
             }
         }

@@ -349,8 +349,10 @@ pub fn restitch_bc6h(
     }
     if let Some((alt, alt_blocks, reverted)) = second {
         let objective = system::objective(&alt, &alt_blocks);
+        stats.objective_other_start = Some(objective);
         if objective < stats.objective_restitched {
             (state, blocks) = (alt, alt_blocks);
+            stats.objective_other_start = Some(stats.objective_restitched);
             stats.objective_restitched = objective;
             stats.blocks_reverted = reverted;
             stats.blocks_clamped = 0;

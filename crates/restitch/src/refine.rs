@@ -563,20 +563,17 @@ impl Candidate {
         spare: Terms,
     ) -> Option<Self> {
         let bytes = block.pack().ok()?;
-        Some(Self::scored(nb, block, bytes, from, spare))
+        Some(Self::scored_as(
+            nb,
+            block,
+            bytes,
+            Decoded::of(&block),
+            from,
+            spare,
+        ))
     }
 
-    fn scored(
-        nb: &Neighbourhood,
-        block: Bc6hBlock,
-        bytes: [u8; 16],
-        from: Option<&Candidate>,
-        terms: Terms,
-    ) -> Self {
-        Self::scored_as(nb, block, bytes, Decoded::of(&block), from, terms)
-    }
-
-    /// As [`Candidate::scored`], with the block's decode given.
+    /// `block` with its bytes and decode given, scored as [`Candidate::new`] scores it.
     fn scored_as(
         nb: &Neighbourhood,
         block: Bc6hBlock,

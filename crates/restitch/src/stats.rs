@@ -47,6 +47,9 @@ pub struct RestitchStats {
     pub continuous_fallback: Option<String>,
     /// Which start the kept blocks were refined from.
     pub start: Start,
+    /// The objective `J` the other start's refinement reached, when both were refined (crate
+    /// docs, "Two starts"); `None` when one start was refined.
+    pub objective_other_start: Option<f64>,
     /// Wall time of the whole call, seconds.
     pub seconds: f64,
 }

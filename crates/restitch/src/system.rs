@@ -63,9 +63,8 @@ pub(crate) struct SeamBlock {
     pub(crate) current: Bc6hBlock,
     pub(crate) current_bytes: [u8; 16],
     pub(crate) weights: [TexelWeight; 16],
-    /// The encoder's endpoints as decoded values, `[region][end][channel]`.
-    pub(crate) original_values: [[[f64; 3]; 2]; 2],
-    /// `ln(1 + v)` of [`Self::original_values`], what [`endpoint_term`] compares with.
+    /// `ln(1 + v)` of the encoder's endpoints as decoded values, `[region][end][channel]`: what
+    /// [`endpoint_term`] and the continuous solve's endpoint rows compare with.
     pub(crate) original_logs: [[[f64; 3]; 2]; 2],
     /// Points whose footprints touch this block.
     pub(crate) points: Vec<usize>,
@@ -191,14 +190,10 @@ impl State<'_> {
     }
 }
 
-pub(crate) fn endpoint_values(block: &Bc6hBlock) -> [[[f64; 3]; 2]; 2] {
-    endpoint_halves(block).map(|r| r.map(|e| e.map(|h| f64::from(half_to_f32(h)))))
-}
-
-/// The block's endpoints as decoded half bits, `[region][end][channel]`.
-fn endpoint_halves(block: &Bc6hBlock) -> [[[u16; 3]; 2]; 2] {
+/// `ln(1 + v)` of the block's endpoints as decoded values, `[region][end][channel]`.
+fn endpoint_logs(block: &Bc6hBlock) -> [[[f64; 3]; 2]; 2] {
     let u = block.unquantized_endpoints(Signedness::Unsigned);
-    u.map(|r| r.map(|e| e.map(|v| finish_unquantize(v, Signedness::Unsigned))))
+    u.map(|r| r.map(|e| e.map(|v| ln_1p_half(finish_unquantize(v, Signedness::Unsigned)))))
 }
 
 /// `ln(1 + v)` of a decoded half (bits), from the table of every finite half; the same value
@@ -214,7 +209,7 @@ pub(crate) fn ln_1p_half(h: u16) -> f64 {
 /// nearest of the encoder's (the anchor rule may swap a region's endpoints when indices change,
 /// and a re-encoded block's endpoints have no slot correspondence at all).
 pub(crate) fn endpoint_term(block: &Bc6hBlock, sb: &SeamBlock) -> f64 {
-    let logs = endpoint_halves(block).map(|r| r.map(|e| e.map(ln_1p_half)));
+    let logs = endpoint_logs(block);
     let o = &sb.original_logs;
     let dist = |a: &[f64; 3], b: &[f64; 3]| -> f64 { (0..3).map(|c| (a[c] - b[c]).powi(2)).sum() };
     logs.iter()
@@ -357,9 +352,7 @@ pub(crate) fn seam_blocks(
                             current: block,
                             current_bytes: bytes,
                             weights: block.texel_weights(),
-                            original_values: endpoint_values(&block),
-                            original_logs: endpoint_values(&block)
-                                .map(|r| r.map(|e| e.map(f64::ln_1p))),
+                            original_logs: endpoint_logs(&block),
                             points: Vec::new(),
                             first: unknowns,
                             regions,

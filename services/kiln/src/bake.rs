@@ -377,10 +377,7 @@ pub fn bake_on(
             let farm = crate::farm::coordinator::Farm::for_bake(opts)?;
             let plan = crate::plan::plan(&level);
             let bar = crate::progress::Bar::new(req.progress, plan.graph.len() as u64, "farm jobs");
-            let done = std::sync::atomic::AtomicU64::new(0);
-            let on_finished = || {
-                bar.set(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
-            };
+            let on_finished = || bar.inc();
             let (manifest, summary) = crate::farm::build::run_level(
                 &farm,
                 &level,

@@ -11,7 +11,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::bail;
@@ -146,8 +146,7 @@ pub fn bake_levels(
     };
     let farm = Farm::for_bake(opts)?;
     let bar = crate::progress::Bar::new(base.progress, 0, "farm jobs");
-    let done = AtomicU64::new(0);
-    let on_finished = || bar.set(done.fetch_add(1, Ordering::Relaxed) + 1);
+    let on_finished = || bar.inc();
     // The front jobs run here, on every core: one level's at a time.
     let loading = Mutex::new(());
     let next = AtomicUsize::new(0);
@@ -204,10 +203,11 @@ pub fn bake_levels(
         }
         levels.push(o);
     }
-    total.seconds = t0.elapsed().as_secs_f64();
+    let seconds = t0.elapsed().as_secs_f64();
+    total.seconds = seconds;
     Ok(BatchOutcome {
         levels,
         farm: Some(total),
-        seconds: t0.elapsed().as_secs_f64(),
+        seconds,
     })
 }

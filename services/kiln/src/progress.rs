@@ -30,6 +30,13 @@ impl Bar {
         }
     }
 
+    /// One more unit done.
+    pub fn inc(&self) {
+        if let Some(b) = &self.0 {
+            b.inc(1);
+        }
+    }
+
     /// Adds `units` to the total (work found as it goes: the jobs of one more level).
     pub fn grow(&self, units: u64) {
         if let Some(b) = &self.0 {
