@@ -14,6 +14,7 @@ fn fixed(samples: u32) -> BakeSettings {
         seed: 0,
         error_target: 0.0,
         russian_roulette_after: 2,
+        stop_black_texels: false,
         denoise: bake::DenoiseSettings::OFF,
     }
 }

@@ -87,6 +87,7 @@ fn main() {
         let base = BakeSettings {
             bounces: 3,
             russian_roulette_after: 2,
+            stop_black_texels: false,
             denoise: bake::DenoiseSettings::OFF,
             seed: 1,
             error_target: 0.0,

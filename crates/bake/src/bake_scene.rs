@@ -49,6 +49,11 @@ pub struct BakeScene {
     /// Ray origin offset at the origin of world space; grows with `|p|` (see `offset`).
     pub(crate) epsilon: f32,
     pub(crate) traced_triangles: usize,
+    /// Whether any material is alpha-masked. Without one every hit is accepted, and the
+    /// tracer skips the test per candidate hit ([`BakeScene::alpha_pass`] reads the
+    /// triangle's and the material's records: 1.3% of the 2CylinderEngine's bake, and the
+    /// cache misses they cause).
+    pub(crate) masked: bool,
 }
 
 impl BakeScene {
@@ -102,6 +107,10 @@ impl BakeScene {
             lights: level.lights.clone(),
             sky,
             epsilon: extent * 1e-5,
+            masked: level
+                .materials
+                .iter()
+                .any(|m| matches!(m.alpha_mode, AlphaMode::Mask { .. })),
         })
     }
 

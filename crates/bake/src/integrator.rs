@@ -48,7 +48,8 @@
 //! continuation. Emission or sky found by that continuation is weighted by the power heuristic
 //! against the NEE density of the same point, so each path's light is counted once. Russian
 //! roulette after `russian_roulette_after` bounces continues with probability
-//! `max(0.05, min(1, max_rgb(throughput)))`.
+//! `max(0.05, min(1, max_rgb(throughput)))`. Without alpha-masked materials every hit is
+//! accepted without looking up the hit triangle's material.
 //!
 //! # Irradiance at the normal (E_N)
 //!
@@ -152,11 +153,36 @@
 //! happened to agree, and those were the texels whose estimate was still low. The bound asks
 //! for 32x the agreement after 2 rounds, 6.3x after 4, 1.7x after 16. (A 90% bound, tried
 //! first, still let the rare-bounce scene of `tests/adaptive.rs` stop texels too early: 1.4%
-//! more error than fixed there.) A texel whose mean is 0 has seen no light yet; it cannot
-//! tell "black" from "lit by a path not found yet", so it takes `max_samples` like fixed
-//! sampling. The decision reads only the texel's own samples (same bytes on any thread
-//! count). `E_N` rather than the SH's band-limited irradiance: it is the value the bake
-//! promises at the normal, and its samples are never negative.
+//! more error than fixed there.) The decision reads only the texel's own samples (same bytes
+//! on any thread count). `E_N` rather than the SH's band-limited irradiance: it is the value
+//! the bake promises at the normal, and its samples are never negative.
+//!
+//! ## Black texels
+//!
+//! A texel whose mean is 0 has seen no light yet; it cannot tell "black" from "lit by a path
+//! not found yet", so by default it takes `max_samples` like fixed sampling. A part enclosed
+//! by others (a piston in its cylinder, the inside of a closed box) is black at any sample
+//! count, though, and sampling it to `max_samples` only measures that again: with
+//! [`BakeSettings::stop_black_texels`] (on in the `preview` preset, `[bake]
+//! stop_black_texels` in the sidecar) a texel all of whose first `min_samples = n` samples are
+//! 0 stops there. What that loses is bounded: if a sample finds light with probability `p`,
+//! with mean `c` when it does (the texel's value is `p c`), the expected light lost is at most
+//!
+//! ```text
+//! P(n zeros) p c = (1 - p)^n p c  <=  c / (e n)      (its maximum over p is at p = 1 / (n + 1))
+//! ```
+//!
+//! 1.1% of `c` at `preview`'s 32 samples (and with 99% confidence `p` is below
+//! `1 - 0.01^(1/n)`: 13% at 32). But it is a bias, and where a whole region is lit only
+//! through rare paths it costs more than the samples it saves elsewhere: on the rare-bounce
+//! floor of `tests/adaptive.rs` under a black sky, the rule at the `draft` preset gave 10%
+//! more error than fixed sampling at the same mean samples (SH 0.1865 against 0.1693), where
+//! without it adaptive ties fixed. So it is the preview's trade, beside its other biases (2
+//! bounces: light that needs a third is lost). Measured on the 2CylinderEngine assembly at
+//! `preview` (`crates/bake/QUALITY.md`, "Black texels"): 37% of its covered texels stop at 32,
+//! the bake's rays fall by 23%, and the texels among them that a bake without the rule finds
+//! lit hold 0.09% of the pages' light. Fixed sampling (`error_target = 0`) never stops
+//! early.
 //!
 //! QUALITY.md ("Adaptive against fixed at equal mean samples") has the curve: on the
 //! courtyard adaptive is now 3 to 10% below fixed at equal mean samples, at the default preset
@@ -623,7 +649,13 @@ fn bake_texel(
         if n >= max {
             break;
         }
-        if n >= min && settings.error_target > 0.0 && converged(&round_means, settings.error_target)
+        if n >= min
+            && settings.error_target > 0.0
+            && converged(
+                &round_means,
+                settings.error_target,
+                settings.stop_black_texels,
+            )
         {
             break;
         }
@@ -661,15 +693,19 @@ fn mean_variance(means: &[f64]) -> f32 {
     }
 }
 
-/// The stopping test of the module doc: over the round means `means` of a texel's `E_N`
-/// luminance, the batch-means standard error with its variance raised to the 99% upper
-/// confidence bound, relative to the mean, at most `target`. A texel whose mean is not
-/// positive has seen no light yet and never passes.
-fn converged(means: &[f64], target: f32) -> bool {
+/// The stopping test of the module doc (asked once `min_samples` are taken): over the round
+/// means `means` of a texel's `E_N` luminance, the batch-means standard error with its
+/// variance raised to the 99% upper confidence bound, relative to the mean, at most `target`;
+/// or, with `stop_black`, every round black (see "Black texels"). A texel whose mean is not
+/// positive otherwise never passes.
+fn converged(means: &[f64], target: f32, stop_black: bool) -> bool {
     let r = means.len();
     let Some((m, var)) = batch_means(means) else {
         return false;
     };
+    if stop_black && means.iter().all(|&x| x == 0.0) {
+        return true;
+    }
     if !(m.is_finite() && var.is_finite() && m > 0.0) {
         // No light seen yet: a black texel, or one whose light comes by a path not found yet;
         // only `max_samples` tells them apart.
@@ -717,19 +753,24 @@ mod tests {
 
     /// The stopping rule: identical rounds converge at once; rounds spread by 10% around 1
     /// need enough of them for the 99% bound of the standard error to reach the target; a
-    /// texel that has seen no light (all rounds 0, or a cancelling mean) never converges.
+    /// texel that has seen no light (all rounds 0, or a cancelling mean) never converges,
+    /// unless black texels stop and every round is 0.
     #[test]
     fn stopping_rule() {
-        assert!(converged(&[2.0, 2.0], 0.01));
-        assert!(!converged(&[2.0], 0.5));
-        // se = 0.1 / sqrt(2) = 0.071, bound 0.071 / sqrt(0.001) = 2.2.
-        assert!(!converged(&[0.9, 1.1], 0.5));
-        // 8 rounds: se = 0.1069 / sqrt(8) = 0.0378; q_7 / 7 = 0.170: bound 0.0917.
-        let eight = [0.9, 1.1, 0.9, 1.1, 0.9, 1.1, 0.9, 1.1];
-        assert!(!converged(&eight, 0.09));
-        assert!(converged(&eight, 0.1));
-        assert!(!converged(&[0.0, 0.0], 0.01));
-        assert!(!converged(&[0.0, 1.0, -1.0], 0.01));
+        for stop_black in [false, true] {
+            let converged = |means: &[f64], target| converged(means, target, stop_black);
+            assert!(converged(&[2.0, 2.0], 0.01));
+            assert!(!converged(&[2.0], 0.5));
+            // se = 0.1 / sqrt(2) = 0.071, bound 0.071 / sqrt(0.001) = 2.2.
+            assert!(!converged(&[0.9, 1.1], 0.5));
+            // 8 rounds: se = 0.1069 / sqrt(8) = 0.0378; q_7 / 7 = 0.170: bound 0.0917.
+            let eight = [0.9, 1.1, 0.9, 1.1, 0.9, 1.1, 0.9, 1.1];
+            assert!(!converged(&eight, 0.09));
+            assert!(converged(&eight, 0.1));
+            assert_eq!(converged(&[0.0, 0.0], 0.01), stop_black);
+            assert!(!converged(&[0.0], 0.01), "one round: no error estimate yet");
+            assert!(!converged(&[0.0, 1.0, -1.0], 0.01));
+        }
         // Against tabulated chi-square 1% quantiles: close from k = 7 on, low (safe) at 2 and
         // 3; at k = 1 the clamp's 0.001 is above the true 0.00016.
         for (k, q) in [(7, 1.239), (15, 5.229), (63, 39.86)] {

@@ -56,7 +56,11 @@ impl<'a> Tracer<'a> {
     fn closest(&mut self, origin: Vec3, dir: Vec3) -> Option<Hit> {
         self.rays += 1;
         let bvh = self.scene.bvh.as_ref()?;
-        bvh.closest_hit(&Ray::new(origin, dir), f32::INFINITY, |t, u, v| {
+        let ray = Ray::new(origin, dir);
+        if !self.scene.masked {
+            return bvh.closest_hit_opaque(&ray, f32::INFINITY);
+        }
+        bvh.closest_hit(&ray, f32::INFINITY, |t, u, v| {
             self.scene.alpha_pass(t, u, v)
         })
     }
@@ -66,9 +70,11 @@ impl<'a> Tracer<'a> {
         let Some(bvh) = self.scene.bvh.as_ref() else {
             return false;
         };
-        bvh.occluded(&Ray::new(origin, dir), t_max, |t, u, v| {
-            self.scene.alpha_pass(t, u, v)
-        })
+        let ray = Ray::new(origin, dir);
+        if !self.scene.masked {
+            return bvh.occluded_opaque(&ray, t_max);
+        }
+        bvh.occluded(&ray, t_max, |t, u, v| self.scene.alpha_pass(t, u, v))
     }
 
     fn surface(&self, hit: &Hit, dir: Vec3) -> Surface<'a> {

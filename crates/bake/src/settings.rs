@@ -25,6 +25,11 @@ pub struct BakeSettings {
     pub error_target: f32,
     /// Paths are continued by Russian roulette after this many bounces.
     pub russian_roulette_after: u32,
+    /// Whether a texel all of whose first `min_samples` samples are black stops there (when
+    /// adaptive sampling is on) instead of sampling on to `max_samples`: on in
+    /// [`BakeSettings::preview`] only. Its cost and gain are in [`crate::integrator`],
+    /// "Black texels".
+    pub stop_black_texels: bool,
     /// How a baked page is filtered across texels ([`bake_page`](crate::bake_page) applies
     /// it; a tiled bake passes it to [`merge_tiles`](crate::merge_tiles)).
     pub denoise: DenoiseSettings,
@@ -40,6 +45,7 @@ impl BakeSettings {
             seed: 0,
             error_target: 0.05,
             russian_roulette_after: 1,
+            stop_black_texels: true,
             denoise: DenoiseSettings::DEFAULT,
         }
     }
@@ -53,6 +59,7 @@ impl BakeSettings {
             seed: 0,
             error_target: 0.02,
             russian_roulette_after: 2,
+            stop_black_texels: false,
             denoise: DenoiseSettings::DEFAULT,
         }
     }
@@ -66,6 +73,7 @@ impl BakeSettings {
             seed: 0,
             error_target: 0.01,
             russian_roulette_after: 3,
+            stop_black_texels: false,
             denoise: DenoiseSettings::DEFAULT,
         }
     }
@@ -81,8 +89,8 @@ impl BakeSettings {
 
     /// `base` overridden by the sidecar's `[bake]` table: `samples` (the maximum; the minimum
     /// becomes `samples / 4`, at least one round, unless `min_samples` is given too), `bounces`,
-    /// `seed`, `error_target`, `russian_roulette_after`. Unknown keys are errors (a typo must not
-    /// pass silently).
+    /// `seed`, `error_target`, `russian_roulette_after`, `stop_black_texels`. Unknown keys are
+    /// errors (a typo must not pass silently).
     pub fn from_stage_table(base: Self, table: Option<&toml::Value>) -> Result<Self, Error> {
         let Some(table) = table else {
             return Ok(base);
@@ -114,6 +122,14 @@ impl BakeSettings {
                 "bounces" => s.bounces = int(0, 64)? as u32,
                 "russian_roulette_after" => s.russian_roulette_after = int(0, 64)? as u32,
                 "seed" => s.seed = int(0, i64::MAX)? as u64,
+                "stop_black_texels" => {
+                    s.stop_black_texels = value.as_bool().ok_or_else(|| {
+                        Error::new(
+                            ErrorKind::InvalidSetting,
+                            format!("[bake] stop_black_texels = {value}: expected true or false"),
+                        )
+                    })?
+                }
                 // How the page is cut into jobs, not how a texel is baked: `TileSettings`; how
                 // the baked page is filtered: `DenoiseSettings`.
                 "tile_texels" | "denoise_radius" | "denoise_k" => {}
@@ -141,8 +157,8 @@ impl BakeSettings {
                         ErrorKind::InvalidSetting,
                         format!(
                             "[bake] has an unknown key {other:?}; known: samples, min_samples, \
-                             bounces, seed, error_target, russian_roulette_after, tile_texels, \
-                             denoise_radius, denoise_k"
+                             bounces, seed, error_target, russian_roulette_after, \
+                             stop_black_texels, tile_texels, denoise_radius, denoise_k"
                         ),
                     ));
                 }
@@ -228,6 +244,10 @@ mod tests {
             (400, 100, 7, 9)
         );
         assert_eq!(s.error_target, 0.5);
+        assert!(s.stop_black_texels, "the preview's own");
+        let t: toml::Value = toml::from_str("stop_black_texels = true").unwrap();
+        let s = BakeSettings::from_stage_table(BakeSettings::final_quality(), Some(&t)).unwrap();
+        assert!(s.stop_black_texels && !BakeSettings::final_quality().stop_black_texels);
         let none = BakeSettings::from_stage_table(BakeSettings::draft(), None).unwrap();
         assert_eq!(none, BakeSettings::draft());
         for bad in [
@@ -235,6 +255,7 @@ mod tests {
             "samples = -1",
             "error_target = \"x\"",
             "bounces = 1000",
+            "stop_black_texels = 1",
         ] {
             let t: toml::Value = toml::from_str(bad).unwrap();
             let e = BakeSettings::from_stage_table(BakeSettings::draft(), Some(&t)).unwrap_err();

@@ -76,15 +76,58 @@ fn errors(page: &PageBake, reference: &PageBake, raster: &texel::PageRaster) -> 
 /// (batch means of the SH irradiance, no confidence bound, black texels stop) took 230 to 235
 /// mean samples for SH 0.0270 / E_N 0.0271 against fixed 0.0234 / 0.0232 (16% worse: texels
 /// whose first rounds missed the reflector stopped); the 99%-bound rule keeps nearly every
-/// texel to 256 (mean 255.8 to 256) and ties fixed: SH 0.02074, E_N 0.02048 both.
+/// texel to 256 (mean 255.8 to 256) and ties fixed: SH 0.02074, E_N 0.02048 both (at
+/// `bake::VERSION` 6: mean 254.9 to 255.9, SH 0.01781 against 0.01782).
 #[test]
 fn issue_12_adaptive_is_never_worse_than_fixed() {
+    let run = adaptive_against_fixed(1.0, BakeSettings::default());
+    // The rare path is real: the floor's centre gets more than the whole unoccluded sky's pi
+    // (the reflector hides part of the sky; the rest comes from the emitter through it).
+    assert!(run.centre > 1.05 * std::f32::consts::PI, "{}", run.centre);
+    // Adaptive sampling adapted somewhere (some texels stopped before max_samples).
+    let max = BakeSettings::default().max_samples as f64;
+    assert!(run.means.iter().any(|&m| m < max), "{:?}", run.means);
+    let ([a_sh, a_en], [f_sh, f_en]) = (run.adaptive, run.fixed);
+    assert!(a_sh <= f_sh, "SH: adaptive {a_sh} > fixed {f_sh}");
+    assert!(a_en <= f_en, "E_N: adaptive {a_en} > fixed {f_en}");
+}
+
+/// The same floor under a black sky: the rare path is its only light, so some texels' first
+/// rounds are black. At the default preset they sample on to `max_samples` ("Black texels" in
+/// `bake::integrator`: nothing converges to 2% here, so adaptive is fixed at 256). With
+/// `stop_black_texels` (this test's settings with the field set) they stop at 64 and adaptive
+/// was 10% worse than fixed at its mean samples (observed: mean 246 to 252, SH 0.1865 against
+/// 0.1693): why only the preview preset stops black texels.
+#[test]
+fn black_first_rounds_sample_on_at_the_default_preset() {
+    let run = adaptive_against_fixed(0.0, BakeSettings::default());
+    assert!(run.centre > 0.05, "{}", run.centre);
+    let max = BakeSettings::default().max_samples as f64;
+    assert!(run.means.iter().all(|&m| m == max), "{:?}", run.means);
+    assert_eq!(run.adaptive, run.fixed);
+}
+
+/// What [`adaptive_against_fixed`] measured.
+struct Run {
+    /// The reference's `E_N` at the floor's centre (green).
+    centre: f32,
+    /// The adaptive bakes' mean samples, per seed.
+    means: Vec<f64>,
+    /// RMS over the seeds of the adaptive bakes' errors: SH irradiance at the normal, `E_N`.
+    adaptive: [f64; 2],
+    /// The same for fixed sampling at each adaptive bake's mean samples.
+    fixed: [f64; 2],
+}
+
+/// Bakes the rare-bounce floor under a uniform sky of `sky`, adaptive (`preset`, without the
+/// filter across texels, which mixes both alike) and fixed at the adaptive bake's mean
+/// samples, seeds 0..4, against a 2048-sample reference (seed 1000).
+fn adaptive_against_fixed(sky: f32, preset: BakeSettings) -> Run {
     let lv = level(&rare_bounce(), "floor");
-    let sky = || Sky::Constant([1.0; 3]);
-    // The sampler itself, without the filter across texels (which mixes both alike).
+    let sky = || Sky::Constant([sky; 3]);
     let preset = BakeSettings {
         denoise: bake::DenoiseSettings::OFF,
-        ..BakeSettings::default()
+        ..preset
     };
     let reference = lv.bake(
         sky(),
@@ -96,10 +139,6 @@ fn issue_12_adaptive_is_never_worse_than_fixed() {
             ..preset
         },
     );
-    // The rare path is real: the floor's centre gets more than the whole unoccluded sky's pi
-    // (the reflector hides part of the sky; the rest comes from the emitter through it).
-    let centre = reference.irradiance[(8 * 16 + 8) * 3 + 1];
-    assert!(centre > 1.05 * std::f32::consts::PI, "{centre}");
     let (mut adaptive_sq, mut fixed_sq) = ([0.0f64; 2], [0.0f64; 2]);
     let mut means = Vec::new();
     for seed in 0..4 {
@@ -125,16 +164,76 @@ fn issue_12_adaptive_is_never_worse_than_fixed() {
         fixed_sq[1] += f.1 * f.1;
         means.push(adaptive.stats.samples_mean);
     }
-    let [a_sh, a_en] = adaptive_sq.map(|e| (e / 4.0).sqrt());
-    let [f_sh, f_en] = fixed_sq.map(|e| (e / 4.0).sqrt());
+    let run = Run {
+        centre: reference.irradiance[(8 * 16 + 8) * 3 + 1],
+        means,
+        adaptive: adaptive_sq.map(|e| (e / 4.0).sqrt()),
+        fixed: fixed_sq.map(|e| (e / 4.0).sqrt()),
+    };
     eprintln!(
-        "means {means:?} | adaptive SH {a_sh:.5} E_N {a_en:.5} | fixed SH {f_sh:.5} E_N {f_en:.5}"
+        "means {:?} | adaptive SH {:.5} E_N {:.5} | fixed SH {:.5} E_N {:.5}",
+        run.means, run.adaptive[0], run.adaptive[1], run.fixed[0], run.fixed[1]
     );
-    // Adaptive sampling adapted somewhere (some texels stopped before max_samples).
+    run
+}
+
+/// A floor enclosed in a closed double-sided box under a sky of 1 sees no light: at the
+/// preview preset every valid texel is black after `min_samples` and stops there ("Black
+/// texels"); without `stop_black_texels`, or with fixed sampling (`error_target = 0`), it
+/// takes `max_samples`.
+#[test]
+fn black_texels_stop_at_min_samples() {
+    let mut b = GltfBuilder::default();
+    b.materials
+        .push(material("white", [0.8; 3], [0.0; 3], true));
+    let mut floor = quad();
+    floor.material = Some(0);
+    let floor = b.add_mesh("floor", floor);
+    let mut shell = scene::procedural::hard_box();
+    shell.material = Some(0);
+    let shell = b.add_mesh("shell", shell);
+    b.nodes.push(NodeSpec::mesh("floor", floor).resolution(8));
+    b.nodes.push(NodeSpec {
+        translation: [0.0, 0.5, 0.0],
+        scale: [2.0; 3],
+        extras: Some(json!({"kiln": {"receive": false}})),
+        ..NodeSpec::mesh("shell", shell)
+    });
+    let lv = level(&b, "floor");
+    let preset = BakeSettings::preview();
+    let valid_samples = |page: &PageBake| -> Vec<u32> {
+        (0..page.valid.len())
+            .filter(|&t| page.valid[t])
+            .map(|t| page.samples[t])
+            .collect()
+    };
+    let adaptive = lv.bake(Sky::Constant([1.0; 3]), &preset);
+    let samples = valid_samples(&adaptive);
+    assert_eq!(samples.len(), 64, "every texel of the floor is valid");
     assert!(
-        means.iter().any(|&m| m < preset.max_samples as f64),
-        "{means:?}"
+        samples.iter().all(|&s| s == preset.min_samples),
+        "{samples:?}"
     );
-    assert!(a_sh <= f_sh, "SH: adaptive {a_sh} > fixed {f_sh}");
-    assert!(a_en <= f_en, "E_N: adaptive {a_en} > fixed {f_en}");
+    assert!(adaptive.irradiance.iter().all(|&e| e == 0.0));
+    let fixed = lv.bake(
+        Sky::Constant([1.0; 3]),
+        &BakeSettings {
+            error_target: 0.0,
+            ..preset
+        },
+    );
+    let samples = valid_samples(&fixed);
+    assert!(
+        samples.iter().all(|&s| s == preset.max_samples),
+        "{samples:?}"
+    );
+    let sampled_on = lv.bake(
+        Sky::Constant([1.0; 3]),
+        &BakeSettings {
+            stop_black_texels: false,
+            ..preset
+        },
+    );
+    assert_eq!(valid_samples(&sampled_on), samples);
+    assert_eq!(sampled_on.irradiance, fixed.irradiance);
 }

@@ -108,6 +108,7 @@ fn adaptive_sampling_stops_early_only_where_converged() {
         seed: 3,
         error_target: 0.02,
         russian_roulette_after: 0,
+        stop_black_texels: false,
         denoise: bake::DenoiseSettings::OFF,
     };
     let lv = level(&open_quad(8), "quad");

@@ -274,6 +274,7 @@ fn baked(level: &scene::Scene, sky: Sky) -> (fields::Field, BakedIrradiance, Str
     let fixed = |spp: u32, seed: u64| BakeSettings {
         bounces: 3,
         russian_roulette_after: 2,
+        stop_black_texels: false,
         denoise: bake::DenoiseSettings::OFF,
         seed,
         error_target: 0.0,

@@ -257,7 +257,7 @@ mod tests {
         let key = job.key(&[Digest::of(b"scene"), Digest::of(b"{}")]).unwrap();
         assert_eq!(
             key.to_hex(),
-            "7c2c66ded56bba15dc5e2d62c863157bae4e70b3e16026bdf2cad9c7309ab7e1"
+            "4b9fef97b755e179ae46354e3c19c196ddf0a50183f4ecb1b9b4ffc015d2209d"
         );
     }
 

@@ -355,6 +355,7 @@ fn page_jobs(
         .with_u64("russian_roulette_after", b.russian_roulette_after.into())
         .with_u64("seed", b.seed)
         .with_f64("error_target", b.error_target.into())
+        .with_bool("stop_black_texels", b.stop_black_texels)
         .with_u64("bake_version", bake::VERSION.into());
     let regions = level
         .layout

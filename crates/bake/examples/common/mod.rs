@@ -65,6 +65,7 @@ pub fn settings(samples: u32, seed: u64) -> BakeSettings {
         max_samples: samples,
         bounces: 3,
         russian_roulette_after: 2,
+        stop_black_texels: false,
         denoise: bake::DenoiseSettings::OFF,
         seed,
         error_target: 0.0,

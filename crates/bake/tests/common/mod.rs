@@ -127,6 +127,7 @@ pub fn fixed(samples: u32, bounces: u32) -> BakeSettings {
         seed: 1,
         error_target: 0.0,
         russian_roulette_after: bounces,
+        stop_black_texels: false,
         denoise: bake::DenoiseSettings::OFF,
     }
 }

@@ -101,6 +101,7 @@ pub fn direct_only(samples: u32) -> bake::BakeSettings {
         seed: 1,
         error_target: 0.0,
         russian_roulette_after: 0,
+        stop_black_texels: false,
         denoise: bake::DenoiseSettings::OFF,
     }
 }

@@ -67,6 +67,7 @@ pub(crate) fn bake_settings(job: &JobSpec) -> Result<bake::BakeSettings, JobErro
         seed: param_u64(job, "seed")?,
         error_target: param_f64(job, "error_target")? as f32,
         russian_roulette_after: param_u32(job, "russian_roulette_after")?,
+        stop_black_texels: param_bool(job, "stop_black_texels")?,
         denoise: bake::DenoiseSettings::OFF,
     })
 }

@@ -1,0 +1,125 @@
+#!/usr/bin/env python3
+"""Black texels at `preview`: a bake with and without `[bake] stop_black_texels`, side by side
+(crates/bake/QUALITY.md, "Black texels").
+
+Usage: scripts/black-texels/run.py [--kiln target/release/kiln] [--level DIR] [--rounds N]
+
+Copies the level (default: the 2CylinderEngine assembly of `../shared/data/gltf/large/`, no
+lights, in millimetres) twice with the sidecar of `crates/atlas/PACKING.md` (one texel per
+millimetre, a uniform sky of 1), the second with `stop_black_texels = false`, and bakes both at
+`--preset preview` with one `kiln` binary, alternately, a fresh cache every run. Prints per run
+the wall and CPU seconds, the peak memory, the bake tiles' seconds and rays, and then, from the
+last pair, per page: covered texels, the texels that stopped black at `min_samples`, those of
+them that the bake without the rule found lit, and the light those hold (the sum of their
+`E_N` luminance over the page's, in the bake without the rule).
+
+Reads the EXR layers with the OpenEXR Python bindings (PyPI `OpenEXR`, installed here into
+`target/black-texels-venv` on first use: an independent reader, not Kiln's).
+"""
+import argparse
+import json
+import pathlib
+import shutil
+import subprocess
+import sys
+import tempfile
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent.parent
+VENV = ROOT / "target" / "black-texels-venv"
+SIDECAR = "[layout]\ntexels_per_unit = 1.0\n\n[sky]\nradiance = [1.0, 1.0, 1.0]\n"
+
+
+def python_with_openexr():
+    """A Python with OpenEXR and numpy: this one, or the script's own venv."""
+    try:
+        import OpenEXR  # noqa: F401
+        import numpy  # noqa: F401
+        return sys.executable
+    except ImportError:
+        pass
+    py = VENV / "bin" / "python"
+    if not py.exists():
+        subprocess.run([sys.executable, "-m", "venv", str(VENV)], check=True)
+        subprocess.run([str(py), "-m", "pip", "install", "-q", "OpenEXR", "numpy"], check=True)
+    return str(py)
+
+
+def bake(kiln, level_dir, gltf, out, cache):
+    """One `kiln bake --preset preview` under `/usr/bin/time`: wall and CPU seconds, peak RSS
+    in GB, and the manifest."""
+    r = subprocess.run(
+        ["/usr/bin/time", "-f", "%e %U %S %M", kiln, "bake", str(level_dir / gltf), "-o",
+         str(out), "--cache", str(cache), "--preset", "preview"],
+        check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wall, user, sys_, kb = r.stderr.strip().splitlines()[-1].split()
+    manifest = json.loads((out / "manifest.json").read_text())
+    return float(wall), float(user) + float(sys_), int(kb) / 1024 / 1024, manifest
+
+
+COMPARE = r'''
+import sys, OpenEXR, numpy as np
+on, off, pages = sys.argv[1], sys.argv[2], int(sys.argv[3])
+def layer(d, p, name, ch):
+    return OpenEXR.File(f"{d}/lm{p}/{name}.exr").channels()[ch].pixels
+print("| page | covered texels | stopped black at min_samples | of them lit without the rule | their share of the page's light |")
+print("|---|---:|---:|---:|---:|")
+tot = [0, 0, 0, 0.0, 0.0]
+for p in range(pages):
+    s_on, s_off = layer(on, p, "samples", "samples"), layer(off, p, "samples", "samples")
+    e_off = layer(off, p, "irradiance", "RGBA")[..., :3] @ np.array([0.2126, 0.7152, 0.0722])
+    covered = s_off > 0
+    stopped = covered & (s_on < s_off)
+    lit = stopped & (e_off > 0)
+    share = e_off[lit].sum() / max(e_off[covered].sum(), 1e-30)
+    tot[0] += covered.sum(); tot[1] += stopped.sum(); tot[2] += lit.sum()
+    tot[3] += e_off[lit].sum(); tot[4] += e_off[covered].sum()
+    print(f"| lm{p} | {covered.sum()} | {stopped.sum()} ({stopped.sum() / covered.sum():.1%}) | {lit.sum()} | {share:.3%} |")
+print(f"| all | {tot[0]} | {tot[1]} ({tot[1] / tot[0]:.1%}) | {tot[2]} | {tot[3] / tot[4]:.3%} |")
+'''
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--kiln", default=str(ROOT / "target" / "release" / "kiln"))
+    ap.add_argument("--level", default=str(ROOT.parent / "shared" / "data" / "gltf" / "large"
+                                           / "2CylinderEngine"))
+    ap.add_argument("--rounds", type=int, default=1)
+    a = ap.parse_args()
+    src = pathlib.Path(a.level)
+    gltf = next(src.glob("*.gltf")).name
+    py = python_with_openexr()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = pathlib.Path(tmp)
+        dirs = {}
+        for name, extra in [("on", ""), ("off", "\n[bake]\nstop_black_texels = false\n")]:
+            d = tmp / name / "level"
+            shutil.copytree(src, d)
+            sidecar = d / gltf.replace(".gltf", ".kiln.toml")
+            sidecar.write_text(SIDECAR + extra)
+            dirs[name] = d
+        print("| run | stop_black_texels | wall s | CPU s | peak GB | bake_tile s | rays (M) | mean samples |")
+        print("|---|---|---:|---:|---:|---:|---:|---:|")
+        last = {}
+        for r in range(a.rounds):
+            for name in ["off", "on"]:
+                out, cache = tmp / name / f"out{r}", tmp / name / f"cache{r}"
+                wall, cpu, rss, m = bake(a.kiln, dirs[name], gltf, out, cache)
+                pages = m["lightmaps"]
+                rays = sum(p["stats"]["rays_traced"] for p in pages) / 1e6
+                texels = sum(p["stats"]["covered_texels"] for p in pages)
+                mean = sum(p["stats"]["samples_mean"] * p["stats"]["covered_texels"]
+                           for p in pages) / max(texels, 1)
+                print(f"| {r + 1} | {name == 'on'} | {wall:.1f} | {cpu:.1f} | {rss:.2f} | "
+                      f"{m['timings'].get('bake_tile', 0):.1f} | {rays:.1f} | {mean:.1f} |",
+                      flush=True)
+                if r > 0:
+                    shutil.rmtree(tmp / name / f"out{r - 1}")
+                shutil.rmtree(cache)
+                last[name] = (out, len(pages))
+        print()
+        subprocess.run([py, "-c", COMPARE, str(last["on"][0]), str(last["off"][0]),
+                        str(last["off"][1])], check=True)
+
+
+if __name__ == "__main__":
+    main()
