@@ -207,8 +207,8 @@ impl Published<'_> {
             .chain([&plan.bake[p]])
             .map(|&id| outcome(id))
             .filter(|o| o.status == JobStatus::Executed)
-            .map(|o| o.seconds)
-            .sum();
+            // A fold from +0: `sum` of no floats is -0, which the manifest would print.
+            .fold(0.0, |sum, o| sum + o.seconds);
         stats.insert("bake_seconds".into(), seconds.into());
         stats.insert(
             "bake_key".into(),

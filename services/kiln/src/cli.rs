@@ -551,13 +551,14 @@ fn bake_command(args: BakeArgs) -> anyhow::Result<()> {
     let manifest = crate::bake::bake_on(&req, farm.as_ref())?;
     report(json, &manifest, || {
         for l in &manifest.lightmaps {
+            let time = if l.stats["bake_reused"] == true {
+                "cached".to_owned()
+            } else {
+                format!("{:.1} s", l.stats["bake_seconds"].as_f64().unwrap_or(0.0))
+            };
             eprintln!(
-                "{}: {}x{}, {} covered texels, {:.1} s",
-                l.id,
-                l.width,
-                l.height,
-                l.stats["covered_texels"],
-                l.stats["bake_seconds"].as_f64().unwrap_or(0.0)
+                "{}: {}x{}, {} covered texels, {time}",
+                l.id, l.width, l.height, l.stats["covered_texels"],
             );
         }
         eprintln!("wrote {}", req.out.join("manifest.json").display());

@@ -5,6 +5,16 @@ use pipeline::JobError;
 
 use super::fail;
 
+/// How the EXR blobs that only later jobs read (`light`, `projected`, a stitch's pages) are
+/// written: 32-bit float, uncompressed. The store compresses every blob with zstd already
+/// (`cas`), which takes the empty texels as well as ZIP does; ZIP's deflate on top took about
+/// 2 s of CPU for each 1024x1024 page of 27 floats a texel (`crates/formats/QUALITY.md`: ZIP
+/// writes 7x slower than none and keeps 93% of noisy float data), the 2CylinderEngine
+/// preview's largest cost after the bake and the re-stitch. The layers a user gets (the bake's
+/// and the package's) stay ZIP: they are files in the output folder.
+pub(super) const BLOB: formats::ExrOptions =
+    formats::ExrOptions::f32().with_compression(formats::ExrCompression::None);
+
 /// The channels of a bake's `light` blob, in order: the dominant baked light's visible strength
 /// and its direction (`bake::PageBake::light`).
 pub const LIGHT_CHANNELS: [&str; 6] = [
@@ -82,5 +92,5 @@ pub(super) fn projected_bytes(
         })
         .collect();
     let img = formats::Image::from_data(w, h, &PROJECTED_CHANNELS, data).map_err(fail)?;
-    formats::exr_to_bytes(&img, &formats::ExrOptions::f32()).map_err(fail)
+    formats::exr_to_bytes(&img, &BLOB).map_err(fail)
 }

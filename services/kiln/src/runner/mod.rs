@@ -379,16 +379,16 @@ impl JobRunner<'_> {
                 .collect(),
         )
         .map_err(fail)?;
-        let f32 = formats::ExrOptions::f32();
+        let (blob, layer) = (channels::BLOB, formats::ExrOptions::f32());
         let mut r = JobResult::default();
-        for (name, img) in [
-            ("light", &light),
-            ("irradiance", &irradiance),
-            ("radiance", &sh),
-            ("coverage", &coverage),
-            ("samples", &samples),
+        for (name, img, options) in [
+            ("light", &light, &blob),
+            ("irradiance", &irradiance, &layer),
+            ("radiance", &sh, &layer),
+            ("coverage", &coverage, &layer),
+            ("samples", &samples, &layer),
         ] {
-            let bytes = formats::exr_to_bytes(img, &f32).map_err(fail)?;
+            let bytes = formats::exr_to_bytes(img, options).map_err(fail)?;
             r.outputs.insert(name.into(), self.put(&bytes)?);
         }
         let s = &baked.stats;
