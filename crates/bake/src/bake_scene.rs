@@ -51,8 +51,8 @@ pub struct BakeScene {
     pub(crate) traced_triangles: usize,
     /// Whether any material is alpha-masked. Without one every hit is accepted, and the
     /// tracer skips the test per candidate hit ([`BakeScene::alpha_pass`] reads the
-    /// triangle's and the material's records: 1.3% of the 2CylinderEngine's bake, and the
-    /// cache misses they cause).
+    /// triangle's and the material's records: 1.3% of a CPU profile of the 2CylinderEngine's
+    /// preview, plus the cache misses they cause). The same hits either way.
     pub(crate) masked: bool,
 }
 

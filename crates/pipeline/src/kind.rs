@@ -50,8 +50,9 @@ pub const BAKE_TILE_VERSION: u32 = 1;
 /// `light`, each texel's dominant baked light (issue 12, step 2). 4: the gather draws from a
 /// defensive mixture of cosine and uniform directions, and a texel's samples start all over
 /// its area instead of at its centroid (issues 12 and 13). 5: and `samples`, each texel's
-/// sample count and the standard error of its `E_N` (issue 18). 6: a texel all of whose
-/// first `min_samples` samples are black stops there (issue 16, item 6).
+/// sample count and the standard error of its `E_N` (issue 18). 6: with `stop_black_texels`
+/// (the `preview` preset's), a texel all of whose first `min_samples` samples are black stops
+/// there (issue 16, item 6).
 pub const BAKE_VERSION: u32 = 6;
 /// Version of the [`JobKind::Project`] stage (filter and project one page to the stored basis).
 /// 2: the fit holds the bake's irradiance at the normal (`[project] anchor`, issue 12). 3: the

@@ -7,10 +7,11 @@ use super::fail;
 
 /// How the EXR blobs that only later jobs read (`light`, `projected`, a stitch's pages) are
 /// written: 32-bit float, uncompressed. The store compresses every blob with zstd already
-/// (`cas`), which takes the empty texels as well as ZIP does; ZIP's deflate on top took about
-/// 2 s of CPU for each 1024x1024 page of 27 floats a texel (`crates/formats/QUALITY.md`: ZIP
-/// writes 7x slower than none and keeps 93% of noisy float data), the 2CylinderEngine
-/// preview's largest cost after the bake and the re-stitch. The layers a user gets (the bake's
+/// (`cas`), which takes the empty texels as well as ZIP does; ZIP's deflate on top writes 7x
+/// slower than none and keeps 93% of noisy float data (`crates/formats/QUALITY.md`). Deflate
+/// was 5.6% of the 2CylinderEngine preview's CPU, its third cost after the bake and the
+/// re-stitch; without it on these blobs that preview took 139.0 s instead of 142.0 (259.9
+/// CPU s instead of 267.0), with the same output files. The layers a user gets (the bake's
 /// and the package's) stay ZIP: they are files in the output folder.
 pub(super) const BLOB: formats::ExrOptions =
     formats::ExrOptions::f32().with_compression(formats::ExrCompression::None);
