@@ -346,9 +346,10 @@ enum Tap {
     Fixed([f32; 3], f64),
 }
 
-/// The bilinear sample of one footprint side over `taps`, the block's texels from `dec`, added
-/// to `acc` in tap order (`acc` is the sum of the taps before `taps`, zero for a whole side).
-fn sample_from(taps: &[Tap], mut acc: [f64; 3], dec: &Decoded) -> [f64; 3] {
+/// The bilinear sample of one footprint side over `taps`, the block's texels from `dec`,
+/// summed in tap order.
+fn sample(taps: &[Tap], dec: &Decoded) -> [f64; 3] {
+    let mut acc = [0.0f64; 3];
     for tap in taps {
         let (v, w) = match *tap {
             Tap::Block(k, w) => (dec.value[k], w),
@@ -359,6 +360,44 @@ fn sample_from(taps: &[Tap], mut acc: [f64; 3], dec: &Decoded) -> [f64; 3] {
         }
     }
     acc
+}
+
+/// [`sample`] of one footprint side with block texel `t` at each of the 16 `levels` (per
+/// channel, per level), the other block texels from `dec`. The taps before `t`'s first are
+/// summed once, the rest per level, in tap order: each level's sum is the one [`sample`] gives
+/// with texel `t` decoded at that level, to the bit.
+fn sample_by_level(
+    taps: &[Tap],
+    t: usize,
+    dec: &Decoded,
+    levels: &[[f32; 3]; 16],
+) -> [[f64; 16]; 3] {
+    let first = taps
+        .iter()
+        .position(|tap| matches!(*tap, Tap::Block(k, _) if k == t))
+        .unwrap_or(taps.len());
+    let mut sums = sample(&taps[..first], dec).map(|s| [s; 16]);
+    for tap in &taps[first..] {
+        let (v, w) = match *tap {
+            Tap::Block(k, w) if k == t => {
+                for (c, sc) in sums.iter_mut().enumerate() {
+                    for (s, v) in sc.iter_mut().zip(levels) {
+                        *s += w * f64::from(v[c]);
+                    }
+                }
+                continue;
+            }
+            Tap::Block(k, w) => (dec.value[k], w),
+            Tap::Fixed(v, w) => (v, w),
+        };
+        for (c, sc) in sums.iter_mut().enumerate() {
+            let add = w * f64::from(v[c]);
+            for s in sc.iter_mut() {
+                *s += add;
+            }
+        }
+    }
+    sums
 }
 
 /// A candidate's 16 decoded texels, as half bits and as values.
@@ -463,10 +502,7 @@ impl<'a> Neighbourhood<'a> {
     /// [`State::seam_term`]).
     fn seam_term(&self, lp: usize, dec: &Decoded) -> f64 {
         let [ta, tb] = &self.taps[lp];
-        let (a, b) = (
-            sample_from(ta, [0.0; 3], dec),
-            sample_from(tb, [0.0; 3], dec),
-        );
+        let (a, b) = (sample(ta, dec), sample(tb, dec));
         (0..3).map(|c| ((a[c] - b[c]) / self.norm).powi(2)).sum()
     }
 
@@ -634,38 +670,9 @@ fn index_pass(nb: &Neighbourhood, best: &mut Candidate, spare: &mut Terms) -> bo
         // first tap, from there per level.
         let mut cost = [0.0f64; 16];
         for &lp in &nb.texel_points[t] {
-            let mut sums = [[[0.0f64; 16]; 3]; 2];
-            for (side, taps) in sums.iter_mut().zip(&nb.taps[lp]) {
-                let first = taps
-                    .iter()
-                    .position(|tap| matches!(*tap, Tap::Block(k, _) if k == t))
-                    .unwrap_or(taps.len());
-                let prefix = sample_from(&taps[..first], [0.0; 3], &dec);
-                for (c, sc) in side.iter_mut().enumerate() {
-                    *sc = [prefix[c]; 16];
-                }
-                for tap in &taps[first..] {
-                    let (v, w) = match *tap {
-                        Tap::Block(k, w) if k == t => {
-                            for (c, sc) in side.iter_mut().enumerate() {
-                                for (s, v) in sc.iter_mut().zip(&level_values[r]) {
-                                    *s += w * f64::from(v[c]);
-                                }
-                            }
-                            continue;
-                        }
-                        Tap::Block(k, w) => (dec.value[k], w),
-                        Tap::Fixed(v, w) => (v, w),
-                    };
-                    for (c, sc) in side.iter_mut().enumerate() {
-                        let add = w * f64::from(v[c]);
-                        for s in sc.iter_mut() {
-                            *s += add;
-                        }
-                    }
-                }
-            }
-            let [a, b] = &sums;
+            let [a, b] = nb.taps[lp]
+                .each_ref()
+                .map(|taps| sample_by_level(taps, t, &dec, &level_values[r]));
             for (k, j) in cost.iter_mut().enumerate() {
                 let mut term = 0.0f64;
                 for c in 0..3 {
@@ -679,6 +686,22 @@ fn index_pass(nb: &Neighbourhood, best: &mut Candidate, spare: &mut Terms) -> bo
                 let d = l - s;
                 *j += nb.ls2 * d * d;
             }
+        }
+        // Debug builds check every level's cost against a direct evaluation.
+        #[cfg(debug_assertions)]
+        for (k, &j) in cost.iter().enumerate().take(levels) {
+            let mut at = dec;
+            at.bits[t] = level_bits[r][k];
+            at.value[t] = level_values[r][k];
+            let mut direct = 0.0f64;
+            for &lp in &nb.texel_points[t] {
+                direct += nb.seam_term(lp, &at);
+            }
+            for c in 0..3 {
+                let d = nb.log_diff(&at, t, c);
+                direct += nb.ls2 * d * d;
+            }
+            debug_assert_eq!(j.to_bits(), direct.to_bits(), "texel {t}, level {k}");
         }
         // Ties to the current index, then to the lower level.
         let mut best_k = (cost[usize::from(idx[t])], usize::from(idx[t]));
