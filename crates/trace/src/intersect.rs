@@ -59,12 +59,10 @@ pub(crate) struct PreparedRay {
     pub origin: Vec3A,
     /// Ray direction, as given (not normalized).
     pub direction: Vec3A,
-    /// Shear row giving `Px'` by a dot product: 1 at `kx`, `-Sx` at `kz`, 0 elsewhere.
-    shear_x: Vec3A,
-    /// Shear row giving `Py'`: 1 at `ky`, `-Sy` at `kz`, 0 elsewhere.
-    shear_y: Vec3A,
-    /// Scale row giving `Pz'`: `Sz` at `kz`, 0 elsewhere.
-    shear_z: Vec3A,
+    /// The axes `kx`, `ky`, `kz` of the sheared frame.
+    pub axes: [usize; 3],
+    /// `Sx`, `Sy`, `Sz`.
+    pub shear: [f32; 3],
     /// Conservative reciprocal of the direction for slab tests: `1 / d`, with components of
     /// magnitude below [`TINY_DIRECTION`] replaced by `+-1 / TINY_DIRECTION` (sign of `d < 0`).
     pub inv_direction: Vec3A,
@@ -106,14 +104,6 @@ impl PreparedRay {
         let sz = 1.0 / direction[kz];
         let sx = direction[kx] * sz;
         let sy = direction[ky] * sz;
-        let mut shear_x = Vec3A::ZERO;
-        shear_x[kx] = 1.0;
-        shear_x[kz] = -sx;
-        let mut shear_y = Vec3A::ZERO;
-        shear_y[ky] = 1.0;
-        shear_y[kz] = -sy;
-        let mut shear_z = Vec3A::ZERO;
-        shear_z[kz] = sz;
         let safe_inverse = |d: f32| {
             if d < 0.0 {
                 1.0 / d.min(-TINY_DIRECTION)
@@ -124,9 +114,8 @@ impl PreparedRay {
         Some(Self {
             origin: origin.into(),
             direction: direction.into(),
-            shear_x,
-            shear_y,
-            shear_z,
+            axes: [kx, ky, kz],
+            shear: [sx, sy, sz],
             inv_direction: Vec3A::new(
                 safe_inverse(direction.x),
                 safe_inverse(direction.y),
@@ -137,18 +126,14 @@ impl PreparedRay {
         })
     }
 
-    /// Sheared and scaled coordinates `(Px', Py', Pz')` of vertex `p`.
-    ///
-    /// The dot products multiply the two unused components by exact zeros and add them, which
-    /// leaves `P[kx] - Sx P[kz]` rounded exactly as the paper's scalar formula.
+    /// Sheared and scaled coordinates `(Px', Py', Pz')` of vertex `p`, as the paper computes
+    /// them (and [`crate::simd::leaf_scalar`] per lane, in the same operations).
     #[inline(always)]
     fn shear(&self, p: Vec3A) -> (f32, f32, f32) {
-        let rel = p - self.origin;
-        (
-            rel.dot(self.shear_x),
-            rel.dot(self.shear_y),
-            rel.dot(self.shear_z),
-        )
+        let rel = (p - self.origin).to_array();
+        let [kx, ky, kz] = self.axes;
+        let [sx, sy, sz] = self.shear;
+        (rel[kx] - sx * rel[kz], rel[ky] - sy * rel[kz], sz * rel[kz])
     }
 
     /// Intersects triangle `tri` over `[self.t_min, t_max]`. Returns `(t, b1, b2)`, where `b1`

@@ -1,6 +1,6 @@
 //! Ray queries over a triangle soup: closest hit and occlusion, with a per-hit filter for
-//! alpha-masked geometry, on an 8-wide BVH with `f32` boxes (AVX node tests where the CPU has
-//! AVX) collapsed from obvhs's PLOC tree.
+//! alpha-masked geometry, on an 8-wide BVH with `f32` boxes (AVX node tests and SSE tests of a
+//! leaf's triangles together where the CPU has AVX) collapsed from obvhs's PLOC tree.
 //!
 //! The crate knows nothing of glTF, materials or threads: a [`Scene`] is built from plain
 //! world-space triangles and answers single-threaded queries; it is `Send + Sync`, so callers
@@ -20,9 +20,10 @@
 //! Morton bounds (obvhs's own call wraps the codes of triangles on the scene's upper faces to 0,
 //! which made the benchmark room's tree 8x worse: `scene::morton_bounds`) and collapses it into
 //! 8-wide nodes (its CWBVH conversion); this crate stores those nodes with exact `f32` boxes
-//! instead of 8-bit ones (`wide`) and traverses them with AVX where the CPU has it (`simd`, the
-//! only module with `unsafe`), since obvhs's CWBVH traversal spends most of its time
-//! decompressing child boxes. [`Scene::sah_cost`] and [`Scene::traversal_cost`]
+//! instead of 8-bit ones (`wide`) and traverses them with AVX node tests and SSE leaf tests
+//! where the CPU has AVX (`simd`), since obvhs's CWBVH traversal spends most of its time
+//! decompressing child boxes. `simd` and `stack` (the traversal stack's uninitialized slots)
+//! are the only modules with `unsafe`. [`Scene::sah_cost`] and [`Scene::traversal_cost`]
 //! measure the tree; `QUALITY.md` has the numbers and the side-by-side table against Embree.
 //!
 //! ```
@@ -61,6 +62,7 @@ pub mod procedural;
 mod ray;
 mod scene;
 mod simd;
+mod stack;
 mod wide;
 
 #[cfg(test)]

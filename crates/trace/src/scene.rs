@@ -4,9 +4,12 @@
 //! # Data layout
 //!
 //! ```text
-//!   nodes:      [Node8]           256 bytes each: 8 child boxes in planes of 8 f32, children, counts
-//!   triangles:  [[Vec3; 3]]       36 bytes each, in leaf order (a leaf is a run of 1..=3)
-//!   original:   [u32]             original[i] = index of triangles[i] in the input slice
+//!   nodes:      [Node8]   256 bytes each: 8 child boxes in planes of 8 f32, children, counts
+//!   vertices:   [f32]     36 bytes a triangle, in leaf order (a leaf is a run of 1..=3): the
+//!                         leaf of `count` triangles from triangle `first` is nine rows of
+//!                         `count` floats at 9 first, row 3 vertex + axis, lane = triangle;
+//!                         then 3 floats of padding
+//!   original:   [u32]     original[i] = input index of leaf-order triangle i
 //! ```
 //!
 //! # Traversal
@@ -14,8 +17,9 @@
 //! One loop over a fixed-size stack (a heap one for trees too deep for it) whose entries carry
 //! their child's entry distance, so a subtree popped after a closer hit is skipped; the node test
 //! of [`crate::simd`] over all eight children at once (AVX where the CPU has it, its scalar twin
-//! elsewhere); the children hit pushed far to near, so the nearest is visited first; leaves
-//! tested with the watertight test of [`crate::intersect`]. Occlusion queries push without
+//! elsewhere); the children hit pushed far to near, so the nearest is visited first; a leaf's
+//! triangles tested together, one SSE lane each, with the watertight test of
+//! [`crate::intersect`] (the leaf test of [`crate::simd`]). Occlusion queries push without
 //! sorting and stop at the first accepted hit.
 //!
 //! Between hits at exactly the same distance the lowest input triangle index wins, so a query's
@@ -24,20 +28,24 @@
 //!
 //! Measured on `RoomScene::benchmark()` (576,664 triangles kept, the 100k incoherent GI rays and
 //! 100k shadow rays of the throughput example, `best` preset; `QUALITY.md`): 13.7 node visits and
-//! 6.0 triangle tests per closest-hit ray, 10.5 and 3.3 per shadow ray, about 2000 instructions
-//! per ray (callgrind, both kinds together), with SAH costs of 25.0 (nodes) and 14.2 (triangles).
-//! The time goes mostly to waiting for memory: a profile puts about 30% of the traversal on the
-//! first use of a node's planes and 25% on the first use of a leaf's vertices (58k nodes of 256
-//! bytes and 21 MB of triangles, against a 32 MB L3 shared with everything else).
+//! 6.0 triangle tests per closest-hit ray, 10.5 and 3.5 per shadow ray (a leaf's triangles are
+//! all tested, even past the one that occludes), with SAH costs of 25.0 (nodes) and 14.2
+//! (triangles). There the time goes mostly to waiting for memory: before the leaf test, a
+//! profile put about 30% of the traversal on the first use of a node's planes and 25% on the
+//! first use of a leaf's vertices (58k nodes of 256 bytes and 21 MB of triangles, against a 32
+//! MB L3 shared with everything else), and the leaf test gained 0 to 20% there (`BENCH.md`). A
+//! scene whose tree fits in the cache gains more: the 2CylinderEngine's bake (110k triangles),
+//! whose leaf loop was a third of the traversal's samples, 5 to 12% of its whole preview.
 //!
 //! # Why this representation?
 //!
 //! Copying triangles into leaf order makes the leaf loop read memory sequentially at the cost of
 //! one `u32` per triangle to map back. Keeping the vertices rather than precomputed edge data is
-//! what the watertight test needs: it shears the vertices per ray. They are stored packed
-//! (`[Vec3; 3]`, 36 bytes) and widened to `Vec3A` in registers: the traversal waits on memory
-//! more than it computes, and the packed form made closest hits about 7% faster on the
-//! benchmark (same hits, bit for bit). Why obvhs's CWBVH nodes are not traversed any more:
+//! what the watertight test needs: it shears the vertices per ray. They are stored packed, 36
+//! bytes a triangle (the traversal waits on memory more than it computes: packed `[Vec3; 3]`
+//! instead of `[Vec3A; 3]` made closest hits about 7% faster), and transposed within each leaf
+//! so that a row is one load of all the leaf's triangles (the same 36 bytes a triangle: rows of
+//! `count` floats, not of four). Why obvhs's CWBVH nodes are not traversed any more:
 //! [`crate::wide`].
 //!
 //! # References
@@ -46,6 +54,8 @@
 //!   Construction", IEEE TVCG 2018 (obvhs's builder).
 //! - T. Ize, "Robust BVH Ray Traversal", JCGT 2(2), 2013.
 
+use std::mem::MaybeUninit;
+
 use glam::{Vec3, Vec3A};
 use obvhs::triangle::Triangle;
 
@@ -53,7 +63,8 @@ use crate::build::{BuildQuality, BuildStats, build_wide};
 use crate::{
     Error, ErrorKind, Hit, Ray,
     intersect::PreparedRay,
-    simd::{self, Kernel, NodeRay, test_node},
+    simd::{self, Kernel, LEAF_PADDING, LeafHits, NodeRay, test_node},
+    stack::{Entry, Stack},
     wide::{EMPTY, MAX_LEAF, Node8, WIDTH},
 };
 
@@ -78,10 +89,10 @@ const fn stack_len(max_depth: usize) -> usize {
 pub struct Scene {
     /// Wide BVH nodes, root first; empty for an empty scene.
     nodes: Vec<Node8>,
-    /// Triangles in leaf order, packed (36 bytes: a quarter less memory to wait for than
-    /// `[Vec3A; 3]`, the form the triangle test takes them in).
-    triangles: Vec<[Vec3; 3]>,
-    /// Input index of each entry of `triangles`.
+    /// Triangles in leaf order, each leaf's transposed into rows (module doc), then
+    /// [`LEAF_PADDING`] floats; empty for an empty scene.
+    vertices: Vec<f32>,
+    /// Input index of each leaf-order triangle.
     original: Vec<u32>,
     /// Bounds of the kept triangles (`min > max` when empty).
     bounds: (Vec3, Vec3),
@@ -116,14 +127,15 @@ pub struct TraversalCost {
     pub triangle_tests: u64,
 }
 
-/// A child waiting on the traversal stack: its entry distance, and what it is.
-#[derive(Clone, Copy, Debug, Default)]
-struct Entry {
+/// The closest hit so far: triangle `lane` of the leaf of `count` from triangle `first`.
+#[derive(Clone, Copy, Debug)]
+struct Closest {
+    first: usize,
+    count: usize,
+    lane: usize,
     t: f32,
-    /// Node index (inner child) or first triangle (leaf).
-    child: u32,
-    /// 0 for an inner child, else the leaf's triangle count.
-    count: u32,
+    u: f32,
+    v: f32,
 }
 
 /// The counters of a query; `COUNT = false` compiles them away.
@@ -142,9 +154,9 @@ impl<const COUNT: bool> Counters<COUNT> {
     }
 
     #[inline(always)]
-    fn triangle(&mut self) {
+    fn triangles(&mut self, count: usize) {
         if COUNT {
-            self.triangles += 1;
+            self.triangles += count as u64;
         }
     }
 }
@@ -199,7 +211,7 @@ impl Scene {
         if kept.is_empty() {
             return Ok(Self {
                 nodes: Vec::new(),
-                triangles: Vec::new(),
+                vertices: Vec::new(),
                 original: Vec::new(),
                 bounds,
                 splits: false,
@@ -225,10 +237,20 @@ impl Scene {
         stats.nodes = wide.nodes.len();
         stats.references = ordered.len();
         stats.max_depth = wide.max_depth;
+        let mut vertices = vec![0.0; 9 * ordered.len() + LEAF_PADDING];
+        for (first, count) in leaves(&wide.nodes) {
+            for (lane, triangle) in ordered[first..first + count].iter().enumerate() {
+                for (vertex, p) in triangle.iter().enumerate() {
+                    for axis in 0..3 {
+                        vertices[9 * first + (3 * vertex + axis) * count + lane] = p[axis];
+                    }
+                }
+            }
+        }
         Ok(Self {
             deep: stack_len(stats.max_depth) > FIXED_STACK,
             nodes: wide.nodes,
-            triangles: ordered,
+            vertices,
             original,
             bounds,
             splits: quality.params().pre_split,
@@ -249,7 +271,7 @@ impl Scene {
 
     /// Whether no triangle survived the build (every ray misses).
     pub fn is_empty(&self) -> bool {
-        self.triangles.is_empty()
+        self.original.is_empty()
     }
 
     /// Axis-aligned bounds `(min, max)` of the kept triangles; `None` for an empty scene.
@@ -275,14 +297,14 @@ impl Scene {
             return None;
         }
         let mut counters = Counters::<false>::default();
-        let (index, t, u, v) = self.closest_dispatch(&prepared, t_max, &filter, &mut counters)?;
-        let [v0, v1, v2] = self.triangle(index);
+        let hit = self.closest_dispatch(&prepared, t_max, &filter, &mut counters)?;
+        let [v0, v1, v2] = self.triangle(hit.first, hit.count, hit.lane);
         let normal = (v1 - v0).cross(v2 - v0);
         Some(Hit {
-            t,
-            triangle: self.original[index],
-            u,
-            v,
+            t: hit.t,
+            triangle: self.original[hit.first + hit.lane],
+            u: hit.u,
+            v: hit.v,
             front_face: prepared.direction.dot(normal) < 0.0,
             geometric_normal: normal.normalize().into(),
         })
@@ -366,10 +388,41 @@ impl Scene {
         cost
     }
 
-    /// Leaf-order triangle `i` in the form the triangle test takes.
+    /// Triangle `lane` of the leaf of `count` triangles from `first`, in the form the
+    /// per-triangle test takes.
     #[inline(always)]
-    fn triangle(&self, i: usize) -> [Vec3A; 3] {
-        self.triangles[i].map(Vec3A::from)
+    fn triangle(&self, first: usize, count: usize, lane: usize) -> [Vec3A; 3] {
+        let at = |vertex: usize, axis: usize| {
+            self.vertices[9 * first + (3 * vertex + axis) * count + lane]
+        };
+        std::array::from_fn(|vertex| Vec3A::new(at(vertex, 0), at(vertex, 1), at(vertex, 2)))
+    }
+
+    /// The leaf test of the leaf of `count` triangles from `first` (`crate::simd`), its
+    /// `exact` lanes decided by the per-triangle test.
+    #[inline(always)]
+    fn test_leaf(
+        &self,
+        kernel: Kernel,
+        ray: &PreparedRay,
+        first: usize,
+        count: usize,
+        t_max: f32,
+    ) -> LeafHits {
+        let rows = &self.vertices[9 * first..9 * (first + count) + LEAF_PADDING];
+        let mut hits = simd::test_leaf(kernel, rows, count, ray, t_max);
+        let mut exact = hits.exact;
+        while exact != 0 {
+            let lane = exact.trailing_zeros() as usize;
+            exact &= exact - 1;
+            if let Some((t, b1, b2)) = ray.intersect(&self.triangle(first, count, lane), t_max) {
+                hits.hit |= 1 << lane;
+                hits.t[lane] = t;
+                hits.b1[lane] = b1;
+                hits.b2[lane] = b2;
+            }
+        }
+        hits
     }
 
     /// Runs the closest-hit traversal with the node test of this CPU, on a fixed or heap stack.
@@ -380,16 +433,16 @@ impl Scene {
         t_max: f32,
         filter: &impl Fn(u32, f32, f32) -> bool,
         counters: &mut Counters<COUNT>,
-    ) -> Option<(usize, f32, f32, f32)> {
+    ) -> Option<Closest> {
         let node_ray = NodeRay::new(ray);
-        let mut fixed = [Entry::default(); FIXED_STACK];
+        let mut fixed = [const { MaybeUninit::uninit() }; FIXED_STACK];
         let mut heap = Vec::new();
-        let stack = if self.deep {
-            heap.resize(stack_len(self.stats.max_depth), Entry::default());
+        let stack = Stack::new(if self.deep {
+            heap.resize_with(stack_len(self.stats.max_depth), MaybeUninit::uninit);
             &mut heap[..]
         } else {
             &mut fixed[..]
-        };
+        });
         simd::dispatch(
             self.kernel,
             #[inline(always)]
@@ -397,23 +450,22 @@ impl Scene {
         )
     }
 
-    /// Closest-hit traversal (module doc); returns `(leaf-order index, t, u, v)`.
+    /// Closest-hit traversal (module doc).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn closest_impl<const COUNT: bool>(
         &self,
         kernel: Kernel,
-        stack: &mut [Entry],
+        mut stack: Stack,
         ray: &PreparedRay,
         node_ray: &NodeRay,
         mut t_max: f32,
         filter: &impl Fn(u32, f32, f32) -> bool,
         counters: &mut Counters<COUNT>,
-    ) -> Option<(usize, f32, f32, f32)> {
-        let mut best: Option<(usize, f32, f32, f32)> = None;
+    ) -> Option<Closest> {
+        let mut best: Option<Closest> = None;
         let mut best_original = u32::MAX;
         let mut t_near = [0.0f32; WIDTH];
-        let mut top = 0usize;
         let mut current = Entry::default();
         loop {
             if current.count == 0 {
@@ -432,49 +484,59 @@ impl Scene {
                     }
                     // Push in decreasing distance (insertion into the run pushed here), then
                     // continue with the nearest, which is on top.
-                    let base = top;
+                    let base = stack.len();
                     while mask != 0 {
                         let e = entry(mask.trailing_zeros() as usize);
                         mask &= mask - 1;
                         if e.count == 0 {
                             simd::prefetch_node(&self.nodes[e.child as usize]);
                         }
-                        let mut j = top;
-                        while j > base && stack[j - 1].t < e.t {
-                            stack[j] = stack[j - 1];
-                            j -= 1;
-                        }
-                        stack[j] = e;
-                        top += 1;
+                        stack.insert_sorted(base, e);
                     }
-                    top -= 1;
-                    current = stack[top];
+                    if let Some(nearest) = stack.pop() {
+                        current = nearest;
+                    }
                     continue;
                 }
             } else {
-                let first = current.child as usize;
-                for i in first..first + current.count as usize {
-                    counters.triangle();
-                    if let Some((t, u, v)) = ray.intersect(&self.triangle(i), t_max) {
-                        let original = self.original[i];
-                        if (best.is_none() || t < t_max || original < best_original)
-                            && filter(original, u, v)
-                        {
-                            t_max = t;
-                            best = Some((i, t, u, v));
-                            best_original = original;
-                        }
+                let (first, count) = (current.child as usize, current.count as usize);
+                counters.triangles(count);
+                let hits = self.test_leaf(kernel, ray, first, count, t_max);
+                let mut mask = hits.hit;
+                while mask != 0 {
+                    let lane = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    // The lanes were tested against the `t_max` the leaf was entered with; a
+                    // hit in an earlier lane may have lowered it since (taken one triangle
+                    // after the other, as the per-triangle test would).
+                    let (t, u, v) = (hits.t[lane], hits.b1[lane], hits.b2[lane]);
+                    if t > t_max {
+                        continue;
+                    }
+                    let original = self.original[first + lane];
+                    if (best.is_none() || t < t_max || original < best_original)
+                        && filter(original, u, v)
+                    {
+                        t_max = t;
+                        best = Some(Closest {
+                            first,
+                            count,
+                            lane,
+                            t,
+                            u,
+                            v,
+                        });
+                        best_original = original;
                     }
                 }
             }
             // Pop the nearest pending child that can still hold a hit within t_max.
             loop {
-                if top == 0 {
+                let Some(e) = stack.pop() else {
                     return best;
-                }
-                top -= 1;
-                if stack[top].t <= t_max {
-                    current = stack[top];
+                };
+                if e.t <= t_max {
+                    current = e;
                     break;
                 }
             }
@@ -491,14 +553,14 @@ impl Scene {
         counters: &mut Counters<COUNT>,
     ) -> bool {
         let node_ray = NodeRay::new(ray);
-        let mut fixed = [Entry::default(); FIXED_STACK];
+        let mut fixed = [const { MaybeUninit::uninit() }; FIXED_STACK];
         let mut heap = Vec::new();
-        let stack = if self.deep {
-            heap.resize(stack_len(self.stats.max_depth), Entry::default());
+        let stack = Stack::new(if self.deep {
+            heap.resize_with(stack_len(self.stats.max_depth), MaybeUninit::uninit);
             &mut heap[..]
         } else {
             &mut fixed[..]
-        };
+        });
         simd::dispatch(
             self.kernel,
             #[inline(always)]
@@ -513,7 +575,7 @@ impl Scene {
     fn occluded_impl<const COUNT: bool>(
         &self,
         kernel: Kernel,
-        stack: &mut [Entry],
+        mut stack: Stack,
         ray: &PreparedRay,
         node_ray: &NodeRay,
         t_max: f32,
@@ -521,7 +583,6 @@ impl Scene {
         counters: &mut Counters<COUNT>,
     ) -> bool {
         let mut t_near = [0.0f32; WIDTH];
-        let mut top = 0usize;
         let mut current = Entry::default();
         loop {
             if current.count == 0 {
@@ -539,25 +600,25 @@ impl Scene {
                     if e.count == 0 {
                         simd::prefetch_node(&self.nodes[e.child as usize]);
                     }
-                    stack[top] = e;
-                    top += 1;
+                    stack.push(e);
                 }
             } else {
-                let first = current.child as usize;
-                for i in first..first + current.count as usize {
-                    counters.triangle();
-                    if let Some((_, u, v)) = ray.intersect(&self.triangle(i), t_max)
-                        && filter(self.original[i], u, v)
-                    {
+                let (first, count) = (current.child as usize, current.count as usize);
+                counters.triangles(count);
+                let hits = self.test_leaf(kernel, ray, first, count, t_max);
+                let mut mask = hits.hit;
+                while mask != 0 {
+                    let lane = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    if filter(self.original[first + lane], hits.b1[lane], hits.b2[lane]) {
                         return true;
                     }
                 }
             }
-            if top == 0 {
-                return false;
+            match stack.pop() {
+                Some(e) => current = e,
+                None => return false,
             }
-            top -= 1;
-            current = stack[top];
         }
     }
 
@@ -573,14 +634,17 @@ impl Scene {
         let prepared = ray.prepare()?;
         let mut best: Option<(u32, f32)> = None;
         let mut t_max = t_max;
-        for i in 0..self.triangles.len() {
-            let original = self.original[i];
-            if let Some((t, u, v)) = prepared.intersect(&self.triangle(i), t_max)
-                && best.is_none_or(|(b, bt)| t < bt || original < b)
-                && filter(original, u, v)
-            {
-                t_max = t;
-                best = Some((original, t));
+        for (first, count) in leaves(&self.nodes) {
+            for lane in 0..count {
+                let original = self.original[first + lane];
+                if let Some((t, u, v)) =
+                    prepared.intersect(&self.triangle(first, count, lane), t_max)
+                    && best.is_none_or(|(b, bt)| t < bt || original < b)
+                    && filter(original, u, v)
+                {
+                    t_max = t;
+                    best = Some((original, t));
+                }
             }
         }
         best
@@ -608,28 +672,27 @@ impl Scene {
     /// [`ErrorKind::BrokenInvariant`] naming the first broken invariant.
     pub fn validate(&self) -> Result<(), Error> {
         let broken = |message: String| Err(Error::new(ErrorKind::BrokenInvariant, message));
-        if self.triangles.len() != self.original.len() {
+        let n = self.original.len();
+        let floats = if n == 0 { 0 } else { 9 * n + LEAF_PADDING };
+        if self.vertices.len() != floats {
             return broken(format!(
-                "{} triangles but {} original indices",
-                self.triangles.len(),
-                self.original.len()
+                "{} vertex floats for {n} triangles (expected {floats})",
+                self.vertices.len()
             ));
         }
-        if self.nodes.is_empty() != self.triangles.is_empty() {
+        if self.nodes.is_empty() != self.original.is_empty() {
             return broken("an empty tree must go with an empty triangle list".into());
         }
         let s = &self.stats;
         if s.kept_triangles + s.dropped_degenerate + s.dropped_non_finite != s.input_triangles {
             return broken(format!("triangle counts do not add up: {s:?}"));
         }
-        for (i, &[v0, v1, v2]) in self.triangles.iter().enumerate() {
-            let finite = v0.is_finite() && v1.is_finite() && v2.is_finite();
-            if !finite || (v1 - v0).cross(v2 - v0).normalize_or_zero() == Vec3::ZERO {
-                return broken(format!("leaf triangle {i} is degenerate or not finite"));
-            }
-            if self.original[i] as usize >= s.input_triangles {
-                return broken(format!("leaf triangle {i} maps to a triangle out of range"));
-            }
+        if let Some(i) = self
+            .original
+            .iter()
+            .position(|&o| o as usize >= s.input_triangles)
+        {
+            return broken(format!("leaf triangle {i} maps to a triangle out of range"));
         }
         if self.nodes.is_empty() {
             return Ok(());
@@ -638,7 +701,7 @@ impl Scene {
             (0..3).all(|a| lo[a] >= outer.0[a] && hi[a] <= outer.1[a])
         };
         let mut node_seen = vec![false; self.nodes.len()];
-        let mut reference_seen = vec![false; self.triangles.len()];
+        let mut reference_seen = vec![false; n];
         let everything = ([f32::NEG_INFINITY; 3], [f32::INFINITY; 3]);
         let mut pending = vec![(0usize, 0usize, everything)];
         let mut deepest = 0;
@@ -671,13 +734,19 @@ impl Scene {
                     pending.push((child, depth + 1, (lo, hi)));
                     continue;
                 }
-                if count as usize > MAX_LEAF || child + count as usize > self.triangles.len() {
+                let count = count as usize;
+                if count > MAX_LEAF || child + count > n {
                     return broken(format!("node {index} lane {lane}: bad leaf of {count}"));
                 }
-                let range = child..child + count as usize;
-                for (p, t) in range.clone().zip(&self.triangles[range]) {
+                for k in 0..count {
+                    let p = child + k;
                     if std::mem::replace(&mut reference_seen[p], true) {
                         return broken(format!("leaf triangle {p} is in two leaves"));
+                    }
+                    let t @ [v0, v1, v2] = self.triangle(child, count, k);
+                    let finite = v0.is_finite() && v1.is_finite() && v2.is_finite();
+                    if !finite || (v1 - v0).cross(v2 - v0).normalize_or_zero() == Vec3A::ZERO {
+                        return broken(format!("leaf triangle {p} is degenerate or not finite"));
                     }
                     let within = t
                         .iter()
@@ -711,6 +780,20 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+/// The leaves `(first triangle, count)` of the wide tree `nodes`, in triangle order.
+fn leaves(nodes: &[Node8]) -> Vec<(usize, usize)> {
+    let mut leaves: Vec<(usize, usize)> = nodes
+        .iter()
+        .flat_map(|node| {
+            (0..WIDTH)
+                .filter(|&lane| !matches!(node.count[lane], 0 | EMPTY))
+                .map(|lane| (node.child[lane] as usize, usize::from(node.count[lane])))
+        })
+        .collect();
+    leaves.sort_unstable();
+    leaves
 }
 
 /// A filter that accepts every hit (all triangles opaque).

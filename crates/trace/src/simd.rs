@@ -1,9 +1,10 @@
-//! The node test: which of a [`Node8`]'s eight child boxes the ray segment `[t_min, t_max]`
-//! touches, and from which distance. All `unsafe` SIMD of the crate is here: an AVX version,
-//! chosen at run time where the CPU has AVX, and its scalar twin, which the tests compare it
-//! against bit for bit.
+//! The two tests of the traversal: which of a [`Node8`]'s eight child boxes the ray segment
+//! `[t_min, t_max]` touches, and from which distance (the node test); which of a leaf's
+//! triangles it hits (the leaf test). All `unsafe` SIMD of the crate is here: an AVX node test
+//! and an SSE leaf test, chosen at run time where the CPU has AVX, and their scalar twins,
+//! which the tests compare them against bit for bit.
 //!
-//! # Formula
+//! # Formula of the node test
 //!
 //! Per lane, with `near[a]` the plane of axis `a` the ray enters through (the minimum for a
 //! non-negative direction component, the maximum for a negative one) and `far[a]` the other:
@@ -20,6 +21,18 @@
 //! reciprocal (Ize 2013), so a box the ray touches is never culled. Both versions do the same
 //! operations in the same order (no fused multiply-add), so they agree exactly.
 //!
+//! # The leaf test
+//!
+//! [`crate::intersect`]'s watertight test of a leaf's one to three triangles at once, one lane
+//! per triangle, in the same operations as the per-triangle test (no fused multiply-add), so
+//! that each lane's distance and barycentrics are that test's bit for bit. The leaf's vertices
+//! are stored as nine rows, `(vertex, axis)` in that order, of `count` floats each (the layout
+//! of `crate::scene`): a row is one unaligned 4-lane load, whose lanes past `count` read the
+//! next row (or the padding after the last leaf) and are masked off. A lane where an edge
+//! function rounds to zero is not decided here but flagged `exact`: the caller runs the
+//! per-triangle test, which recomputes those edges in `f64`. Testing the triangles together
+//! trades three unpredictable branches per triangle (the edge signs) for one per leaf.
+//!
 //! # Dispatch
 //!
 //! [`Kernel::detect`] picks the kernel once per scene; [`dispatch`] runs a whole query inside a
@@ -33,7 +46,10 @@
 
 #![allow(unsafe_code)]
 
-use crate::{intersect::PreparedRay, wide::Node8};
+use crate::{
+    intersect::PreparedRay,
+    wide::{MAX_LEAF, Node8},
+};
 
 /// `1 + 2 gamma(3)` with `gamma(n) = n eps / (1 - n eps)`, `eps = 2^-24`: the widening of a slab's
 /// far distance that covers the rounding of the node test (Ize 2013, section 3.3).
@@ -231,6 +247,161 @@ pub(crate) unsafe fn test_avx(
     }
 }
 
+/// Lanes of the leaf test: a leaf's triangles, at most [`MAX_LEAF`].
+pub(crate) const LEAF_LANES: usize = 4;
+const _: () = assert!(MAX_LEAF <= LEAF_LANES);
+
+/// Floats after the last leaf's rows, so that its last row's 4-lane load stays inside the array.
+pub(crate) const LEAF_PADDING: usize = LEAF_LANES - 1;
+
+/// What the leaf test found, per lane (triangle `k` of the leaf in lane `k`).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct LeafHits {
+    /// Bit `k`: triangle `k` is hit at a distance in `[t_min, t_max]`.
+    pub hit: u32,
+    /// Bit `k`: an edge function of triangle `k` rounded to zero; it needs the per-triangle
+    /// test (and its bit of `hit` is clear).
+    pub exact: u32,
+    /// Hit distance (meaningful where `hit` is set).
+    pub t: [f32; LEAF_LANES],
+    /// Barycentric weight of vertex 1.
+    pub b1: [f32; LEAF_LANES],
+    /// Barycentric weight of vertex 2.
+    pub b2: [f32; LEAF_LANES],
+}
+
+/// The leaf test of `kernel` on the `count` triangles whose rows start `rows` (module doc;
+/// `rows` holds at least `9 count + LEAF_PADDING` floats).
+#[inline(always)]
+pub(crate) fn test_leaf(
+    kernel: Kernel,
+    rows: &[f32],
+    count: usize,
+    ray: &PreparedRay,
+    t_max: f32,
+) -> LeafHits {
+    match kernel.0 {
+        Isa::Scalar => leaf_scalar(rows, count, ray, t_max),
+        #[cfg(target_arch = "x86_64")]
+        // SSE is part of x86_64; an AVX kernel marks a CPU with the VEX forms besides.
+        Isa::Avx => leaf_sse(rows, count, ray, t_max),
+    }
+}
+
+/// The scalar leaf test: per lane, the operations of `PreparedRay::intersect`.
+#[inline(always)]
+pub(crate) fn leaf_scalar(rows: &[f32], count: usize, ray: &PreparedRay, t_max: f32) -> LeafHits {
+    assert!((1..=MAX_LEAF).contains(&count) && rows.len() >= 9 * count);
+    let o = ray.origin.to_array();
+    let [kx, ky, kz] = ray.axes;
+    let [sx, sy, sz] = ray.shear;
+    let mut out = LeafHits::default();
+    for k in 0..count {
+        let at = |vertex: usize, axis: usize| rows[(3 * vertex + axis) * count + k] - o[axis];
+        let sheared = |vertex: usize| {
+            let z = at(vertex, kz);
+            (at(vertex, kx) - sx * z, at(vertex, ky) - sy * z, sz * z)
+        };
+        let (ax, ay, az) = sheared(0);
+        let (bx, by, bz) = sheared(1);
+        let (cx, cy, cz) = sheared(2);
+        let u = cx * by - cy * bx;
+        let v = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            out.exact |= 1 << k;
+            continue;
+        }
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            continue;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            continue;
+        }
+        let rcp = 1.0 / det;
+        let t = (u * az + v * bz + w * cz) * rcp;
+        if t >= ray.t_min && t <= t_max {
+            out.hit |= 1 << k;
+            out.t[k] = t;
+            out.b1[k] = v * rcp;
+            out.b2[k] = w * rcp;
+        }
+    }
+    out
+}
+
+/// [`leaf_scalar`] with SSE: one 128-bit register per row, one lane per triangle.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) fn leaf_sse(rows: &[f32], count: usize, ray: &PreparedRay, t_max: f32) -> LeafHits {
+    use std::arch::x86_64::{
+        __m128, _mm_add_ps, _mm_and_ps, _mm_andnot_ps, _mm_cmpeq_ps, _mm_cmpge_ps, _mm_cmpgt_ps,
+        _mm_cmple_ps, _mm_cmplt_ps, _mm_div_ps, _mm_loadu_ps, _mm_movemask_ps, _mm_mul_ps,
+        _mm_or_ps, _mm_set1_ps, _mm_setzero_ps, _mm_storeu_ps, _mm_sub_ps,
+    };
+    assert!((1..=MAX_LEAF).contains(&count) && rows.len() >= 9 * count + LEAF_PADDING);
+    let o = ray.origin.to_array();
+    let [kx, ky, kz] = ray.axes;
+    let [sx, sy, sz] = ray.shear;
+    let lanes = (1u32 << count) - 1;
+    let mut out = LeafHits::default();
+    // SAFETY: SSE is part of x86_64. The largest row offset is `8 count`, and its load reads
+    // four floats, which the assertion keeps inside `rows`.
+    unsafe {
+        let p = rows.as_ptr();
+        let at = |vertex: usize, axis: usize| -> __m128 {
+            _mm_sub_ps(
+                _mm_loadu_ps(p.add((3 * vertex + axis) * count)),
+                _mm_set1_ps(o[axis]),
+            )
+        };
+        let sheared = |vertex: usize| {
+            let z = at(vertex, kz);
+            (
+                _mm_sub_ps(at(vertex, kx), _mm_mul_ps(_mm_set1_ps(sx), z)),
+                _mm_sub_ps(at(vertex, ky), _mm_mul_ps(_mm_set1_ps(sy), z)),
+                _mm_mul_ps(_mm_set1_ps(sz), z),
+            )
+        };
+        let (ax, ay, az) = sheared(0);
+        let (bx, by, bz) = sheared(1);
+        let (cx, cy, cz) = sheared(2);
+        let u = _mm_sub_ps(_mm_mul_ps(cx, by), _mm_mul_ps(cy, bx));
+        let v = _mm_sub_ps(_mm_mul_ps(ax, cy), _mm_mul_ps(ay, cx));
+        let w = _mm_sub_ps(_mm_mul_ps(bx, ay), _mm_mul_ps(by, ax));
+        let zero = _mm_setzero_ps();
+        // Lanes where any of the three edge functions compares to zero as `cmp` does.
+        macro_rules! any_edge {
+            ($cmp:ident) => {
+                _mm_or_ps(_mm_or_ps($cmp(u, zero), $cmp(v, zero)), $cmp(w, zero))
+            };
+        }
+        let on_edge = _mm_movemask_ps(any_edge!(_mm_cmpeq_ps)) as u32 & lanes;
+        let mixed = _mm_and_ps(any_edge!(_mm_cmplt_ps), any_edge!(_mm_cmpgt_ps));
+        let det = _mm_add_ps(_mm_add_ps(u, v), w);
+        let rcp = _mm_div_ps(_mm_set1_ps(1.0), det);
+        let t = _mm_mul_ps(
+            _mm_add_ps(
+                _mm_add_ps(_mm_mul_ps(u, az), _mm_mul_ps(v, bz)),
+                _mm_mul_ps(w, cz),
+            ),
+            rcp,
+        );
+        let in_range = _mm_and_ps(
+            _mm_cmpge_ps(t, _mm_set1_ps(ray.t_min)),
+            _mm_cmple_ps(t, _mm_set1_ps(t_max)),
+        );
+        let accepted = _mm_andnot_ps(_mm_or_ps(mixed, _mm_cmpeq_ps(det, zero)), in_range);
+        out.hit = _mm_movemask_ps(accepted) as u32 & lanes & !on_edge;
+        out.exact = on_edge;
+        _mm_storeu_ps(out.t.as_mut_ptr(), t);
+        _mm_storeu_ps(out.b1.as_mut_ptr(), _mm_mul_ps(v, rcp));
+        _mm_storeu_ps(out.b2.as_mut_ptr(), _mm_mul_ps(w, rcp));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use glam::Vec3;
@@ -351,6 +522,91 @@ mod tests {
         assert!(
             compared > 8000 && hits > 400,
             "{compared} lanes compared, {hits} hits"
+        );
+    }
+
+    /// Random leaves of one to three triangles, on an integer grid half of the time so that
+    /// rays through their vertices and edges make edge functions exactly zero, and random rays
+    /// aimed at them: every lane of the SSE and the scalar leaf test is the per-triangle test's
+    /// answer bit for bit, or flagged `exact` (which the per-triangle test then decides).
+    #[test]
+    fn leaf_tests_agree_with_the_triangle_test() {
+        let mut rng = SplitMix64::new(11);
+        let (mut hits, mut exact, mut lanes) = (0, 0, 0);
+        for round in 0..20_000 {
+            let count = 1 + rng.index(MAX_LEAF);
+            let grid = round % 2 == 0;
+            let coordinate = |rng: &mut SplitMix64| {
+                if grid {
+                    rng.index(5) as f32 - 2.0
+                } else {
+                    rng.range(-2.0, 2.0)
+                }
+            };
+            let triangles: Vec<[glam::Vec3A; 3]> = (0..count)
+                .map(|_| {
+                    std::array::from_fn(|_| {
+                        let p: [f32; 3] = std::array::from_fn(|_| coordinate(&mut rng));
+                        glam::Vec3A::from(p)
+                    })
+                })
+                .collect();
+            let mut rows = vec![f32::NAN; 9 * count + LEAF_PADDING];
+            for (lane, triangle) in triangles.iter().enumerate() {
+                for (vertex, p) in triangle.iter().enumerate() {
+                    for axis in 0..3 {
+                        rows[(3 * vertex + axis) * count + lane] = p[axis];
+                    }
+                }
+            }
+            let o = Vec3::from(std::array::from_fn(|_| coordinate(&mut rng) * 2.0));
+            let target = triangles[rng.index(count)][rng.index(3)];
+            let mut d = Vec3::from(target) - o;
+            if !grid {
+                d += Vec3::new(rng.range(-0.5, 0.5), rng.range(-0.5, 0.5), 0.0);
+            }
+            let t_min = if rng.index(4) == 0 { 0.5 } else { 0.0 };
+            let t_max = if rng.index(3) == 0 {
+                rng.range(0.0, 2.0)
+            } else {
+                f32::INFINITY
+            };
+            let Some(ray) = PreparedRay::new(o, d, t_min) else {
+                continue;
+            };
+            let scalar = leaf_scalar(&rows, count, &ray, t_max);
+            #[cfg(target_arch = "x86_64")]
+            {
+                let sse = leaf_sse(&rows, count, &ray, t_max);
+                assert_eq!((sse.hit, sse.exact), (scalar.hit, scalar.exact));
+                for lane in 0..count {
+                    if sse.hit & (1 << lane) != 0 {
+                        let bits =
+                            |h: &LeafHits| [h.t[lane], h.b1[lane], h.b2[lane]].map(f32::to_bits);
+                        assert_eq!(bits(&sse), bits(&scalar));
+                    }
+                }
+            }
+            for (lane, triangle) in triangles.iter().enumerate() {
+                lanes += 1;
+                let bit = 1 << lane;
+                if scalar.exact & bit != 0 {
+                    assert_eq!(scalar.hit & bit, 0, "an exact lane is left to the caller");
+                    exact += 1;
+                    continue;
+                }
+                let expected = ray
+                    .intersect(triangle, t_max)
+                    .map(|(t, b1, b2)| [t, b1, b2].map(f32::to_bits));
+                let got = (scalar.hit & bit != 0)
+                    .then(|| [scalar.t[lane], scalar.b1[lane], scalar.b2[lane]].map(f32::to_bits));
+                assert_eq!(got, expected, "round {round} lane {lane}");
+                hits += usize::from(got.is_some());
+            }
+        }
+        assert!(
+            hits > 2000 && exact > 5000,
+            "{lanes} lanes: {hits} hits, {exact} exact"
         );
     }
 
