@@ -363,20 +363,25 @@ fn sample(taps: &[Tap], dec: &Decoded) -> [f64; 3] {
 }
 
 /// [`sample`] of one footprint side with block texel `t` at each of the 16 `levels` (per
-/// channel, per level), the other block texels from `dec`. The taps before `t`'s first are
-/// summed once, the rest per level, in tap order: each level's sum is the one [`sample`] gives
-/// with texel `t` decoded at that level, to the bit.
+/// channel, per level), the other block texels from `dec`, into `sums`. The taps before `t`'s
+/// first are summed once, the rest per level, in tap order: each level's sum is the one
+/// [`sample`] gives with texel `t` decoded at that level, to the bit. (Written into the
+/// caller's array: returned, the 384-byte array was copied twice per call, a `memcpy` that
+/// took 4% of a re-stitch-heavy level's CPU.)
 fn sample_by_level(
     taps: &[Tap],
     t: usize,
     dec: &Decoded,
     levels: &[[f32; 3]; 16],
-) -> [[f64; 16]; 3] {
+    sums: &mut [[f64; 16]; 3],
+) {
     let first = taps
         .iter()
         .position(|tap| matches!(*tap, Tap::Block(k, _) if k == t))
         .unwrap_or(taps.len());
-    let mut sums = sample(&taps[..first], dec).map(|s| [s; 16]);
+    for (sc, s) in sums.iter_mut().zip(sample(&taps[..first], dec)) {
+        *sc = [s; 16];
+    }
     for tap in &taps[first..] {
         let (v, w) = match *tap {
             Tap::Block(k, w) if k == t => {
@@ -397,7 +402,6 @@ fn sample_by_level(
             }
         }
     }
-    sums
 }
 
 /// A candidate's 16 decoded texels, as half bits and as values.
@@ -669,10 +673,11 @@ fn index_pass(nb: &Neighbourhood, best: &mut Candidate, spare: &mut Terms) -> bo
         // of a direct evaluation. Each footprint side is summed as it is up to the texel's
         // first tap, from there per level.
         let mut cost = [0.0f64; 16];
+        let (mut a, mut b) = ([[0.0f64; 16]; 3], [[0.0f64; 16]; 3]);
         for &lp in &nb.texel_points[t] {
-            let [a, b] = nb.taps[lp]
-                .each_ref()
-                .map(|taps| sample_by_level(taps, t, &dec, &level_values[r]));
+            let [side_a, side_b] = &nb.taps[lp];
+            sample_by_level(side_a, t, &dec, &level_values[r], &mut a);
+            sample_by_level(side_b, t, &dec, &level_values[r], &mut b);
             for (k, j) in cost.iter_mut().enumerate() {
                 let mut term = 0.0f64;
                 for c in 0..3 {
