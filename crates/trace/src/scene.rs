@@ -411,10 +411,7 @@ impl Scene {
     ) -> LeafHits {
         let rows = &self.vertices[9 * first..9 * (first + count) + LEAF_PADDING];
         let mut hits = simd::test_leaf(kernel, rows, count, ray, t_max);
-        let mut exact = hits.exact;
-        while exact != 0 {
-            let lane = exact.trailing_zeros() as usize;
-            exact &= exact - 1;
+        for lane in simd::lanes(hits.exact) {
             if let Some((t, b1, b2)) = ray.intersect(&self.triangle(first, count, lane), t_max) {
                 hits.hit |= 1 << lane;
                 hits.t[lane] = t;
@@ -502,10 +499,7 @@ impl Scene {
                 let (first, count) = (current.child as usize, current.count as usize);
                 counters.triangles(count);
                 let hits = self.test_leaf(kernel, ray, first, count, t_max);
-                let mut mask = hits.hit;
-                while mask != 0 {
-                    let lane = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
+                for lane in simd::lanes(hits.hit) {
                     // The lanes were tested against the `t_max` the leaf was entered with; a
                     // hit in an earlier lane may have lowered it since (taken one triangle
                     // after the other, as the per-triangle test would).
@@ -606,10 +600,7 @@ impl Scene {
                 let (first, count) = (current.child as usize, current.count as usize);
                 counters.triangles(count);
                 let hits = self.test_leaf(kernel, ray, first, count, t_max);
-                let mut mask = hits.hit;
-                while mask != 0 {
-                    let lane = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
+                for lane in simd::lanes(hits.hit) {
                     if filter(self.original[first + lane], hits.b1[lane], hits.b2[lane]) {
                         return true;
                     }

@@ -270,6 +270,16 @@ pub(crate) struct LeafHits {
     pub b2: [f32; LEAF_LANES],
 }
 
+/// The lanes whose bit is set in `mask`, lowest first.
+#[inline(always)]
+pub(crate) fn lanes(mut mask: u32) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        let lane = (mask != 0).then(|| mask.trailing_zeros() as usize)?;
+        mask &= mask - 1;
+        Some(lane)
+    })
+}
+
 /// The leaf test of `kernel` on the `count` triangles whose rows start `rows` (module doc;
 /// `rows` holds at least `9 count + LEAF_PADDING` floats).
 #[inline(always)]
