@@ -177,29 +177,18 @@ fn adaptive_against_fixed(sky: f32, preset: BakeSettings) -> Run {
     run
 }
 
-/// A floor enclosed in a closed double-sided box under a sky of 1 sees no light: at the
+/// A floor enclosed in a closed double-sided box (`common::quad_with_box`, the box around the
+/// quad) under a sky of 1 sees no light: at the
 /// preview preset every valid texel is black after `min_samples` and stops there ("Black
 /// texels"); without `stop_black_texels`, or with fixed sampling (`error_target = 0`), it
 /// takes `max_samples`.
 #[test]
 fn black_texels_stop_at_min_samples() {
-    let mut b = GltfBuilder::default();
-    b.materials
-        .push(material("white", [0.8; 3], [0.0; 3], true));
-    let mut floor = quad();
-    floor.material = Some(0);
-    let floor = b.add_mesh("floor", floor);
-    let mut shell = scene::procedural::hard_box();
-    shell.material = Some(0);
-    let shell = b.add_mesh("shell", shell);
-    b.nodes.push(NodeSpec::mesh("floor", floor).resolution(8));
-    b.nodes.push(NodeSpec {
-        translation: [0.0, 0.5, 0.0],
-        scale: [2.0; 3],
-        extras: Some(json!({"kiln": {"receive": false}})),
-        ..NodeSpec::mesh("shell", shell)
-    });
-    let lv = level(&b, "floor");
+    // The box double-sided: its inside then reflects (single-sided, the floor would see back
+    // faces only and count as inside geometry).
+    let mut b = common::quad_with_box(8, [0.0, 0.5, 0.0], 2.0);
+    b.materials[0]["doubleSided"] = json!(true);
+    let lv = level(&b, "quad");
     let preset = BakeSettings::preview();
     let valid_samples = |page: &PageBake| -> Vec<u32> {
         (0..page.valid.len())
