@@ -28,14 +28,16 @@
 //!
 //! Measured on `RoomScene::benchmark()` (576,664 triangles kept, the 100k incoherent GI rays and
 //! 100k shadow rays of the throughput example, `best` preset; `QUALITY.md`): 13.7 node visits and
-//! 6.0 triangle tests per closest-hit ray, 10.5 and 3.5 per shadow ray (a leaf's triangles are
+//! 6.0 triangle tests per closest-hit ray, 10.6 and 3.5 per shadow ray (a leaf's triangles are
 //! all tested, even past the one that occludes), with SAH costs of 25.0 (nodes) and 14.2
 //! (triangles). There the time goes mostly to waiting for memory: before the leaf test, a
 //! profile put about 30% of the traversal on the first use of a node's planes and 25% on the
 //! first use of a leaf's vertices (58k nodes of 256 bytes and 21 MB of triangles, against a 32
-//! MB L3 shared with everything else), and the leaf test gained 0 to 20% there (`BENCH.md`). A
-//! scene whose tree fits in the cache gains more: the 2CylinderEngine's bake (110k triangles),
-//! whose leaf loop was a third of the traversal's samples, 5 to 12% of its whole preview.
+//! MB L3 shared with everything else), and the leaf test with the stack of `crate::stack` moved
+//! single cells there by -15 to +24% (`BENCH.md`). A scene whose tree fits in the cache gains
+//! more: on the 2CylinderEngine (110k triangles), where about a third of the traversal's
+//! samples were in the leaf loop, the two took 4 to 12% off the whole preview's wall time
+//! (`crates/atlas/PACKING.md`, a build with a small re-stitch change besides).
 //!
 //! # Why this representation?
 //!
