@@ -1,17 +1,18 @@
 #!/usr/bin/env python3
-"""Black texels at `preview`: a bake with and without `[bake] stop_black_texels`, side by side
+"""Black texels: a bake with and without `[bake] stop_black_texels`, side by side
 (crates/bake/QUALITY.md, "Black texels").
 
 Usage: scripts/black-texels/run.py [--kiln target/release/kiln] [--level DIR] [--rounds N]
+                                   [--preset preview|final]
 
 Copies the level (default: the 2CylinderEngine assembly of `../shared/data/gltf/large/`, no
 lights, in millimetres) twice with the sidecar of `crates/atlas/PACKING.md` (one texel per
-millimetre, a uniform sky of 1), the second with `stop_black_texels = false`, and bakes both at
-`--preset preview` with one `kiln` binary, alternately, a fresh cache every run. Prints per run
-the wall and CPU seconds, the peak memory, the bake tiles' seconds and rays, and then, from the
-last pair, per page: covered texels, the texels that stopped black at `min_samples`, those of
-them that the bake without the rule found lit, and the light those hold (the sum of their
-`E_N` luminance over the page's, in the bake without the rule).
+millimetre, a uniform sky of 1), one with `stop_black_texels = true`, one with `false`, and
+bakes both at `--preset` (default `preview`) with one `kiln` binary, alternately, a fresh cache
+every run. Prints per run the wall and CPU seconds, the peak memory, the bake tiles' seconds
+and rays, and then, from the last pair, per page: covered texels, the texels that stopped black
+at `min_samples`, those of them that the bake without the rule found lit, and the light those
+hold (the sum of their `E_N` luminance over the page's, in the bake without the rule).
 
 Reads the EXR layers with the OpenEXR Python bindings (PyPI `OpenEXR`, installed here into
 `target/black-texels-venv` on first use: an independent reader, not Kiln's).
@@ -44,12 +45,12 @@ def python_with_openexr():
     return str(py)
 
 
-def bake(kiln, level_dir, gltf, out, cache):
-    """One `kiln bake --preset preview` under `/usr/bin/time`: wall and CPU seconds, peak RSS
+def bake(kiln, level_dir, gltf, out, cache, preset):
+    """One `kiln bake --preset PRESET` under `/usr/bin/time`: wall and CPU seconds, peak RSS
     in GB, and the manifest."""
     r = subprocess.run(
         ["/usr/bin/time", "-f", "%e %U %S %M", kiln, "bake", str(level_dir / gltf), "-o",
-         str(out), "--cache", str(cache), "--preset", "preview"],
+         str(out), "--cache", str(cache), "--preset", preset],
         check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall, user, sys_, kb = r.stderr.strip().splitlines()[-1].split()
     manifest = json.loads((out / "manifest.json").read_text())
@@ -84,6 +85,7 @@ def main():
     ap.add_argument("--level", default=str(ROOT.parent / "shared" / "data" / "gltf" / "large"
                                            / "2CylinderEngine"))
     ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--preset", default="preview", choices=["preview", "draft", "final"])
     a = ap.parse_args()
     src = pathlib.Path(a.level)
     gltf = next(src.glob("*.gltf")).name
@@ -91,7 +93,8 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
         dirs = {}
-        for name, extra in [("on", ""), ("off", "\n[bake]\nstop_black_texels = false\n")]:
+        for name, extra in [("on", "\n[bake]\nstop_black_texels = true\n"),
+                            ("off", "\n[bake]\nstop_black_texels = false\n")]:
             d = tmp / name / "level"
             shutil.copytree(src, d)
             sidecar = d / gltf.replace(".gltf", ".kiln.toml")
@@ -103,7 +106,7 @@ def main():
         for r in range(a.rounds):
             for name in ["off", "on"]:
                 out, cache = tmp / name / f"out{r}", tmp / name / f"cache{r}"
-                wall, cpu, rss, m = bake(a.kiln, dirs[name], gltf, out, cache)
+                wall, cpu, rss, m = bake(a.kiln, dirs[name], gltf, out, cache, a.preset)
                 pages = m["lightmaps"]
                 rays = sum(p["stats"]["rays_traced"] for p in pages) / 1e6
                 texels = sum(p["stats"]["covered_texels"] for p in pages)

@@ -163,7 +163,7 @@
 //! not found yet", so by default it takes `max_samples` like fixed sampling. A part enclosed
 //! by others (a piston in its cylinder, the inside of a closed box) is black at any sample
 //! count, though, and sampling it to `max_samples` only measures that again: with
-//! [`BakeSettings::stop_black_texels`] (on in the `preview` preset, `[bake]
+//! [`BakeSettings::stop_black_texels`] (on in the `preview` and `final` presets, `[bake]
 //! stop_black_texels` in the sidecar) a texel all of whose first `min_samples = n` samples are
 //! 0 stops there. What that loses is bounded: if a sample finds light with probability `p`,
 //! with mean `c` when it does (the texel's value is `p c`), the expected light lost is at most
@@ -172,17 +172,20 @@
 //! P(n zeros) p c = (1 - p)^n p c  <=  c / (e n)      (its maximum over p is at p = 1 / (n + 1))
 //! ```
 //!
-//! 1.1% of `c` at `preview`'s 32 samples (and with 99% confidence `p` is below
-//! `1 - 0.01^(1/n)`: 13% at 32). But it is a bias, and where a whole region is lit only
-//! through rare paths it costs more than the samples it saves elsewhere: on the rare-bounce
-//! floor of `tests/adaptive.rs` under a black sky, the rule at the `draft` preset gave 10%
-//! more error than fixed sampling at the same mean samples (SH 0.1865 against 0.1693), where
-//! without it adaptive ties fixed. So it is the preview's trade, beside its other biases (2
-//! bounces: light that needs a third is lost). Measured on the 2CylinderEngine assembly at
-//! `preview` (`crates/bake/QUALITY.md`, "Black texels"): 37% of its covered texels stop at 32,
-//! the bake's rays fall by 23%, and the texels among them that a bake without the rule finds
-//! lit hold 0.09% of the pages' light. Fixed sampling (`error_target = 0`) never stops
-//! early.
+//! 1.1% of `c` at `preview`'s 32 samples, 0.14% at `final`'s 256 (and with 99% confidence `p`
+//! is below `1 - 0.01^(1/n)`: 13% at 32, 1.8% at 256). But it is a bias, and where a whole
+//! region is lit only through rare paths it costs more than the samples it saves elsewhere:
+//! on the rare-bounce floor of `tests/adaptive.rs` under a black sky, the rule at the `draft`
+//! preset (64 samples) gave 10% more error than fixed sampling at the same mean samples (SH
+//! 0.1865 against 0.1693), where without it adaptive ties fixed; at `final` (256 samples
+//! first) no texel of that floor is black after 256 and the rule changes nothing. So `draft`
+//! samples black texels on; `preview` takes the trade beside its other biases (2 bounces:
+//! light that needs a third is lost), and so does `final`, where it is small. Measured
+//! (`crates/bake/QUALITY.md`, "Black texels"): on the 2CylinderEngine assembly at `preview`
+//! 37% of the covered texels stop at 32, the bake's rays fall by 23%, and the texels among
+//! them that a bake without the rule finds lit hold 0.09% of the pages' light; at `final` 24%
+//! stop at 256, and on the ReciprocatingSaw at `final` the rays fall by 17% for 0.006% of the
+//! light. Fixed sampling (`error_target = 0`) never stops early.
 //!
 //! QUALITY.md ("Adaptive against fixed at equal mean samples") has the curve: on the
 //! courtyard adaptive is now 3 to 10% below fixed at equal mean samples, at the default preset

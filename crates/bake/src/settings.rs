@@ -27,8 +27,9 @@ pub struct BakeSettings {
     pub russian_roulette_after: u32,
     /// Whether a texel all of whose first `min_samples` samples are black stops there (when
     /// adaptive sampling is on) instead of sampling on to `max_samples`: on in
-    /// [`BakeSettings::preview`] only. Its cost and gain are in [`crate::integrator`],
-    /// "Black texels".
+    /// [`BakeSettings::preview`] (after 32) and [`BakeSettings::final_quality`] (after 256),
+    /// not in `draft` (after 64). Its cost and gain are in [`crate::integrator`], "Black
+    /// texels".
     pub stop_black_texels: bool,
     /// How a baked page is filtered across texels ([`bake_page`](crate::bake_page) applies
     /// it; a tiled bake passes it to [`merge_tiles`](crate::merge_tiles)).
@@ -73,7 +74,7 @@ impl BakeSettings {
             seed: 0,
             error_target: 0.01,
             russian_roulette_after: 3,
-            stop_black_texels: false,
+            stop_black_texels: true,
             denoise: DenoiseSettings::DEFAULT,
         }
     }
@@ -246,8 +247,11 @@ mod tests {
         assert_eq!(s.error_target, 0.5);
         assert!(s.stop_black_texels, "the preview's own");
         let t: toml::Value = toml::from_str("stop_black_texels = true").unwrap();
+        let s = BakeSettings::from_stage_table(BakeSettings::draft(), Some(&t)).unwrap();
+        assert!(s.stop_black_texels && !BakeSettings::draft().stop_black_texels);
+        let t: toml::Value = toml::from_str("stop_black_texels = false").unwrap();
         let s = BakeSettings::from_stage_table(BakeSettings::final_quality(), Some(&t)).unwrap();
-        assert!(s.stop_black_texels && !BakeSettings::final_quality().stop_black_texels);
+        assert!(!s.stop_black_texels && BakeSettings::final_quality().stop_black_texels);
         let none = BakeSettings::from_stage_table(BakeSettings::draft(), None).unwrap();
         assert_eq!(none, BakeSettings::draft());
         for bad in [

@@ -93,16 +93,24 @@ fn issue_12_adaptive_is_never_worse_than_fixed() {
 }
 
 /// The same floor under a black sky: the rare path is its only light, so some texels' first
-/// rounds are black. At the default preset they sample on to `max_samples` ("Black texels" in
-/// `bake::integrator`: nothing converges to 2% here, so adaptive is fixed at 256). With
-/// `stop_black_texels` (this test's settings with the field set) they stop at 64 and adaptive
-/// was 10% worse than fixed at its mean samples (observed: mean 246 to 252, SH 0.1865 against
-/// 0.1693): why only the preview preset stops black texels.
+/// rounds are black. At the default preset (`draft`, 64..256 samples) they sample on to
+/// `max_samples` ("Black texels" in `bake::integrator`: nothing converges to 2% here, so
+/// adaptive is fixed at 256). With `stop_black_texels` (this test's settings with the field
+/// set) they stopped at 64 and adaptive was 10% worse than fixed at its mean samples
+/// (observed: mean 246 to 252, SH 0.1865 against 0.1693): why `draft` does not stop black
+/// texels. At `final`, which does, no texel of the floor is black after its first 256
+/// samples, so the rule changes nothing (observed: mean 1024, SH 0.08298 with and without it).
 #[test]
 fn black_first_rounds_sample_on_at_the_default_preset() {
     let run = adaptive_against_fixed(0.0, BakeSettings::default());
     assert!(run.centre > 0.05, "{}", run.centre);
     let max = BakeSettings::default().max_samples as f64;
+    assert!(run.means.iter().all(|&m| m == max), "{:?}", run.means);
+    assert_eq!(run.adaptive, run.fixed);
+    let preset = BakeSettings::final_quality();
+    assert!(preset.stop_black_texels);
+    let run = adaptive_against_fixed(0.0, preset);
+    let max = preset.max_samples as f64;
     assert!(run.means.iter().all(|&m| m == max), "{:?}", run.means);
     assert_eq!(run.adaptive, run.fixed);
 }
@@ -178,10 +186,9 @@ fn adaptive_against_fixed(sky: f32, preset: BakeSettings) -> Run {
 }
 
 /// A floor enclosed in a closed double-sided box (`common::quad_with_box`, the box around the
-/// quad) under a sky of 1 sees no light: at the
-/// preview preset every valid texel is black after `min_samples` and stops there ("Black
-/// texels"); without `stop_black_texels`, or with fixed sampling (`error_target = 0`), it
-/// takes `max_samples`.
+/// quad) under a sky of 1 sees no light: at the preview and final presets every valid texel is
+/// black after `min_samples` and stops there ("Black texels"); without `stop_black_texels`, or
+/// with fixed sampling (`error_target = 0`), it takes `max_samples`.
 #[test]
 fn black_texels_stop_at_min_samples() {
     // The box double-sided: its inside then reflects (single-sided, the floor would see back
@@ -189,40 +196,42 @@ fn black_texels_stop_at_min_samples() {
     let mut b = common::quad_with_box(8, [0.0, 0.5, 0.0], 2.0);
     b.materials[0]["doubleSided"] = json!(true);
     let lv = level(&b, "quad");
-    let preset = BakeSettings::preview();
     let valid_samples = |page: &PageBake| -> Vec<u32> {
         (0..page.valid.len())
             .filter(|&t| page.valid[t])
             .map(|t| page.samples[t])
             .collect()
     };
-    let adaptive = lv.bake(Sky::Constant([1.0; 3]), &preset);
-    let samples = valid_samples(&adaptive);
-    assert_eq!(samples.len(), 64, "every texel of the floor is valid");
-    assert!(
-        samples.iter().all(|&s| s == preset.min_samples),
-        "{samples:?}"
-    );
-    assert!(adaptive.irradiance.iter().all(|&e| e == 0.0));
-    let fixed = lv.bake(
-        Sky::Constant([1.0; 3]),
-        &BakeSettings {
-            error_target: 0.0,
-            ..preset
-        },
-    );
-    let samples = valid_samples(&fixed);
-    assert!(
-        samples.iter().all(|&s| s == preset.max_samples),
-        "{samples:?}"
-    );
-    let sampled_on = lv.bake(
-        Sky::Constant([1.0; 3]),
-        &BakeSettings {
-            stop_black_texels: false,
-            ..preset
-        },
-    );
-    assert_eq!(valid_samples(&sampled_on), samples);
-    assert_eq!(sampled_on.irradiance, fixed.irradiance);
+    for preset in [BakeSettings::preview(), BakeSettings::final_quality()] {
+        assert!(preset.stop_black_texels);
+        let adaptive = lv.bake(Sky::Constant([1.0; 3]), &preset);
+        let samples = valid_samples(&adaptive);
+        assert_eq!(samples.len(), 64, "every texel of the floor is valid");
+        assert!(
+            samples.iter().all(|&s| s == preset.min_samples),
+            "{samples:?}"
+        );
+        assert!(adaptive.irradiance.iter().all(|&e| e == 0.0));
+        let fixed = lv.bake(
+            Sky::Constant([1.0; 3]),
+            &BakeSettings {
+                error_target: 0.0,
+                ..preset
+            },
+        );
+        let samples = valid_samples(&fixed);
+        assert!(
+            samples.iter().all(|&s| s == preset.max_samples),
+            "{samples:?}"
+        );
+        let sampled_on = lv.bake(
+            Sky::Constant([1.0; 3]),
+            &BakeSettings {
+                stop_black_texels: false,
+                ..preset
+            },
+        );
+        assert_eq!(valid_samples(&sampled_on), samples);
+        assert_eq!(sampled_on.irradiance, fixed.irradiance);
+    }
 }
