@@ -7,7 +7,8 @@ Usage: scripts/artist-uvs/apply.py LEVEL.gltf OUT/lightmap_uvs.json DEST_DIR
 `OUT` is a `kiln bake` (or `kiln inspect`) output of LEVEL.gltf; `lightmap_uvs.json` is its
 `kiln.lightmap_uvs.v1` file (`scene::unwrap`'s module doc). For every listed mesh primitive the
 copy gets new accessors: each vertex attribute gathered through `xref`, `TEXCOORD_1` = `uvs`
-(also `TEXCOORD_0` where the primitive has none, as glTF's set numbering asks), and `indices` (uint32, the re-indexed triangle list). They go into a second buffer,
+(also `TEXCOORD_0` where the primitive has none, as glTF's set numbering asks), and `indices`
+(uint32, the re-indexed triangle list). They go into a second buffer,
 `DEST_DIR/<name>_uv1.bin`; the original buffer is copied as it is (accessors no primitive uses
 any more stay, which glTF allows). Other files of LEVEL's folder (the sidecar) are copied too.
 Handles the attribute layouts of the CAD assemblies of `../shared/data/gltf/large/` (float or
@@ -81,9 +82,9 @@ def main():
                 continue
             done.add(key)
             p = gltf["meshes"][mesh]["primitives"][prim["primitive"]]
-            if p.get("mode", 4) != 4:
-                # The new index list is a triangle list whatever the file's mode was.
-                p["mode"] = 4
+            # The new index list is a triangle list whatever the file's mode was (strips and
+            # fans come as lists): the default mode.
+            p.pop("mode", None)
             xref = prim["xref"]
             for name, index in list(p["attributes"].items()):
                 acc = gltf["accessors"][index]
