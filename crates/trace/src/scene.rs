@@ -241,13 +241,7 @@ impl Scene {
         stats.max_depth = wide.max_depth;
         let mut vertices = vec![0.0; 9 * ordered.len() + LEAF_PADDING];
         for (first, count) in leaves(&wide.nodes) {
-            for (lane, triangle) in ordered[first..first + count].iter().enumerate() {
-                for (vertex, p) in triangle.iter().enumerate() {
-                    for axis in 0..3 {
-                        vertices[9 * first + (3 * vertex + axis) * count + lane] = p[axis];
-                    }
-                }
-            }
+            simd::write_leaf(&mut vertices[9 * first..], &ordered[first..first + count]);
         }
         Ok(Self {
             deep: stack_len(stats.max_depth) > FIXED_STACK,
@@ -394,10 +388,7 @@ impl Scene {
     /// per-triangle test takes.
     #[inline(always)]
     fn triangle(&self, first: usize, count: usize, lane: usize) -> [Vec3A; 3] {
-        let at = |vertex: usize, axis: usize| {
-            self.vertices[9 * first + (3 * vertex + axis) * count + lane]
-        };
-        std::array::from_fn(|vertex| Vec3A::new(at(vertex, 0), at(vertex, 1), at(vertex, 2)))
+        simd::leaf_triangle(&self.vertices[9 * first..], count, lane)
     }
 
     /// The leaf test of the leaf of `count` triangles from `first` (`crate::simd`), its

@@ -270,6 +270,34 @@ pub(crate) struct LeafHits {
     pub b2: [f32; LEAF_LANES],
 }
 
+/// Offset in a leaf's rows of the row of `axis` of `vertex`, for a leaf of `count` triangles
+/// (module doc): the one statement of the layout, which the scene writes with [`write_leaf`]
+/// and reads with [`leaf_triangle`].
+#[inline(always)]
+pub(crate) const fn leaf_row(vertex: usize, axis: usize, count: usize) -> usize {
+    (3 * vertex + axis) * count
+}
+
+/// Writes `triangles` (a leaf, lane `k` = triangle `k`) into `rows` in the leaf test's layout.
+pub(crate) fn write_leaf(rows: &mut [f32], triangles: &[[glam::Vec3; 3]]) {
+    let count = triangles.len();
+    for (lane, triangle) in triangles.iter().enumerate() {
+        for (vertex, p) in triangle.iter().enumerate() {
+            for axis in 0..3 {
+                rows[leaf_row(vertex, axis, count) + lane] = p[axis];
+            }
+        }
+    }
+}
+
+/// Triangle `lane` of the leaf of `count` triangles in `rows`, in the form the per-triangle
+/// test takes.
+#[inline(always)]
+pub(crate) fn leaf_triangle(rows: &[f32], count: usize, lane: usize) -> [glam::Vec3A; 3] {
+    let at = |vertex: usize, axis: usize| rows[leaf_row(vertex, axis, count) + lane];
+    std::array::from_fn(|vertex| glam::Vec3A::new(at(vertex, 0), at(vertex, 1), at(vertex, 2)))
+}
+
 /// The lanes whose bit is set in `mask`, lowest first.
 #[inline(always)]
 pub(crate) fn lanes(mut mask: u32) -> impl Iterator<Item = usize> {
@@ -307,7 +335,7 @@ pub(crate) fn leaf_scalar(rows: &[f32], count: usize, ray: &PreparedRay, t_max: 
     let [sx, sy, sz] = ray.shear;
     let mut out = LeafHits::default();
     for k in 0..count {
-        let at = |vertex: usize, axis: usize| rows[(3 * vertex + axis) * count + k] - o[axis];
+        let at = |vertex: usize, axis: usize| rows[leaf_row(vertex, axis, count) + k] - o[axis];
         let sheared = |vertex: usize| {
             let z = at(vertex, kz);
             (at(vertex, kx) - sx * z, at(vertex, ky) - sy * z, sz * z)
@@ -362,7 +390,7 @@ pub(crate) fn leaf_sse(rows: &[f32], count: usize, ray: &PreparedRay, t_max: f32
         let p = rows.as_ptr();
         let at = |vertex: usize, axis: usize| -> __m128 {
             _mm_sub_ps(
-                _mm_loadu_ps(p.add((3 * vertex + axis) * count)),
+                _mm_loadu_ps(p.add(leaf_row(vertex, axis, count))),
                 _mm_set1_ps(o[axis]),
             )
         };
@@ -553,22 +581,17 @@ mod tests {
                     rng.range(-2.0, 2.0)
                 }
             };
-            let triangles: Vec<[glam::Vec3A; 3]> = (0..count)
+            let leaf: Vec<[Vec3; 3]> = (0..count)
                 .map(|_| {
                     std::array::from_fn(|_| {
-                        let p: [f32; 3] = std::array::from_fn(|_| coordinate(&mut rng));
-                        glam::Vec3A::from(p)
+                        Vec3::from(std::array::from_fn(|_| coordinate(&mut rng)))
                     })
                 })
                 .collect();
+            let triangles: Vec<[glam::Vec3A; 3]> =
+                leaf.iter().map(|t| t.map(glam::Vec3A::from)).collect();
             let mut rows = vec![f32::NAN; 9 * count + LEAF_PADDING];
-            for (lane, triangle) in triangles.iter().enumerate() {
-                for (vertex, p) in triangle.iter().enumerate() {
-                    for axis in 0..3 {
-                        rows[(3 * vertex + axis) * count + lane] = p[axis];
-                    }
-                }
-            }
+            write_leaf(&mut rows, &leaf);
             let o = Vec3::from(std::array::from_fn(|_| coordinate(&mut rng) * 2.0));
             let target = triangles[rng.index(count)][rng.index(3)];
             let mut d = Vec3::from(target) - o;
