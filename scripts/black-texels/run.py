@@ -3,7 +3,7 @@
 (crates/bake/QUALITY.md, "Black texels").
 
 Usage: scripts/black-texels/run.py [--kiln target/release/kiln] [--level DIR] [--rounds N]
-                                   [--preset preview|final]
+                                   [--preset preview|draft|final] [--summary OUT]
 
 Copies the level (default: the 2CylinderEngine assembly of `../shared/data/gltf/large/`, no
 lights, in millimetres) twice with the sidecar of `crates/atlas/PACKING.md` (one texel per
@@ -12,7 +12,10 @@ bakes both at `--preset` (default `preview`) with one `kiln` binary, alternately
 every run. Prints per run the wall and CPU seconds, the peak memory, the bake tiles' seconds
 and rays, and then, from the last pair, per page: covered texels, the texels that stopped black
 at `min_samples`, those of them that the bake without the rule found lit, and the light those
-hold (the sum of their `E_N` luminance over the page's, in the bake without the rule).
+hold (the sum of their `E_N` luminance over the page's, in the bake without the rule); then
+per page of each bake its mean samples, the texels at the preset's maximum, and those black at
+its minimum with their share of the samples. `--summary OUT` prints only that, for an existing
+output folder.
 
 Reads the EXR layers with the OpenEXR Python bindings (PyPI `OpenEXR`, installed here into
 `target/black-texels-venv` on first use: an independent reader, not Kiln's).
@@ -78,6 +81,42 @@ for p in range(pages):
 print(f"| all | {tot[0]} | {tot[1]} ({tot[1] / tot[0]:.1%}) | {tot[2]} | {tot[3] / tot[4]:.3%} |")
 '''
 
+# Per page of one bake's output: covered texels, mean samples, the texels that took the
+# preset's maximum, and those black (`E_N` 0) at exactly its minimum: with the rule, the
+# texels it stopped (a texel lit within its first samples never ends black).
+SUMMARY = r'''
+import sys, OpenEXR, numpy as np
+out, pages, lo, hi = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+def layer(p, name, ch):
+    return OpenEXR.File(f"{out}/lm{p}/{name}.exr").channels()[ch].pixels
+print(f"{out}:")
+print()
+print(f"| page | covered texels | mean samples | at {hi} | black at {lo} | their share of the samples |")
+print("|---|---:|---:|---:|---:|---:|")
+tot = [0, 0, 0, 0, 0]
+for p in range(pages):
+    s = layer(p, "samples", "samples").astype(np.int64)
+    e = layer(p, "irradiance", "RGBA")[..., :3].sum(-1)
+    covered = s > 0
+    top = covered & (s >= hi)
+    black = covered & (e == 0) & (s == lo)
+    n, taken = covered.sum(), s[covered].sum()
+    tot[0] += n; tot[1] += taken; tot[2] += top.sum(); tot[3] += black.sum(); tot[4] += s[black].sum()
+    print(f"| lm{p} | {n} | {taken / n:.1f} | {top.sum() / n:.1%} | {black.sum() / n:.1%} | {s[black].sum() / taken:.1%} |")
+print(f"| all | {tot[0]} | {tot[1] / tot[0]:.1f} | {tot[2] / tot[0]:.1%} | {tot[3] / tot[0]:.1%} | {tot[4] / tot[1]:.1%} |")
+print()
+'''
+
+# (min_samples, max_samples) of each preset (`bake::BakeSettings`).
+PRESET_SAMPLES = {"preview": (32, 64), "draft": (64, 256), "final": (256, 1024)}
+
+
+def summary(py, out, preset):
+    """Prints SUMMARY of the bake output folder `out`."""
+    pages = len(json.loads((pathlib.Path(out) / "manifest.json").read_text())["lightmaps"])
+    lo, hi = PRESET_SAMPLES[preset]
+    subprocess.run([py, "-c", SUMMARY, str(out), str(pages), str(lo), str(hi)], check=True)
+
 
 def main():
     ap = argparse.ArgumentParser()
@@ -85,8 +124,14 @@ def main():
     ap.add_argument("--level", default=str(ROOT.parent / "shared" / "data" / "gltf" / "large"
                                            / "2CylinderEngine"))
     ap.add_argument("--rounds", type=int, default=1)
-    ap.add_argument("--preset", default="preview", choices=["preview", "draft", "final"])
+    ap.add_argument("--preset", default="preview", choices=sorted(PRESET_SAMPLES))
+    ap.add_argument("--summary", metavar="OUT",
+                    help="only print the per-page summary of an existing bake output OUT "
+                         "(baked at --preset)")
     a = ap.parse_args()
+    if a.summary:
+        summary(python_with_openexr(), a.summary, a.preset)
+        return
     src = pathlib.Path(a.level)
     gltf = next(src.glob("*.gltf")).name
     py = python_with_openexr()
@@ -122,6 +167,9 @@ def main():
         print()
         subprocess.run([py, "-c", COMPARE, str(last["on"][0]), str(last["off"][0]),
                         str(last["off"][1])], check=True)
+        print()
+        for name in ["off", "on"]:
+            summary(py, last[name][0], a.preset)
 
 
 if __name__ == "__main__":
