@@ -5,7 +5,8 @@
 //! about it too; where they do not (a shadow edge, a corner), the difference is far above what
 //! the two texels' noise explains. Each valid texel `i` with `E_N` luminance `x_i` and the
 //! variance `v_i` of that estimate (the batch-means variance of its rounds, divided by their
-//! number: what adaptive sampling measures) takes the weighted mean of the valid texels `j` of
+//! number: what adaptive sampling measures; within a texel's only round, that of its batches
+//! of 4 samples) takes the weighted mean of the valid texels `j` of
 //! its chart in the `(2r + 1)^2` window about it, with the non-local-means weight of a
 //! one-texel patch (Rousselle, Knaus, Zwicker 2012, "Adaptive rendering with non-local means
 //! filtering", eq. 7):

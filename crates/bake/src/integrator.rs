@@ -127,7 +127,13 @@
 //!
 //! The page of texels is filtered across texels within each chart (`denoise`: each texel
 //! mixes with the neighbours whose difference its noise explains, by the variance that
-//! adaptive sampling measures), then invalid texels are dilated.
+//! adaptive sampling measures), then invalid texels are dilated. A texel that takes a single
+//! round (`[bake] samples = 16` or fewer) has no second round to measure it by; its variance
+//! is the batch-means variance of its aligned batches of 4 samples instead (each a stratified
+//! net of the gather's sequence, as a round is), so that the filter works at those counts too:
+//! before, such texels reported no noise and kept it all (at 16 samples Kiln's error against
+//! the Cycles references of `CYCLES.md` was 3.3 to 23% with the filter, against 0.4 to 4.5% at
+//! 32).
 //!
 //! # Adaptive sampling
 //!
@@ -296,8 +302,9 @@ pub struct TexelBake {
     /// Rays traced.
     pub rays: u64,
     /// Variance of the `E_N` luminance estimate: the batch-means variance of the round means
-    /// over the number of rounds (0 for an invalid texel). What [`crate::DenoiseSettings`]'
-    /// filter weighs neighbours by.
+    /// over the number of rounds, or of the batches of 4 samples of a texel that took one
+    /// round only (`texel_variance`; 0 for an invalid texel). What
+    /// [`crate::DenoiseSettings`]' filter weighs neighbours by.
     pub variance: f32,
 }
 
@@ -608,6 +615,9 @@ fn bake_texel(
     let (mut sh_sum, mut e_sum): (ShSums, [f64; 3]) = ([[0.0; 3]; COEFFS], [0.0; 3]);
     let mut lights = vec![LightSums::default(); scene.lights.len()];
     let mut round_means: Vec<f64> = Vec::new();
+    // The first round's `E_N` luminance sums per batch of [`BATCH`] samples: the variance of a
+    // texel that takes one round only (see [`texel_variance`]).
+    let mut batch_sums = [0.0f64; (ROUND / BATCH) as usize];
     let mut n = 0u32;
     let max = settings.max_samples;
     // At least two rounds before an adaptive stop, so the batch-means estimate exists.
@@ -629,7 +639,11 @@ fn bake_texel(
             );
             let mut s = Sums::new(start.normal.as_dvec3());
             back_faces += tracer.texel_sample(&start, i, &mut s, &mut lights) as f64;
-            round_sum += luminance(s.irradiance);
+            let x = luminance(s.irradiance);
+            round_sum += x;
+            if n == 0 {
+                batch_sums[(i / BATCH) as usize] += x;
+            }
             for k in 0..COEFFS {
                 for c in 0..3 {
                     sh_sum[k][c] += s.sh[k][c];
@@ -683,8 +697,32 @@ fn bake_texel(
         valid: true,
         samples: n,
         rays: tracer.rays,
-        variance: mean_variance(&round_means),
+        variance: texel_variance(&round_means, &batch_sums, n),
     }
+}
+
+/// Samples per batch of the variance estimate of a texel that takes a single round (at most
+/// [`ROUND`] samples, `[bake] samples = 16` or fewer): an aligned block of 4 samples of the
+/// gather's (0, 2)-sequence is a (0, 2, 2)-net, stratified on its own as a round is.
+const BATCH: u32 = 4;
+const _: () = assert!(ROUND.is_multiple_of(BATCH));
+
+/// The variance of a texel's `E_N` luminance estimate after `n` samples: over two or more
+/// rounds, the batch-means variance of the round means `round_means` over their number; within
+/// a single round, the same of its whole batches of [`BATCH`] samples (`batch_sums`, the
+/// first round's sums per batch), so that a bake of 16 samples or fewer still tells the filter
+/// across texels how noisy each texel is (its samples beyond the last whole batch count in
+/// the mean, not in the estimate). 0 with fewer than two rounds or batches.
+fn texel_variance(round_means: &[f64], batch_sums: &[f64], n: u32) -> f32 {
+    if round_means.len() >= 2 {
+        return mean_variance(round_means);
+    }
+    let whole = ((n / BATCH) as usize).min(batch_sums.len());
+    let means: Vec<f64> = batch_sums[..whole]
+        .iter()
+        .map(|s| s / BATCH as f64)
+        .collect();
+    mean_variance(&means)
 }
 
 /// The variance of the mean of the rounds whose means are `means`: their batch-means variance
@@ -753,6 +791,21 @@ pub const GATHER_COSINE_WEIGHT: f32 = 0.5;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A texel's variance: over its rounds when it has two or more; within a single round,
+    /// over the round's whole batches of 4 (batch means 1, 3, 1, 3: sample variance 4/3,
+    /// over 4 batches 1/3); none from one batch.
+    #[test]
+    fn texel_variance_of_rounds_or_of_one_round_s_batches() {
+        let batches = [4.0, 12.0, 4.0, 12.0];
+        assert!((texel_variance(&[2.0], &batches, 16) - 1.0 / 3.0).abs() < 1e-7);
+        // 10 samples: two whole batches (means 1 and 3: variance 2, over 2 batches 1).
+        assert!((texel_variance(&[2.0], &[4.0, 12.0, 2.0, 0.0], 10) - 1.0).abs() < 1e-7);
+        assert_eq!(texel_variance(&[2.0], &[4.0, 2.0, 0.0, 0.0], 6), 0.0);
+        // Two rounds: the rounds' estimate (means 1 and 3: variance 2, over 2 rounds 1), the
+        // first round's batches unread.
+        assert!((texel_variance(&[1.0, 3.0], &[4.0; 4], 32) - 1.0).abs() < 1e-7);
+    }
 
     /// The stopping rule: identical rounds converge at once; rounds spread by 10% around 1
     /// need enough of them for the 99% bound of the standard error to reach the target; a

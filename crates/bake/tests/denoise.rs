@@ -43,19 +43,24 @@ fn error(page: &PageBake, reference: &PageBake) -> f64 {
 }
 
 /// With 32 samples (two rounds of 16: the variance estimates have one degree of freedom
-/// each, before pooling), the default filter takes the error against a 2048-sample bake to
-/// under 70% of the raw bake's, for seeds 0..3; the mean level stays within 0.5% (the filter
-/// moves no light around on average); most texels mix with a neighbour. Observed: raw 2.4% to
-/// 2.6%, filtered 1.2% to 1.5%.
+/// each, before pooling) and with 16 (one round: four batches of 4, three degrees of freedom),
+/// the default filter takes the error against a 2048-sample bake to under 70% of the raw
+/// bake's, for seeds 0..3; the mean level stays within 0.5% (the filter moves no light around
+/// on average); most texels mix with a neighbour. Observed at 32: raw 2.4% to 2.6%, filtered
+/// 1.2% to 1.5%; at 16: raw 3.8% to 4.0%, filtered 2.1% to 2.4% (before the batches the
+/// filter did nothing at 16: a texel of one round reported no variance).
 #[test]
 fn the_filter_lowers_the_error_where_the_light_is_smooth() {
     let lv = level(&floor_with_box(false), "quad");
     let sky = || Sky::Constant([1.0; 3]);
     let reference = lv.bake(sky(), &fixed(2048, 2));
-    for seed in 0..3 {
+    for (samples, seed) in [32, 16]
+        .into_iter()
+        .flat_map(|n| (0..3).map(move |s| (n, s)))
+    {
         let raw = BakeSettings {
             seed,
-            ..fixed(32, 2)
+            ..fixed(samples, 2)
         };
         let filtered = BakeSettings {
             denoise: DenoiseSettings::DEFAULT,
@@ -63,8 +68,11 @@ fn the_filter_lowers_the_error_where_the_light_is_smooth() {
         };
         let (a, b) = (lv.bake(sky(), &raw), lv.bake(sky(), &filtered));
         let (ea, eb) = (error(&a, &reference), error(&b, &reference));
-        eprintln!("seed {seed}: raw {ea:.4}, filtered {eb:.4}");
-        assert!(eb < 0.7 * ea, "seed {seed}: raw {ea}, filtered {eb}");
+        eprintln!("{samples} samples, seed {seed}: raw {ea:.4}, filtered {eb:.4}");
+        assert!(
+            eb < 0.7 * ea,
+            "{samples} samples, seed {seed}: raw {ea}, filtered {eb}"
+        );
         let level = |p: &PageBake| {
             (0..p.valid.len())
                 .filter(|&t| p.valid[t])

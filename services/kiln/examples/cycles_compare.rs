@@ -19,7 +19,9 @@
 //! texel (`[bake] samples = N`, `min_samples = N`, `error_target = 0`: no adaptive stop), and
 //! prints Kiln's `E_N` and pair errors and CPU seconds beside Cycles' at 16 to 1024 samples,
 //! then Kiln's CPU time to each Cycles error, interpolated on the log-log curve (error against
-//! CPU seconds; marked `~` where it is extrapolated from the end segment). `--bake` adds a line
+//! CPU seconds; marked `~` where it is extrapolated past the most accurate point along the last
+//! segment, `<=` where Cycles' error is above that of Kiln's cheapest point, whose seconds are
+//! then an upper bound). `--bake` adds a line
 //! to the `[bake]` section of every run (`denoise_radius = 0` for the raw estimator).
 //!
 //! `compare` reads, per scene, `REF_DIR/SCENE/SCENE.gltf` (the level Blender exported, with its
@@ -962,12 +964,15 @@ fn curve(
             kiln.push((e, r.cpu_seconds));
         }
         for (n, e, t) in cycles {
-            let (k, extrapolated) = time_to_error(&kiln, e);
+            let (k, read) = time_to_error(&kiln, e);
+            let mark = match read {
+                Read::Interpolated => "",
+                Read::Extrapolated => "~",
+                Read::AtMost => "<= ",
+            };
             to_error.push(format!(
-                "| {name} | {n} | {} | {t:.1} s | {}{k:.1} s | {}{:.2} |",
+                "| {name} | {n} | {} | {t:.1} s | {mark}{k:.1} s | {mark}{:.2} |",
                 pct(e),
-                if extrapolated { "~" } else { "" },
-                if extrapolated { "~" } else { "" },
                 k / t
             ));
         }
@@ -983,10 +988,21 @@ fn curve(
     Ok(())
 }
 
+/// How [`time_to_error`] read the curve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Read {
+    /// Between two of its points.
+    Interpolated,
+    /// Past its most accurate point, along the last segment's slope.
+    Extrapolated,
+    /// Above the error of its cheapest point: that point's seconds, an upper bound (extending
+    /// the first segment would predict times below the level's fixed cost).
+    AtMost,
+}
+
 /// The CPU time at which the curve `points` (error, seconds; in increasing seconds) reaches
-/// `error`, interpolated linearly in log error against log seconds; `true` when `error` lies
-/// outside the curve and the end segment's slope was extended.
-fn time_to_error(points: &[(f64, f64)], error: f64) -> (f64, bool) {
+/// `error`, interpolated linearly in log error against log seconds, and how it was read.
+fn time_to_error(points: &[(f64, f64)], error: f64) -> (f64, Read) {
     let logs: Vec<(f64, f64)> = points.iter().map(|(e, t)| (e.ln(), t.ln())).collect();
     let target = error.ln();
     let at = |a: (f64, f64), b: (f64, f64)| {
@@ -994,18 +1010,18 @@ fn time_to_error(points: &[(f64, f64)], error: f64) -> (f64, bool) {
         (a.1 + f * (b.1 - a.1)).exp()
     };
     match logs.len() {
-        0 | 1 => (f64::NAN, true),
+        0 | 1 => (f64::NAN, Read::Extrapolated),
         n => {
             for w in logs.windows(2) {
                 let (hi, lo) = (w[0].0.max(w[1].0), w[0].0.min(w[1].0));
                 if (lo..=hi).contains(&target) {
-                    return (at(w[0], w[1]), false);
+                    return (at(w[0], w[1]), Read::Interpolated);
                 }
             }
             if target > logs[0].0 {
-                (at(logs[0], logs[1]), true)
+                (points[0].1, Read::AtMost)
             } else {
-                (at(logs[n - 2], logs[n - 1]), true)
+                (at(logs[n - 2], logs[n - 1]), Read::Extrapolated)
             }
         }
     }
