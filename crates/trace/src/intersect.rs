@@ -88,40 +88,42 @@ impl PreparedRay {
         if !(t_min.is_finite() && t_min >= 0.0) {
             return None;
         }
+        // Branch-free: every choice below is a select or a table lookup, since for incoherent
+        // rays each branch (the dominant axis, the signs) is taken at random and mispredicted
+        // about half the time; the results are those of the plain branches, bit for bit.
         let abs = direction.abs();
-        let kz = if abs.x >= abs.y && abs.x >= abs.z {
-            0
-        } else if abs.y >= abs.z {
-            1
+        let x_dominant = (abs.x >= abs.y) & (abs.x >= abs.z);
+        let kz = usize::from(!x_dominant) * (2 - usize::from(abs.y >= abs.z));
+        let d = direction.to_array();
+        // `kx = (kz + 1) % 3`, `ky = (kx + 1) % 3`, swapped when `d[kz] < 0` (winding).
+        const KX: [usize; 6] = [1, 2, 0, 2, 0, 1];
+        let flip = 3 * usize::from(d[kz] < 0.0);
+        let (kx, ky) = (KX[kz + flip], KX[kz + 3 - flip]);
+        let negative = Vec3A::from(direction).cmplt(Vec3A::ZERO);
+        // `1 / d` in one division, with the magnitudes below `TINY_DIRECTION` raised to it on
+        // the side of `d < 0` (so `-0.0` becomes `+TINY_DIRECTION`).
+        let clamped = Vec3A::select(
+            negative,
+            Vec3A::from(direction).min(Vec3A::splat(-TINY_DIRECTION)),
+            Vec3A::from(direction).max(Vec3A::splat(TINY_DIRECTION)),
+        );
+        let inv_direction = Vec3A::ONE / clamped;
+        // `1 / d[kz]`: the reciprocal above unless `|d[kz]|` (the largest) was raised.
+        let sz = if abs[kz] >= TINY_DIRECTION {
+            inv_direction[kz]
         } else {
-            2
+            1.0 / d[kz]
         };
-        let mut kx = (kz + 1) % 3;
-        let mut ky = (kx + 1) % 3;
-        if direction[kz] < 0.0 {
-            std::mem::swap(&mut kx, &mut ky);
-        }
-        let sz = 1.0 / direction[kz];
-        let sx = direction[kx] * sz;
-        let sy = direction[ky] * sz;
-        let safe_inverse = |d: f32| {
-            if d < 0.0 {
-                1.0 / d.min(-TINY_DIRECTION)
-            } else {
-                1.0 / d.max(TINY_DIRECTION)
-            }
-        };
+        let sx = d[kx] * sz;
+        let sy = d[ky] * sz;
+        let neg = negative.bitmask();
         Some(Self {
             origin: origin.into(),
             direction: direction.into(),
             axes: [kx, ky, kz],
             shear: [sx, sy, sz],
-            inv_direction: Vec3A::new(
-                safe_inverse(direction.x),
-                safe_inverse(direction.y),
-                safe_inverse(direction.z),
-            ),
-            negative: [direction.x < 0.0, direction.y < 0.0, direction.z < 0.0],
+            inv_direction,
+            negative: [neg & 1 != 0, neg & 2 != 0, neg & 4 != 0],
             t_min,
         })
     }
@@ -176,6 +178,79 @@ impl PreparedRay {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The per-ray constants as the plain branches of the paper compute them: what the
+    /// branch-free [`PreparedRay::new`] must equal bit for bit.
+    fn branchy(d: Vec3) -> ([usize; 3], [f32; 3], [f32; 3], [bool; 3]) {
+        let abs = d.abs();
+        let kz = if abs.x >= abs.y && abs.x >= abs.z {
+            0
+        } else if abs.y >= abs.z {
+            1
+        } else {
+            2
+        };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        let sz = 1.0 / d[kz];
+        let inv = |v: f32| {
+            if v < 0.0 {
+                1.0 / v.min(-TINY_DIRECTION)
+            } else {
+                1.0 / v.max(TINY_DIRECTION)
+            }
+        };
+        (
+            [kx, ky, kz],
+            [d[kx] * sz, d[ky] * sz, sz],
+            [inv(d.x), inv(d.y), inv(d.z)],
+            [d.x < 0.0, d.y < 0.0, d.z < 0.0],
+        )
+    }
+
+    /// Branch-free preparation equals the branches: on random directions, on every
+    /// combination of components from a set with signed zeros, ties, tiny and huge values,
+    /// and on a direction whose largest component is below `TINY_DIRECTION`.
+    #[test]
+    fn preparation_equals_the_branches() {
+        let values = [0.0, -0.0, 1.0, -1.0, 0.5, -0.5, 1e-31, -1e-31, 1e-30, 3e38, -7.25];
+        let mut dirs: Vec<Vec3> = Vec::new();
+        for &x in &values {
+            for &y in &values {
+                for &z in &values {
+                    dirs.push(Vec3::new(x, y, z));
+                }
+            }
+        }
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        for _ in 0..100_000 {
+            dirs.push(Vec3::new(next(), next(), next()));
+        }
+        let bits = |v: [f32; 3]| v.map(f32::to_bits);
+        let mut prepared = 0;
+        for d in dirs {
+            let Some(r) = PreparedRay::new(Vec3::ZERO, d, 0.0) else {
+                assert_eq!(d, Vec3::ZERO);
+                continue;
+            };
+            prepared += 1;
+            let (axes, shear, inv, negative) = branchy(d);
+            assert_eq!(r.axes, axes, "{d:?}");
+            assert_eq!(bits(r.shear), bits(shear), "{d:?}");
+            assert_eq!(bits(r.inv_direction.to_array()), bits(inv), "{d:?}");
+            assert_eq!(r.negative, negative, "{d:?}");
+        }
+        assert!(prepared > 100_000);
+    }
 
     fn tri(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> [Vec3A; 3] {
         [a.into(), b.into(), c.into()]
