@@ -132,8 +132,8 @@
 //! is the batch-means variance of its aligned batches of 4 samples instead (each a stratified
 //! net of the gather's sequence, as a round is), so that the filter works at those counts too:
 //! before, such texels reported no noise and kept it all (at 16 samples Kiln's error against
-//! the Cycles references of `CYCLES.md` was 3.3 to 23% with the filter, against 0.4 to 4.5% at
-//! 32).
+//! the Cycles references of `CYCLES.md` was 3.2 to 23% with the filter, against 0.4 to 4.5% at
+//! 32; with the batches it is 0.7 to 6.6%).
 //!
 //! # Adaptive sampling
 //!
