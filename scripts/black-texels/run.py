@@ -14,14 +14,16 @@ and rays, and then, from the last pair, per page: covered texels, the texels tha
 at `min_samples`, those of them that the bake without the rule found lit, and the light those
 hold (the sum of their `E_N` luminance over the page's, in the bake without the rule); then
 per page of each bake its mean samples, the texels at the preset's maximum, and those black at
-its minimum with their share of the samples. `--summary OUT` prints only that, for an existing
-output folder.
+its minimum with their share of the samples, and over the whole level the same by bands of
+`E_N` relative to the open sky's irradiance (with their median errors). `--summary OUT` prints
+only that, for an existing output folder.
 
 Reads the EXR layers with the OpenEXR Python bindings (PyPI `OpenEXR`, installed here into
 `target/black-texels-venv` on first use: an independent reader, not Kiln's).
 """
 import argparse
 import json
+import math
 import pathlib
 import shutil
 import subprocess
@@ -107,6 +109,39 @@ print(f"| all | {tot[0]} | {tot[1] / tot[0]:.1f} | {tot[2] / tot[0]:.1%} | {tot[
 print()
 '''
 
+# Over all pages of one bake's output, by the texel's `E_N` luminance over OPEN (the
+# irradiance of an unoccluded surface under the sidecar's sky of 1: pi): the share of texels
+# and of samples, those at the preset's maximum, and the median relative and absolute (over
+# OPEN) standard error of `E_N` (`samples.exr`). Whether a target that lets dim texels stop
+# sooner would save samples: only if their absolute error at the maximum is below the bright
+# texels'.
+BANDS = r'''
+import sys, OpenEXR, numpy as np
+out, pages, hi, open_e = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
+def layer(p, name, ch):
+    return OpenEXR.File(f"{out}/lm{p}/{name}.exr").channels()[ch].pixels
+n, q, rel, se = [], [], [], []
+for p in range(pages):
+    s = layer(p, "samples", "samples")
+    covered = s > 0
+    e = layer(p, "irradiance", "RGBA")[..., :3] @ np.array([0.2126, 0.7152, 0.0722])
+    n.append(s[covered]); q.append(e[covered] / open_e)
+    rel.append(layer(p, "samples", "relative_error")[covered])
+    se.append(layer(p, "samples", "std_error")[covered] / open_e)
+n, q, rel, se = (np.concatenate(x) for x in (n, q, rel, se))
+print("| E_N / open sky | texels | samples | at the maximum | median relative error | median error / open sky |")
+print("|---|---:|---:|---:|---:|---:|")
+edges = [0.0, 1e-9, 0.01, 0.03, 0.1, 0.3, 1.0, np.inf]
+for lo, up in zip(edges, edges[1:]):
+    b = (q >= lo) & (q < up)
+    if b.sum() == 0:
+        continue
+    name = "0 (black)" if up == 1e-9 else f"{lo:g} to {up:g}"
+    print(f"| {name} | {b.mean():.1%} | {n[b].sum() / n.sum():.1%} | {(n[b] >= hi).mean():.1%} | "
+          f"{np.median(rel[b]):.4f} | {np.median(se[b]):.5f} |")
+print()
+'''
+
 # (min_samples, max_samples) of each preset (`bake::BakeSettings`).
 PRESET_SAMPLES = {"preview": (32, 64), "draft": (64, 256), "final": (256, 1024)}
 
@@ -116,6 +151,7 @@ def summary(py, out, preset):
     pages = len(json.loads((pathlib.Path(out) / "manifest.json").read_text())["lightmaps"])
     lo, hi = PRESET_SAMPLES[preset]
     subprocess.run([py, "-c", SUMMARY, str(out), str(pages), str(lo), str(hi)], check=True)
+    subprocess.run([py, "-c", BANDS, str(out), str(pages), str(hi), str(math.pi)], check=True)
 
 
 def main():
