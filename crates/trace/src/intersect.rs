@@ -216,7 +216,9 @@ mod tests {
     /// and on a direction whose largest component is below `TINY_DIRECTION`.
     #[test]
     fn preparation_equals_the_branches() {
-        let values = [0.0, -0.0, 1.0, -1.0, 0.5, -0.5, 1e-31, -1e-31, 1e-30, 3e38, -7.25];
+        let values = [
+            0.0, -0.0, 1.0, -1.0, 0.5, -0.5, 1e-31, -1e-31, 1e-30, 3e38, -7.25,
+        ];
         let mut dirs: Vec<Vec3> = Vec::new();
         for &x in &values {
             for &y in &values {
