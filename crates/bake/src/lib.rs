@@ -51,6 +51,7 @@ mod error;
 mod footprint;
 pub mod integrator;
 mod path;
+mod rounds;
 pub mod sampling;
 mod settings;
 pub mod sky;
