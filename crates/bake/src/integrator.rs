@@ -216,7 +216,7 @@ use crate::bake_scene::BakeScene;
 use crate::denoise::{self, DenoiseSettings};
 use crate::footprint::Footprint;
 use crate::path::{DIM_FOOTPRINT, DIM_PICK, Tracer};
-use crate::rounds::{BATCH, converged, texel_variance};
+use crate::rounds::{BATCH, BATCHES, converged, texel_variance};
 use crate::sampling::TexelSequence;
 use crate::settings::{BakeSettings, ROUND};
 
@@ -618,7 +618,7 @@ fn bake_texel(
     let mut round_means: Vec<f64> = Vec::new();
     // The first round's `E_N` luminance sums per batch of [`BATCH`] samples: the variance of a
     // texel that takes one round only (see [`texel_variance`]).
-    let mut batch_sums = [0.0f64; (ROUND / BATCH) as usize];
+    let mut batch_sums = [0.0f64; BATCHES];
     let mut n = 0u32;
     let max = settings.max_samples;
     // At least two rounds before an adaptive stop, so the batch-means estimate exists.

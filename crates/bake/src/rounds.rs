@@ -11,22 +11,21 @@ use crate::settings::ROUND;
 pub(crate) const BATCH: u32 = 4;
 const _: () = assert!(ROUND.is_multiple_of(BATCH));
 
+/// Batches of [`BATCH`] samples in a round.
+pub(crate) const BATCHES: usize = (ROUND / BATCH) as usize;
+
 /// The variance of a texel's `E_N` luminance estimate after `n` samples: over two or more
 /// rounds, the batch-means variance of the round means `round_means` over their number; within
 /// a single round, the same of its whole batches of [`BATCH`] samples (`batch_sums`, the
 /// first round's sums per batch), so that a bake of 16 samples or fewer still tells the filter
 /// across texels how noisy each texel is (its samples beyond the last whole batch count in
 /// the mean, not in the estimate). 0 with fewer than two rounds or batches.
-pub(crate) fn texel_variance(round_means: &[f64], batch_sums: &[f64], n: u32) -> f32 {
+pub(crate) fn texel_variance(round_means: &[f64], batch_sums: &[f64; BATCHES], n: u32) -> f32 {
     if round_means.len() >= 2 {
         return mean_variance(round_means);
     }
-    let whole = ((n / BATCH) as usize).min(batch_sums.len());
-    let means: Vec<f64> = batch_sums[..whole]
-        .iter()
-        .map(|s| s / BATCH as f64)
-        .collect();
-    mean_variance(&means)
+    let means = batch_sums.map(|s| s / BATCH as f64);
+    mean_variance(&means[..((n / BATCH) as usize).min(BATCHES)])
 }
 
 /// The variance of the mean of the rounds whose means are `means`: their batch-means variance

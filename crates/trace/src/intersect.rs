@@ -99,13 +99,14 @@ impl PreparedRay {
         const KX: [usize; 6] = [1, 2, 0, 2, 0, 1];
         let flip = 3 * usize::from(d[kz] < 0.0);
         let (kx, ky) = (KX[kz + flip], KX[kz + 3 - flip]);
-        let negative = Vec3A::from(direction).cmplt(Vec3A::ZERO);
+        let dir = Vec3A::from(direction);
+        let negative = dir.cmplt(Vec3A::ZERO);
         // `1 / d` in one division, with the magnitudes below `TINY_DIRECTION` raised to it on
         // the side of `d < 0` (so `-0.0` becomes `+TINY_DIRECTION`).
         let clamped = Vec3A::select(
             negative,
-            Vec3A::from(direction).min(Vec3A::splat(-TINY_DIRECTION)),
-            Vec3A::from(direction).max(Vec3A::splat(TINY_DIRECTION)),
+            dir.min(Vec3A::splat(-TINY_DIRECTION)),
+            dir.max(Vec3A::splat(TINY_DIRECTION)),
         );
         let inv_direction = Vec3A::ONE / clamped;
         // `1 / d[kz]`: the reciprocal above unless `|d[kz]|` (the largest) was raised.
@@ -119,7 +120,7 @@ impl PreparedRay {
         let neg = negative.bitmask();
         Some(Self {
             origin: origin.into(),
-            direction: direction.into(),
+            direction: dir,
             axes: [kx, ky, kz],
             shear: [sx, sy, sz],
             inv_direction,
@@ -227,15 +228,9 @@ mod tests {
                 }
             }
         }
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut rng = crate::procedural::SplitMix64::new(5);
         for _ in 0..100_000 {
-            dirs.push(Vec3::new(next(), next(), next()));
+            dirs.push(Vec3::from(std::array::from_fn(|_| rng.range(-1.0, 1.0))));
         }
         let bits = |v: [f32; 3]| v.map(f32::to_bits);
         let mut prepared = 0;
