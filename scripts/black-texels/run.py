@@ -62,17 +62,22 @@ def bake(kiln, level_dir, gltf, out, cache, preset):
     return float(wall), float(user) + float(sys_), int(kb) / 1024 / 1024, manifest
 
 
-COMPARE = r'''
+# The embedded scripts' common start: the layer reader and Rec. 709 luminance.
+PRELUDE = r'''
 import sys, OpenEXR, numpy as np
-on, off, pages = sys.argv[1], sys.argv[2], int(sys.argv[3])
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 def layer(d, p, name, ch):
     return OpenEXR.File(f"{d}/lm{p}/{name}.exr").channels()[ch].pixels
+'''
+
+COMPARE = PRELUDE + r'''
+on, off, pages = sys.argv[1], sys.argv[2], int(sys.argv[3])
 print("| page | covered texels | stopped black at min_samples | of them lit without the rule | their share of the page's light |")
 print("|---|---:|---:|---:|---:|")
 tot = [0, 0, 0, 0.0, 0.0]
 for p in range(pages):
     s_on, s_off = layer(on, p, "samples", "samples"), layer(off, p, "samples", "samples")
-    e_off = layer(off, p, "irradiance", "RGBA")[..., :3] @ np.array([0.2126, 0.7152, 0.0722])
+    e_off = layer(off, p, "irradiance", "RGBA")[..., :3] @ LUMINANCE
     covered = s_off > 0
     stopped = covered & (s_on < s_off)
     lit = stopped & (e_off > 0)
@@ -83,51 +88,38 @@ for p in range(pages):
 print(f"| all | {tot[0]} | {tot[1]} ({tot[1] / tot[0]:.1%}) | {tot[2]} | {tot[3] / tot[4]:.3%} |")
 '''
 
-# Per page of one bake's output: covered texels, mean samples, the texels that took the
-# preset's maximum, and those black (`E_N` 0) at exactly its minimum: with the rule, the
-# texels it stopped (a texel lit within its first samples never ends black).
-SUMMARY = r'''
-import sys, OpenEXR, numpy as np
+# One bake's output, each layer read once. Per page: covered texels, mean samples, the
+# texels that took the preset's maximum, and those black (`E_N` 0) at exactly its minimum:
+# with the rule, the texels it stopped (a texel lit within its first samples never ends
+# black). Then over all pages, by the texel's `E_N` luminance over OPEN (the irradiance of an
+# unoccluded surface under the sidecar's sky of 1: pi): the share of texels and of samples,
+# those at the maximum, and the median relative and absolute (over OPEN) standard error of
+# `E_N` (`samples.exr`). Whether a target that lets dim texels stop sooner would save
+# samples: only if their absolute error at the maximum is below the bright texels'.
+SUMMARY = PRELUDE + r'''
 out, pages, lo, hi = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
-def layer(p, name, ch):
-    return OpenEXR.File(f"{out}/lm{p}/{name}.exr").channels()[ch].pixels
+open_e = float(sys.argv[5])
 print(f"{out}:")
 print()
 print(f"| page | covered texels | mean samples | at {hi} | black at {lo} | their share of the samples |")
 print("|---|---:|---:|---:|---:|---:|")
 tot = [0, 0, 0, 0, 0]
-for p in range(pages):
-    s = layer(p, "samples", "samples").astype(np.int64)
-    e = layer(p, "irradiance", "RGBA")[..., :3].sum(-1)
-    covered = s > 0
-    top = covered & (s >= hi)
-    black = covered & (e == 0) & (s == lo)
-    n, taken = covered.sum(), s[covered].sum()
-    tot[0] += n; tot[1] += taken; tot[2] += top.sum(); tot[3] += black.sum(); tot[4] += s[black].sum()
-    print(f"| lm{p} | {n} | {taken / n:.1f} | {top.sum() / n:.1%} | {black.sum() / n:.1%} | {s[black].sum() / taken:.1%} |")
-print(f"| all | {tot[0]} | {tot[1] / tot[0]:.1f} | {tot[2] / tot[0]:.1%} | {tot[3] / tot[0]:.1%} | {tot[4] / tot[1]:.1%} |")
-print()
-'''
-
-# Over all pages of one bake's output, by the texel's `E_N` luminance over OPEN (the
-# irradiance of an unoccluded surface under the sidecar's sky of 1: pi): the share of texels
-# and of samples, those at the preset's maximum, and the median relative and absolute (over
-# OPEN) standard error of `E_N` (`samples.exr`). Whether a target that lets dim texels stop
-# sooner would save samples: only if their absolute error at the maximum is below the bright
-# texels'.
-BANDS = r'''
-import sys, OpenEXR, numpy as np
-out, pages, hi, open_e = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
-def layer(p, name, ch):
-    return OpenEXR.File(f"{out}/lm{p}/{name}.exr").channels()[ch].pixels
 n, q, rel, se = [], [], [], []
 for p in range(pages):
-    s = layer(p, "samples", "samples")
+    samples = OpenEXR.File(f"{out}/lm{p}/samples.exr").channels()
+    s = samples["samples"].pixels.astype(np.int64)
+    rgb = layer(out, p, "irradiance", "RGBA")[..., :3]
     covered = s > 0
-    e = layer(p, "irradiance", "RGBA")[..., :3] @ np.array([0.2126, 0.7152, 0.0722])
-    n.append(s[covered]); q.append(e[covered] / open_e)
-    rel.append(layer(p, "samples", "relative_error")[covered])
-    se.append(layer(p, "samples", "std_error")[covered] / open_e)
+    top = covered & (s >= hi)
+    black = covered & (rgb.sum(-1) == 0) & (s == lo)
+    count, taken = covered.sum(), s[covered].sum()
+    tot[0] += count; tot[1] += taken; tot[2] += top.sum(); tot[3] += black.sum(); tot[4] += s[black].sum()
+    print(f"| lm{p} | {count} | {taken / count:.1f} | {top.sum() / count:.1%} | {black.sum() / count:.1%} | {s[black].sum() / taken:.1%} |")
+    n.append(s[covered]); q.append((rgb @ LUMINANCE)[covered] / open_e)
+    rel.append(samples["relative_error"].pixels[covered])
+    se.append(samples["std_error"].pixels[covered] / open_e)
+print(f"| all | {tot[0]} | {tot[1] / tot[0]:.1f} | {tot[2] / tot[0]:.1%} | {tot[3] / tot[0]:.1%} | {tot[4] / tot[1]:.1%} |")
+print()
 n, q, rel, se = (np.concatenate(x) for x in (n, q, rel, se))
 print("| E_N / open sky | texels | samples | at the maximum | median relative error | median error / open sky |")
 print("|---|---:|---:|---:|---:|---:|")
@@ -150,8 +142,8 @@ def summary(py, out, preset):
     """Prints SUMMARY of the bake output folder `out`."""
     pages = len(json.loads((pathlib.Path(out) / "manifest.json").read_text())["lightmaps"])
     lo, hi = PRESET_SAMPLES[preset]
-    subprocess.run([py, "-c", SUMMARY, str(out), str(pages), str(lo), str(hi)], check=True)
-    subprocess.run([py, "-c", BANDS, str(out), str(pages), str(hi), str(math.pi)], check=True)
+    subprocess.run([py, "-c", SUMMARY, str(out), str(pages), str(lo), str(hi), str(math.pi)],
+                   check=True)
 
 
 def main():
@@ -162,8 +154,8 @@ def main():
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--preset", default="preview", choices=sorted(PRESET_SAMPLES))
     ap.add_argument("--summary", metavar="OUT",
-                    help="only print the per-page summary of an existing bake output OUT "
-                         "(baked at --preset)")
+                    help="only print the summary (per page, and by brightness) of an existing "
+                         "bake output OUT (baked at --preset)")
     a = ap.parse_args()
     if a.summary:
         summary(python_with_openexr(), a.summary, a.preset)
